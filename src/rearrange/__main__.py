@@ -1,0 +1,3 @@
+from rearrange.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,252 @@
+"""The `rearrange` command line: argument parsing and exit codes only; the work is in the library.
+
+Exit codes: 0 solved (and verified) or success, 1 not solved within the limit (the JSON is still written),
+2 bad input (one line on stderr naming the file and the field), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+from pathlib import Path
+
+EXIT_SOLVED, EXIT_UNSOLVED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class BadInput(Exception):
+    """A user error; its message is printed as one line and the exit code is 2."""
+
+
+def _positive_float(flag: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}: must be a number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"{flag}: must be a positive number, got {text!r}")
+        return value
+
+    return parse
+
+
+def _probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--p-rand: must be a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"--p-rand: must be a number in [0, 1], got {text!r}")
+    return value
+
+
+def _count(flag: str, minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}: must be a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{flag}: must be at least {minimum}, got {text!r}")
+        return value
+
+    return parse
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line and exit 2, like every other bad input
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from rearrange.planner import PLANNERS
+
+    parser = _Parser(prog="rearrange", description="Rearrangement planning with pushing (hybrid RRT on MuJoCo).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("plan", help="plan a scene (a TOML file or a bundled scene name)")
+    p.add_argument("scene")
+    p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
+    p.add_argument("--p-rand", type=_probability, help="probability of a random action per candidate")
+    p.add_argument("--k", type=_count("--k", 1), help="candidates per extension (default 10)")
+    p.add_argument("--goal-bias", type=float, help="probability of sampling the goal region (default 0.1)")
+    p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
+    p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
+    p.add_argument("--seed", type=_count("--seed", 0), default=0)
+    p.add_argument("--out", help="write the path JSON here")
+    p.add_argument("--render", help="also draw the path (PNG or GIF)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+    p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
+    p.add_argument("path")
+
+    p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
+    p.add_argument("path")
+    p.add_argument("out")
+
+    sub.add_parser("scenes", help="list the bundled scenes")
+
+    p = sub.add_parser("check", help="validate a scene and summarise it")
+    p.add_argument("scene")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from rearrange.path import PathFormatError
+    from rearrange.scene import SceneError
+
+    try:
+        return {"plan": cmd_plan, "replay": cmd_replay, "render": cmd_render, "scenes": cmd_scenes,
+                "check": cmd_check}[args.command](args)
+    except (SceneError, PathFormatError, BadInput) as exc:
+        print(f"rearrange {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"rearrange {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _check_output(path: str | None, flag: str, suffixes: tuple[str, ...]) -> None:
+    if path is None:
+        return
+    if Path(path).suffix.lower() not in suffixes:
+        raise BadInput(f"{flag} {path}: must end in {' or '.join(suffixes)}")
+    if Path(path).is_dir():
+        raise BadInput(f"{flag} {path}: is a directory")
+
+
+def cmd_plan(args) -> int:
+    from rearrange.path import write_path
+    from rearrange.planner import planner_options
+    from rearrange.scene import load_scene
+    from rearrange.solve import solve
+
+    scene = load_scene(args.scene)
+    _check_output(args.out, "--out", (".json",))
+    _check_output(args.render, "--render", (".png", ".gif"))
+    if args.goal_bias is not None and not 0.0 <= args.goal_bias <= 1.0:
+        raise BadInput(f"--goal-bias: must be in [0, 1], got {args.goal_bias}")
+    overrides = {"seed": args.seed, "time_limit": args.time_limit}
+    for key in ("p_rand", "k", "goal_bias", "max_iterations"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    options = planner_options(args.planner, **overrides)
+
+    show = not args.quiet and sys.stderr.isatty()
+    interrupted = []
+
+    def on_progress(p) -> None:
+        if show:
+            print(f"\r  {p.elapsed:6.1f} s  iterations {p.iterations:6d}  nodes {p.nodes:6d}  "
+                  f"goal distance {p.best_distance:6.2f} m", end="", file=sys.stderr, flush=True)
+
+    def on_sigint(signum, frame) -> None:  # finish the current extension, then stop and write what we have
+        interrupted.append(True)
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        solution = solve(scene, options, progress=on_progress, should_stop=lambda: bool(interrupted))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if show:
+            print(file=sys.stderr)
+    doc = solution.document
+    if interrupted:
+        doc["stats"]["interrupted"] = True
+    if args.out:
+        write_path(doc, args.out)
+    st = doc["stats"]
+    verdict = "solved" if solution.solved else ("interrupted" if interrupted else "not solved")
+    print(f"{scene.name}: {verdict} by {options.name} in {st['plan_time']:.2f} s "
+          f"({st['iterations']} iterations, {st['nodes']} nodes, {len(doc['actions'])} actions, "
+          f"{100 * st['physics_share']:.0f}% of the time in physics)")
+    if st.get("verification"):
+        print(f"{scene.name}: the found path failed verification: {st['verification']}", file=sys.stderr)
+    if args.render and solution.solved:
+        from rearrange.viz import render
+
+        render(scene, doc, args.render)
+    if interrupted:
+        return EXIT_INTERRUPTED
+    return EXIT_SOLVED if solution.solved else EXIT_UNSOLVED
+
+
+def _scene_of(doc: dict, source: str):
+    """Load the scene a path file was planned on and check it is the same file (sha256)."""
+    from rearrange.path import PathFormatError
+    from rearrange.scene import load_scene
+
+    ref = doc["scene"]
+    candidates = [ref["path"], ref["name"]]
+    for c in candidates:
+        try:
+            scene = load_scene(c)
+        except Exception:
+            continue
+        if scene.sha256 != ref["sha256"]:
+            raise PathFormatError(f"{source}: scene.sha256: scene file {c} has changed since this path was planned")
+        return scene
+    raise PathFormatError(f"{source}: scene.path: cannot find the scene {ref['path']!r} (nor a bundled {ref['name']!r})")
+
+
+def cmd_replay(args) -> int:
+    from rearrange.path import edges_from_document, read_path, replay
+    from rearrange.robots import make_robot, start_configuration
+    from rearrange.world import PhysicsOptions
+
+    doc = read_path(args.path)
+    scene = _scene_of(doc, args.path)
+    edges = edges_from_document(doc, scene, args.path)
+    physics = PhysicsOptions(**{k: v for k, v in doc["planner"].get("physics", {}).items()
+                                if k in PhysicsOptions.__dataclass_fields__})
+    robot = make_robot(scene, physics.timestep)
+    result = replay(scene, start_configuration(scene, robot), edges, physics)
+    if result.reached_goal:
+        print(f"{args.path}: replayed {len(edges)} edges ({len(result.configs) - 1} steps): reaches the goal")
+        return EXIT_SOLVED
+    print(f"{args.path}: replay fails: {result.problem}")
+    return EXIT_UNSOLVED
+
+
+def cmd_render(args) -> int:
+    from rearrange.path import edges_from_document, read_path
+    from rearrange.viz import render
+
+    _check_output(args.out, "render", (".png", ".gif"))
+    doc = read_path(args.path)
+    scene = _scene_of(doc, args.path)
+    edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
+    render(scene, doc, args.out)
+    print(f"wrote {args.out}")
+    return EXIT_SOLVED
+
+
+def cmd_scenes(args) -> int:
+    from rearrange.scene import bundled_scene_names, load_scene
+
+    for name in bundled_scene_names():
+        scene = load_scene(name)
+        print(f"{name:20s} {scene.description}")
+    return EXIT_SOLVED
+
+
+def cmd_check(args) -> int:
+    from rearrange.robots import make_robot
+    from rearrange.scene import load_scene
+    from rearrange.world import World
+
+    scene = load_scene(args.scene)
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        nq, nu = world.nq, world.nu
+    b = scene.bounds
+    print(f"{scene.name}: ok ({scene.source})")
+    print(f"  {scene.description}")
+    print(f"  world {b.x[1] - b.x[0]:g} x {b.y[1] - b.y[0]:g} m; robot {scene.robot.type} at {list(scene.robot.pose)}")
+    print(f"  {len(scene.objects)} objects ({', '.join(scene.object_names()) or 'none'}), {len(scene.obstacles)} obstacles")
+    print(f"  goal: {scene.goal.object} within {scene.goal.radius:g} m of {list(scene.goal.center)}")
+    print(f"  model: {nq} configuration dims, {nu} actuators")
+    return EXIT_SOLVED

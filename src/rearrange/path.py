@@ -1,0 +1,216 @@
+"""Planned paths: re-simulation in a fresh world, and the JSON file format.
+
+A path is a list of edges (each a short sequence of actions); re-simulating it means rolling every edge
+out from where the previous one settled, exactly as the planner did. `replay` does that in a new World and
+says whether every step was valid and the goal object ends in the goal region.
+
+JSON top-level keys: `format`, `solved`, `scene` (name, path, sha256), `planner` (its options), `stats`,
+`actions` (type, object, params, steps, duration, edge, start_time, end_state) and `trajectory` (samples
+`{"t", "robot", "objects", "action"}` at `TRAJECTORY_RATE` Hz or more).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rearrange.planner import Edge
+from rearrange.robots import Action, Robot, make_robot
+from rearrange.scene import Scene
+from rearrange.world import PhysicsOptions, World
+
+__all__ = ["PathFormatError", "Replay", "TRAJECTORY_RATE", "edges_from_document", "path_document",
+           "read_path", "replay", "write_path"]
+
+FORMAT = "rearrange-path/1"
+TRAJECTORY_RATE = 20.0  # Hz
+
+
+class PathFormatError(ValueError):
+    """A path file that cannot be read or does not match its scene. One line: `file: field: problem`."""
+
+
+@dataclass
+class Replay:
+    """Outcome of re-simulating a path: per-step configurations and where each action ends."""
+
+    valid: bool
+    reached_goal: bool
+    problem: str  # empty when valid and at the goal
+    configs: np.ndarray  # (steps + 1, nq), the start first
+    action_of_step: np.ndarray  # (steps + 1,), index of the action each configuration belongs to
+    action_end_step: list[int]
+    edge_ends: list[np.ndarray]
+    timestep: float
+
+
+def replay(scene: Scene, start: np.ndarray, edges: list[list[Action]], physics: PhysicsOptions | None = None) -> Replay:
+    """Re-simulate `edges` from `start` in a fresh World; valid only if no step is invalid."""
+    physics = physics or PhysicsOptions()
+    robot = make_robot(scene, physics.timestep)
+    configs = [np.asarray(start, float)[None]]
+    owner = [np.array([0])]
+    ends: list[int] = []
+    edge_ends: list[np.ndarray] = []
+    current = np.asarray(start, float)
+    problem = ""
+    action_index = 0
+    steps_so_far = 0
+    with World(scene, robot, physics) as world:
+        for e, actions in enumerate(edges):
+            controls = robot.controls(list(actions), current[: robot.dof])
+            out = world.simulate(current[None], [controls])
+            if not out.ok[0] or out.valid_steps[0] < len(controls):
+                step = int(out.valid_steps[0])
+                problem = f"edge {e}: invalid at step {step} ({world.reason_names[int(out.reason[0])]})"
+                break
+            qpos = out.qpos[0]
+            configs.append(qpos)
+            mark = np.empty(len(qpos), dtype=int)
+            pos = 0
+            for a in actions:
+                mark[pos : pos + a.steps] = action_index
+                pos += a.steps
+                ends.append(steps_so_far + pos)
+                action_index += 1
+            mark[pos:] = action_index - 1  # the settle belongs to the edge's last action
+            ends[-1] = steps_so_far + len(qpos)
+            owner.append(mark)
+            steps_so_far += len(qpos)
+            current = out.end[0]
+            edge_ends.append(current.copy())
+    all_configs = np.concatenate(configs)
+    target = scene.target_index
+    goal_xy = all_configs[-1, robot.dof + 3 * target : robot.dof + 3 * target + 2]
+    valid = not problem
+    reached = valid and bool(math.dist(goal_xy, scene.goal.center) <= scene.goal.radius)
+    if valid and not reached:
+        problem = "the goal object does not end in the goal region"
+    return Replay(valid, reached, problem, all_configs, np.concatenate(owner), ends, edge_ends, physics.timestep)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _pose_json(robot: Robot, config: np.ndarray, scene: Scene) -> tuple[list[float], dict[str, list[float]]]:
+    q = [float(v) for v in config[: robot.dof]]
+    for d in robot.angle_dims:
+        q[d] = _wrap(q[d])
+    objects = {}
+    for i, o in enumerate(scene.objects):
+        x, y, yaw = config[robot.dof + 3 * i : robot.dof + 3 * i + 3]
+        objects[o.name] = [float(x), float(y), _wrap(float(yaw))]
+    return q, objects
+
+
+def path_document(scene: Scene, planner: dict, stats: dict, solved: bool, edges: list[Edge],
+                  result: Replay | None) -> dict:
+    """The JSON document of a planning run (edges and replay may be empty when unsolved)."""
+    robot = make_robot(scene, result.timestep if result else PhysicsOptions().timestep)
+    dt = robot.timestep
+    actions = []
+    trajectory = []
+    if result is not None and edges:
+        start_step = 0
+        k = 0
+        for e, edge in enumerate(edges):
+            for a in edge.actions:
+                end_step = result.action_end_step[k]
+                q, objs = _pose_json(robot, result.configs[end_step], scene)
+                item = {"type": a.type, "params": a.params, "steps": a.steps, "duration": a.steps * dt,
+                        "edge": e, "start_time": start_step * dt, "end_state": {"robot": q, "objects": objs}}
+                if a.object is not None:
+                    item["object"] = a.object
+                actions.append(item)
+                start_step = end_step
+                k += 1
+        stride = max(1, int(round(1.0 / (TRAJECTORY_RATE * dt))))
+        samples = list(range(0, len(result.configs), stride))
+        if samples[-1] != len(result.configs) - 1:
+            samples.append(len(result.configs) - 1)
+        for s in samples:
+            q, objs = _pose_json(robot, result.configs[s], scene)
+            trajectory.append({"t": s * dt, "robot": q, "objects": objs, "action": int(result.action_of_step[s])})
+    return {
+        "format": FORMAT,
+        "solved": solved,
+        "scene": {"name": scene.name, "path": scene.source, "sha256": scene.sha256},
+        "planner": planner,
+        "stats": stats,
+        "actions": actions,
+        "trajectory": trajectory,
+    }
+
+
+def write_path(document: dict, out: str | Path) -> None:
+    """Write the JSON atomically (a temporary file renamed into place), so no half-written file is left."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(document, f, indent=1)
+            f.write("\n")
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def read_path(path: str | Path) -> dict:
+    """Load and shape-check a path JSON file; raises PathFormatError with a one-line message."""
+    name = str(path)
+    try:
+        doc = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise PathFormatError(f"{name}: cannot read file ({exc.strerror})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise PathFormatError(f"{name}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise PathFormatError(f"{name}: top level must be a JSON object")
+    for key, kind in (("solved", bool), ("scene", dict), ("planner", dict), ("stats", dict), ("actions", list),
+                      ("trajectory", list)):
+        if key not in doc:
+            raise PathFormatError(f"{name}: {key}: missing")
+        if not isinstance(doc[key], kind):
+            raise PathFormatError(f"{name}: {key}: must be a {kind.__name__}")
+    for key in ("name", "path", "sha256"):
+        if not isinstance(doc["scene"].get(key), str):
+            raise PathFormatError(f"{name}: scene.{key}: must be a string")
+    return doc
+
+
+def edges_from_document(doc: dict, scene: Scene, source: str = "path") -> list[list[Action]]:
+    """The edges (action sequences) of a path document, checked against `scene`."""
+    names = set(scene.object_names())
+    robot = make_robot(scene, PhysicsOptions().timestep)
+    edges: list[list[Action]] = []
+    for i, a in enumerate(doc["actions"]):
+        where = f"{source}: actions[{i}]"
+        if not isinstance(a, dict):
+            raise PathFormatError(f"{where}: must be an object")
+        if a.get("type") not in ("random", "transit", "push"):
+            raise PathFormatError(f"{where}.type: must be random, transit or push")
+        steps, edge = a.get("steps"), a.get("edge")
+        if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
+            raise PathFormatError(f"{where}.steps: must be a positive integer")
+        if not isinstance(edge, int) or isinstance(edge, bool) or edge not in (len(edges) - 1, len(edges)):
+            raise PathFormatError(f"{where}.edge: must count up from 0")
+        if not isinstance(a.get("params"), dict):
+            raise PathFormatError(f"{where}.params: must be an object")
+        if a["type"] == "push" and a.get("object") not in names:
+            raise PathFormatError(f"{where}.object: {a.get('object')!r} is not an object of scene {scene.name!r}")
+        if not robot.params_valid(a["type"], a["params"]):
+            raise PathFormatError(f"{where}.params: wrong or missing control parameters for a {a['type']} action")
+        if edge == len(edges):
+            edges.append([])
+        edges[-1].append(Action(a["type"], dict(a["params"]), steps, a.get("object")))
+    return edges
+

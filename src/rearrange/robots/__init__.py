@@ -1,0 +1,104 @@
+"""Robots: one module each, behind the small `Robot` protocol the world and the planner rely on.
+
+A robot owns its control space (random actions), its object-centric primitives (transit, push), how an
+action turns into open-loop per-step controls from a start configuration, and its MJCF fragment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+from typing import Any, Protocol
+
+import numpy as np
+
+from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
+
+__all__ = ["Action", "PrimitiveNoise", "Robot", "make_robot", "start_configuration", "support_distance", "ROBOT_TYPES"]
+
+
+@dataclass(frozen=True)
+class Action:
+    """One action of a candidate: `type` "random", "transit" or "push", JSON-able `params`, and its length
+    in physics steps (a truncated action keeps only the steps that were valid)."""
+
+    type: str
+    params: dict[str, Any]
+    steps: int
+    object: str | None = None
+
+    @property
+    def is_primitive(self) -> bool:
+        return self.type != "random"
+
+    def truncated(self, steps: int) -> Action:
+        return Action(self.type, self.params, steps, self.object)
+
+
+@dataclass(frozen=True)
+class PrimitiveNoise:
+    """Noise on primitive parameters (the paper's Algorithm 3 samples noisy primitive sequences)."""
+
+    target_position: float = 0.1  # m, std of the jitter on a transit or push target position
+    target_yaw: float = 0.15  # rad, std of the jitter on a transit target heading
+    push_distance: tuple[float, float] = (0.8, 1.2)  # push distance scaled by a uniform factor
+    standoff: tuple[float, float] = (0.02, 0.15)  # m, gap between robot and object before a push
+
+
+class Robot(Protocol):
+    """What the world and planner need from a robot. Arrays of robot configurations have shape (..., dof)."""
+
+    type: str
+    dof: int
+    root_body: str
+    surface_height: float  # z of the surface objects rest on
+    object_half_height: float
+    angle_dims: tuple[int, ...]  # configuration dims that wrap around (for the metric)
+    timestep: float
+
+    def start_config(self, scene: Scene) -> np.ndarray: ...
+    def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray: ...
+    def mjcf_body(self, scene: Scene) -> str: ...
+    def mjcf_actuators(self, scene: Scene) -> str: ...
+    def mjcf_obstacle_geoms(self, scene: Scene) -> str: ...
+    def hold_control(self, config: np.ndarray) -> np.ndarray: ...
+    def in_bounds(self, scene: Scene, configs: np.ndarray) -> np.ndarray: ...
+    def config_valid(self, configs: np.ndarray) -> np.ndarray: ...
+    def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]: ...
+    def transit(self, rng: np.random.Generator, start: np.ndarray, target: np.ndarray,
+                noise: PrimitiveNoise | None) -> list[Action]: ...
+    def push(self, rng: np.random.Generator, start: np.ndarray, object_index: int, object_pose: np.ndarray,
+             target_xy: np.ndarray, noise: PrimitiveNoise | None) -> list[Action]: ...
+    def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray: ...
+    def params_valid(self, action_type: str, params: dict) -> bool: ...
+
+
+def start_configuration(scene: Scene, robot: Robot) -> np.ndarray:
+    """The scene's start configuration: the robot's joints, then x, y, yaw of every object."""
+    objects = np.array([o.pose for o in scene.objects], float).reshape(-1)
+    return np.concatenate([robot.start_config(scene), objects])
+
+
+def finite_number(v) -> bool:
+    """A real, finite JSON number (booleans excluded)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def support_distance(body: RigidBody, yaw: float, direction: np.ndarray) -> float:
+    """How far the body's footprint reaches from its centre along the unit vector `direction`."""
+    if body.shape == "cylinder":
+        return body.size[0]
+    c, s = np.cos(yaw), np.sin(yaw)
+    along = abs(direction[0] * c + direction[1] * s)
+    across = abs(-direction[0] * s + direction[1] * c)
+    return float(along * body.size[0] / 2 + across * body.size[1] / 2)
+
+
+def make_robot(scene: Scene, timestep: float) -> Robot:
+    """The robot module's instance for `scene.robot.type`."""
+    if scene.robot.type == "krex":
+        from rearrange.robots.krex import KRex
+
+        return KRex(scene, timestep)
+    raise ValueError(f"unknown robot type {scene.robot.type!r} (known: {', '.join(ROBOT_TYPES)})")
+

@@ -1,0 +1,240 @@
+"""KRex, the steered car of the paper's mobile-manipulation study (section IV.A).
+
+Configuration (x, y, yaw). A control is u = (v, steer) held for a duration d; the car follows the exact
+bicycle-model arc. The car is driven kinematically: per joint a stiff position actuator plus a velocity
+actuator track the arc's pose and velocity every step, so contact with boxes does not slow it.
+
+Primitives (forward only, as in the paper): transit = the shortest Dubins path (OMPL's
+`DubinsStateSpace`, turning radius wheelbase / tan(max_steer)); push = transit to a pose behind the
+object on the ray from the object through its target, then drive straight along the ray.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from ompl import base as ob
+
+from rearrange.robots import Action, PrimitiveNoise, finite_number, support_distance
+from rearrange.scene import Scene
+
+__all__ = ["KRex"]
+
+CAR_MASS = 200.0
+KP, KV = 2e5, 2e4  # measured in the physics notes: ~5 mm tracking error while pushing
+DUBINS_SAMPLE_SPACING = 0.05  # m; the arc between samples deviates < 0.3 mm from its chord
+
+
+class KRex:
+    """The steered car. Its primitives and random actions become per-step controls (x, y, yaw, vx, vy, w)."""
+
+    type = "krex"
+    dof = 3
+    root_body = "robot"
+    surface_height = 0.0
+    object_half_height = 0.25
+    angle_dims = (2,)
+
+    def __init__(self, scene: Scene, timestep: float):
+        spec = scene.robot
+        self.spec = spec
+        self.timestep = timestep
+        self.bounds = scene.bounds
+        self.objects = scene.objects
+        self.speed = spec.max_speed
+        self.turning_radius = spec.turning_radius
+        self._dubins = ob.DubinsStateSpace(self.turning_radius)
+        self._a, self._b, self._c = (self._dubins.allocState() for _ in range(3))
+        self._half = (spec.length / 2, spec.width / 2)
+
+    # -- configuration -------------------------------------------------------------------------------
+    def start_config(self, scene: Scene) -> np.ndarray:
+        return np.array(scene.robot.pose, float)
+
+    def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Uniform poses over the bounds (position) and the circle (heading)."""
+        b = self.bounds
+        return np.column_stack([rng.uniform(*b.x, n), rng.uniform(*b.y, n), rng.uniform(-math.pi, math.pi, n)])
+
+    def in_bounds(self, scene: Scene, configs: np.ndarray) -> np.ndarray:
+        """True where the car's rectangle lies inside the world bounds."""
+        yaw = configs[..., 2]
+        c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
+        hx = c * self._half[0] + s * self._half[1]
+        hy = s * self._half[0] + c * self._half[1]
+        x, y, b = configs[..., 0], configs[..., 1], self.bounds
+        return (x - hx >= b.x[0]) & (x + hx <= b.x[1]) & (y - hy >= b.y[0]) & (y + hy <= b.y[1])
+
+    def config_valid(self, configs: np.ndarray) -> np.ndarray:
+        return np.ones(configs.shape[:-1], dtype=bool)
+
+    # -- model ---------------------------------------------------------------------------------------
+    def mjcf_body(self, scene: Scene) -> str:
+        hl, hw = self._half
+        hh = self.object_half_height
+        joints = "\n".join(
+            f'      <joint name="robot_{n}" type="{t}" axis="{a}"/>'
+            for n, t, a in (("x", "slide", "1 0 0"), ("y", "slide", "0 1 0"), ("yaw", "hinge", "0 0 1"))
+        )
+        return (
+            f'    <body name="robot" pos="0 0 {hh!r}">\n{joints}\n'
+            f'      <geom name="car" type="box" size="{hl!r} {hw!r} {hh!r}" mass="{CAR_MASS!r}" rgba="0.9 0.5 0.1 1"/>\n'
+            f'      <geom name="car_front" type="box" size="0.05 {hw * 0.6!r} 0.02" pos="{hl - 0.05!r} 0 {hh + 0.02!r}" '
+            f'contype="0" conaffinity="0" mass="0.1" rgba="0.2 0.2 0.2 1"/>\n'
+            f"    </body>"
+        )
+
+    def mjcf_actuators(self, scene: Scene) -> str:
+        names = ("x", "y", "yaw")
+        pos = [f'    <position name="robot_{n}_pos" joint="robot_{n}" kp="{KP!r}"/>' for n in names]
+        vel = [f'    <velocity name="robot_{n}_vel" joint="robot_{n}" kv="{KV!r}"/>' for n in names]
+        return "\n".join(pos + vel)
+
+    def mjcf_obstacle_geoms(self, scene: Scene) -> str:
+        return ""
+
+    def hold_control(self, config: np.ndarray) -> np.ndarray:
+        """Controls that keep the car still where it is."""
+        return np.array([config[0], config[1], config[2], 0.0, 0.0, 0.0])
+
+    # -- actions -------------------------------------------------------------------------------------
+    def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]:
+        """Uniform controls: v in [-0.5, 0.5] m/s (scaled to max_speed), steer within the Dubins limits,
+        duration in [0.5, 5] s (the paper's ranges)."""
+        v = rng.uniform(-self.speed, self.speed, n)
+        steer = rng.uniform(-self.spec.max_steer, self.spec.max_steer, n)
+        duration = rng.uniform(0.5, 5.0, n)
+        steps = np.maximum(1, np.round(duration / self.timestep)).astype(int)
+        return [
+            Action("random", {"v": float(v[i]), "steer": float(steer[i])}, int(steps[i])) for i in range(n)
+        ]
+
+    def transit(self, rng, start, target, noise: PrimitiveNoise | None) -> list[Action]:
+        """Dubins transit from the car's pose `start` toward `target` (x, y, yaw), jittered by `noise`."""
+        goal = np.array(target[:3], float)
+        if noise is not None:
+            goal[:2] += rng.normal(0.0, noise.target_position, 2)
+            goal[2] += rng.normal(0.0, noise.target_yaw)
+        goal[2] = _wrap(goal[2])
+        length = self._dubins_length(start, goal)
+        steps = int(math.ceil(length / self.speed / self.timestep))
+        if steps == 0:
+            return []
+        return [Action("transit", {"target": [float(g) for g in goal]}, steps)]
+
+    def push(self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None) -> list[Action]:
+        """Transit to a pose behind the object on the ray toward `target_xy`, then drive along the ray."""
+        target = np.array(target_xy[:2], float)
+        if noise is not None:
+            target += rng.normal(0.0, noise.target_position, 2)
+        obj = np.asarray(object_pose, float)
+        ray = target - obj[:2]
+        distance = float(np.hypot(*ray))
+        if distance < 1e-6:
+            return []
+        u = ray / distance
+        heading = math.atan2(u[1], u[0])
+        standoff = rng.uniform(*noise.standoff) if noise is not None else 0.05
+        if noise is not None:
+            distance *= rng.uniform(*noise.push_distance)
+        reach = support_distance(self.objects[object_index], obj[2], u)
+        back = reach + standoff + self._half[0]
+        behind = np.array([obj[0] - u[0] * back, obj[1] - u[1] * back, heading])
+        actions = self.transit(None, start, behind, None)
+        drive = distance + standoff
+        steps = int(math.ceil(drive / self.speed / self.timestep))
+        actions.append(
+            Action(
+                "push",
+                {"start": [float(b) for b in behind], "distance": float(drive), "target": [float(t) for t in target]},
+                steps,
+                object=self.objects[object_index].name,
+            )
+        )
+        return actions
+
+    def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
+        """Per-step controls of a sequence of actions from the car's configuration `start`."""
+        pose = np.asarray(start, float)
+        parts = []
+        for action in actions:
+            if action.type == "random":
+                poses, vel = self._arc(pose, action.params["v"], action.params["steer"], action.steps)
+            elif action.type == "transit":
+                poses, vel = self._dubins_track(pose, np.array(action.params["target"]), action.steps)
+            elif action.type == "push":
+                begin = np.array(action.params["start"], float)
+                begin[2] = pose[2] + _wrap(begin[2] - pose[2])  # keep the yaw joint continuous
+                poses, vel = self._straight(begin, action.params["distance"], action.steps)
+            else:
+                raise ValueError(f"unknown action type {action.type!r}")
+            parts.append(np.hstack([poses, vel]))
+            pose = poses[-1]
+        if not parts:
+            return np.empty((0, 6))
+        return np.concatenate(parts)
+
+    def params_valid(self, action_type: str, params: dict) -> bool:
+        """Whether `params` (from a path file) carry what `controls` needs for this action type."""
+        need = {"random": {"v": 0, "steer": 0}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}
+        for key, length in need.get(action_type, {"": -1}).items():
+            v = params.get(key)
+            if length == 0 and not finite_number(v):
+                return False
+            if length != 0 and not (isinstance(v, list) and len(v) == length and all(map(finite_number, v))):
+                return False
+        return True
+
+    # -- trajectories --------------------------------------------------------------------------------
+    def _arc(self, pose: np.ndarray, v: float, steer: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        t = (np.arange(steps) + 1) * self.timestep
+        omega = v * math.tan(steer) / self.spec.wheelbase
+        yaw = pose[2] + omega * t
+        if abs(omega) > 1e-9:
+            x = pose[0] + v / omega * (np.sin(yaw) - math.sin(pose[2]))
+            y = pose[1] - v / omega * (np.cos(yaw) - math.cos(pose[2]))
+        else:
+            x = pose[0] + v * t * math.cos(pose[2])
+            y = pose[1] + v * t * math.sin(pose[2])
+        vel = np.column_stack([v * np.cos(yaw), v * np.sin(yaw), np.full(steps, omega)])
+        return np.column_stack([x, y, yaw]), vel
+
+    def _straight(self, pose: np.ndarray, distance: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        s = np.minimum((np.arange(steps) + 1) * self.timestep * self.speed, distance)
+        c, sn = math.cos(pose[2]), math.sin(pose[2])
+        poses = np.column_stack([pose[0] + s * c, pose[1] + s * sn, np.full(steps, pose[2])])
+        vel = np.column_stack([np.full(steps, self.speed * c), np.full(steps, self.speed * sn), np.zeros(steps)])
+        return poses, vel
+
+    def _set(self, state, pose) -> None:
+        state.setXY(float(pose[0]), float(pose[1]))
+        state.setYaw(float(pose[2]))
+
+    def _dubins_length(self, start: np.ndarray, goal: np.ndarray) -> float:
+        self._set(self._a, start)
+        self._set(self._b, goal)
+        return self._dubins.distance(self._a, self._b)
+
+    def _dubins_track(self, start: np.ndarray, goal: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Sample OMPL's Dubins curve and time it at constant speed, the yaw continuous from `start`."""
+        length = self._dubins_length(start, goal)
+        n = max(2, int(math.ceil(length / DUBINS_SAMPLE_SPACING)) + 1)
+        samples = np.empty((n, 3))
+        for j in range(n):
+            self._dubins.interpolate(self._a, self._b, j / (n - 1), self._c)
+            samples[j] = self._c.getX(), self._c.getY(), self._c.getYaw()
+        samples[:, 2] = np.unwrap(samples[:, 2])
+        samples[:, 2] += start[2] - samples[0, 2]
+        arc = np.linspace(0.0, length, n)
+        s = np.minimum((np.arange(steps) + 1) * self.timestep * self.speed, length)
+        poses = np.column_stack([np.interp(s, arc, samples[:, k]) for k in range(3)])
+        heading_rate = np.gradient(poses[:, 2], self.timestep) if steps > 1 else np.zeros(steps)
+        moving = s < length
+        speed = np.where(moving, self.speed, 0.0)
+        vel = np.column_stack([speed * np.cos(poses[:, 2]), speed * np.sin(poses[:, 2]), heading_rate * moving])
+        return poses, vel
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -1,0 +1,68 @@
+"""Plan a scene end to end: build the world, run the hybrid RRT, verify the path in a fresh world.
+
+`solve` is the library's front door: a path it reports as solved has been re-simulated from the start
+state in a new World and shown to reach the goal with no invalid state.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+
+from rearrange.path import Replay, path_document, replay
+from rearrange.planner import PlannerOptions, PlanResult, Progress, plan_with
+from rearrange.robots import make_robot
+from rearrange.scene import Scene
+from rearrange.world import PhysicsOptions, World
+
+__all__ = ["Solution", "solve"]
+
+
+@dataclass
+class Solution:
+    """A planning run: `solved` means found and verified; `document` is the path JSON."""
+
+    solved: bool
+    document: dict
+    result: PlanResult
+    replay: Replay | None
+
+
+def solve(
+    scene: Scene,
+    options: PlannerOptions,
+    physics: PhysicsOptions | None = None,
+    progress: Callable[[Progress], None] | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> Solution:
+    """Plan `scene` with `options`, verify a found path by replay, and build the path document."""
+    physics = physics or PhysicsOptions()
+    robot = make_robot(scene, physics.timestep)
+    with World(scene, robot, physics) as world:
+        start = world.start_config()
+        result = plan_with(scene, robot, world, start, options, progress, should_stop)
+    stats = dict(result.stats)
+    stats["physics_share"] = stats["physics_time"] / stats["plan_time"] if stats["plan_time"] > 0 else 0.0
+    checked = None
+    solved = False
+    if result.solved:
+        t0 = time.perf_counter()
+        checked = replay(scene, start, [list(e.actions) for e in result.edges], physics)
+        stats["verify_time"] = time.perf_counter() - t0
+        solved = checked.reached_goal
+        if checked.valid and checked.edge_ends:
+            planned = np.stack([e.config for e in result.edges])
+            stats["replay_error"] = float(np.abs(np.stack(checked.edge_ends) - planned).max())
+        if not solved:
+            stats["verification"] = checked.problem
+    actions = [a for e in result.edges for a in e.actions]
+    stats["random_actions"] = sum(not a.is_primitive for a in actions)
+    stats["primitive_actions"] = sum(a.is_primitive for a in actions)
+    stats["ends_in_primitive"] = bool(actions) and actions[-1].is_primitive
+    stats["path_duration"] = (sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps) * physics.timestep
+    planner = options.to_json() | {"physics": asdict(physics)}
+    document = path_document(scene, planner, stats, solved, result.edges if solved else [], checked if solved else None)
+    return Solution(solved, document, result, checked)

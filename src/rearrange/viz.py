@@ -1,0 +1,368 @@
+"""Top-down pictures and animations of a planned path (cf. the ICRA 2016 paper, Fig. 2 bottom).
+
+`draw_path` draws a scene and a path dict (the planner's JSON output) onto matplotlib axes; `render`
+writes it to a .png (`render_png`) or an animated .gif (`render_gif`). Output files are written to a
+temporary file beside the target and renamed at the end, so a failure never leaves a half-written file.
+
+Robots are pluggable: `ROBOT_DRAWERS[type](ax, scene, robot_pose, **style)` draws the robot at one
+trajectory "robot" entry, and `ROBOT_PATH_POINT[type](scene, robot_pose)` turns that entry into the 2-D
+point whose path is traced. A new robot type registers one function in each dict.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import secrets
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # never open a window; must precede the pyplot import
+
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib import animation  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from rearrange.scene import RigidBody, Scene  # noqa: E402
+
+__all__ = [
+    "ROBOT_DRAWERS",
+    "ROBOT_PATH_POINT",
+    "draw_car_footprint",
+    "draw_path",
+    "render",
+    "render_gif",
+    "render_png",
+]
+
+RANDOM_COLOR = "#7b3294"  # robot-centric random actions: dashed purple
+PRIMITIVE_COLOR = "#e66101"  # object-centric primitives (transit / push): solid orange
+UNKNOWN_COLOR = "#999999"  # samples whose action is missing or of an unknown type
+GOAL_COLOR = "#1a9850"
+TARGET_COLOR = "#1a9850"
+OTHER_OBJECT_COLOR = "#5b84b1"
+OBSTACLE_COLOR = "black"
+ROBOT_COLOR = "#333333"
+
+PNG_DPI = 120
+GIF_DPI = 80
+N_FOOTPRINTS = 6  # robot drawn at this many evenly spaced instants, start and end included
+
+_STYLE_BY_TYPE = {
+    "random": {"color": RANDOM_COLOR, "linestyle": (0, (4, 2.5))},
+    "transit": {"color": PRIMITIVE_COLOR, "linestyle": "-"},
+    "push": {"color": PRIMITIVE_COLOR, "linestyle": "-"},
+}
+_UNKNOWN_STYLE = {"color": UNKNOWN_COLOR, "linestyle": "-"}
+
+
+# --- robots -----------------------------------------------------------------------------------------
+
+
+def _box_corners(cx: float, cy: float, yaw: float, length: float, width: float) -> list[tuple[float, float]]:
+    """Corners of a length x width rectangle centred at (cx, cy), its length along `yaw`."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    hl, hw = length / 2, width / 2
+    return [(cx + c * dx - s * dy, cy + s * dx + c * dy) for dx, dy in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))]
+
+
+def draw_car_footprint(ax: Axes, scene: Scene, robot_pose: Sequence[float], *, edgecolor: str = ROBOT_COLOR,
+                       facecolor: str = "none", linewidth: float = 0.8, alpha: float = 1.0, zorder: float = 5,
+                       heading: bool = True) -> list:
+    """Draw the car (scene.robot.length x width, centred on x, y, rotated by yaw) with a heading tick."""
+    x, y, yaw = float(robot_pose[0]), float(robot_pose[1]), float(robot_pose[2])
+    length, width = scene.robot.length, scene.robot.width
+    body = Polygon(_box_corners(x, y, yaw, length, width), closed=True, facecolor=facecolor,
+                   edgecolor=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder)
+    ax.add_patch(body)
+    artists = [body]
+    if heading:  # a short line from the centre to the front bumper shows which way the car faces
+        fx, fy = x + math.cos(yaw) * length / 2, y + math.sin(yaw) * length / 2
+        (tick,) = ax.plot([x, fx], [y, fy], color=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder,
+                          solid_capstyle="butt")
+        artists.append(tick)
+    return artists
+
+
+def _car_path_point(scene: Scene, robot_pose: Sequence[float]) -> tuple[float, float]:
+    return float(robot_pose[0]), float(robot_pose[1])
+
+
+# Robot type -> fn(ax, scene, robot_pose, **style) drawing the robot at one trajectory "robot" entry.
+ROBOT_DRAWERS: dict[str, Callable[..., object]] = {"krex": draw_car_footprint}
+
+# Robot type -> fn(scene, robot_pose) -> (x, y): the point whose path over the trajectory is drawn.
+ROBOT_PATH_POINT: dict[str, Callable[[Scene, Sequence[float]], tuple[float, float]]] = {"krex": _car_path_point}
+
+
+def _lookup(table: dict, table_name: str, scene: Scene):
+    try:
+        return table[scene.robot.type]
+    except KeyError:
+        raise ValueError(f"rearrange.viz.{table_name} has no entry for robot type {scene.robot.type!r} "
+                         f"(known: {', '.join(sorted(table))})") from None
+
+
+# --- scene pieces -----------------------------------------------------------------------------------
+
+
+def _body_patch(body: RigidBody, pose: Sequence[float], **kw):
+    """A patch for a box or cylinder footprint at `pose` (x, y, yaw)."""
+    x, y = float(pose[0]), float(pose[1])
+    if body.shape == "cylinder":
+        return Circle((x, y), body.size[0], **kw)
+    return Polygon(_box_corners(x, y, float(pose[2]), body.size[0], body.size[1]), closed=True, **kw)
+
+
+def _draw_static(ax: Axes, scene: Scene) -> None:
+    """Bounds, obstacles, the goal disk and every movable object's start pose (dashed outline)."""
+    (x0, x1), (y0, y1) = scene.bounds.x, scene.bounds.y
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="black", linewidth=1.2, zorder=1))
+    for obs in scene.obstacles:
+        ax.add_patch(_body_patch(obs, obs.pose, facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_COLOR, zorder=2))
+    g = scene.goal
+    ax.add_patch(Circle(g.center, g.radius, facecolor=GOAL_COLOR, alpha=0.2, edgecolor="none", zorder=1.5))
+    ax.add_patch(Circle(g.center, g.radius, fill=False, edgecolor=GOAL_COLOR, linewidth=1.2, zorder=1.6))
+    for obj in scene.objects:
+        ax.add_patch(_body_patch(obj, obj.pose, fill=False, edgecolor=_object_color(scene, obj.name),
+                                 linewidth=1.0, linestyle=(0, (3, 2)), zorder=3))
+    pad = 0.03 * max(x1 - x0, y1 - y0)
+    ax.set_xlim(x0 - pad, x1 + pad)
+    ax.set_ylim(y0 - pad, y1 + pad)
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=7, length=2)
+
+
+def _object_color(scene: Scene, name: str) -> str:
+    return TARGET_COLOR if name == scene.goal.object else OTHER_OBJECT_COLOR
+
+
+def _draw_objects_at(ax: Axes, scene: Scene, poses: dict) -> None:
+    """Every movable object filled at its pose in `poses` (its start pose if absent)."""
+    for obj in scene.objects:
+        pose = poses.get(obj.name, obj.pose)
+        color = _object_color(scene, obj.name)
+        ax.add_patch(_body_patch(obj, pose, facecolor=color, edgecolor="black", linewidth=0.6, alpha=0.9, zorder=4))
+
+
+def _sample_type(path: dict, sample: dict) -> str | None:
+    """The action type ("random" / "transit" / "push") of a trajectory sample, or None."""
+    actions = path.get("actions") or []
+    idx = sample.get("action")
+    if isinstance(idx, int) and not isinstance(idx, bool) and 0 <= idx < len(actions):
+        return actions[idx].get("type")
+    return None
+
+
+def _draw_robot_path(ax: Axes, scene: Scene, path: dict, upto: int | None = None) -> None:
+    """The robot's path over samples [0, upto], segment by segment coloured by action type.
+
+    Each segment takes the action of the sample it ends at; consecutive segments of one style are drawn
+    as one polyline so dashes stay continuous.
+    """
+    traj = path.get("trajectory") or []
+    if upto is not None:
+        traj = traj[: upto + 1]
+    if len(traj) < 2:
+        return
+    point = _lookup(ROBOT_PATH_POINT, "ROBOT_PATH_POINT", scene)
+    pts = [point(scene, s["robot"]) for s in traj]
+    styles = [_STYLE_BY_TYPE.get(_sample_type(path, s), _UNKNOWN_STYLE) for s in traj]
+    start = 0  # index of the first point of the current run
+    for i in range(1, len(traj)):
+        last = i == len(traj) - 1
+        if last or styles[i + 1] is not styles[i]:
+            run = pts[start: i + 1]
+            st = styles[i]
+            ax.plot([p[0] for p in run], [p[1] for p in run], color=st["color"], linestyle=st["linestyle"],
+                    linewidth=1.8, zorder=6, solid_capstyle="round", dash_capstyle="butt")
+            start = i
+
+
+def _legend(ax: Axes) -> None:
+    handles = [
+        Line2D([], [], color=RANDOM_COLOR, linestyle=(0, (4, 2.5)), linewidth=1.8, label="random action"),
+        Line2D([], [], color=PRIMITIVE_COLOR, linestyle="-", linewidth=1.8, label="object-centric primitive"),
+        Patch(facecolor=(0.10, 0.60, 0.31, 0.25), edgecolor=GOAL_COLOR, label="goal"),
+    ]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=3, frameon=False,
+              fontsize=7.5, handlelength=2.6, columnspacing=1.4)
+
+
+def _title(scene: Scene, path: dict) -> str:
+    name = (path.get("scene") or {}).get("name") or scene.name
+    planner = (path.get("planner") or {}).get("name", "?")
+    plan_time = (path.get("stats") or {}).get("plan_time")
+    outcome = "solved" if path.get("solved") else "not solved"
+    if isinstance(plan_time, (int, float)):
+        outcome += f" in {plan_time:.2f} s" if path.get("solved") else f" after {plan_time:.2f} s"
+    return f"{name}\nplanner: {planner} \u00b7 {outcome}"
+
+
+def _even_indices(n: int, k: int) -> list[int]:
+    """At most k evenly spaced indices in [0, n-1], the last always included (the first too if k > 1)."""
+    if n <= 0:
+        return []
+    k = max(1, min(n, int(k)))
+    if k == 1:
+        return [n - 1]
+    return sorted({round(j * (n - 1) / (k - 1)) for j in range(k)})
+
+
+# --- public API -------------------------------------------------------------------------------------
+
+
+def draw_path(scene: Scene, path: dict, ax: Axes | None = None) -> Axes:
+    """Draw the scene and the planned path top-down onto `ax` (a new figure if None); return the axes.
+
+    Shows the bounds, obstacles (black), the goal disk, each movable object at its start pose (dashed
+    outline) and end pose (filled; the goal's object green), the robot's path coloured by action type
+    and the robot at a few evenly spaced instants, plus a legend and a title.
+    """
+    if ax is None:
+        _, ax = plt.subplots(figsize=_figsize(scene), layout="constrained")
+    drawer = _lookup(ROBOT_DRAWERS, "ROBOT_DRAWERS", scene)
+    _draw_static(ax, scene)
+    traj = path.get("trajectory") or []
+    _draw_objects_at(ax, scene, dict(traj[-1].get("objects") or {}) if traj else {})
+    _draw_robot_path(ax, scene, path)
+    idx = _even_indices(len(traj), N_FOOTPRINTS)
+    for i in idx:
+        ends = i in (idx[0], idx[-1])
+        drawer(ax, scene, traj[i]["robot"], edgecolor=ROBOT_COLOR if ends else "#777777",
+               linewidth=1.1 if ends else 0.7, zorder=5)
+    if not traj:  # no trajectory: still show where the robot starts
+        drawer(ax, scene, scene.robot.pose, edgecolor=ROBOT_COLOR, linewidth=1.1, zorder=5)
+    _legend(ax)
+    ax.set_title(_title(scene, path), fontsize=9)
+    return ax
+
+
+def _figsize(scene: Scene, width: float = 6.0) -> tuple[float, float]:
+    (x0, x1), (y0, y1) = scene.bounds.x, scene.bounds.y
+    aspect = (y1 - y0) / max(x1 - x0, 1e-9)
+    return width, min(max(width * aspect, 2.5), 9.0) + 1.0  # +1 in for title and legend
+
+
+def _atomic_write(out_path: str | os.PathLike, write: Callable[[str], None]) -> None:
+    """Call write(tmp) on a temporary file beside out_path (same suffix), then rename it into place."""
+    out = Path(out_path)
+    # a fresh name rather than mkstemp, so the file gets the usual umask permissions, not 0600
+    tmp = out.with_name(f".{out.name}.{secrets.token_hex(4)}.tmp{out.suffix}")
+    try:
+        write(str(tmp))
+        os.replace(tmp, out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def render_png(scene: Scene, path: dict, out_path: str | os.PathLike) -> None:
+    """Write the `draw_path` picture as a PNG (dpi 120)."""
+    fig, ax = plt.subplots(figsize=_figsize(scene), layout="constrained")
+    try:
+        draw_path(scene, path, ax=ax)
+        _atomic_write(out_path, lambda tmp: fig.savefig(tmp, format="png", dpi=PNG_DPI))
+    finally:
+        plt.close(fig)
+
+
+class _CanvasPillowWriter(animation.PillowWriter):
+    """A PillowWriter that takes each frame from the already drawn Agg canvas.
+
+    The stock `grab_frame` redraws the whole figure (axes, ticks, title, legend) for every frame; here the
+    caller blits only the moving artists onto a saved background, several times faster.
+    """
+
+    def setup(self, fig, outfile, dpi=None):
+        super().setup(fig, outfile, dpi=dpi)
+        self.images: list[Image.Image] = []
+
+    def grab_frame(self, **savefig_kwargs):
+        canvas = self.fig.canvas
+        width, height = canvas.get_width_height(physical=True)
+        rgba = Image.frombuffer("RGBA", (width, height), bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
+        self.images.append(rgba.convert("RGB"))
+
+    def finish(self):
+        if not self.images:
+            raise RuntimeError("no frames were drawn")
+        self.images[0].save(self.outfile, format="GIF", save_all=True, append_images=self.images[1:],
+                            duration=int(1000 / self.fps), loop=0)
+
+
+def render_gif(scene: Scene, path: dict, out_path: str | os.PathLike, fps: int = 10, max_frames: int = 150) -> None:
+    """Write an animated GIF: the static scene, the path so far, and the robot and objects at each frame's time.
+
+    The trajectory is subsampled evenly to at most `max_frames` frames (first and last kept).
+    """
+    drawer = _lookup(ROBOT_DRAWERS, "ROBOT_DRAWERS", scene)
+    _lookup(ROBOT_PATH_POINT, "ROBOT_PATH_POINT", scene)
+    traj = path.get("trajectory") or []
+    frames = _even_indices(len(traj), max_frames) or [None]  # None: no trajectory, show the start
+    fig, ax = plt.subplots(figsize=_figsize(scene, width=5.0), dpi=GIF_DPI, layout="constrained")
+    try:
+        _draw_static(ax, scene)
+        _legend(ax)
+        ax.set_title(_title(scene, path), fontsize=9)
+        clock = ax.text(0.01, 0.99, "t = 0.0 s  \u00b7  transit", transform=ax.transAxes, ha="left", va="top",
+                        fontsize=7.5, zorder=10,
+                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1.5})
+        fig.canvas.draw()  # lay out once, then freeze: no layout engine means no extra draw per frame
+        with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+            fig.set_layout_engine(None)
+        clock.set_animated(True)  # animated artists are left out of full draws: drawn per frame below
+        static = set(ax.get_children())
+        fig.canvas.draw()
+        background = fig.canvas.copy_from_bbox(fig.bbox)
+
+        def draw_frame(i: int | None) -> None:
+            for artist in set(ax.get_children()) - static:  # drop the previous frame's moving artists
+                artist.remove()
+            fig.canvas.restore_region(background)
+            if i is None:
+                _draw_objects_at(ax, scene, {})
+                drawer(ax, scene, scene.robot.pose, edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0,
+                       zorder=7)
+                clock.set_text("no trajectory")
+            else:
+                sample = traj[i]
+                _draw_robot_path(ax, scene, path, upto=i)
+                _draw_objects_at(ax, scene, dict(sample.get("objects") or {}))
+                drawer(ax, scene, sample["robot"], edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0,
+                       zorder=7)
+                kind = _sample_type(path, sample) or "?"
+                if kind == "push":
+                    kind += f" {path['actions'][sample['action']].get('object', '')}".rstrip()
+                clock.set_text(f"t = {float(sample.get('t', 0.0)):.1f} s  \u00b7  {kind}")
+            moving = (set(ax.get_children()) - static) | {clock}
+            for artist in sorted(moving, key=lambda a: a.get_zorder()):
+                ax.draw_artist(artist)
+
+        def write(tmp: str) -> None:
+            writer = _CanvasPillowWriter(fps=fps)
+            writer.setup(fig, tmp, dpi=GIF_DPI)
+            for i in frames:
+                draw_frame(i)
+                writer.grab_frame()
+            writer.finish()
+
+        _atomic_write(out_path, write)
+    finally:
+        plt.close(fig)
+
+
+def render(scene: Scene, path: dict, out_path: str | os.PathLike) -> None:
+    """Write the picture (.png) or animation (.gif) of `path`, chosen by out_path's suffix."""
+    suffix = Path(out_path).suffix.lower()
+    if suffix == ".png":
+        render_png(scene, path, out_path)
+    elif suffix == ".gif":
+        render_gif(scene, path, out_path)
+    else:
+        raise ValueError(f"{out_path}: output must end in .png or .gif")

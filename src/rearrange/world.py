@@ -1,0 +1,313 @@
+"""MuJoCo physics for one scene: model building, batched roll-outs and validity.
+
+This is the only module that imports `mujoco`. The planner's state is a configuration vector (the robot's
+joints followed by x, y, yaw of every object), which is exactly the model's `qpos`: every object body sits
+at the origin with planar joints, so a slide joint's value is the absolute coordinate.
+
+A candidate is an open-loop array of per-step controls. `World.simulate` rolls a batch of candidates of
+different lengths out through one reusable `mujoco.rollout.Rollout`, in chunks, so a short candidate does
+not pay for the longest one and an invalid candidate stops at its chunk. Each surviving candidate then
+settles with the robot held still, and its end configuration is stored with velocities zero.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from rearrange.robots import Robot, start_configuration
+from rearrange.scene import Scene
+
+__all__ = ["PhysicsOptions", "Rollouts", "World", "INVALID_REASONS"]
+
+# Why a candidate stopped early; index 0 means it ran to its end.
+INVALID_REASONS = ("ok", "obstacle", "bounds", "penetration", "unstable", "robot")
+
+
+@dataclass(frozen=True)
+class PhysicsOptions:
+    """Simulation settings (see the physics notes in the README for how they were measured)."""
+
+    timestep: float = 0.01
+    settle_time: float = 0.15  # robot held still after each candidate so objects come to rest
+    chunk_steps: int = 200  # roll-out granularity: candidates that end or fail stop costing steps
+    max_penetration: float = 0.02  # m; deeper contact is physically infeasible
+    nthread: int = 2
+    solver_iterations: int = 20
+    ls_iterations: int = 10
+
+    @property
+    def settle_steps(self) -> int:
+        return max(1, round(self.settle_time / self.timestep))
+
+
+@dataclass
+class Rollouts:
+    """Outcome of one batch. Entry i belongs to the i-th candidate.
+
+    `valid_steps[i]` is the number of steps before the first invalid one (the candidate is truncated
+    there); 0 means invalid from its first step. `ok[i]` is False for discarded candidates (invalid at
+    once, or unstable while settling). `end[i]` is the settled end configuration (velocities zero) and
+    `qpos[i]` the configuration after every valid step (shape (valid_steps[i], nq)), then the settle.
+    """
+
+    valid_steps: np.ndarray
+    reason: np.ndarray
+    ok: np.ndarray
+    end: np.ndarray
+    qpos: list[np.ndarray]
+    steps_simulated: int
+    physics_seconds: float
+
+
+class World:
+    """One scene's MuJoCo model and a pool of roll-out threads. Use as a context manager (or close())."""
+
+    reason_names = INVALID_REASONS
+
+    def __init__(self, scene: Scene, robot: Robot, options: PhysicsOptions | None = None):
+        self.scene = scene
+        self.robot = robot
+        self.options = options or PhysicsOptions()
+        self.xml = build_mjcf(scene, robot, self.options)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.nq = self.model.nq
+        self.nu = self.model.nu
+        self.n_objects = len(scene.objects)
+        self.robot_dof = robot.dof
+        assert self.nq == self.robot_dof + 3 * self.n_objects, "model layout differs from the state layout"
+        self._datas = [mujoco.MjData(self.model) for _ in range(max(1, self.options.nthread))]
+        self._pool = mujoco.rollout.Rollout(nthread=self.options.nthread)
+        self._nstate = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
+        self._template = np.zeros(self._nstate)
+        mujoco.mj_getState(self.model, self._datas[0], self._template, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
+        # FULLPHYSICS layout: time, qpos, qvel, act, ...; we rely on qpos following time.
+        self._qpos_slice = slice(1, 1 + self.nq)
+        self._qvel_slice = slice(1 + self.nq, 1 + self.nq + self.model.nv)
+        self._hit_adr = self.model.sensor("robot_obstacle").adr[0]
+        self._pen_adr = self.model.sensor("min_distance").adr[0]
+        self._object_shapes = _object_half_extent_table(scene)
+        self._bounds = np.array([scene.bounds.x[0], scene.bounds.x[1], scene.bounds.y[0], scene.bounds.y[1]])
+
+    # -- lifetime ------------------------------------------------------------------------------------
+    def close(self) -> None:
+        """Stop the roll-out threads."""
+        self._pool.close()
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- state ---------------------------------------------------------------------------------------
+    def start_config(self) -> np.ndarray:
+        """The scene's start configuration: robot joints, then x, y, yaw of every object."""
+        return start_configuration(self.scene, self.robot)
+
+    def object_poses(self, config: np.ndarray) -> np.ndarray:
+        """View of the objects' (x, y, yaw) rows of one or many configurations."""
+        return config[..., self.robot_dof :].reshape(*config.shape[:-1], self.n_objects, 3)
+
+    def _full_states(self, configs: np.ndarray) -> np.ndarray:
+        states = np.tile(self._template, (len(configs), 1))
+        states[:, 0] = 0.0
+        states[:, self._qpos_slice] = configs
+        states[:, self._qvel_slice] = 0.0
+        return states
+
+    # -- roll-out ------------------------------------------------------------------------------------
+    def simulate(self, starts: np.ndarray, controls: list[np.ndarray]) -> Rollouts:
+        """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`.
+
+        Every step of every candidate is checked for validity; a candidate ends at its first invalid step,
+        then settles with the robot held where it stands. Chunks of `chunk_steps` are rolled out in one
+        batch each, continuing only the candidates that are still running.
+        """
+        opts = self.options
+        batch = len(controls)
+        starts = np.atleast_2d(np.asarray(starts, float))
+        if len(starts) == 1 and batch > 1:
+            starts = np.repeat(starts, batch, axis=0)
+        lengths = np.array([len(c) for c in controls], dtype=int)
+        valid_steps = lengths.copy()
+        reason = np.zeros(batch, dtype=int)
+        states = self._full_states(starts)
+        last_valid = states.copy()
+        pieces: list[list[np.ndarray]] = [[] for _ in range(batch)]
+        physics_seconds = 0.0
+        steps_simulated = 0
+
+        active = np.flatnonzero(lengths > 0)
+        offset = 0
+        while len(active):
+            n = int(min(opts.chunk_steps, lengths[active].max() - offset))
+            ctrl = np.empty((len(active), n, self.nu))
+            for j, i in enumerate(active):
+                part = controls[i][offset : offset + n]
+                ctrl[j, : len(part)] = part
+                if len(part) < n:  # past its end: keep the last command (those steps are ignored)
+                    ctrl[j, len(part) :] = part[-1] if len(part) else controls[i][-1]
+            t0 = time.perf_counter()
+            out_state, out_sensor = self._pool.rollout(
+                self.model, self._datas, states[active], ctrl, initial_warmstart=np.zeros((len(active), self.model.nv))
+            )
+            physics_seconds += time.perf_counter() - t0
+            steps_simulated += len(active) * n
+            bad = self._invalid_reason(states[active], out_state, out_sensor)
+            still = []
+            for j, i in enumerate(active):
+                end_here = min(lengths[i] - offset, n)
+                fails = np.flatnonzero(bad[j, :end_here])
+                stop = end_here if len(fails) == 0 else fails[0]
+                if stop > 0:
+                    pieces[i].append(out_state[j, :stop, self._qpos_slice].copy())
+                    last_valid[i] = out_state[j, stop - 1]
+                if len(fails):
+                    valid_steps[i] = offset + stop
+                    reason[i] = bad[j, stop]
+                elif offset + end_here < lengths[i]:
+                    states[i] = out_state[j, n - 1]
+                    still.append(i)
+            active = np.array(still, dtype=int)
+            offset += n
+
+        ok = valid_steps > 0
+        end = np.array(starts, copy=True)
+        qpos = [np.concatenate(p) if p else np.empty((0, self.nq)) for p in pieces]
+        survivors = np.flatnonzero(ok)
+        if len(survivors):
+            settle = self.options.settle_steps
+            settle_from = last_valid[survivors]
+            hold = np.stack(
+                [self.robot.hold_control(s[self._qpos_slice][: self.robot_dof]) for s in settle_from]
+            )
+            ctrl = np.repeat(hold[:, None, :], settle, axis=1)
+            t0 = time.perf_counter()
+            out_state, out_sensor = self._pool.rollout(
+                self.model, self._datas, settle_from, ctrl, initial_warmstart=np.zeros((len(survivors), self.model.nv))
+            )
+            physics_seconds += time.perf_counter() - t0
+            steps_simulated += len(survivors) * settle
+            bad = self._invalid_reason(settle_from, out_state, out_sensor)
+            for j, i in enumerate(survivors):
+                fails = np.flatnonzero(bad[j])
+                if len(fails):  # the world did not come to rest validly: discard the candidate
+                    ok[i] = False
+                    reason[i] = bad[j, fails[0]]
+                    continue
+                end[i] = out_state[j, -1, self._qpos_slice]
+                qpos[i] = np.concatenate([qpos[i], out_state[j, :, self._qpos_slice]])
+        return Rollouts(valid_steps, reason, ok, end, qpos, steps_simulated, physics_seconds)
+
+    def _invalid_reason(self, initial: np.ndarray, states: np.ndarray, sensors: np.ndarray) -> np.ndarray:
+        """Per step, 0 if valid, else an index into INVALID_REASONS."""
+        dt = self.options.timestep
+        times = np.concatenate([initial[:, None, 0], states[:, :, 0]], axis=1)
+        qpos = states[:, :, self._qpos_slice]
+        # rollout freezes the state once MuJoCo raises a warning (e.g. unstable accelerations):
+        # time stops advancing, so a short time step marks every step from there on.
+        unstable = (np.diff(times, axis=1) < 0.5 * dt) | ~np.isfinite(qpos).all(axis=2)
+        penetration = sensors[:, :, self._pen_adr] < -self.options.max_penetration
+        obstacle = sensors[:, :, self._hit_adr] > 0
+        objects = qpos[:, :, self.robot_dof :].reshape(*qpos.shape[:2], self.n_objects, 3)
+        out = ~self._objects_in_bounds(objects) | ~self.robot.in_bounds(self.scene, qpos[:, :, : self.robot_dof])
+        robot_bad = ~self.robot.config_valid(qpos[:, :, : self.robot_dof])
+        reason = np.zeros(qpos.shape[:2], dtype=int)
+        # later assignments win: the most fundamental reason is reported
+        reason[robot_bad] = 5
+        reason[penetration] = 3
+        reason[out] = 2
+        reason[obstacle] = 1
+        reason[unstable] = 4
+        return reason
+
+    def _objects_in_bounds(self, objects: np.ndarray) -> np.ndarray:
+        if self.n_objects == 0:
+            return np.ones(objects.shape[:2], dtype=bool)
+        hx, hy = object_half_extents(self._object_shapes, objects[..., 2])
+        x, y = objects[..., 0], objects[..., 1]
+        b = self._bounds
+        inside = (x - hx >= b[0]) & (x + hx <= b[1]) & (y - hy >= b[2]) & (y + hy <= b[3])
+        return inside.all(axis=-1)
+
+
+def _object_half_extent_table(scene: Scene) -> np.ndarray:
+    """Rows (half_length, half_width, is_cylinder) per object, for vectorised footprint extents."""
+    rows = []
+    for o in scene.objects:
+        if o.shape == "cylinder":
+            rows.append((o.size[0], o.size[0], 1.0))
+        else:
+            rows.append((o.size[0] / 2, o.size[1] / 2, 0.0))
+    return np.array(rows, float).reshape(-1, 3)
+
+
+def object_half_extents(table: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned half extents of rectangles (or circles) at the given yaws (broadcast over objects)."""
+    c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
+    hl, hw, cyl = table[:, 0], table[:, 1], table[:, 2] > 0
+    hx = np.where(cyl, hl, c * hl + s * hw)
+    hy = np.where(cyl, hl, s * hl + c * hw)
+    return hx, hy
+
+
+# -- model building ----------------------------------------------------------------------------------
+
+def _geom(shape: str, size: tuple[float, ...], half_height: float, **attrs: str) -> str:
+    extra = " ".join(f'{k}="{v}"' for k, v in attrs.items())
+    if shape == "cylinder":
+        return f'<geom type="cylinder" size="{size[0]!r} {half_height!r}" {extra}/>'
+    return f'<geom type="box" size="{size[0] / 2!r} {size[1] / 2!r} {half_height!r}" {extra}/>'
+
+
+def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
+    """The scene's MJCF: the robot's fragment, planar objects, static obstacles in one body, sensors."""
+    z0 = robot.surface_height
+    hh = robot.object_half_height
+    # All static obstacles are geoms of one jointless body, so one contact sensor between the robot's
+    # subtree and that body reports any robot-obstacle contact inside the batched roll-out.
+    obstacles = "\n".join(
+        "      " + _geom(o.shape, o.size, hh, name=f"obstacle_{i}", pos=f"{o.pose[0]!r} {o.pose[1]!r} {z0 + hh!r}",
+                         euler=f"0 0 {o.pose[2]!r}", rgba="0.1 0.1 0.1 1")
+        for i, o in enumerate(scene.obstacles)
+    )
+    objects = []
+    for i, o in enumerate(scene.objects):
+        # Quasistatic objects: damping and dry friction scaled with mass, so a pushed object stops
+        # within a few millimetres of the robot stopping (the physics notes measured this at 10 kg).
+        damp, loss = 50.0 * o.mass, 5.0 * o.mass
+        objects.append(
+            f'    <body name="object_{i}" pos="0 0 {z0 + hh!r}">\n'
+            f'      <joint name="object_{i}_x" type="slide" axis="1 0 0" damping="{damp!r}" frictionloss="{loss!r}"/>\n'
+            f'      <joint name="object_{i}_y" type="slide" axis="0 1 0" damping="{damp!r}" frictionloss="{loss!r}"/>\n'
+            f'      <joint name="object_{i}_yaw" type="hinge" axis="0 0 1" damping="{2.0 * o.mass!r}" '
+            f'frictionloss="{1.0 * o.mass!r}"/>\n'
+            f'      {_geom(o.shape, o.size, hh, name=f"object_{i}", mass=repr(o.mass), rgba="0.2 0.6 0.9 1")}\n'
+            f"    </body>"
+        )
+    return f"""<mujoco model="{scene.name}">
+  <compiler angle="radian"/>
+  <option timestep="{options.timestep!r}" integrator="implicitfast" iterations="{options.solver_iterations}"
+          ls_iterations="{options.ls_iterations}"/>
+  <worldbody>
+{robot.mjcf_body(scene)}
+    <body name="obstacles">
+{obstacles}
+{robot.mjcf_obstacle_geoms(scene)}
+    </body>
+{chr(10).join(objects)}
+  </worldbody>
+  <actuator>
+{robot.mjcf_actuators(scene)}
+  </actuator>
+  <sensor>
+    <contact name="robot_obstacle" subtree1="{robot.root_body}" body2="obstacles" data="found"/>
+    <contact name="min_distance" data="dist" reduce="mindist" num="1"/>
+  </sensor>
+</mujoco>
+"""
