@@ -23,7 +23,7 @@ import numpy as np
 from rearrange.planner import Edge
 from rearrange.robots import Action, Robot, make_robot
 from rearrange.scene import Scene
-from rearrange.world import PhysicsOptions, World
+from rearrange.world import PhysicsOptions, World, physics_for
 
 __all__ = ["PathFormatError", "Replay", "TRAJECTORY_RATE", "edges_from_document", "path_document",
            "read_path", "replay", "write_path"]
@@ -52,7 +52,7 @@ class Replay:
 
 def replay(scene: Scene, start: np.ndarray, edges: list[list[Action]], physics: PhysicsOptions | None = None) -> Replay:
     """Re-simulate `edges` from `start` in a fresh World; valid only if no step is invalid."""
-    physics = physics or PhysicsOptions()
+    physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     configs = [np.asarray(start, float)[None]]
     owner = [np.array([0])]
@@ -113,7 +113,7 @@ def _pose_json(robot: Robot, config: np.ndarray, scene: Scene) -> tuple[list[flo
 def path_document(scene: Scene, planner: dict, stats: dict, solved: bool, edges: list[Edge],
                   result: Replay | None) -> dict:
     """The JSON document of a planning run (edges and replay may be empty when unsolved)."""
-    robot = make_robot(scene, result.timestep if result else PhysicsOptions().timestep)
+    robot = make_robot(scene, result.timestep if result else physics_for(scene).timestep)
     dt = robot.timestep
     actions = []
     trajectory = []
@@ -193,7 +193,7 @@ def read_path(path: str | Path) -> dict:
 def edges_from_document(doc: dict, scene: Scene, source: str = "path") -> list[list[Action]]:
     """The edges (action sequences) of a path document, checked against `scene`."""
     names = set(scene.object_names())
-    robot = make_robot(scene, PhysicsOptions().timestep)
+    robot = make_robot(scene, physics_for(scene).timestep)
     edges: list[list[Action]] = []
     for i, a in enumerate(doc["actions"]):
         where = f"{source}: actions[{i}]"

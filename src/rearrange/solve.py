@@ -16,7 +16,7 @@ from rearrange.path import Replay, path_document, replay
 from rearrange.planner import PlannerOptions, PlanResult, Progress, plan_with
 from rearrange.robots import make_robot
 from rearrange.scene import Scene
-from rearrange.world import PhysicsOptions, World
+from rearrange.world import PhysicsOptions, World, physics_for
 
 __all__ = ["Solution", "solve"]
 
@@ -39,7 +39,7 @@ def solve(
     should_stop: Callable[[], bool] | None = None,
 ) -> Solution:
     """Plan `scene` with `options`, verify a found path by replay, and build the path document."""
-    physics = physics or PhysicsOptions()
+    physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
         start = world.start_config()

@@ -19,10 +19,10 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from rearrange.robots import Robot, start_configuration
+from rearrange.robots import DEFAULT_TIMESTEP, Robot, start_configuration
 from rearrange.scene import Scene
 
-__all__ = ["PhysicsOptions", "Rollouts", "World", "INVALID_REASONS"]
+__all__ = ["physics_for", "PhysicsOptions", "Rollouts", "World", "INVALID_REASONS"]
 
 # Why a candidate stopped early; index 0 means it ran to its end.
 INVALID_REASONS = ("ok", "obstacle", "bounds", "penetration", "unstable", "robot")
@@ -35,6 +35,7 @@ class PhysicsOptions:
     timestep: float = 0.01
     settle_time: float = 0.15  # robot held still after each candidate so objects come to rest
     chunk_steps: int = 200  # roll-out granularity: candidates that end or fail stop costing steps
+    backoff_time: float = 0.05  # a truncated candidate ends this long before its first invalid step
     max_penetration: float = 0.02  # m; deeper contact is physically infeasible
     nthread: int = 2
     solver_iterations: int = 20
@@ -44,13 +45,22 @@ class PhysicsOptions:
     def settle_steps(self) -> int:
         return max(1, round(self.settle_time / self.timestep))
 
+    @property
+    def backoff_steps(self) -> int:
+        return min(self.chunk_steps, max(0, round(self.backoff_time / self.timestep)))
+
+
+def physics_for(scene: Scene) -> PhysicsOptions:
+    """Default physics settings for the scene's robot (its measured time step)."""
+    return PhysicsOptions(timestep=DEFAULT_TIMESTEP.get(scene.robot.type, PhysicsOptions.timestep))
+
 
 @dataclass
 class Rollouts:
     """Outcome of one batch. Entry i belongs to the i-th candidate.
 
-    `valid_steps[i]` is the number of steps before the first invalid one (the candidate is truncated
-    there); 0 means invalid from its first step. `ok[i]` is False for discarded candidates (invalid at
+    `valid_steps[i]` is how many steps the candidate keeps: all of them, or, when a step is invalid, those
+    up to `backoff_time` before the first invalid one; 0 means it is discarded. `ok[i]` is False for discarded candidates (invalid at
     once, or unstable while settling). `end[i]` is the settled end configuration (velocities zero) and
     `qpos[i]` the configuration after every valid step (shape (valid_steps[i], nq)), then the settle.
     """
@@ -143,6 +153,8 @@ class World:
         steps_simulated = 0
 
         active = np.flatnonzero(lengths > 0)
+        previous_chunk: dict[int, np.ndarray] = {}
+        backoff = opts.backoff_steps
         offset = 0
         while len(active):
             n = int(min(opts.chunk_steps, lengths[active].max() - offset))
@@ -151,7 +163,7 @@ class World:
                 part = controls[i][offset : offset + n]
                 ctrl[j, : len(part)] = part
                 if len(part) < n:  # past its end: keep the last command (those steps are ignored)
-                    ctrl[j, len(part) :] = part[-1] if len(part) else controls[i][-1]
+                    ctrl[j, len(part) :] = part[-1]
             t0 = time.perf_counter()
             out_state, out_sensor = self._pool.rollout(
                 self.model, self._datas, states[active], ctrl, initial_warmstart=np.zeros((len(active), self.model.nv))
@@ -163,22 +175,30 @@ class World:
             for j, i in enumerate(active):
                 end_here = min(lengths[i] - offset, n)
                 fails = np.flatnonzero(bad[j, :end_here])
-                stop = end_here if len(fails) == 0 else fails[0]
-                if stop > 0:
-                    pieces[i].append(out_state[j, :stop, self._qpos_slice].copy())
-                    last_valid[i] = out_state[j, stop - 1]
                 if len(fails):
-                    valid_steps[i] = offset + stop
-                    reason[i] = bad[j, stop]
-                elif offset + end_here < lengths[i]:
+                    # Truncate a little before the first invalid step, so the robot has room to stop
+                    # while settling without touching what it was about to hit.
+                    keep = max(0, offset + int(fails[0]) - backoff)
+                    valid_steps[i], reason[i] = keep, bad[j, fails[0]]
+                    pieces[i].append(out_state[j, : fails[0], self._qpos_slice])
+                    if keep > offset:
+                        last_valid[i] = out_state[j, keep - offset - 1]
+                    elif keep > 0:  # inside the previous chunk (backoff <= chunk length)
+                        prev = previous_chunk[i]
+                        last_valid[i] = prev[keep - 1 - (offset - len(prev))]
+                    continue
+                pieces[i].append(out_state[j, :end_here, self._qpos_slice])
+                last_valid[i] = out_state[j, end_here - 1]
+                if offset + end_here < lengths[i]:
                     states[i] = out_state[j, n - 1]
+                    previous_chunk[i] = out_state[j]
                     still.append(i)
             active = np.array(still, dtype=int)
             offset += n
 
         ok = valid_steps > 0
         end = np.array(starts, copy=True)
-        qpos = [np.concatenate(p) if p else np.empty((0, self.nq)) for p in pieces]
+        qpos = [np.concatenate(p)[:v] if p else np.empty((0, self.nq)) for p, v in zip(pieces, valid_steps)]
         survivors = np.flatnonzero(ok)
         if len(survivors):
             settle = self.options.settle_steps

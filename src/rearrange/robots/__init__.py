@@ -14,7 +14,7 @@ import numpy as np
 
 from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
 
-__all__ = ["Action", "PrimitiveNoise", "Robot", "make_robot", "start_configuration", "support_distance", "ROBOT_TYPES"]
+__all__ = ["DEFAULT_TIMESTEP", "Action", "PrimitiveNoise", "Robot", "make_robot", "start_configuration", "support_distance", "ROBOT_TYPES"]
 
 
 @dataclass(frozen=True)
@@ -92,6 +92,10 @@ def support_distance(body: RigidBody, yaw: float, direction: np.ndarray) -> floa
     along = abs(direction[0] * c + direction[1] * s)
     across = abs(-direction[0] * s + direction[1] * c)
     return float(along * body.size[0] / 2 + across * body.size[1] / 2)
+
+
+# Physics time step per robot type (the physics notes: 0.01 s for the car, 0.005 s for the arm).
+DEFAULT_TIMESTEP = {"krex": 0.01, "herb": 0.005}
 
 
 def make_robot(scene: Scene, timestep: float) -> Robot:

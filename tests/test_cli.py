@@ -1,0 +1,132 @@
+"""The command line: exit codes, one-line errors, files written only when complete."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from rearrange.cli import main
+
+BAD_SCENE = """
+name = "bad"
+[world]
+bounds = { x = [0.0, 15.0], y = [0.0, 10.0] }
+[robot]
+type = "krex"
+pose = [2.0, 5.0, 0.0]
+[[objects]]
+name = "box"
+shape = "box"
+size = [0.5, -1.0]
+pose = [6.0, 5.0, 0.0]
+[goal]
+object = "box"
+center = [12.0, 5.0]
+radius = 0.5
+"""
+
+
+def run(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse errors exit directly
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_plan_replay_render_round_trip(tmp_path, capsys):
+    path = tmp_path / "p.json"
+    code, out, _ = run(capsys, "plan", "krex-easy-1", "--seed", "0", "--out", str(path),
+                       "--render", str(tmp_path / "p.png"))
+    assert code == 0 and "solved" in out
+    doc = json.loads(path.read_text())
+    assert doc["solved"] is True
+    assert {"solved", "scene", "planner", "stats", "actions", "trajectory"} <= doc.keys()
+    assert doc["scene"]["name"] == "krex-easy-1" and len(doc["scene"]["sha256"]) == 64
+    assert doc["planner"]["name"] == "hybrid" and doc["planner"]["seed"] == 0
+    assert all(a["type"] in ("random", "transit", "push") for a in doc["actions"])
+    times = [s["t"] for s in doc["trajectory"]]
+    assert max(b - a for a, b in zip(times, times[1:])) <= 0.1 + 1e-9  # at least 10 Hz
+    assert (tmp_path / "p.png").stat().st_size > 1000
+    assert run(capsys, "replay", str(path))[0] == 0
+    assert run(capsys, "render", str(path), str(tmp_path / "p.gif"))[0] == 0
+
+
+def test_unsolved_plan_exits_1_and_still_writes_the_json(tmp_path, capsys):
+    path = tmp_path / "p.json"
+    code, _, _ = run(capsys, "plan", "krex-easy-3", "--planner", "robot-centric", "--max-iterations", "2",
+                     "--out", str(path))
+    assert code == 1
+    doc = json.loads(path.read_text())
+    assert doc["solved"] is False and doc["stats"]["iterations"] == 2
+
+
+def test_bad_scene_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(BAD_SCENE)
+    out = tmp_path / "p.json"
+    code, _, err = run(capsys, "plan", str(scene), "--out", str(out))
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1
+    assert "scene.toml: objects[0].size" in err
+    assert not out.exists()
+    assert run(capsys, "check", str(scene))[0] == 2
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["plan", "krex-easy-1", "--time-limit", "-5"], "--time-limit"),
+    (["plan", "krex-easy-1", "--time-limit", "nan"], "--time-limit"),
+    (["plan", "krex-easy-1", "--p-rand", "1.5"], "--p-rand"),
+    (["plan", "krex-easy-1", "--k", "0"], "--k"),
+    (["plan", "krex-easy-1", "--out", "x.txt"], "--out"),
+    (["plan", "no-such-scene"], "no-such-scene"),
+])
+def test_bad_arguments_exit_2_with_a_one_line_error(argv, flag, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert flag in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_replay_rejects_a_path_of_another_scene_or_a_tampered_action(tmp_path, capsys):
+    path = tmp_path / "p.json"
+    assert run(capsys, "plan", "krex-easy-1", "--out", str(path))[0] == 0
+    doc = json.loads(path.read_text())
+
+    wrong_hash = dict(doc, scene=dict(doc["scene"], sha256="0" * 64))
+    (tmp_path / "a.json").write_text(json.dumps(wrong_hash))
+    code, _, err = run(capsys, "replay", str(tmp_path / "a.json"))
+    assert code == 2 and "sha256" in err
+
+    unknown = json.loads(json.dumps(doc))
+    pushes = [a for a in unknown["actions"] if a["type"] == "push"]
+    pushes[0]["object"] = "piano"
+    (tmp_path / "b.json").write_text(json.dumps(unknown))
+    code, _, err = run(capsys, "replay", str(tmp_path / "b.json"))
+    assert code == 2 and "piano" in err
+
+    shortened = json.loads(json.dumps(doc))
+    shortened["actions"][-1]["steps"] = 5  # the box no longer reaches the goal
+    (tmp_path / "c.json").write_text(json.dumps(shortened))
+    assert run(capsys, "replay", str(tmp_path / "c.json"))[0] == 1
+
+    (tmp_path / "d.json").write_text("{not json")
+    code, _, err = run(capsys, "render", str(tmp_path / "d.json"), str(tmp_path / "d.png"))
+    assert code == 2 and not (tmp_path / "d.png").exists()
+
+
+def test_scenes_and_check_list_bundled_scenes(capsys):
+    code, out, _ = run(capsys, "scenes")
+    assert code == 0 and "krex-easy-1" in out
+    code, out, _ = run(capsys, "check", "krex-easy-2")
+    assert code == 0 and "3 objects" in out
+
+
+def test_python_dash_m_entry_point():
+    done = subprocess.run([sys.executable, "-m", "rearrange", "scenes"], capture_output=True, text=True)
+    assert done.returncode == 0 and "krex-easy-1" in done.stdout

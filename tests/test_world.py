@@ -1,0 +1,112 @@
+"""Physics outcomes of roll-outs: pushes move boxes, boxes stop, walls and bounds truncate."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import krex_scene, wall
+from rearrange.robots import Action, make_robot
+from rearrange.scene import MovableObject
+from rearrange.world import World
+
+
+def drive(v: float, seconds: float, steer: float = 0.0) -> list[Action]:
+    return [Action("random", {"v": v, "steer": steer}, int(round(seconds / 0.01)))]
+
+
+def simulate(scene, candidates):
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        controls = [robot.controls(c, start[:3]) for c in candidates]
+        return start, controls, world.simulate(start[None], controls)
+
+
+def test_push_primitive_moves_the_box_to_its_target():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        actions = robot.push(np.random.default_rng(0), start[:3], 0, start[3:6], np.array([10.0, 5.0]), None)
+        controls = robot.controls(actions, start[:3])
+        out = world.simulate(start[None], [controls])
+    assert [a.type for a in actions] == ["transit", "push"]
+    assert out.ok[0] and out.valid_steps[0] == len(controls)
+    box = out.end[0][3:6]
+    assert box[0] == pytest.approx(10.0, abs=0.05)  # pushed 4 m along +x
+    assert box[1] == pytest.approx(5.0, abs=0.05)
+
+
+def test_car_tracks_its_commanded_arc_within_a_centimetre():
+    _, controls, out = simulate(krex_scene(objects=()), [drive(0.5, 3.0, steer=0.4)])
+    n = len(controls[0])
+    error = np.hypot(*(out.qpos[0][:n, :2] - controls[0][:, :2]).T)
+    assert error.max() < 0.01
+
+
+def test_pushed_box_stops_when_the_car_stops():
+    # Car front at 2.6 m, box face at 5.75 m: 5 s at 0.5 m/s pushes the box about 0.35 m.
+    _, controls, out = simulate(krex_scene(), [drive(0.5, 7.0)])
+    n = len(controls[0])
+    assert out.ok[0]
+    box_x = out.qpos[0][:, 3]
+    assert box_x[n - 1] > 6.3  # it moved
+    assert abs(box_x[-1] - box_x[n - 1]) < 0.02  # and came to rest within 2 cm of the car stopping
+    assert abs(box_x[-1] - box_x[-2]) < 1e-4
+
+
+def test_untouched_objects_do_not_drift():
+    far = MovableObject("far", "cylinder", (0.3,), (10.0, 8.0, 0.0), 5.0)
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 2.0, 0.0), 10.0), far))
+    _, _, out = simulate(scene, [drive(0.5, 3.0)])
+    assert np.abs(out.end[0][3:] - np.array([6.0, 2.0, 0.0, 10.0, 8.0, 0.0])).max() < 1e-9
+
+
+def test_touching_a_wall_truncates_the_candidate_before_the_wall():
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
+                       obstacles=(wall(5.0),), goal=("box", (12.0, 1.0), 0.5))
+    _, controls, out = simulate(scene, [drive(0.5, 5.0)])
+    assert 0 < out.valid_steps[0] < len(controls[0])
+    assert World.reason_names[out.reason[0]] == "obstacle"
+    car_front = out.end[0][0] + 0.6
+    assert 4.8 < car_front <= 4.86  # stopped at the wall's face (x = 4.85)
+
+
+def test_leaving_the_bounds_truncates_and_reports_bounds():
+    _, controls, out = simulate(krex_scene(robot=(2.0, 5.0, np.pi)), [drive(0.5, 5.0)])
+    assert World.reason_names[out.reason[0]] == "bounds"
+    assert out.end[0][0] - 0.6 >= 0.0  # the car's rear is still inside x >= 0
+
+
+def test_a_candidate_invalid_from_its_first_step_is_discarded():
+    # The car's rear touches the boundary; reversing leaves the bounds at once.
+    _, _, out = simulate(krex_scene(robot=(0.6, 5.0, 0.0)), [drive(-0.5, 2.0), drive(0.5, 1.0)])
+    assert out.valid_steps[0] == 0 and not out.ok[0]
+    assert out.ok[1]
+
+
+def test_crushing_a_box_against_a_wall_is_invalid():
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),),
+                       obstacles=(wall(7.0),), goal=("box", (12.0, 1.0), 0.5))
+    _, controls, out = simulate(scene, [drive(0.5, 10.0)])
+    assert out.valid_steps[0] < len(controls[0])
+    assert World.reason_names[out.reason[0]] == "penetration"
+    # the box never went through the wall
+    assert out.end[0][3] + 0.25 < 7.0
+
+
+def test_batched_roll_out_equals_one_candidate_at_a_time():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(3)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        candidates = [[a] for a in robot.random_actions(rng, 6)]
+        candidates.append(robot.push(rng, start[:3], 0, start[3:6], np.array([9.0, 6.0]), None))
+        controls = [robot.controls(c, start[:3]) for c in candidates]
+        batch = world.simulate(start[None], controls)
+        for i, c in enumerate(controls):
+            alone = world.simulate(start[None], [c])
+            assert alone.valid_steps[0] == batch.valid_steps[i]
+            np.testing.assert_array_equal(alone.end[0], batch.end[i])
