@@ -79,7 +79,7 @@ class Propagator(Protocol):
 
     reason_names: tuple[str, ...]
 
-    def simulate(self, starts: np.ndarray, controls: list[np.ndarray]): ...
+    def simulate(self, starts: np.ndarray, controls: list[np.ndarray], deadline: float | None = None): ...
 
 
 @dataclass(frozen=True)
@@ -226,9 +226,11 @@ def plan_with(
     t_start = time.perf_counter()
     last_report = -1.0
 
+    deadline = t_start + options.time_limit
+
     def run_batch(x_near: np.ndarray, candidates: list[list[Action]]):
         controls = [robot.controls(c, x_near[:dof]) for c in candidates]
-        out = propagator.simulate(x_near[None], controls)
+        out = propagator.simulate(x_near[None], controls, deadline)
         stats["physics_steps"] += out.steps_simulated
         stats["physics_time"] += out.physics_seconds
         return controls, out
@@ -258,6 +260,8 @@ def plan_with(
                 candidates.append(_primitive(rng, robot, scene, x_near, x_rand, target, options))
                 stats["primitive_candidates"] += 1
         _, out = run_batch(x_near, candidates)
+        if out.expired:  # the time limit passed mid-extension: drop it
+            break
         stats["candidates"] += len(candidates)
         for r in out.reason[out.reason > 0]:
             name = propagator.reason_names[int(r)]

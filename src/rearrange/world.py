@@ -72,6 +72,7 @@ class Rollouts:
     qpos: list[np.ndarray]
     steps_simulated: int
     physics_seconds: float
+    expired: bool = False  # the deadline passed before the batch was done
 
 
 class World:
@@ -131,12 +132,13 @@ class World:
         return states
 
     # -- roll-out ------------------------------------------------------------------------------------
-    def simulate(self, starts: np.ndarray, controls: list[np.ndarray]) -> Rollouts:
+    def simulate(self, starts: np.ndarray, controls: list[np.ndarray], deadline: float | None = None) -> Rollouts:
         """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`.
 
         Every step of every candidate is checked for validity; a candidate ends at its first invalid step,
         then settles with the robot held where it stands. Chunks of `chunk_steps` are rolled out in one
-        batch each, continuing only the candidates that are still running.
+        batch each, continuing only the candidates that are still running. If `time.perf_counter()` passes
+        `deadline` between chunks, the batch is abandoned: `expired` is set and every candidate discarded.
         """
         opts = self.options
         batch = len(controls)
@@ -157,6 +159,9 @@ class World:
         backoff = opts.backoff_steps
         offset = 0
         while len(active):
+            if deadline is not None and time.perf_counter() >= deadline:
+                return Rollouts(np.zeros(batch, dtype=int), reason, np.zeros(batch, dtype=bool), np.array(starts),
+                                [np.empty((0, self.nq))] * batch, steps_simulated, physics_seconds, expired=True)
             n = int(min(opts.chunk_steps, lengths[active].max() - offset))
             ctrl = np.empty((len(active), n, self.nu))
             for j, i in enumerate(active):
