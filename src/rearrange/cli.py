@@ -90,18 +90,67 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("check", help="validate a scene and summarise it")
     p.add_argument("scene")
+
+    p = sub.add_parser("bench", help="benchmark planners on scenes into an SQLite database (Planner Arena schema)")
+    p.add_argument("--scenes", required=True, help="comma-separated scene names, TOML paths or globs")
+    p.add_argument("--planners", default="hybrid,object-centric,robot-centric",
+                   help="comma-separated planner specs name[:key=value,...] (default: the paper's three)")
+    _bench_arguments(p, trials=50)
+    p.add_argument("--db", required=True, help="results database (created if new; resumed if it holds runs)")
+    p.add_argument("--experiment", help="label prefixed to the experiment names in the database")
+
+    p = sub.add_parser("report", help="figures, ANOVA/Tukey tables and report.md from a benchmark database")
+    p.add_argument("db")
+    p.add_argument("--out", required=True, help="folder for report.md and the PNGs")
+    p.add_argument("--experiment", help="only the experiments with this label")
+
+    p = sub.add_parser("experiment", help="the paper's parameter studies (Fig. 4, Fig. 14)")
+    studies = p.add_subparsers(dest="study", required=True, parser_class=_Parser)
+    s = studies.add_parser("extension-distance", help="distance to x_rand vs k, random vs primitive (Fig. 4)")
+    s.add_argument("scene")
+    s.add_argument("--k", default="1,2,5,10,20", help="comma-separated candidate counts (default 1,2,5,10,20)")
+    s.add_argument("--pairs", type=_count("--pairs", 1), default=200, help="(x_near, x_rand) pairs (default 200)")
+    s.add_argument("--tree-size", type=_count("--tree-size", 1), default=200, help="tree nodes (default 200)")
+    s.add_argument("--seed", type=_count("--seed", 0), default=0)
+    s.add_argument("--out", required=True, help="folder for the CSV and PNG")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s = studies.add_parser("p-rand", help="success rate at the time limit vs p_rand (Fig. 14)")
+    s.add_argument("scenes", nargs="+", metavar="SCENE")
+    s.add_argument("--values", default="0,0.1,0.25,0.5,0.75,0.9,1", help="comma-separated p_rand values")
+    _bench_arguments(s, trials=20)
+    s.add_argument("--db", required=True, help="results database (runs are stored and resumed as by bench)")
+    s.add_argument("--experiment", default="p-rand", help="label of its experiments in the database (default p-rand)")
+    s.add_argument("--out", required=True, help="folder for the CSV and PNG")
     return parser
+
+
+def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
+    p.add_argument("--trials", type=_count("--trials", 1), default=trials,
+                   help=f"runs per scene and planner (default {trials})")
+    p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0,
+                   help="seconds per run (default 60)")
+    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="base seed; each run's seed derives from it")
+    p.add_argument("--workers", type=_count("--workers", 1), help="runs at a time (default: the number of CPUs)")
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local child processes, or a Dask distributed cluster")
+    p.add_argument("--scheduler", help="with --executor dask: the scheduler address (default: a LocalCluster)")
+    p.add_argument("--grace", type=_positive_float("--grace"),
+                   help="seconds past the time limit before a run is killed (default max(10, limit/2))")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from rearrange.bench import commands
+    from rearrange.bench.spec import BenchError
     from rearrange.path import PathFormatError
     from rearrange.scene import SceneError
 
     try:
         return {"plan": cmd_plan, "replay": cmd_replay, "render": cmd_render, "scenes": cmd_scenes,
-                "check": cmd_check}[args.command](args)
-    except (SceneError, PathFormatError, BadInput) as exc:
+                "check": cmd_check, "bench": commands.cmd_bench, "report": commands.cmd_report,
+                "experiment": commands.cmd_experiment}[args.command](args)
+    except (SceneError, PathFormatError, BadInput, BenchError) as exc:
         print(f"rearrange {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

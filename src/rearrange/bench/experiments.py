@@ -1,0 +1,198 @@
+"""The paper's two parameter studies.
+
+`extension_distance` (Fig. 4): how close an extension gets to its target x_rand with k random-action
+candidates versus k object-centric primitive candidates. A tree is grown from the start with the hybrid
+planner's own extension step (sampling, Nearest, k noisy candidates rolled out in one physics batch, the
+one ending nearest x_rand kept, truncated at its first invalid state); then for each of `pairs` fresh
+samples x_rand with their nearest node x_near, max(k) random and max(k) primitive candidates are rolled out
+from x_near, and for each k the best of the first k of each kind gives the distance, in the planner's metric,
+from its end to x_rand. (The first k of max(k) independent draws are k independent draws, so each k's mean
+is that of k fresh draws; the curves are merely correlated across k.) When no candidate of a kind is valid,
+the extension fails and the distance is that of x_near itself. The mean distance of x_near (no extension)
+is written alongside, and drawn as a baseline.
+
+`p_rand_success` (Fig. 14): success rate at the time limit as p_rand varies, run as a benchmark of the
+planner specs `hybrid:p_rand=V`, one curve per scene.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from rearrange.bench.atomic import atomic_write_text, save_figure
+from rearrange.bench.benchmark import BenchmarkRequest, experiment_name, run_benchmark
+from rearrange.bench.spec import BenchError, PlannerSpec
+from rearrange.bench.store import Store
+from rearrange.planner import Tree, _primitive, _sample_configuration, make_embedding, planner_options, truncate
+from rearrange.robots import make_robot
+from rearrange.scene import Scene
+from rearrange.world import World, physics_for
+
+__all__ = ["extension_distance", "p_rand_success"]
+
+
+def _csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def _out_dir(out: str | Path) -> Path:
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise BenchError(f"--out {out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _rollout(world: World, robot, x_near: np.ndarray, candidates: list):
+    controls = [robot.controls(c, x_near[: robot.dof]) for c in candidates]
+    return world.simulate(x_near[None], controls)
+
+
+def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: int, seed: int, out: str | Path,
+                       log: Callable[[str], None] | None = None) -> list[Path]:
+    """Run the Fig. 4 study (see the module doc) and write `extension_distance.csv` (mean and standard
+    error per k and action kind), `extension_distance_pairs.csv` (every pair) and `extension_distance.png`.
+    `tree_size` 1 measures from the start state alone."""
+    ks = sorted(set(int(k) for k in ks))
+    if not ks or ks[0] < 1:
+        raise BenchError("--k: needs whole numbers >= 1")
+    out = _out_dir(out)
+    log = log or (lambda _: None)
+    options = planner_options("hybrid", seed=seed)
+    rng = np.random.default_rng(seed)
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+    target = scene.target_index
+    embed = make_embedding(robot, len(scene.objects), target, options.weights)
+    kmax = ks[-1]
+    rows_pairs: list[dict] = []
+    with World(scene, robot, physics) as world:
+        start = world.start_config()
+        tree = Tree(embed, len(start))
+        tree.add(np.asarray(start, float), -1, ())
+        attempts = 0
+        while tree.size < tree_size and attempts < 50 * tree_size:
+            attempts += 1
+            x_rand = _sample_configuration(rng, robot, scene, options.goal_bias, target)
+            near = tree.nearest(x_rand)
+            x_near = tree.configs[near].copy()
+            candidates = [robot.random_actions(rng, 1) if rng.random() < options.p_rand
+                          else _primitive(rng, robot, scene, x_near, x_rand, target, options)
+                          for _ in range(options.k)]
+            rolled = _rollout(world, robot, x_near, candidates)
+            ok = np.flatnonzero(rolled.ok)
+            if len(ok) == 0:
+                continue
+            best = int(ok[np.argmin(np.linalg.norm(embed(rolled.end[ok]) - embed(x_rand[None]), axis=1))])
+            tree.add(rolled.end[best], near, truncate(candidates[best], int(rolled.valid_steps[best])))
+            if tree.size % 50 == 0:
+                log(f"tree: {tree.size}/{tree_size} nodes")
+        log(f"tree: {tree.size} nodes after {attempts} extensions; measuring {pairs} pairs")
+
+        for pair in range(pairs):
+            x_rand = _sample_configuration(rng, robot, scene, options.goal_bias, target)
+            x_near = tree.configs[tree.nearest(x_rand)].copy()
+            random_c = [robot.random_actions(rng, 1) for _ in range(kmax)]
+            primitive_c = [_primitive(rng, robot, scene, x_near, x_rand, target, options) for _ in range(kmax)]
+            rolled = _rollout(world, robot, x_near, random_c + primitive_c)
+            goal = embed(x_rand[None])
+            d = np.linalg.norm(embed(rolled.end) - goal, axis=1)
+            d[~np.asarray(rolled.ok, bool)] = np.inf
+            stay = float(np.linalg.norm(embed(x_near[None]) - goal))
+            for k in ks:
+                best_r, best_p = float(d[:k].min()), float(d[kmax:kmax + k].min())
+                rows_pairs.append({"pair": pair, "k": k, "x_near": stay,
+                                   "random": best_r if math.isfinite(best_r) else stay,
+                                   "primitive": best_p if math.isfinite(best_p) else stay,
+                                   "random_failed": int(not math.isfinite(best_r)),
+                                   "primitive_failed": int(not math.isfinite(best_p))})
+            if (pair + 1) % 25 == 0:
+                log(f"pairs: {pair + 1}/{pairs}")
+
+    baseline = float(np.mean([r["x_near"] for r in rows_pairs if r["k"] == ks[0]])) if rows_pairs else float("nan")
+    summary = []
+    for kind in ("random", "primitive"):
+        for k in ks:
+            values = np.array([r[kind] for r in rows_pairs if r["k"] == k])
+            n = len(values)
+            summary.append({"k": k, "action": kind, "mean_distance": float(values.mean()) if n else float("nan"),
+                            "std_error": float(values.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan"),
+                            "pairs": n, "failed": sum(r[f"{kind}_failed"] for r in rows_pairs if r["k"] == k),
+                            "x_near_distance": baseline, "tree_size": tree.size})
+    paths = [out / "extension_distance.csv", out / "extension_distance_pairs.csv", out / "extension_distance.png"]
+    atomic_write_text(paths[0], _csv(summary))
+    atomic_write_text(paths[1], _csv(rows_pairs) if rows_pairs else "pair,k,x_near,random,primitive\n")
+
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    for kind, label in (("random", "random actions (robot-centric)"), ("primitive", "primitives (object-centric)")):
+        rows = [r for r in summary if r["action"] == kind]
+        ax.errorbar([r["k"] for r in rows], [r["mean_distance"] for r in rows],
+                    yerr=[0.0 if math.isnan(r["std_error"]) else r["std_error"] for r in rows],
+                    marker="o", capsize=3, label=label)
+    ax.axhline(baseline, color="0.5", linestyle="--", linewidth=1, label="x_near (no extension)")
+    ax.set_xlabel("k (candidates per extension)")
+    ax.set_ylabel("distance to x_rand (planner metric)")
+    ax.set_title(f"{scene.name}: best of k candidates ({pairs} pairs, tree of {tree.size})", fontsize=10)
+    ax.set_xticks(ks)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, paths[2])
+    return paths
+
+
+def p_rand_success(scenes: Sequence[Scene], values: Sequence[float], trials: int, time_limit: float, db: str | Path,
+                   out: str | Path, executor, seed: int = 0, label: str = "p-rand", display=None) -> list[Path]:
+    """Benchmark `hybrid:p_rand=V` for each value (resuming what `db` holds), then write `p_rand.csv`
+    (success rate at the time limit per scene and value) and `p_rand.png` (one curve per scene)."""
+    values = sorted(set(float(v) for v in values))
+    for v in values:
+        if not 0.0 <= v <= 1.0:
+            raise BenchError(f"--values: p_rand must be in [0, 1], got {v:g}")
+    out = _out_dir(out)
+    specs = tuple(PlannerSpec("hybrid", (("p_rand", v),)) for v in values)
+    request = BenchmarkRequest(tuple(scenes), specs, trials, time_limit, seed, label)
+    run_benchmark(request, db, executor, display)
+    with Store.open(db, readonly=True) as store:
+        runs = store.runs(label)
+    names = {experiment_name(s.name, label): s.name for s in scenes}
+    by_spec = {s.name: v for s, v in zip(specs, values)}
+    rows = []
+    for experiment, scene_name in names.items():
+        for spec_name, v in by_spec.items():
+            rs = [r for r in runs if r["experiment"] == experiment and r["planner"] == spec_name
+                  and r["timelimit"] == float(time_limit) and r["experiment_seed"] == str(seed) and r["trial"] < trials]
+            solved = sum(1 for r in rs if r["solved"])
+            rows.append({"scene": scene_name, "p_rand": v, "runs": len(rs), "solved": solved,
+                         "success_rate": solved / len(rs) if rs else float("nan"), "time_limit": time_limit})
+    paths = [out / "p_rand.csv", out / "p_rand.png"]
+    atomic_write_text(paths[0], _csv(rows))
+
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    for scene_name in names.values():
+        rs = [r for r in rows if r["scene"] == scene_name]
+        ax.plot([r["p_rand"] for r in rs], [100 * r["success_rate"] for r in rs], marker="o", label=scene_name)
+    ax.set_xlabel("p_rand")
+    ax.set_ylabel(f"success rate at {time_limit:g} s (%)")
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(0, 102)
+    ax.set_title(f"Success rate vs p_rand ({trials} trials per value)", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, paths[1])
+    return paths

@@ -1,0 +1,213 @@
+"""What a benchmark runs: planner specs, the scenes, and one `RunSpec` per (scene, planner, trial).
+
+A planner spec is `name[:key=value,...]`, e.g. `hybrid`, `hybrid:p_rand=0.3,k=5`. Its canonical text (keys
+sorted, numbers normalised) is the planner's name in the database and goes into each run's seed, so
+`hybrid:k=5,p_rand=0.3` and `hybrid:p_rand=0.30,k=5` are the same planner.
+
+Every run's seed is derived from the base seed and the run's identity with SHA-256 (stable across processes,
+machines and Python versions, unlike the salted `hash()`), so any single run can be repeated alone with
+`rearrange plan SCENE --seed N ...` (see `reproduce_command`).
+"""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import math
+import shlex
+from dataclasses import dataclass, fields
+from fnmatch import fnmatch
+
+from rearrange.planner import PLANNERS, PlannerOptions, planner_options
+from rearrange.scene import Scene, bundled_scene_names, load_scene
+
+__all__ = ["BenchError", "PLANNER_KEYS", "PlannerSpec", "RunSpec", "parse_planner_spec", "parse_planner_specs",
+           "reproduce_command", "resolve_scenes", "run_seed", "scene_group"]
+
+
+class BenchError(ValueError):
+    """A user error in a benchmark request or database; the message is one line (the CLI exits 2)."""
+
+
+def _probability(key: str, text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value) or not 0.0 <= value <= 1.0:
+        raise ValueError(f"{key} must be a number in [0, 1], got {text!r}")
+    return value
+
+
+def _positive_int(key: str, text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise ValueError(f"{key} must be a whole number >= 1, got {text!r}")
+    return value
+
+
+# The PlannerOptions fields a spec may set, with their parsers.
+PLANNER_KEYS = {
+    "p_rand": _probability,
+    "k": _positive_int,
+    "goal_bias": _probability,
+    "transit_probability": _probability,
+    "target_probability": _probability,
+    "max_iterations": _positive_int,
+}
+assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
+
+
+def _number_text(value: float | int) -> str:
+    if isinstance(value, int):
+        return str(value)
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """A named planner (hybrid, object-centric, robot-centric) with some options overridden."""
+
+    base: str
+    overrides: tuple[tuple[str, float | int], ...] = ()  # sorted by key
+
+    @property
+    def name(self) -> str:
+        """The canonical spec text: the planner's name in the database."""
+        if not self.overrides:
+            return self.base
+        return self.base + ":" + ",".join(f"{k}={_number_text(v)}" for k, v in self.overrides)
+
+    def options(self, seed: int, time_limit: float) -> PlannerOptions:
+        """The full planner options of one run."""
+        return planner_options(self.base, **dict(self.overrides), seed=seed, time_limit=time_limit)
+
+    def settings(self) -> dict:
+        """Every planner option except the per-run seed and the per-experiment time limit."""
+        doc = self.options(0, 1.0).to_json()
+        del doc["seed"], doc["time_limit"]
+        return doc
+
+
+def parse_planner_spec(text: str) -> PlannerSpec:
+    """Parse `name[:key=value,...]`; `BenchError` names the spec and what is wrong with it."""
+    base, colon, rest = text.strip().partition(":")
+    base = base.strip()
+    if base not in PLANNERS:
+        raise BenchError(f"planner spec {text!r}: unknown planner {base!r} (known: {', '.join(PLANNERS)})")
+    overrides: dict[str, float | int] = {}
+    if rest.strip():
+        for item in rest.split(","):
+            key, eq, value = item.partition("=")
+            key, value = key.strip(), value.strip()
+            if not eq or not key or not value:
+                raise BenchError(f"planner spec {text!r}: {item.strip()!r} is not key=value")
+            if key not in PLANNER_KEYS:
+                raise BenchError(f"planner spec {text!r}: unknown key {key!r} (known: {', '.join(PLANNER_KEYS)})")
+            if key in overrides:
+                raise BenchError(f"planner spec {text!r}: {key} given twice")
+            try:
+                overrides[key] = PLANNER_KEYS[key](key, value)
+            except ValueError as exc:
+                problem = str(exc) if str(exc).startswith(key) else f"{key} must be a number, got {value!r}"
+                raise BenchError(f"planner spec {text!r}: {problem}") from None
+    elif colon:
+        raise BenchError(f"planner spec {text!r}: nothing after ':'")
+    return PlannerSpec(base, tuple(sorted(overrides.items())))
+
+
+def parse_planner_specs(text: str) -> list[PlannerSpec]:
+    """Parse a comma-separated list of planner specs.
+
+    Commas separate both planners and a spec's keys (`hybrid:p_rand=0.3,k=5,robot-centric`): an item with
+    `=` and no `:` belongs to the spec before it, anything else starts a new spec. Duplicates (by canonical
+    name) are dropped.
+    """
+    items: list[str] = []
+    for part in text.split(","):
+        if "=" in part and ":" not in part and items:
+            items[-1] += "," + part
+        else:
+            items.append(part)
+    specs: list[PlannerSpec] = []
+    for item in items:
+        if not item.strip():
+            raise BenchError(f"--planners {text!r}: empty planner spec")
+        spec = parse_planner_spec(item)
+        if spec.name not in {s.name for s in specs}:
+            specs.append(spec)
+    return specs
+
+
+def run_seed(base_seed: int, scene: str, planner: str, trial: int) -> int:
+    """The seed of one run: the first 31 bits of SHA-256 over (base seed, scene name, planner spec, trial)."""
+    key = json.dumps([int(base_seed), scene, planner, int(trial)], separators=(",", ":"))
+    return int.from_bytes(hashlib.sha256(key.encode()).digest()[:4], "big") >> 1
+
+
+def resolve_scenes(items: list[str]) -> list[Scene]:
+    """Load scenes given as bundled names, TOML paths or globs (of paths, else of bundled names), in order;
+    a scene named twice is kept once. `SceneError` for a bad scene, `BenchError` for a glob matching none."""
+    scenes: dict[str, Scene] = {}
+    for item in (i.strip() for i in items):
+        if not item:
+            raise BenchError("--scenes: empty scene name")
+        if any(c in item for c in "*?["):
+            matches = sorted(glob.glob(item)) or [n for n in bundled_scene_names() if fnmatch(n, item)]
+            if not matches:
+                raise BenchError(f"--scenes: {item!r} matches no scene file and no bundled scene")
+        else:
+            matches = [item]
+        for match in matches:
+            scene = load_scene(match)
+            seen = scenes.get(scene.name)
+            if seen is not None and seen.sha256 != scene.sha256:
+                raise BenchError(f"--scenes: two different scenes are named {scene.name!r} "
+                                 f"({seen.source} and {scene.source})")
+            scenes.setdefault(scene.name, scene)
+    if not scenes:
+        raise BenchError("--scenes: no scenes given")
+    return list(scenes.values())
+
+
+def scene_group(scene_name: str, tags: tuple[str, ...] | list[str]) -> str:
+    """"difficult" or "easy" from the scene's tags (else its name), otherwise "all"."""
+    tags = {t.lower() for t in tags}
+    for source in (tags, {scene_name.lower()}):
+        if any(t in ("difficult", "hard") or "difficult" in t for t in source):
+            return "difficult"
+        if any(t == "easy" or "easy" in t for t in source):
+            return "easy"
+    return "all"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: plan `scene` with `planner` and `seed` for at most `time_limit` seconds."""
+
+    scene: Scene
+    experiment: str  # the experiment's name in the database
+    planner: PlannerSpec
+    trial: int
+    seed: int
+    time_limit: float
+
+    def options(self) -> PlannerOptions:
+        return self.planner.options(self.seed, self.time_limit)
+
+    def describe(self) -> str:
+        return f"{self.scene.name} / {self.planner.name} / trial {self.trial} (seed {self.seed})"
+
+
+def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: float) -> str:
+    """The `rearrange plan` command that repeats one run (keys `plan` has no flag for become a comment)."""
+    spec = parse_planner_spec(planner)
+    flags = {"p_rand": "--p-rand", "k": "--k", "goal_bias": "--goal-bias", "max_iterations": "--max-iterations"}
+    parts = ["rearrange", "plan", shlex.quote(scene_source), "--planner", spec.base, "--seed", str(seed),
+             "--time-limit", _number_text(float(time_limit))]
+    for key, value in spec.overrides:
+        if key in flags:
+            parts += [flags[key], _number_text(value)]
+        else:
+            parts.append(f"# {key}={_number_text(value)} has no `plan` flag")
+    return " ".join(parts)
+

@@ -1,0 +1,425 @@
+"""The benchmark harness: planner specs and seeds, the Planner Arena schema, isolation of crashing and
+hanging runs, resume after a kill, the Dask executor, the report's statistics, and refused databases."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from scipy import stats as scipy_stats
+
+from rearrange.bench.benchmark import BenchmarkRequest, run_benchmark
+from rearrange.bench.runner import LocalExecutor
+from rearrange.bench.spec import (BenchError, PlannerSpec, parse_planner_spec, parse_planner_specs,
+                                  reproduce_command, resolve_scenes, run_seed, scene_group)
+from rearrange.bench.stats import censored_time, compare_times, format_p, success_curve, success_rate
+from rearrange.bench.store import Status, Store
+from rearrange.cli import main
+
+# Column lists of OMPL's benchmark database, as created by OMPL's scripts/ompl_benchmark_statistics.py and
+# read by Planner Arena (plannerarena/database.py: runs.columns[3:] are the attributes, experiments.columns[12:]
+# the problem parameters, progress.columns[2:] the progress attributes).
+OMPL_EXPERIMENTS = ["id", "name", "totaltime", "timelimit", "memorylimit", "runcount", "version", "hostname",
+                    "cpuinfo", "date", "seed", "setup"]
+OMPL_PLANNER_CONFIGS = ["id", "name", "settings"]
+OMPL_ENUMS = ["name", "value", "description"]
+OMPL_RUNS_PREFIX = ["id", "experimentid", "plannerid"]
+OMPL_PROGRESS_PREFIX = ["runid", "time"]
+# ompl::base::PlannerStatus::StatusType, in order.
+OMPL_STATUS = ["UNKNOWN", "INVALID_START", "INVALID_GOAL", "UNRECOGNIZED_GOAL_TYPE", "TIMEOUT",
+               "APPROXIMATE_SOLUTION", "EXACT_SOLUTION", "CRASH", "ABORT", "INFEASIBLE"]
+
+QUICK = "hybrid:max_iterations=4"  # a few extensions: quick, and the same result however loaded the machine is
+
+
+def cli(capsys, *argv):
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def columns(conn, table):
+    return [(r[1], r[2]) for r in conn.execute(f"PRAGMA table_info({table})")]
+
+
+def run_rows(db, keys=("trial", "seed", "status", "solved", "iterations")):
+    with sqlite3.connect(db) as conn:
+        return sorted(conn.execute(f"SELECT {', '.join(keys)} FROM runs").fetchall())
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return resolve_scenes(["krex-easy-1"])[0]
+
+
+@pytest.fixture(scope="module")
+def small_db(tmp_path_factory, scene):
+    """Two quick runs of krex-easy-1 through the process pool."""
+    db = tmp_path_factory.mktemp("bench") / "small.db"
+    request = BenchmarkRequest((scene,), (parse_planner_spec(QUICK),), trials=2, time_limit=20.0, seed=0)
+    summary = run_benchmark(request, db, LocalExecutor(2))
+    assert summary.ran == 2
+    return db, request
+
+
+# --- specs and seeds ------------------------------------------------------------------------------------
+
+def test_planner_specs_are_canonical_and_bad_ones_name_the_spec():
+    spec = parse_planner_spec("hybrid:p_rand=0.30, k=5")
+    assert spec.name == "hybrid:k=5,p_rand=0.3"
+    assert spec.options(seed=7, time_limit=3.0).p_rand == 0.3 and spec.options(7, 3.0).k == 5
+    assert spec.options(7, 3.0).seed == 7 and spec.options(7, 3.0).time_limit == 3.0
+    assert parse_planner_spec("object-centric").name == "object-centric"
+    assert [s.name for s in parse_planner_specs("hybrid:p_rand=0.3,k=5,robot-centric,hybrid")] == [
+        "hybrid:k=5,p_rand=0.3", "robot-centric", "hybrid"]
+    for bad, why in [("hybrid:p_rand=2", "p_rand must be a number in [0, 1]"), ("hybrid:k=0", "k must be"),
+                     ("hybrid:k=2.5", "k must be"), ("astar", "unknown planner"), ("hybrid:zz=1", "unknown key"),
+                     ("hybrid:p_rand", "not key=value"), ("hybrid:k=1,k=2", "given twice"), ("hybrid:", "nothing")]:
+        with pytest.raises(BenchError, match=re.escape(why)) as err:
+            parse_planner_spec(bad)
+        assert repr(bad) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_run_seeds_are_stable_and_distinct():
+    assert run_seed(0, "krex-easy-1", "hybrid", 0) == 1398388641  # SHA-256 based: the same on every machine
+    # ... and in a fresh interpreter with another hash seed
+    out = subprocess.run([sys.executable, "-c", "from rearrange.bench.spec import run_seed; "
+                          "print(run_seed(0, 'krex-easy-1', 'hybrid', 0))"],
+                         env={**os.environ, "PYTHONHASHSEED": "123"}, capture_output=True, text=True, check=True)
+    assert int(out.stdout) == 1398388641
+    seeds = {run_seed(s, sc, p, t) for s in (0, 1) for sc in ("a", "b") for p in ("hybrid", "robot-centric")
+             for t in range(5)}
+    assert len(seeds) == 40 and all(0 <= x < 2**31 for x in seeds)
+
+
+def test_scene_selection_and_groups():
+    names = [s.name for s in resolve_scenes(["krex-easy-*", "krex-easy-1"])]
+    assert names[:1] == ["krex-easy-1"] and len(names) == len(set(names)) >= 3
+    with pytest.raises(BenchError, match="matches no scene"):
+        resolve_scenes(["no-such-*"])
+    assert scene_group("x", ["difficult", "wall"]) == "difficult"
+    assert scene_group("krex-easy-9", []) == "easy" and scene_group("plain", ["wall"]) == "all"
+
+
+def test_a_stored_run_repeats_alone_with_rearrange_plan(small_db, capsys, tmp_path):
+    db, _ = small_db
+    with Store.open(db, readonly=True) as store:
+        run = store.runs()[1]
+    command = reproduce_command(run["setup"]["source"], run["planner"], run["seed"], run["timelimit"])
+    argv = command.split()[1:] + ["--out", str(tmp_path / "p.json"), "--quiet"]
+    assert argv[:2] == ["plan", "krex-easy-1"] and "--max-iterations" in argv
+    code, _, _ = cli(capsys, *argv)
+    stats = json.loads((tmp_path / "p.json").read_text())["stats"]
+    assert code == (0 if run["solved"] else 1)
+    assert stats["iterations"] == run["iterations"] and stats["nodes"] == run["graph_states"]
+
+
+# --- the database -----------------------------------------------------------------------------------------
+
+def test_database_has_the_planner_arena_schema(small_db):
+    db, request = small_db
+    with sqlite3.connect(db) as conn:
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        assert {"experiments", "plannerConfigs", "runs", "progress", "enums"} <= tables
+        assert [c for c, _ in columns(conn, "experiments")] == OMPL_EXPERIMENTS  # no parameter columns
+        assert [c for c, _ in columns(conn, "plannerConfigs")] == OMPL_PLANNER_CONFIGS
+        assert [c for c, _ in columns(conn, "enums")] == OMPL_ENUMS
+        runs = dict(columns(conn, "runs"))
+        assert [c for c, _ in columns(conn, "runs")][:3] == OMPL_RUNS_PREFIX
+        assert [c for c, _ in columns(conn, "progress")][:2] == OMPL_PROGRESS_PREFIX
+        assert runs["time"] == "REAL" and runs["solved"] == "BOOLEAN" and runs["status"] == "ENUM"
+        for name in ("graph_states", "iterations", "propagations", "physics_time", "physics_steps", "physics_share",
+                     "random_actions", "primitive_actions", "ends_in_primitive", "path_duration", "best_distance",
+                     "seed", "scene", "trial", "memory"):
+            assert name in runs, name
+        assert {"best_distance", "graph_states"} <= {c for c, _ in columns(conn, "progress")}
+        enums = conn.execute("SELECT value, description FROM enums WHERE name = 'status' ORDER BY value").fetchall()
+        assert [v for v, _ in enums] == list(range(len(OMPL_STATUS)))
+        assert [s.name for s in Status] == OMPL_STATUS
+        exp = conn.execute("SELECT name, timelimit, runcount, version, seed, setup FROM experiments").fetchall()
+        assert len(exp) == 1 and exp[0][:3] == ("krex-easy-1", 20.0, 2) and exp[0][3].startswith("rearrange ")
+        assert json.loads(exp[0][5])["tags"] == ["easy"] and json.loads(exp[0][5])["group"] == "easy"
+        planner, settings = conn.execute("SELECT name, settings FROM plannerConfigs").fetchone()
+        assert planner == QUICK and json.loads(settings)["max_iterations"] == 4
+        rows = conn.execute("SELECT trial, seed, status, solved, time, memory, graph_states FROM runs").fetchall()
+        for trial, seed, status, solved, t, memory, nodes in rows:
+            assert seed == run_seed(0, "krex-easy-1", QUICK, trial)
+            assert status == (Status.EXACT_SOLUTION if solved else Status.TIMEOUT) and t > 0 and memory > 10
+        assert conn.execute("SELECT count(*) FROM progress").fetchone()[0] >= 2
+        assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+
+
+def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
+    db = tmp_path / "resume.db"
+    argv = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners", QUICK,
+            "--trials", "4", "--time-limit", "20", "--workers", "1", "--db", str(db), "--quiet"]
+    first = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if db.exists():
+                try:
+                    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as conn:
+                        if conn.execute("SELECT count(*) FROM runs").fetchone()[0] >= 1:
+                            break
+                except sqlite3.OperationalError:  # schema not created yet
+                    pass
+            time.sleep(0.05)
+        os.killpg(first.pid, signal.SIGKILL)  # the bench and its worker processes
+    finally:
+        first.wait()
+    with sqlite3.connect(db) as conn:
+        before = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
+    assert 1 <= len(before) < 4
+    second = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert second.returncode == 0, second.stderr
+    assert f"{len(before)} already stored, {4 - len(before)} run now" in second.stdout
+    with sqlite3.connect(db) as conn:
+        after = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
+        trials = [r[0] for r in conn.execute("SELECT trial FROM runs")]
+    assert sorted(trials) == [0, 1, 2, 3]
+    assert after[:len(before)] == before  # the runs stored before the kill are untouched
+
+
+def group_workers(pgid):
+    """Pids of the bench worker processes in a process group (from /proc)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = open(f"/proc/{entry}/stat").read()
+            cmdline = open(f"/proc/{entry}/cmdline", "rb").read()
+        except OSError:
+            continue
+        if int(stat.rsplit(")", 1)[1].split()[2]) == pgid and b"rearrange.bench.worker" in cmdline:
+            pids.append(int(entry))
+    return pids
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs /proc")
+def test_workers_exit_when_the_bench_dies(tmp_path):
+    argv = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners", QUICK,
+            "--trials", "1", "--time-limit", "20", "--db", str(tmp_path / "o.db"), "--quiet"]
+    bench = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, env={**os.environ, "REARRANGE_BENCH_FAULT": "hang@0"})
+    try:
+        deadline = time.monotonic() + 30
+        while not group_workers(bench.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert group_workers(bench.pid), "no worker started"
+        bench.kill()  # the bench alone; its hanging worker must notice and exit by itself
+        bench.wait()
+        deadline = time.monotonic() + 15
+        while group_workers(bench.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not group_workers(bench.pid)
+    finally:
+        try:
+            os.killpg(bench.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def test_crashing_and_hanging_runs_are_recorded_and_the_rest_complete(tmp_path, scene, monkeypatch):
+    monkeypatch.setenv("REARRANGE_BENCH_FAULT", "crash@1,hang@2,raise@3,segfault@4")
+    db = tmp_path / "faults.db"
+    request = BenchmarkRequest((scene,), (parse_planner_spec(QUICK),), trials=5, time_limit=1.0, seed=0)
+    t0 = time.monotonic()
+    summary = run_benchmark(request, db, LocalExecutor(3, grace=6.0))  # room for a slow start on a busy machine
+    assert summary.ran == 5 and time.monotonic() - t0 < 40
+    with Store.open(db, readonly=True) as store:
+        runs = {r["trial"]: r for r in store.runs()}
+    assert runs[0]["status_name"] in ("EXACT_SOLUTION", "TIMEOUT") and not runs[0]["killed"]
+    assert runs[0]["iterations"] is not None
+    assert runs[1]["status_name"] == "CRASH" and "SIGKILL" in runs[1]["note"] and not runs[1]["killed"]
+    assert runs[2]["status_name"] == "TIMEOUT" and runs[2]["killed"] and runs[2]["solved"] == 0
+    assert 7.0 <= runs[2]["wall_time"] < 20  # killed at time limit + grace
+    assert runs[3]["status_name"] == "CRASH" and "RuntimeError" in runs[3]["note"]
+    assert runs[4]["status_name"] == "CRASH" and "SIGSEGV" in runs[4]["note"]
+
+
+def test_dask_local_cluster_gives_the_same_runs_as_the_process_pool(small_db, tmp_path):
+    pytest.importorskip("distributed")
+    from rearrange.bench.runner import DaskExecutor
+
+    db, request = small_db
+    dask_db = tmp_path / "dask.db"
+    summary = run_benchmark(request, dask_db, DaskExecutor(2))
+    assert summary.ran == 2
+    assert run_rows(dask_db) == run_rows(db)
+
+
+def test_dask_executor_without_dask_is_a_one_line_error(tmp_path):
+    code = ("import sys; sys.modules['distributed'] = None; from rearrange.cli import main; "
+            "sys.exit(main(['bench', '--scenes', 'krex-easy-1', '--db', 'x.db', '--executor', 'dask']))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 2 and "dask[distributed]" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x.db").exists()
+
+
+def test_bench_cli_bad_input_exits_2(tmp_path, capsys):
+    db = str(tmp_path / "x.db")
+    code, _, err = cli(capsys, "bench", "--scenes", "krex-easy-1", "--planners", "hybrid:p_rand=7", "--db", db)
+    assert code == 2 and "'hybrid:p_rand=7'" in err and len(err.strip().splitlines()) == 1
+    code, _, err = cli(capsys, "bench", "--scenes", "krex-easy-1", "--db", db, "--scheduler", "tcp://127.0.0.1:1")
+    assert code == 2 and "--executor dask" in err
+    code, _, err = cli(capsys, "bench", "--scenes", "krex-easy-1", "--db", db, "--trials", "0")
+    assert code == 2 and "--trials" in err
+    assert not os.path.exists(db)
+
+
+@pytest.mark.parametrize("kind", ["text", "foreign-sqlite", "garbled-sqlite"])
+def test_a_corrupt_or_foreign_database_is_refused_and_left_unchanged(tmp_path, capsys, kind):
+    db = tmp_path / "results.db"
+    if kind == "text":
+        db.write_text("time,solved\n1.0,1\n")
+    elif kind == "foreign-sqlite":
+        with sqlite3.connect(db) as conn:
+            conn.execute("CREATE TABLE runs (id INTEGER PRIMARY KEY, time REAL)")
+            conn.execute("INSERT INTO runs (time) VALUES (1.5)")
+        conn.close()
+    else:
+        db.write_bytes(b"SQLite format 3\x00" + bytes(range(256)) * 8)
+    before = db.read_bytes()
+    listing = sorted(os.listdir(tmp_path))
+    for argv in (["bench", "--scenes", "krex-easy-1", "--planners", QUICK, "--trials", "1", "--db", str(db)],
+                 ["report", str(db), "--out", str(tmp_path / "rep")],
+                 ["experiment", "p-rand", "krex-easy-1", "--trials", "1", "--db", str(db),
+                  "--out", str(tmp_path / "pr")]):
+        code, out, err = cli(capsys, *argv)
+        assert code == 2, (argv, out, err)
+        assert str(db) in err and len(err.strip().splitlines()) == 1
+    assert db.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == listing
+
+
+# --- statistics and the report ----------------------------------------------------------------------------
+
+def test_statistics_match_scipy_and_the_censoring_rule():
+    assert censored_time(3.2, True, 10.0) == 3.2
+    assert censored_time(3.2, False, 10.0) == 10.0  # unsolved: the time limit
+    assert censored_time(10.4, True, 10.0) == 10.0  # solved by the extension that crossed the limit
+    assert censored_time(None, False, 10.0) == 10.0
+    rng = np.random.default_rng(3)
+    data = {"hybrid": rng.gamma(2.0, 2.0, 30), "object-centric": rng.gamma(2.0, 2.2, 25),
+            "robot-centric": rng.gamma(4.0, 3.0, 28)}
+    result = compare_times(data)
+    anova = scipy_stats.f_oneway(*data.values())
+    tukey = scipy_stats.tukey_hsd(*data.values())
+    assert math.isclose(result.f, anova.statistic) and math.isclose(result.p, anova.pvalue)
+    names = list(data)
+    for i in range(3):
+        for j in range(i + 1, 3):
+            assert math.isclose(result.pairs[(names[i], names[j])], tukey.pvalue[i, j])
+            difference = data[names[i]].mean() - data[names[j]].mean()
+            assert math.isclose(result.mean_differences[(names[i], names[j])], difference)
+    assert compare_times({"a": [1.0, 1.0], "b": [1.0, 1.0]}).p is None  # all censored: no test
+    assert compare_times({"a": [1.0, 2.0], "b": [3.0]}).note.startswith("left out")
+    xs, ys = success_curve([2.0, 1.0, 12.0], n_runs=4, limit=10.0)
+    assert list(xs) == [0.0, 1.0, 2.0, 10.0, 10.0] and list(ys) == [0.0, 0.25, 0.5, 0.75, 0.75]
+    assert success_rate([2.0, 1.0], 4, 1.5) == 0.25
+    assert format_p(0.29712) == "0.2971" and format_p(1e-7) == "< 0.0001" and format_p(None) == "n/a"
+
+
+def synthetic_db(path):
+    """Two easy scenes and one difficult one, three planners, 12 runs each, written with the store API."""
+    rng = np.random.default_rng(0)
+    limit = 60.0
+    censored: dict[str, dict[str, list[float]]] = {"easy": {}, "difficult": {}}
+    with Store.open(path) as store:
+        planners = {name: store.planner(name, PlannerSpec(name).settings())
+                    for name in ("hybrid", "object-centric", "robot-centric")}
+        for scene, tags in (("krex-easy-1", ["easy"]), ("krex-easy-2", ["easy"]), ("krex-difficult-1", ["difficult"])):
+            group = scene_group(scene, tags)
+            exp = store.experiment(scene, limit, 0, 12, {"scene": scene, "tags": tags, "group": group,
+                                                         "source": scene, "sha256": "0" * 64})
+            scale = {"hybrid": 5.0, "object-centric": 8.0 if group == "easy" else 40.0, "robot-centric": 30.0}
+            for name, pid in planners.items():
+                for trial in range(12):
+                    t = float(rng.exponential(scale[name]))
+                    solved = t < limit
+                    ends = bool(rng.random() < 0.9) if name != "robot-centric" else False
+                    outcome = {"status": Status.EXACT_SOLUTION if solved else Status.TIMEOUT, "solved": solved,
+                               "claimed": solved, "wall_time": min(t, limit) + 0.5, "memory": 100.0, "progress": [],
+                               "stats": {"plan_time": min(t, limit + 0.1), "iterations": 10, "nodes": 11,
+                                         "candidates": 100, "random_actions": 1, "primitive_actions": 2,
+                                         "ends_in_primitive": ends, "path_duration": 12.0, "best_distance": 0.0}}
+                    store.add_run(exp, pid, scene, trial, run_seed(0, scene, name, trial), outcome)
+                    censored[group].setdefault(name, []).append(censored_time(min(t, limit + 0.1), solved, limit))
+    return censored
+
+
+def test_report_has_figures_tables_and_the_p_values(tmp_path, capsys):
+    db = tmp_path / "synthetic.db"
+    censored = synthetic_db(db)
+    code, out, err = cli(capsys, "report", str(db), "--out", str(tmp_path / "report"))
+    assert code == 0, err
+    report = (tmp_path / "report" / "report.md").read_text()
+    for group in ("easy", "difficult"):
+        png = tmp_path / "report" / f"success_{group}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"]({png.name})" in report
+        samples = list(censored[group].values())
+        assert format_p(scipy_stats.f_oneway(*samples).pvalue) in report
+        tukey = scipy_stats.tukey_hsd(*samples).pvalue
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            assert format_p(tukey[i, j]) in report
+    assert "censored" in report.lower() and "89.2%" in report and "end in a primitive" in report
+    assert "| krex-difficult-1 | hybrid |" in report
+    assert not [p for p in os.listdir(tmp_path / "report") if p.startswith(".")]  # no temporary files left
+
+
+def test_report_of_a_missing_database_is_bad_input(tmp_path, capsys):
+    code, _, err = cli(capsys, "report", str(tmp_path / "none.db"), "--out", str(tmp_path / "r"))
+    assert code == 2 and "no such database" in err and not (tmp_path / "none.db").exists()
+
+
+# --- the paper's parameter studies ------------------------------------------------------------------------
+
+def test_extension_distance_experiment_writes_csv_and_png(tmp_path, capsys):
+    code, _, err = cli(capsys, "experiment", "extension-distance", "krex-easy-1", "--k", "1,3", "--pairs", "4",
+                       "--tree-size", "4", "--out", str(tmp_path / "ext"), "--quiet")
+    assert code == 0, err
+    rows = (tmp_path / "ext" / "extension_distance.csv").read_text().splitlines()
+    assert rows[0].startswith("k,action,mean_distance,std_error,pairs")
+    kinds = [(r.split(",")[0], r.split(",")[1]) for r in rows[1:]]
+    assert kinds == [("1", "random"), ("3", "random"), ("1", "primitive"), ("3", "primitive")]
+    for r in rows[1:]:
+        k, _, mean, _, pairs = r.split(",")[:5]
+        assert float(mean) > 0 and pairs == "4"
+    # best of 3 is never worse than best of its first 1, pair by pair
+    pairs = (tmp_path / "ext" / "extension_distance_pairs.csv").read_text().splitlines()[1:]
+    by = {(int(p.split(",")[0]), int(p.split(",")[1])): [float(x) for x in p.split(",")[3:5]] for p in pairs}
+    assert all(by[(i, 3)][0] <= by[(i, 1)][0] and by[(i, 3)][1] <= by[(i, 1)][1] for i in range(4))
+    assert (tmp_path / "ext" / "extension_distance.png").stat().st_size > 1000
+    code, _, err = cli(capsys, "experiment", "extension-distance", "krex-easy-1", "--k", "1,x", "--out", str(tmp_path))
+    assert code == 2 and "--k" in err
+
+
+def test_p_rand_experiment_runs_through_the_bench_machinery(tmp_path, capsys):
+    db = tmp_path / "prand.db"
+    argv = ["experiment", "p-rand", "krex-easy-1", "--values", "0,1", "--trials", "1", "--time-limit", "0.5",
+            "--workers", "2", "--db", str(db), "--out", str(tmp_path / "pr"), "--quiet"]
+    code, _, err = cli(capsys, *argv)
+    assert code == 0, err
+    rows = (tmp_path / "pr" / "p_rand.csv").read_text().splitlines()
+    assert rows[0] == "scene,p_rand,runs,solved,success_rate,time_limit"
+    assert [r.split(",")[:3] for r in rows[1:]] == [["krex-easy-1", "0.0", "1"], ["krex-easy-1", "1.0", "1"]]
+    assert (tmp_path / "pr" / "p_rand.png").stat().st_size > 1000
+    with sqlite3.connect(db) as conn:
+        assert sorted(r[0] for r in conn.execute("SELECT name FROM plannerConfigs")) == ["hybrid:p_rand=0",
+                                                                                         "hybrid:p_rand=1"]
+        assert conn.execute("SELECT name FROM experiments").fetchall() == [("p-rand/krex-easy-1",)]
