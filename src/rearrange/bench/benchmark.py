@@ -31,6 +31,7 @@ class BenchmarkRequest:
     time_limit: float
     seed: int = 0
     label: str | None = None  # --experiment: prefixes the experiment names
+    physics_threads: int = 1  # roll-out threads per run; results do not depend on it, only speed
 
 
 @dataclass
@@ -62,7 +63,8 @@ def plan_runs(request: BenchmarkRequest) -> list[RunSpec]:
         for scene in request.scenes:
             for planner in request.planners:
                 runs.append(RunSpec(scene, experiment_name(scene.name, request.label), planner, trial,
-                                    run_seed(request.seed, scene.name, planner.name, trial), request.time_limit))
+                                    run_seed(request.seed, scene.name, planner.name, trial), request.time_limit,
+                                    request.physics_threads))
     return runs
 
 

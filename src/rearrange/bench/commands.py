@@ -4,6 +4,7 @@ library calls, printing a one-line summary. Errors are `BenchError` (or `SceneEr
 from __future__ import annotations
 
 import math
+import os
 import sys
 
 from rearrange.bench.spec import BenchError
@@ -44,6 +45,15 @@ def _executor(args):
     return make_executor(args.executor, args.workers, args.scheduler, args.grace)
 
 
+def _physics_threads(args) -> int:
+    """Roll-out threads per run so that runs x threads fill the local cores without oversubscribing them
+    (one on a Dask cluster, whose workers run single-threaded)."""
+    if args.executor == "dask":
+        return 1
+    cores = os.cpu_count() or 1
+    return max(1, cores // (args.workers or cores))
+
+
 def cmd_bench(args) -> int:
     """`rearrange bench`: run (or resume) a benchmark into an SQLite database."""
     from rearrange.bench.benchmark import BenchmarkRequest, run_benchmark
@@ -54,7 +64,7 @@ def cmd_bench(args) -> int:
     planners = parse_planner_specs(args.planners)
     scenes = resolve_scenes(args.scenes.split(","))
     request = BenchmarkRequest(tuple(scenes), tuple(planners), args.trials, args.time_limit, args.seed,
-                               _label(args.experiment))
+                               _label(args.experiment), _physics_threads(args))
     Store.check(args.db)  # a refused database costs no cluster start-up
     with _executor(args) as executor, Store.open(args.db) as store:
         summary = run_benchmark(request, args.db, executor, Display(quiet=args.quiet), store=store)
@@ -92,6 +102,6 @@ def cmd_experiment(args) -> int:
         with _executor(args) as executor:
             written = experiments.p_rand_success(scenes, values, args.trials, args.time_limit, args.db, args.out,
                                                  executor, args.seed, _label(args.experiment) or "p-rand",
-                                                 Display(quiet=args.quiet))
+                                                 Display(quiet=args.quiet), _physics_threads(args))
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0

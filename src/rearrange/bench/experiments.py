@@ -154,7 +154,8 @@ def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: i
 
 
 def p_rand_success(scenes: Sequence[Scene], values: Sequence[float], trials: int, time_limit: float, db: str | Path,
-                   out: str | Path, executor, seed: int = 0, label: str = "p-rand", display=None) -> list[Path]:
+                   out: str | Path, executor, seed: int = 0, label: str = "p-rand", display=None,
+                   physics_threads: int = 1) -> list[Path]:
     """Benchmark `hybrid:p_rand=V` for each value (resuming what `db` holds), then write `p_rand.csv`
     (success rate at the time limit per scene and value) and `p_rand.png` (one curve per scene)."""
     values = sorted(set(float(v) for v in values))
@@ -163,7 +164,7 @@ def p_rand_success(scenes: Sequence[Scene], values: Sequence[float], trials: int
             raise BenchError(f"--values: p_rand must be in [0, 1], got {v:g}")
     out = _out_dir(out)
     specs = tuple(PlannerSpec("hybrid", (("p_rand", v),)) for v in values)
-    request = BenchmarkRequest(tuple(scenes), specs, trials, time_limit, seed, label)
+    request = BenchmarkRequest(tuple(scenes), specs, trials, time_limit, seed, label, physics_threads)
     run_benchmark(request, db, executor, display)
     with Store.open(db, readonly=True) as store:
         runs = store.runs(label)

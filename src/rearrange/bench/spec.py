@@ -190,6 +190,7 @@ class RunSpec:
     trial: int
     seed: int
     time_limit: float
+    physics_threads: int = 1  # roll-out threads inside the run (workers x threads = cores)
 
     def options(self) -> PlannerOptions:
         return self.planner.options(self.seed, self.time_limit)

@@ -30,7 +30,10 @@ _HEADER = struct.Struct(">Q")
 def execute_run(spec) -> dict:
     """Run `spec` in this process; returns its outcome (stats of the path document, progress samples,
     peak memory). Exceptions propagate."""
+    from dataclasses import replace
+
     from rearrange.solve import solve
+    from rearrange.world import physics_for
 
     _inject_fault(spec.trial)
     samples: list[tuple[float, float, int, int]] = []
@@ -38,7 +41,8 @@ def execute_run(spec) -> dict:
     def on_progress(p) -> None:
         samples.append((float(p.elapsed), float(p.best_distance), int(p.nodes), int(p.iterations)))
 
-    solution = solve(spec.scene, spec.options(), progress=on_progress)
+    physics = replace(physics_for(spec.scene), nthread=spec.physics_threads)
+    solution = solve(spec.scene, spec.options(), physics=physics, progress=on_progress)
     stats = solution.document["stats"]
     return {
         "solved": bool(solution.solved),
