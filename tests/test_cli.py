@@ -130,3 +130,20 @@ def test_scenes_and_check_list_bundled_scenes(capsys):
 def test_python_dash_m_entry_point():
     done = subprocess.run([sys.executable, "-m", "rearrange", "scenes"], capture_output=True, text=True)
     assert done.returncode == 0 and "krex-easy-1" in done.stdout
+
+
+def test_ctrl_c_during_plan_writes_the_json_and_exits_130(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "p.json"
+    proc = subprocess.Popen([sys.executable, "-m", "rearrange", "plan", "krex-difficult-1", "--planner",
+                             "object-centric", "--time-limit", "60", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    doc = json.loads(out.read_text())
+    assert doc["solved"] is False and doc["stats"]["interrupted"] is True
+    assert doc["stats"]["plan_time"] < 30

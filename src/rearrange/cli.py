@@ -74,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal-bias", type=float, help="probability of sampling the goal region (default 0.1)")
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
+    p.add_argument("--goal-test", choices=("chosen", "all"),
+                   help="goal test along the chosen candidate only (the paper, default) or along all k")
     p.add_argument("--seed", type=_count("--seed", 0), default=0)
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")
@@ -179,7 +181,7 @@ def cmd_plan(args) -> int:
     if args.goal_bias is not None and not 0.0 <= args.goal_bias <= 1.0:
         raise BadInput(f"--goal-bias: must be in [0, 1], got {args.goal_bias}")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    for key in ("p_rand", "k", "goal_bias", "max_iterations"):
+    for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)

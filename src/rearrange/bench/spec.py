@@ -19,7 +19,7 @@ import shlex
 from dataclasses import dataclass, fields
 from fnmatch import fnmatch
 
-from rearrange.planner import PLANNERS, PlannerOptions, planner_options
+from rearrange.planner import GOAL_TESTS, PLANNERS, PlannerOptions, planner_options
 from rearrange.scene import Scene, bundled_scene_names, load_scene
 
 __all__ = ["BenchError", "PLANNER_KEYS", "PlannerSpec", "RunSpec", "parse_planner_spec", "parse_planner_specs",
@@ -45,6 +45,12 @@ def _positive_int(key: str, text: str) -> int:
 
 
 # The PlannerOptions fields a spec may set, with their parsers.
+def _goal_test(key: str, text: str) -> str:
+    if text not in GOAL_TESTS:
+        raise ValueError(f"{key} must be one of {', '.join(GOAL_TESTS)}, got {text!r}")
+    return text
+
+
 PLANNER_KEYS = {
     "p_rand": _probability,
     "k": _positive_int,
@@ -52,12 +58,13 @@ PLANNER_KEYS = {
     "transit_probability": _probability,
     "target_probability": _probability,
     "max_iterations": _positive_int,
+    "goal_test": _goal_test,
 }
 assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
 
 
-def _number_text(value: float | int) -> str:
-    if isinstance(value, int):
+def _number_text(value: float | int | str) -> str:
+    if isinstance(value, (int, str)):
         return str(value)
     text = repr(float(value))
     return text[:-2] if text.endswith(".0") else text
@@ -94,7 +101,7 @@ def parse_planner_spec(text: str) -> PlannerSpec:
     base = base.strip()
     if base not in PLANNERS:
         raise BenchError(f"planner spec {text!r}: unknown planner {base!r} (known: {', '.join(PLANNERS)})")
-    overrides: dict[str, float | int] = {}
+    overrides: dict[str, float | int | str] = {}
     if rest.strip():
         for item in rest.split(","):
             key, eq, value = item.partition("=")
@@ -202,7 +209,8 @@ class RunSpec:
 def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: float) -> str:
     """The `rearrange plan` command that repeats one run (keys `plan` has no flag for become a comment)."""
     spec = parse_planner_spec(planner)
-    flags = {"p_rand": "--p-rand", "k": "--k", "goal_bias": "--goal-bias", "max_iterations": "--max-iterations"}
+    flags = {"p_rand": "--p-rand", "k": "--k", "goal_bias": "--goal-bias", "max_iterations": "--max-iterations",
+             "goal_test": "--goal-test"}
     parts = ["rearrange", "plan", shlex.quote(scene_source), "--planner", spec.base, "--seed", str(seed),
              "--time-limit", _number_text(float(time_limit))]
     for key, value in spec.overrides:
