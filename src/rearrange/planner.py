@@ -22,11 +22,14 @@ import numpy as np
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
 
-__all__ = ["PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree", "plan_with",
+__all__ = ["GOAL_TESTS", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree", "plan_with",
            "planner_options"]
 
-# The paper's three planners differ only in p_rand.
-PLANNERS = {"hybrid": 0.5, "object-centric": 0.0, "robot-centric": 1.0}
+GOAL_TESTS = ("chosen", "all")
+
+# The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
+# planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
+PLANNERS = {"hybrid": 0.5, "object-centric": 0.0, "robot-centric": 1.0, "ompl-rrt": 1.0, "ompl-kpiece": 1.0}
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,9 @@ class PlannerOptions:
     max_iterations: int | None = None
     transit_probability: float = 0.2  # share of primitive candidates that are a transit (the rest push)
     target_probability: float = 0.7  # share of pushes aimed at the goal's object
+    # "chosen": the goal test runs along the candidate chosen as nearest to x_rand (the paper's Algorithm 3);
+    # "all": along every candidate of the extension, and one that reaches the goal is taken instead.
+    goal_test: str = "chosen"
     weights: MetricWeights = field(default_factory=MetricWeights)
     noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
 
@@ -67,10 +73,14 @@ class PlannerOptions:
 
 
 def planner_options(name: str = "hybrid", **overrides) -> PlannerOptions:
-    """Options of a named planner (hybrid, object-centric, robot-centric) with any field overridden."""
+    """Options of a named planner (hybrid, object-centric, robot-centric, or an ompl- baseline) with any
+    field overridden."""
     if name not in PLANNERS:
         raise ValueError(f"unknown planner {name!r} (known: {', '.join(PLANNERS)})")
-    return replace(PlannerOptions(name=name, p_rand=PLANNERS[name]), **overrides)
+    if overrides.get("goal_test", "chosen") not in GOAL_TESTS:
+        raise ValueError(f"goal_test must be one of {', '.join(GOAL_TESTS)}")
+    k = 1 if name.startswith("ompl-") else PlannerOptions.k
+    return replace(PlannerOptions(name=name, p_rand=PLANNERS[name], k=k), **overrides)
 
 
 class Propagator(Protocol):
@@ -273,6 +283,10 @@ def plan_with(
             continue
         dists = np.linalg.norm(embed(out.end[ok]) - embed(x_rand[None]), axis=1)
         best_i = int(ok[np.argmin(dists)])
+        if options.goal_test == "all":  # any candidate that reaches the goal wins over the nearest one
+            reaching = [i for i in ok if (goal_distance(out.qpos[i][:, target_cols]) <= goal_radius).any()]
+            if reaching:
+                best_i = int(reaching[0])
         lengths = sum(a.steps for a in candidates[best_i])
         if out.valid_steps[best_i] < lengths:
             stats["truncated_candidates"] += 1

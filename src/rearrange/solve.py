@@ -1,4 +1,5 @@
-"""Plan a scene end to end: build the world, run the hybrid RRT, verify the path in a fresh world.
+"""Plan a scene end to end: build the world, run the hybrid RRT (or an OMPL baseline, `rearrange.baselines`),
+verify the path in a fresh world.
 
 `solve` is the library's front door: a path it reports as solved has been re-simulated from the start
 state in a new World and shown to reach the goal with no invalid state.
@@ -12,6 +13,7 @@ from typing import Callable
 
 import numpy as np
 
+from rearrange.baselines import plan_baseline
 from rearrange.path import Replay, path_document, replay
 from rearrange.planner import PlannerOptions, PlanResult, Progress, plan_with
 from rearrange.robots import make_robot
@@ -43,7 +45,8 @@ def solve(
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
         start = world.start_config()
-        result = plan_with(scene, robot, world, start, options, progress, should_stop)
+        planner = plan_baseline if options.name.startswith("ompl-") else plan_with
+        result = planner(scene, robot, world, start, options, progress, should_stop)
     stats = dict(result.stats)
     stats["physics_share"] = stats["physics_time"] / stats["plan_time"] if stats["plan_time"] > 0 else 0.0
     checked = None

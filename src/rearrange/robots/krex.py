@@ -102,13 +102,19 @@ class KRex:
     def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]:
         """Uniform controls: v in [-0.5, 0.5] m/s (scaled to max_speed), steer within the Dubins limits,
         duration in [0.5, 5] s (the paper's ranges)."""
-        v = rng.uniform(-self.speed, self.speed, n)
-        steer = rng.uniform(-self.spec.max_steer, self.spec.max_steer, n)
-        duration = rng.uniform(0.5, 5.0, n)
+        box, durations = self.random_action_bounds()
+        v = rng.uniform(*box["v"], n)
+        steer = rng.uniform(*box["steer"], n)
+        duration = rng.uniform(*durations, n)
         steps = np.maximum(1, np.round(duration / self.timestep)).astype(int)
         return [
             Action("random", {"v": float(v[i]), "steer": float(steer[i])}, int(steps[i])) for i in range(n)
         ]
+
+    def random_action_bounds(self) -> tuple[dict[str, tuple[float, float]], tuple[float, float]]:
+        """The box `random_actions` samples uniformly: (low, high) per parameter, and the duration range in
+        seconds. Optional hook, used by the OMPL baselines to build their control space."""
+        return {"v": (-self.speed, self.speed), "steer": (-self.spec.max_steer, self.spec.max_steer)}, (0.5, 5.0)
 
     def transit(self, rng, start, target, noise: PrimitiveNoise | None) -> list[Action]:
         """Dubins transit from the car's pose `start` toward `target` (x, y, yaw), jittered by `noise`."""

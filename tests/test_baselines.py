@@ -1,0 +1,147 @@
+"""The OMPL baselines (ompl-rrt, ompl-kpiece): solved paths verify by replay, seeds reproduce, limits hold."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from conftest import krex_scene, wall
+from rearrange.baselines import BASELINES, control_ranges, plan_baseline
+from rearrange.cli import main
+from rearrange.planner import PLANNERS, PlanResult, planner_options
+from rearrange.robots import make_robot
+from rearrange.scene import MovableObject, Obstacle
+from rearrange.solve import solve
+from rearrange.world import World
+
+NAMES = list(BASELINES)
+
+
+def easy_scene():
+    """The box 1.5 m in front of the car's bumper, the goal 1.5 m further: random controls reach it."""
+    box = MovableObject("box", "box", (0.5, 0.5), (4.35, 5.0, 0.0), 10.0)
+    return krex_scene(objects=(box,), goal=("box", (5.85, 5.0), 0.5), name="easy-push")
+
+
+def sealed_scene():
+    """The box boxed in by walls the car may not touch: no plan exists."""
+    walls = (wall(5.4, 5.0, 1.6, "w1"), wall(6.6, 5.0, 1.6, "w2"),
+             Obstacle("w3", "box", (1.5, 0.3), (6.0, 4.1, 0.0)), Obstacle("w4", "box", (1.5, 0.3), (6.0, 5.9, 0.0)))
+    return krex_scene(obstacles=walls)
+
+
+def strip(doc: dict) -> dict:
+    return {k: v for k, v in doc["stats"].items() if "time" not in k and k != "physics_share"}
+
+
+def test_named_options_and_cli_choices():
+    for name in NAMES:
+        assert name in PLANNERS
+        options = planner_options(name, seed=3)
+        assert options.name == name and options.p_rand == 1.0 and options.k == 1 and options.seed == 3
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_solves_an_easy_push_and_the_path_verifies(name):
+    scene = easy_scene()
+    for seed in range(4):  # a few seeds, each with a short budget: robot-centric search is a lottery
+        solution = solve(scene, planner_options(name, seed=seed, max_iterations=300, time_limit=4.0))
+        if solution.solved:
+            break
+    assert isinstance(solution.result, PlanResult)
+    assert solution.solved and solution.result.solved
+    stats = solution.document["stats"]
+    assert stats["replay_error"] == 0.0  # the replay reproduces the propagated states bit for bit
+    assert stats["ompl_status"] == "Exact solution" and stats["best_distance"] == 0.0
+    assert stats["iterations"] == stats["candidates"] >= len(solution.result.edges) > 0
+    assert stats["nodes"] >= 2 and stats["physics_steps"] > 0 and 0 < stats["physics_share"] <= 1
+    assert stats["primitive_actions"] == 0 and stats["random_actions"] == len(solution.document["actions"])
+    assert all(len(e.actions) == 1 and e.actions[0].type == "random" for e in solution.result.edges)
+    assert solution.replay.reached_goal and solution.document["solved"]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_same_seed_same_result(name):
+    scene = easy_scene()
+    runs = [solve(scene, planner_options(name, seed=s, max_iterations=40, time_limit=30)) for s in (5, 5, 6)]
+    a, b, c = (r.document for r in runs)
+    assert a["actions"] == b["actions"] and a["trajectory"] == b["trajectory"] and strip(a) == strip(b)
+    assert strip(a) != strip(c)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_time_limit_is_honoured_on_an_unsolvable_scene(name):
+    t0 = time.perf_counter()
+    solution = solve(sealed_scene(), planner_options(name, seed=0, time_limit=1.5))
+    assert time.perf_counter() - t0 < 1.5 + 1.0
+    assert not solution.solved and not solution.result.edges
+    stats = solution.document["stats"]
+    assert stats["ompl_status"] != "Exact solution" and stats["best_distance"] > 0
+    assert stats["iterations"] > 0 and solution.document["actions"] == []
+
+
+def test_controls_follow_the_ranges_of_random_actions():
+    scene = krex_scene()  # the goal 6 m away: no early solution cuts the sample short
+    robot = make_robot(scene, 0.01)
+    (params, (d_low, d_high)) = control_ranges(robot)
+    assert set(params) == {"v", "steer"}
+    # the hook describes what random_actions draws ...
+    drawn = robot.random_actions(np.random.default_rng(0), 2000)
+    for key, (low, high) in params.items():
+        values = np.array([a.params[key] for a in drawn])
+        assert values.min() >= low and values.max() <= high
+        assert values.min() < low + 0.01 * (high - low) and values.max() > high - 0.01 * (high - low)
+    steps = np.array([a.steps for a in drawn])
+    assert steps.min() == round(d_low / 0.01) and steps.max() == round(d_high / 0.01)
+    # ... and the OMPL planners propagate controls from the same box
+    for name in NAMES:
+        seen = []
+        original = robot.controls
+
+        def recording(actions, start):
+            seen.extend(actions)
+            return original(actions, start)
+
+        robot.controls = recording
+        with World(scene, robot) as world:
+            plan_baseline(scene, robot, world, world.start_config(), planner_options(name, seed=1, max_iterations=150))
+        del robot.controls
+        assert len(seen) >= 100 and all(a.type == "random" for a in seen)
+        for key, (low, high) in params.items():
+            values = np.array([a.params[key] for a in seen])
+            assert values.min() >= low and values.max() <= high
+            assert values.min() < low + 0.1 * (high - low) and values.max() > high - 0.1 * (high - low)
+            assert abs(values.mean() - (low + high) / 2) < 0.15 * (high - low)
+        steps = np.array([a.steps for a in seen])
+        assert steps.min() >= round(d_low / 0.01) and steps.max() <= round(d_high / 0.01)
+        assert abs(steps.mean() * 0.01 - (d_low + d_high) / 2) < 0.4
+
+
+def test_cli_plans_with_a_baseline(tmp_path, capsys):
+    out = tmp_path / "path.json"
+    code = main(["plan", "krex-easy-1", "--planner", "ompl-kpiece", "--max-iterations", "5", "--out", str(out),
+                 "--quiet"])
+    text = capsys.readouterr().out
+    assert code in (0, 1) and "ompl-kpiece" in text
+    doc = json.loads(out.read_text())
+    assert doc["planner"]["name"] == "ompl-kpiece" and doc["stats"]["iterations"] == 5
+
+
+def test_vector_parameters_and_missing_hooks():
+    from types import SimpleNamespace
+
+    from rearrange.baselines import _Controls, _Layout
+
+    arm = SimpleNamespace(type="arm", dof=7, angle_dims=(), timestep=0.005,
+                          random_action_bounds=lambda: ({"qdot": ([-1.0] * 7, [1.0] * 7)}, (0.5, 5.0)))
+    controls = _Controls(arm)
+    assert controls.n == 7 and controls.low == [-1.0] * 7
+    action = controls.action([0.1 * i for i in range(7)] + [1.0])
+    assert action.type == "random" and action.params == {"qdot": [0.1 * i for i in range(7)]} and action.steps == 200
+    with pytest.raises(ValueError, match="config_bounds"):
+        _Layout(krex_scene(), arm)
+    with pytest.raises(ValueError, match="random_action_bounds"):
+        _Controls(SimpleNamespace(type="bare", timestep=0.01))
