@@ -74,8 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal-bias", type=float, help="probability of sampling the goal region (default 0.1)")
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
-    p.add_argument("--goal-test", choices=("chosen", "all"),
-                   help="goal test along the chosen candidate only (the paper, default) or along all k")
+    p.add_argument("--goal-test", choices=("all", "chosen"),
+                   help="goal test along all k candidates (default) or only the chosen one (the paper)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0)
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")

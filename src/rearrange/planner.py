@@ -25,7 +25,7 @@ from rearrange.scene import Scene
 __all__ = ["GOAL_TESTS", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree", "plan_with",
            "planner_options"]
 
-GOAL_TESTS = ("chosen", "all")
+GOAL_TESTS = ("all", "chosen")
 
 # The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
 # planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
@@ -62,9 +62,10 @@ class PlannerOptions:
     max_iterations: int | None = None
     transit_probability: float = 0.2  # share of primitive candidates that are a transit (the rest push)
     target_probability: float = 0.7  # share of pushes aimed at the goal's object
-    # "chosen": the goal test runs along the candidate chosen as nearest to x_rand (the paper's Algorithm 3);
-    # "all": along every candidate of the extension, and one that reaches the goal is taken instead.
-    goal_test: str = "chosen"
+    # "all": the goal test runs along every candidate of an extension, and one that reaches the goal is
+    # taken instead of the nearest (30% fewer physics steps to a solution over 20 KRex runs, BENCHMARKS.md);
+    # "chosen": only along the candidate chosen as nearest to x_rand (the paper's Algorithm 3).
+    goal_test: str = "all"
     weights: MetricWeights = field(default_factory=MetricWeights)
     noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
 
@@ -77,7 +78,7 @@ def planner_options(name: str = "hybrid", **overrides) -> PlannerOptions:
     field overridden."""
     if name not in PLANNERS:
         raise ValueError(f"unknown planner {name!r} (known: {', '.join(PLANNERS)})")
-    if overrides.get("goal_test", "chosen") not in GOAL_TESTS:
+    if overrides.get("goal_test", GOAL_TESTS[0]) not in GOAL_TESTS:
         raise ValueError(f"goal_test must be one of {', '.join(GOAL_TESTS)}")
     k = 1 if name.startswith("ompl-") else PlannerOptions.k
     return replace(PlannerOptions(name=name, p_rand=PLANNERS[name], k=k), **overrides)
