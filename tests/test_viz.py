@@ -127,8 +127,8 @@ def test_unknown_robot_type_is_a_clear_error(tmp_path):
     from dataclasses import replace
 
     scene = make_scene()
-    scene = replace(scene, robot=replace(scene.robot, type="herb"))
-    with pytest.raises(ValueError, match="ROBOT_DRAWERS.*'herb'"):
+    scene = replace(scene, robot=replace(scene.robot, type="pr2"))
+    with pytest.raises(ValueError, match="ROBOT_DRAWERS.*'pr2'"):
         viz.render(scene, make_path(), tmp_path / "plan.png")
     assert list(tmp_path.iterdir()) == []
 

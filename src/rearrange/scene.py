@@ -97,6 +97,8 @@ class RobotSpec:
 
     For "krex": pose = (x, y, yaw) and the car's dimensions. Robots that need other parameters read them
     from `params` (the remaining keys of the `[robot]` table, already validated by the robot module).
+    For "herb": pose = the 7 start joint angles (the `joints` key) and params = {"base": (x, y, yaw),
+    "table_height": m, "plane_height": m}, defaults filled in.
     """
 
     type: str
@@ -248,7 +250,7 @@ def _boxes_overlap(a: RigidBody, b: RigidBody, tol: float) -> bool:
 
 # --- validation -------------------------------------------------------------------------------------------
 
-ROBOT_TYPES = ("krex",)
+ROBOT_TYPES = ("krex", "herb")
 SHAPES = ("box", "cylinder")
 MAX_MAGNITUDE = 1e4  # metres (or kg, rad, ...): anything larger is a typo, not a scene
 
@@ -256,6 +258,8 @@ _TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstac
 _TOP_REQUIRED = ("name", "world", "robot", "goal")
 _KREX_KEYS = ("type", "pose", "length", "width", "wheelbase", "max_steer", "max_speed")
 _KREX_MAX_STEER = 1.5  # rad, exclusive; tan() blows up towards pi/2
+_HERB_KEYS = ("type", "joints", "base", "table_height", "plane_height")
+_HERB_PLANE_TOLERANCE = 5e-3  # m (and rad of tilt): how far off its plane the start EE may be
 _BODY_KEYS = ("name", "shape", "size", "pose")
 _OBJECT_KEYS = _BODY_KEYS + ("mass",)
 _GOAL_KEYS = ("object", "center", "radius")
@@ -411,6 +415,8 @@ def _parse_robot(check: _Checker, robot: object) -> RobotSpec:
     kind = check.string("robot.type", robot["type"])
     if kind not in ROBOT_TYPES:
         check.fail("robot.type", f"unknown robot type {kind!r} (known: {', '.join(ROBOT_TYPES)})")
+    if kind == "herb":
+        return _parse_herb(check, robot)
     check.keys("robot", robot, _KREX_KEYS, ("type", "pose"))
     pose = check.numbers("robot.pose", robot["pose"], 3, "[x, y, yaw]")
     dims = {key: check.number(f"robot.{key}", robot[key], positive=True)
@@ -418,6 +424,21 @@ def _parse_robot(check: _Checker, robot: object) -> RobotSpec:
     if dims.get("max_steer", 0.0) >= _KREX_MAX_STEER:
         check.fail("robot.max_steer", f"must be in (0, {_KREX_MAX_STEER:g}) rad, got {dims['max_steer']!r}")
     return RobotSpec(type=kind, pose=pose, params={}, **dims)
+
+
+def _parse_herb(check: _Checker, robot: dict) -> RobotSpec:
+    """HERB's arm: 7 start joints within the WAM's limits, the base pose and the table / plane heights."""
+    from rearrange.robots.herb import DEFAULT_PLANE_HEIGHT, DEFAULT_TABLE_HEIGHT, JOINT_LIMITS
+
+    check.keys("robot", robot, _HERB_KEYS, ("type", "joints"))
+    joints = check.numbers("robot.joints", robot["joints"], 7, "[j1, ..., j7] (rad)")
+    for i, (v, (lo, hi)) in enumerate(zip(joints, JOINT_LIMITS)):
+        if not lo <= v <= hi:
+            check.fail(f"robot.joints[{i}]", f"j{i + 1} = {v!r} is outside its limits [{lo:g}, {hi:g}] rad")
+    base = check.numbers("robot.base", robot["base"], 3, "[x, y, yaw]") if "base" in robot else (0.0, 0.0, 0.0)
+    table = check.number("robot.table_height", robot.get("table_height", DEFAULT_TABLE_HEIGHT), positive=True)
+    plane = check.number("robot.plane_height", robot.get("plane_height", DEFAULT_PLANE_HEIGHT), positive=True)
+    return RobotSpec(type="herb", pose=joints, params={"base": base, "table_height": table, "plane_height": plane})
 
 
 def _parse_body(check: _Checker, group: str, index: int, table: dict, movable: bool) -> RigidBody:
@@ -457,9 +478,14 @@ def _check_start(check: _Checker, bounds: Bounds, robot: RobotSpec, objects: tup
                  obstacles: tuple[Obstacle, ...]) -> None:
     """Every footprint inside the bounds; robot and objects clear of each other and of the obstacles.
 
-    Obstacles may overlap one another (walls meeting at a corner, say).
+    Obstacles may overlap one another (walls meeting at a corner, say). The arm (herb) has no footprint:
+    its start must put the end-effector on its plane and keep the arm above the table top.
     """
-    movers = [("robot", robot_footprint(robot))] + [(f"objects[{i}]", o) for i, o in enumerate(objects)]
+    movers = [(f"objects[{i}]", o) for i, o in enumerate(objects)]
+    if robot.type == "krex":
+        movers.insert(0, ("robot", robot_footprint(robot)))
+    else:
+        _check_herb_start(check, robot)
     fixed = [(f"obstacles[{i}]", o) for i, o in enumerate(obstacles)]
     for label, body in movers + fixed:
         if not footprint_inside(bounds, body):
@@ -470,3 +496,21 @@ def _check_start(check: _Checker, bounds: Bounds, robot: RobotSpec, objects: tup
                 kind = "object" if other_label.startswith("objects") else "obstacle"
                 check.fail(f"{label}.pose",
                            f"footprint overlaps {kind} {other.name!r} ({other_label}) at the start")
+
+
+def _check_herb_start(check: _Checker, robot: RobotSpec) -> None:
+    """The arm's start must put the end-effector level at its plane height (within 5 mm / 5 mrad).
+
+    Contacts of the arm's links with the table, objects and obstacles are not checked here (that needs the
+    physics model); such a start makes every candidate invalid at its first step. (No joint can be below the
+    table top when the end-effector is level above it: the shoulder's reach down is limited by j2.)
+    """
+    from rearrange.robots.herb import plane_errors
+
+    base, table, plane = robot.params["base"], robot.params["table_height"], robot.params["plane_height"]
+    height, tilt = plane_errors(robot.pose, base, table, plane)
+    if abs(height) > _HERB_PLANE_TOLERANCE:
+        check.fail("robot.joints", f"the end-effector is {1000 * float(height):+.1f} mm off its plane "
+                   f"({plane:g} m above the table) at the start")
+    if tilt > _HERB_PLANE_TOLERANCE:
+        check.fail("robot.joints", f"the end-effector is tilted {float(tilt):.3f} rad from level at the start")

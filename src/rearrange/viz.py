@@ -33,6 +33,7 @@ from rearrange.scene import RigidBody, Scene  # noqa: E402
 __all__ = [
     "ROBOT_DRAWERS",
     "ROBOT_PATH_POINT",
+    "draw_arm",
     "draw_car_footprint",
     "draw_path",
     "render",
@@ -93,11 +94,44 @@ def _car_path_point(scene: Scene, robot_pose: Sequence[float]) -> tuple[float, f
     return float(robot_pose[0]), float(robot_pose[1])
 
 
+def _herb_frame(scene: Scene) -> dict:
+    p = scene.robot.params
+    return {"base": p.get("base", (0.0, 0.0, 0.0)), "table_height": p.get("table_height", 0.74)}
+
+
+def draw_arm(ax: Axes, scene: Scene, robot_pose: Sequence[float], *, edgecolor: str = ROBOT_COLOR,
+             facecolor: str = "none", linewidth: float = 0.8, alpha: float = 1.0, zorder: float = 5) -> list:
+    """Draw HERB's arm at joints `robot_pose` projected onto the table: the polyline through base, shoulder,
+    elbow, wrist and end-effector, and the paddle as a bar across the EE (`facecolor` fills the joints)."""
+    from rearrange.robots.herb import PADDLE_HALF, arm_points, ee_pose
+
+    frame = _herb_frame(scene)
+    pts = arm_points(list(robot_pose), frame["base"], frame["table_height"])
+    (line,) = ax.plot(pts[:, 0], pts[:, 1], color=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder,
+                      marker="o", markersize=2.0 + linewidth, markerfacecolor=edgecolor if facecolor == "none"
+                      else facecolor, solid_capstyle="round")
+    x, y, _, yaw = ee_pose(list(robot_pose), frame["base"], frame["table_height"])
+    half = PADDLE_HALF[1]
+    c, s = math.cos(yaw), math.sin(yaw)
+    (paddle,) = ax.plot([x - s * half, x + s * half], [y + c * half, y - c * half], color=edgecolor,
+                        linewidth=2.2 * linewidth, alpha=alpha, zorder=zorder, solid_capstyle="butt")
+    return [line, paddle]
+
+
+def _herb_path_point(scene: Scene, robot_pose: Sequence[float]) -> tuple[float, float]:
+    from rearrange.robots.herb import ee_pose
+
+    frame = _herb_frame(scene)
+    x, y, _, _ = ee_pose(list(robot_pose), frame["base"], frame["table_height"])
+    return float(x), float(y)
+
+
 # Robot type -> fn(ax, scene, robot_pose, **style) drawing the robot at one trajectory "robot" entry.
-ROBOT_DRAWERS: dict[str, Callable[..., object]] = {"krex": draw_car_footprint}
+ROBOT_DRAWERS: dict[str, Callable[..., object]] = {"krex": draw_car_footprint, "herb": draw_arm}
 
 # Robot type -> fn(scene, robot_pose) -> (x, y): the point whose path over the trajectory is drawn.
-ROBOT_PATH_POINT: dict[str, Callable[[Scene, Sequence[float]], tuple[float, float]]] = {"krex": _car_path_point}
+ROBOT_PATH_POINT: dict[str, Callable[[Scene, Sequence[float]], tuple[float, float]]] = {
+    "krex": _car_path_point, "herb": _herb_path_point}
 
 
 def _lookup(table: dict, table_name: str, scene: Scene):

@@ -104,5 +104,9 @@ def make_robot(scene: Scene, timestep: float) -> Robot:
         from rearrange.robots.krex import KRex
 
         return KRex(scene, timestep)
+    if scene.robot.type == "herb":
+        from rearrange.robots.herb import Herb
+
+        return Herb(scene, timestep)
     raise ValueError(f"unknown robot type {scene.robot.type!r} (known: {', '.join(ROBOT_TYPES)})")
 

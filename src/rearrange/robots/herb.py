@@ -1,0 +1,670 @@
+"""HERB, the household manipulator of the paper's section IV.B: a 7-DOF Barrett WAM pushing on a table.
+
+Configuration: the 7 joint angles (rad). The arm stands beside the table (its base pose `base` = x, y, yaw
+of the arm base frame; the shoulder is `SHOULDER_HEIGHT` above the table top). The end-effector (EE, the
+tool frame 0.06 m beyond j7, carrying a small paddle) is confined to the plane `plane_height` above the
+table, held level: tool z horizontal (the paddle faces along tool z, the push direction), tool x pointing
+down. What is left free is the EE's planar pose (x, y, yaw = heading of tool z) and the elbow's swivel.
+
+Controls are joint velocities (the paper's control space). A random action samples a joint velocity within
+the velocity limits and a duration (0.5–5 s); at every control node (every `CONTROL_EVERY` physics steps)
+the velocity is projected onto the null space of the EE Jacobian's out-of-plane rows (z, roll and pitch
+rates) and scaled back into the velocity limits; the drift this first-order step leaves is corrected at the
+next node by one Gauss-Newton step back onto the plane. The primitives are resolved-rate IK (damped least squares) along straight EE lines in the plane: transit moves
+the EE to a target planar pose; push moves it behind the object on the ray toward the object's target,
+palm facing the ray (that transit is its own action), then straight along the ray.
+
+Everything is computed from the kinematics alone (numpy forward kinematics and Jacobian from the joint
+table in `JOINTS`), open loop, at the control rate, and interpolated per physics step with cubic Hermite
+splines; the arm tracks it with per-joint position (kp 5e3) and velocity (kv 5e2) actuators, so contact
+with objects does not stop it. An action stops at the first node where the plan leaves the joint limits,
+needs more than a joint velocity limit, or cannot keep the EE on its plane or its line (the action then
+has fewer control rows than its nominal steps, and the planner keeps the valid prefix; zero rows when it
+fails at once).
+
+Transit targets: the planner passes the robot part of a sampled configuration (7 joints, uniform within
+the limits); its EE's planar pose (the tool position's x, y and the heading of tool z, by forward
+kinematics) is the transit target. Samples the EE cannot reach level at the plane height end the transit
+where the IK fails, i.e. the EE moves along the line toward them as far as it can.
+
+Writing a scene: `joints` must put the EE on the plane, level; `level_joints(ee_pose, base, ...)` finds
+such joints for an EE planar pose by IK.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rearrange.robots import Action, PrimitiveNoise, finite_number, support_distance
+from rearrange.scene import Scene
+
+__all__ = [
+    "Herb", "JOINTS", "JOINT_LIMITS", "VELOCITY_LIMITS", "DEFAULT_TABLE_HEIGHT", "DEFAULT_PLANE_HEIGHT",
+    "SHOULDER_HEIGHT", "arm_points", "ee_pose", "forward_kinematics", "level_joints", "plane_errors",
+]
+
+# Joint frames of the WAM (origin xyz and rpy relative to the previous link frame), as in the HERB URDF.
+JOINTS = (
+    ((0.22, 0.14, 0.346), (0.0, 0.0, 0.0)),
+    ((0.0, 0.0, 0.0), (-math.pi / 2, 0.0, 0.0)),
+    ((0.0, 0.0, 0.0), (math.pi / 2, 0.0, 0.0)),
+    ((0.045, 0.0, 0.55), (-math.pi / 2, 0.0, 0.0)),
+    ((-0.045, 0.0, 0.0), (math.pi / 2, 0.0, 0.0)),
+    ((0.0, 0.0, 0.3), (-math.pi / 2, 0.0, 0.0)),
+    ((0.0, 0.0, 0.0), (math.pi / 2, 0.0, 0.0)),
+)
+JOINT_LIMITS = np.array([[-2.6, 2.6], [-2.0, 2.0], [-2.8, 2.8], [-0.9, 3.1], [-4.76, 1.24], [-1.6, 1.6],
+                         [-3.0, 3.0]])
+VELOCITY_LIMITS = np.array([0.75, 0.75, 2.0, 2.0, 2.5, 2.5, 2.5])  # rad/s
+LINK_MASSES = (9.971, 10.768, 3.875, 1.802, 2.400, 0.124, 0.418, 0.069)  # base, link1 .. link7 (kg)
+TOOL_OFFSET = 0.06  # m, tool frame beyond j7 along its z
+PADDLE_HALF = (0.03, 0.05, 0.01)  # m, half sizes along tool x (down), y (across), z (push direction)
+PADDLE_FRONT = 2 * PADDLE_HALF[2]  # m, from the EE point (tool frame) to the paddle's front face
+PADDLE_MASS = 0.3
+ARM_FRICTION = 0.5
+SHOULDER_HEIGHT = 0.36  # m, j1's origin (the shoulder) above the table top
+DEFAULT_TABLE_HEIGHT = 0.74
+DEFAULT_PLANE_HEIGHT = 0.07  # m, EE above the table top: the 6 cm paddle spans 4-10 cm, objects are 10 cm tall
+
+KP, KV = 5e3, 5e2  # measured in the physics notes: ~7e-3 rad tracking, ~2.5 mm off the plane while pushing
+CONTROL_EVERY = 20  # physics steps per control node (0.1 s at dt 0.005); Hermite-interpolated in between
+EE_SPEED = 0.15  # m/s along primitive lines
+EE_YAW_RATE = 0.6  # rad/s of EE heading change on a transit
+RAMP_TIME = 0.2  # s to reach (and to leave) the cruise speed on a line
+RANDOM_DURATION = (0.5, 5.0)  # s, as for KRex (the paper's range)
+RANDOM_SPEED_SHARE = 0.9  # a projected random velocity is scaled into this share of the velocity limits
+DLS_DAMPING = 1e-2  # damped least squares lambda
+CENTERING_GAIN = 0.3  # 1/s, null-space pull of a primitive toward mid-range joints (elbow swivel)
+# A node is predicted by an Euler step and projected back by one Gauss-Newton step; if the prediction is off
+# by more than this the linearisation has failed (singular, or beyond reach) and the plan stops. The projected
+# nodes and the Hermite curve between them stay within ~0.2 mm / 2 mrad of the plane.
+PLANE_TOLERANCE = 0.01  # m
+TILT_TOLERANCE = 0.05  # rad, the EE's roll / pitch
+LINE_TOLERANCE = 0.01  # m (and 0.05 rad heading): a primitive that cannot stay on its line has failed
+LIMIT_MARGIN = 1e-3  # rad: plans stop this far inside the joint limits
+JAM_TOLERANCE = 0.01  # m: a simulated EE this far off its plane means the arm is blocked (invalid)
+
+_MID = JOINT_LIMITS.mean(axis=1)
+_HALF_RANGE = (JOINT_LIMITS[:, 1] - JOINT_LIMITS[:, 0]) / 2
+
+
+# -- kinematics (numpy, batched over leading dimensions) ------------------------------------------------
+
+def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+    """URDF roll-pitch-yaw: R = Rz(y) Ry(p) Rx(r)."""
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+_FIXED_R = [_rpy_matrix(*rpy) for _, rpy in JOINTS]
+_FIXED_P = [np.array(xyz) for xyz, _ in JOINTS]
+
+
+def _base_frame(base: tuple[float, float, float], table_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """World pose (R, p) of the arm base frame: at (x, y), turned by yaw, the shoulder SHOULDER_HEIGHT above
+    the table top."""
+    x, y, yaw = base
+    z = table_height + SHOULDER_HEIGHT - JOINTS[0][0][2]
+    return _rpy_matrix(0.0, 0.0, yaw), np.array([x, y, z])
+
+
+def forward_kinematics(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT):
+    """Joint frames of configurations `q` (..., 7) in the world.
+
+    Returns (origins, axes, tool_p, tool_R): joint origins (..., 7, 3), joint z axes (..., 7, 3), the tool
+    frame's position (..., 3) and rotation (..., 3, 3).
+    """
+    q = np.asarray(q, float)
+    R0, p0 = _base_frame(base, table_height)
+    R = np.broadcast_to(R0, q.shape[:-1] + (3, 3))
+    p = np.broadcast_to(p0, q.shape[:-1] + (3,))
+    origins, axes = [], []
+    for i in range(7):
+        p = p + R @ _FIXED_P[i]
+        R = R @ _FIXED_R[i]
+        origins.append(p)
+        axes.append(R[..., :, 2])
+        c, s = np.cos(q[..., i]), np.sin(q[..., i])
+        x_col, y_col = R[..., :, 0], R[..., :, 1]
+        R = np.stack([c[..., None] * x_col + s[..., None] * y_col, -s[..., None] * x_col + c[..., None] * y_col,
+                      R[..., :, 2]], axis=-1)
+    tool_p = p + TOOL_OFFSET * R[..., :, 2]
+    return np.stack(origins, axis=-2), np.stack(axes, axis=-2), tool_p, R
+
+
+def _heading(R: np.ndarray) -> np.ndarray:
+    """Heading of tool z projected on the table (tool x's if tool z is vertical)."""
+    zx, zy = R[..., 0, 2], R[..., 1, 2]
+    flat = np.hypot(zx, zy) < 1e-9
+    return np.where(flat, np.arctan2(-R[..., 1, 0], -R[..., 0, 0]), np.arctan2(zy, zx))
+
+
+def ee_pose(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT) -> np.ndarray:
+    """The EE's (x, y, z, yaw) for configurations `q` (..., 7): the tool frame's position and heading."""
+    _, _, p, R = forward_kinematics(q, base, table_height)
+    return np.concatenate([p, _heading(R)[..., None]], axis=-1)
+
+
+def plane_errors(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT,
+                 plane_height: float = DEFAULT_PLANE_HEIGHT) -> tuple[np.ndarray, np.ndarray]:
+    """How far configurations `q` (..., 7) put the EE off its plane: (height error in m, tilt in rad)."""
+    _, _, p, R = forward_kinematics(q, base, table_height)
+    height = p[..., 2] - (table_height + plane_height)
+    # tilt: the angle between the EE's orientation and the level one at the same heading
+    yaw = _heading(R)
+    c, s = np.cos(yaw), np.sin(yaw)
+    level = np.stack([np.stack([np.zeros_like(c), -s, c], -1), np.stack([np.zeros_like(c), c, s], -1),
+                      np.stack([-np.ones_like(c), np.zeros_like(c), np.zeros_like(c)], -1)], axis=-2)
+    cos_angle = (np.einsum("...ij,...ij->...", level, R) - 1.0) / 2.0
+    return height, np.arccos(np.clip(cos_angle, -1.0, 1.0))
+
+
+def arm_points(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT) -> np.ndarray:
+    """The arm as a polyline (..., 6, 3) of its distinct joint origins: the base frame, j1 (shoulder), j4
+    (elbow), j5, j6 (wrist), then the tool point (EE)."""
+    origins, _, tool_p, _ = forward_kinematics(q, base, table_height)
+    _, p0 = _base_frame(base, table_height)
+    base_p = np.broadcast_to(p0, tool_p.shape)
+    return np.stack([base_p, origins[..., 0, :], origins[..., 3, :], origins[..., 4, :], origins[..., 5, :],
+                     tool_p], axis=-2)
+
+
+def level_joints(ee: tuple[float, float, float], base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT,
+                 plane_height: float = DEFAULT_PLANE_HEIGHT, seed=None, tries: int = 40) -> np.ndarray | None:
+    """Joints within the limits that put the EE level at planar pose `ee` (x, y, yaw) on its plane, or None.
+
+    Damped least squares from `seed` (default: a forward-reaching elbow-up posture), then random restarts.
+    """
+    kin = _Kinematics(base, table_height, plane_height)
+    rng = np.random.default_rng(0)
+    seeds = [np.array(seed, float)] if seed is not None else []
+    seeds += [np.array([0.0, 0.9, 0.0, 1.6, 0.0, -0.9, 0.0])]
+    seeds += [rng.uniform(JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1]) for _ in range(tries)]
+    target = np.asarray(ee, float)
+    for q in seeds:
+        q = q.copy()
+        for _ in range(300):
+            p, R, J = kin.jacobian(q)
+            err = kin.pose_error(p, R, target)
+            if np.abs(err).max() < 1e-9:
+                break
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), err)
+            dq *= min(1.0, 0.3 / max(np.abs(dq).max(), 1e-12))
+            q += dq
+        p, R, _ = kin.jacobian(q)
+        height, tilt = plane_errors(q, base, table_height, plane_height)
+        yaw_err = abs(_wrap(float(_heading(R)) - target[2]))
+        if (abs(height) < 1e-6 and tilt < 1e-6 and yaw_err < 1e-6 and np.hypot(*(p[:2] - target[:2])) < 1e-6
+                and np.all(q >= JOINT_LIMITS[:, 0]) and np.all(q <= JOINT_LIMITS[:, 1])):
+            return q
+    return None
+
+
+class _Kinematics:
+    """Fast single-configuration FK + Jacobian for the controller (plain floats; ~4x faster than numpy
+    on 3-vectors), and the EE errors against the level orientation."""
+
+    def __init__(self, base, table_height: float, plane_height: float):
+        R0, p0 = _base_frame(base, table_height)
+        self._R0 = [float(v) for v in R0.T.reshape(-1)]  # columns x, y, z
+        self._p0 = [float(v) for v in p0]
+        self.plane_z = table_height + plane_height
+
+    def frames(self, q):
+        """Joint origins and axes (lists of 7 3-lists), tool position and tool rotation columns."""
+        q = q.tolist() if isinstance(q, np.ndarray) else q
+        ax, ay, az, bx, by, bz, cx, cy, cz = self._R0  # current rotation columns a (x), b (y), c (z)
+        px, py, pz = self._p0
+        origins, axes = [], []
+        for i, ((ox, oy, oz), (roll, _, _)) in enumerate(JOINTS):
+            px += ax * ox + bx * oy + cx * oz
+            py += ay * ox + by * oy + cy * oz
+            pz += az * ox + bz * oy + cz * oz
+            if roll < 0:  # Rx(-pi/2): (a, b, c) -> (a, -c, b)
+                bx, by, bz, cx, cy, cz = -cx, -cy, -cz, bx, by, bz
+            elif roll > 0:  # Rx(+pi/2): (a, b, c) -> (a, c, -b)
+                bx, by, bz, cx, cy, cz = cx, cy, cz, -bx, -by, -bz
+            origins.append((px, py, pz))
+            axes.append((cx, cy, cz))
+            co, si = math.cos(q[i]), math.sin(q[i])
+            ax, ay, az, bx, by, bz = (co * ax + si * bx, co * ay + si * by, co * az + si * bz,
+                                      -si * ax + co * bx, -si * ay + co * by, -si * az + co * bz)
+        tool = (px + TOOL_OFFSET * cx, py + TOOL_OFFSET * cy, pz + TOOL_OFFSET * cz)
+        return origins, axes, tool, ((ax, ay, az), (bx, by, bz), (cx, cy, cz))
+
+    def jacobian(self, q):
+        """Tool position (3,), rotation (3, 3) and the world-frame Jacobian (6, 7): rows v, then omega."""
+        origins, axes, tool, cols = self.frames(q)
+        tx, ty, tz = tool
+        rows = [[], [], []]
+        for (ox, oy, oz), (zx, zy, zz) in zip(origins, axes):  # z_i x (tool - o_i), in plain floats
+            dx, dy, dz = tx - ox, ty - oy, tz - oz
+            rows[0].append(zy * dz - zz * dy)
+            rows[1].append(zz * dx - zx * dz)
+            rows[2].append(zx * dy - zy * dx)
+        J = np.array(rows + [list(r) for r in zip(*axes)])
+        return np.array(tool), np.array(cols).T, J
+
+    def pose_error(self, p, R, target):
+        """Desired minus current: (x, y, z, rotation vector) toward the level EE at planar pose `target`."""
+        c, s = math.cos(target[2]), math.sin(target[2])
+        desired = np.array([[0.0, -s, c], [0.0, c, s], [-1.0, 0.0, 0.0]])
+        return np.concatenate([[target[0] - p[0], target[1] - p[1], self.plane_z - p[2]], _rotation_error(desired, R)])
+
+    def level_error(self, p, R):
+        """Off-plane error (height, roll and pitch as world x, y rotation) toward the level EE at the current
+        heading: desired minus current."""
+        yaw = math.atan2(R[1, 2], R[0, 2])
+        c, s = math.cos(yaw), math.sin(yaw)
+        desired = np.array([[0.0, -s, c], [0.0, c, s], [-1.0, 0.0, 0.0]])
+        w = _rotation_error(desired, R)
+        return np.array([self.plane_z - p[2], w[0], w[1]]), yaw
+
+
+def _rotation_error(desired: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Rotation vector (world frame, small-angle form) that turns R toward `desired`."""
+    E = desired @ R.T
+    return 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+# -- the robot ---------------------------------------------------------------------------------------------
+
+class Herb:
+    """HERB's arm beside a table. Controls per step: 7 joint position targets, then 7 joint velocity targets."""
+
+    type = "herb"
+    dof = 7
+    root_body = "robot"
+    object_half_height = 0.05
+    angle_dims = ()  # the joints are limited, they do not wrap
+
+    def __init__(self, scene: Scene, timestep: float):
+        spec = scene.robot
+        self.spec = spec
+        self.timestep = timestep
+        self.bounds = scene.bounds
+        self.objects = scene.objects
+        self.base = tuple(spec.params.get("base", (0.0, 0.0, 0.0)))
+        self.table_height = float(spec.params.get("table_height", DEFAULT_TABLE_HEIGHT))
+        self.plane_height = float(spec.params.get("plane_height", DEFAULT_PLANE_HEIGHT))
+        self.surface_height = self.table_height
+        self.kin = _Kinematics(self.base, self.table_height, self.plane_height)
+        self._h = CONTROL_EVERY * timestep  # control interval (s)
+        self._lo = JOINT_LIMITS[:, 0] + LIMIT_MARGIN
+        self._hi = JOINT_LIMITS[:, 1] - LIMIT_MARGIN
+
+    # -- configuration -------------------------------------------------------------------------------
+    def start_config(self, scene: Scene) -> np.ndarray:
+        return np.array(scene.robot.pose, float)
+
+    def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """Uniform within the joint limits."""
+        return rng.uniform(JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1], (n, 7))
+
+    def in_bounds(self, scene: Scene, configs: np.ndarray) -> np.ndarray:
+        """The arm stands beside the table: no bounds on it (its contacts are checked by the world)."""
+        return np.ones(configs.shape[:-1], dtype=bool)
+
+    def config_valid(self, configs: np.ndarray) -> np.ndarray:
+        """True where every joint is within its limits and the EE is within `JAM_TOLERANCE` of its plane
+        (the plan keeps it there to a fraction of a millimetre; far off means the arm is blocked, e.g.
+        pressing an object onto the table from above)."""
+        inside = ((configs >= JOINT_LIMITS[:, 0]) & (configs <= JOINT_LIMITS[:, 1])).all(axis=-1)
+        _, _, tool, _ = forward_kinematics(configs, self.base, self.table_height)
+        return inside & (np.abs(tool[..., 2] - self.kin.plane_z) <= JAM_TOLERANCE)
+
+    def ee_pose(self, q: np.ndarray) -> np.ndarray:
+        """(x, y, z, yaw) of the EE for joints `q` (..., 7)."""
+        return ee_pose(q, self.base, self.table_height)
+
+    # -- model ---------------------------------------------------------------------------------------
+    def mjcf_body(self, scene: Scene) -> str:
+        """The arm: a fixed base body, then link1..link7 (the WAM joint table) and the paddle on link7.
+
+        Arm geoms have contype 2 / conaffinity 1: they collide with objects and obstacles (type 1) and with
+        the table (conaffinity 2), not with each other; objects (type 1) do not collide with the table.
+        Their friction (0.5, priority over the objects' default 1.0) is that of a hand on a box; with 1.0 a
+        pushed box crept sideways along the paddle by a third of the push distance.
+        """
+        R0, p0 = _base_frame(self.base, self.table_height)
+        contact = f'contype="2" conaffinity="1" priority="1" friction="{ARM_FRICTION!r} 0.005 0.0001"'
+        arm = f'{contact} rgba="0.75 0.75 0.8 1"'
+        hand = f'{contact} rgba="0.9 0.5 0.1 1"'
+        m = LINK_MASSES
+        # collision primitives (m) in each link's frame, masses split over a link's geoms by volume
+        links = [
+            [f'<geom type="box" size="0.144 0.177 0.144" pos="0 0 -0.046" mass="{m[1]!r}" {arm}/>'],
+            [f'<geom type="box" size="0.066 0.088 0.0625" pos="0 -0.022 0" mass="{m[2]!r}" {arm}/>'],
+            [f'<geom type="cylinder" size="0.023 0.124" pos="0 0 0.245" mass="{0.25 * m[3]!r}" {arm}/>',
+             f'<geom type="box" size="0.076 0.0505 0.0505" pos="0.027 0 0.52" euler="0 -0.78 0" '
+             f'mass="{0.75 * m[3]!r}" {arm}/>'],
+            [f'<geom type="box" size="0.046 0.1305 0.058" pos="-0.045 -0.15 0" mass="{0.97 * m[4]!r}" {arm}/>',
+             f'<geom type="cylinder" size="0.0275 0.0165" mass="{0.03 * m[4]!r}" {arm}/>'],
+            [f'<geom type="cylinder" size="0.022 0.013" pos="0 0 0.298" mass="{m[5]!r}" {arm}/>'],
+            [f'<geom type="cylinder" size="0.023 0.0215" mass="{0.9 * m[6]!r}" {arm}/>',
+             f'<geom type="cylinder" size="0.01 0.015" mass="{0.1 * m[6]!r}" {arm}/>'],
+            [f'<geom type="cylinder" size="0.023 0.0075" pos="0 0 0.063" mass="{m[7]!r}" {arm}/>',
+             f'<geom name="paddle" type="box" size="{PADDLE_HALF[0]!r} {PADDLE_HALF[1]!r} {PADDLE_HALF[2]!r}" '
+             f'pos="0 0 {TOOL_OFFSET + PADDLE_HALF[2]!r}" mass="{PADDLE_MASS!r}" {hand}/>'],
+        ]
+        lines = [f'    <body name="robot" pos="{_xyz(p0)}" quat="{_quat(R0)}">',
+                 f'      <geom name="base" type="box" size="0.186 0.146 0.084" pos="0.18 0.141 0.081" '
+                 f'mass="{m[0]!r}" {arm}/>']
+        indent = "      "
+        for i, ((xyz, rpy), geoms) in enumerate(zip(JOINTS, links), start=1):
+            lines.append(f'{indent}<body name="link{i}" pos="{_xyz(xyz)}" quat="{_quat(_rpy_matrix(*rpy))}" '
+                         f'gravcomp="1">')
+            lines.append(f'{indent}  <joint name="robot_j{i}" type="hinge" axis="0 0 1"/>')
+            lines += [f"{indent}  {g}" for g in geoms]
+            indent += "  "
+        for _ in range(7):
+            indent = indent[:-2]
+            lines.append(f"{indent}</body>")
+        lines.append("    </body>")
+        return "\n".join(lines)
+
+    def mjcf_actuators(self, scene: Scene) -> str:
+        pos = [f'    <position name="robot_j{i}_pos" joint="robot_j{i}" kp="{KP!r}"/>' for i in range(1, 8)]
+        vel = [f'    <velocity name="robot_j{i}_vel" joint="robot_j{i}" kv="{KV!r}"/>' for i in range(1, 8)]
+        return "\n".join(pos + vel)
+
+    def mjcf_obstacle_geoms(self, scene: Scene) -> str:
+        """The table: a box under the world bounds up to the table top. Only the arm collides with it."""
+        b = self.bounds
+        hx, hy, hz = (b.x[1] - b.x[0]) / 2, (b.y[1] - b.y[0]) / 2, self.table_height / 2
+        return (f'      <geom name="table" type="box" size="{hx!r} {hy!r} {hz!r}" '
+                f'pos="{(b.x[0] + b.x[1]) / 2!r} {(b.y[0] + b.y[1]) / 2!r} {hz!r}" contype="0" conaffinity="2" '
+                f'rgba="0.55 0.4 0.25 1"/>')
+
+    def hold_control(self, config: np.ndarray) -> np.ndarray:
+        """Hold the joints where they are, at zero velocity."""
+        return np.concatenate([np.asarray(config, float)[:7], np.zeros(7)])
+
+    # -- actions -------------------------------------------------------------------------------------
+    def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]:
+        """Joint velocities uniform within the velocity limits, durations uniform in 0.5–5 s; the velocity is
+        projected onto the in-plane motions when the controls are made, and ramps up and down in 0.2 s."""
+        qdot = rng.uniform(-VELOCITY_LIMITS, VELOCITY_LIMITS, (n, 7))
+        duration = rng.uniform(*RANDOM_DURATION, n)
+        steps = np.maximum(1, np.round(duration / self.timestep)).astype(int)
+        return [Action("random", {"qdot": [float(v) for v in qdot[i]], "duration": float(steps[i] * self.timestep)},
+                       int(steps[i])) for i in range(n)]
+
+    def random_action_bounds(self) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], tuple[float, float]]:
+        """The box `random_actions` samples uniformly (per-joint velocity bounds) and the duration range in
+        seconds. Optional hook, used by the OMPL baselines."""
+        return {"qdot": (-VELOCITY_LIMITS, VELOCITY_LIMITS)}, RANDOM_DURATION
+
+    def config_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint limits (low, high). Optional hook, used by the OMPL baselines for their state space."""
+        return JOINT_LIMITS[:, 0].copy(), JOINT_LIMITS[:, 1].copy()
+
+    def transit(self, rng, start, target, noise: PrimitiveNoise | None) -> list[Action]:
+        """Move the EE along a straight line in its plane to the planar pose of the configuration `target`
+        (7 joints; or an EE pose (x, y, yaw) if 3 values are given), jittered by `noise`."""
+        target = np.asarray(target, float)
+        goal = np.array(ee_pose(target, self.base, self.table_height)[[0, 1, 3]] if len(target) == 7 else target[:3])
+        if noise is not None:
+            goal[:2] += rng.normal(0.0, noise.target_position, 2)
+            goal[2] += rng.normal(0.0, noise.target_yaw)
+        goal[2] = _wrap(goal[2])
+        begin = ee_pose(np.asarray(start, float), self.base, self.table_height)[[0, 1, 3]]
+        steps = self._transit_steps(begin, goal)
+        if steps == 0:
+            return []
+        return [Action("transit", {"target": [float(g) for g in goal]}, steps)]
+
+    def push(self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None) -> list[Action]:
+        """Transit to a pose behind the object on the ray toward `target_xy`, palm facing the ray, then move
+        the EE straight along the ray."""
+        target = np.array(target_xy[:2], float)
+        if noise is not None:
+            target += rng.normal(0.0, noise.target_position, 2)
+        obj = np.asarray(object_pose, float)
+        ray = target - obj[:2]
+        distance = float(np.hypot(*ray))
+        if distance < 1e-6:
+            return []
+        u = ray / distance
+        heading = math.atan2(u[1], u[0])
+        standoff = rng.uniform(*noise.standoff) if noise is not None else 0.05
+        if noise is not None:
+            distance *= rng.uniform(*noise.push_distance)
+        reach = support_distance(self.objects[object_index], obj[2], u)
+        back = reach + standoff + PADDLE_FRONT
+        behind = np.array([obj[0] - u[0] * back, obj[1] - u[1] * back, heading])
+        actions = self.transit(None, start, behind, None)
+        drive = distance + standoff
+        steps = self._line_steps(drive / EE_SPEED)
+        actions.append(
+            Action(
+                "push",
+                {"start": [float(b) for b in behind], "distance": float(drive), "target": [float(t) for t in target]},
+                steps,
+                object=self.objects[object_index].name,
+            )
+        )
+        return actions
+
+    def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
+        """Per-step controls (7 position targets, 7 velocity targets) of a sequence of actions from joints
+        `start`. Stops at the first action whose plan fails (fewer rows than the actions' steps)."""
+        q = np.asarray(start, float)[:7]
+        parts = []
+        for action in actions:
+            pos, vel = self.plan(action, q)
+            if len(pos):
+                parts.append(np.hstack([pos, vel]))
+                q = pos[-1]
+            if len(pos) < action.steps:
+                break
+        if not parts:
+            return np.empty((0, 14))
+        return np.concatenate(parts)
+
+    def params_valid(self, action_type: str, params: dict) -> bool:
+        """Whether `params` (from a path file) carry what `controls` needs for this action type (a random
+        action's `duration`, where its speed ramps down to zero, is optional)."""
+        if action_type == "random" and "duration" in params and not finite_number(params["duration"]):
+            return False
+        need = {"random": {"qdot": 7}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}
+        for key, length in need.get(action_type, {"": -1}).items():
+            v = params.get(key)
+            if length == 0 and not finite_number(v):
+                return False
+            if length != 0 and not (isinstance(v, list) and len(v) == length and all(map(finite_number, v))):
+                return False
+        return True
+
+    # -- trajectories --------------------------------------------------------------------------------
+    def plan(self, action: Action, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-step joint positions and velocities (steps, 7) of one action from joints `start`; fewer than
+        `action.steps` rows where the plan fails (joint limit, velocity limit, off the plane or line)."""
+        if action.type == "random":
+            duration = action.params.get("duration")
+            nodes, rates = self._random_nodes(start, np.array(action.params["qdot"], float), action.steps,
+                                              None if duration is None else float(duration))
+        elif action.type == "transit":
+            begin = self.ee_pose(start)[[0, 1, 3]]
+            goal = np.array(action.params["target"], float)
+            nodes, rates = self._line_nodes(start, begin, goal, self._cruise_time(begin, goal), action.steps)
+        elif action.type == "push":
+            begin = np.array(action.params["start"], float)
+            d = float(action.params["distance"])
+            goal = begin + np.array([d * math.cos(begin[2]), d * math.sin(begin[2]), 0.0])
+            nodes, rates = self._line_nodes(start, begin, goal, d / EE_SPEED, action.steps)
+        else:
+            raise ValueError(f"unknown action type {action.type!r}")
+        return self._interpolate(nodes, rates, action.steps)
+
+    def _transit_steps(self, begin: np.ndarray, goal: np.ndarray) -> int:
+        return self._line_steps(self._cruise_time(begin, goal))
+
+    def _line_steps(self, cruise: float) -> int:
+        """Steps of a line whose cruise takes `cruise` s (plus the time the ramps add)."""
+        return int(math.ceil((cruise + min(RAMP_TIME, cruise)) / self.timestep - 1e-9))
+
+    @staticmethod
+    def _cruise_time(begin: np.ndarray, goal: np.ndarray) -> float:
+        """Time of a line at the EE's cruise speed and heading rate, whichever is slower."""
+        length = float(np.hypot(goal[0] - begin[0], goal[1] - begin[1]))
+        turn = abs(_wrap(float(goal[2] - begin[2])))
+        return max(length / EE_SPEED, turn / EE_YAW_RATE)
+
+    def _nodes_needed(self, steps: int) -> int:
+        return (steps - 1) // CONTROL_EVERY + 2 if steps > 0 else 0  # the last row's time needs the node after
+
+    def _node_ok(self, q: np.ndarray, qdot: np.ndarray) -> bool:
+        """Inside the joint limits (with a margin) and the velocity limits."""
+        return bool(((q >= self._lo) & (q <= self._hi) & (np.abs(qdot) <= VELOCITY_LIMITS)).all())
+
+    def _interval_ok(self, previous: np.ndarray, q: np.ndarray) -> bool:
+        """The mean joint velocity from the previous node (prediction plus projection) within the limits."""
+        return bool((np.abs(q - previous) <= self._h * VELOCITY_LIMITS).all())
+
+    def _random_nodes(self, q: np.ndarray, u: np.ndarray, steps: int,
+                      duration: float | None) -> tuple[list, list]:
+        """Control nodes of a random action: the joint velocity `u` projected onto the null space of the
+        out-of-plane Jacobian rows and scaled into the limits. Each node after the first is first predicted
+        (Euler) and then projected back onto the plane by one Gauss-Newton step (the drift correction).
+        The speed ramps up over `RAMP_TIME` from the start and, if the nominal `duration` is known, down to
+        zero at its end (the profile depends on the params only, so a truncated action is a prefix)."""
+        h, kin = self._h, self.kin
+
+        def speed(t: float) -> float:
+            share = min(1.0, t / RAMP_TIME)
+            if duration is not None:
+                share = min(share, max(0.0, (duration - t) / RAMP_TIME))
+            return share
+
+        nodes, rates = [], []
+        q = np.array(q, float)
+        p, R, J = kin.jacobian(q)
+        for k in range(self._nodes_needed(steps)):
+            A = J[2:5]  # v_z, omega_x, omega_y
+            A_pinv = A.T @ np.linalg.inv(A @ A.T + 1e-10 * np.eye(3))
+            if k > 0:
+                err, _ = kin.level_error(p, R)
+                if abs(err[0]) > PLANE_TOLERANCE or math.hypot(err[1], err[2]) > TILT_TOLERANCE:
+                    break  # the plan cannot keep the EE on its plane
+                q = q + A_pinv @ err
+                if not self._interval_ok(nodes[-1], q):
+                    break
+            move = u - A_pinv @ (A @ u)
+            over = float(np.max(np.abs(move) / VELOCITY_LIMITS)) / RANDOM_SPEED_SHARE
+            if over > 1.0:
+                move /= over
+            if not self._node_ok(q, move):
+                break
+            nodes.append(q)
+            rates.append(speed(k * h) * move)
+            q = q + h * speed((k + 0.5) * h) * move  # the midpoint's speed: the ramp's mean over the interval
+            p, R, J = kin.jacobian(q)
+        return nodes, rates
+
+    def _line_nodes(self, q: np.ndarray, begin: np.ndarray, goal: np.ndarray, cruise: float,
+                    steps: int) -> tuple[list, list]:
+        """Control nodes of a straight EE line from planar pose `begin` to `goal`, by resolved-rate damped
+        least squares with joint centering in the null space. The reference moves with a trapezoidal speed
+        profile: `cruise` s at full speed, ramps of `RAMP_TIME` up and down (a sudden stop kicks a pushed
+        box away). Each node after the first is predicted (Euler) and then corrected onto the reference pose
+        by one DLS step."""
+        h, kin = self._h, self.kin
+        delta = np.array([goal[0] - begin[0], goal[1] - begin[1], _wrap(float(goal[2] - begin[2]))])
+
+        ramp = min(RAMP_TIME, cruise)
+        end = cruise + ramp
+
+        def progress(t: float) -> float:  # share of the line done at time t
+            if t >= end or cruise <= 0:
+                return 1.0
+            if t < ramp:
+                return t * t / (2 * ramp * cruise)
+            if t > cruise:
+                return 1.0 - (end - t) ** 2 / (2 * ramp * cruise)
+            return (t - ramp / 2) / cruise
+
+        nodes, rates = [], []
+        q = np.array(q, float)
+        damping = DLS_DAMPING**2 * np.eye(6)
+        p, R, J = kin.jacobian(q)
+        for k in range(self._nodes_needed(steps)):
+            t = k * h
+            pinv = J.T @ np.linalg.inv(J @ J.T + damping)
+            if k > 0:
+                err = kin.pose_error(p, R, begin + progress(t) * delta)
+                if abs(err[2]) > PLANE_TOLERANCE or math.hypot(err[3], err[4]) > TILT_TOLERANCE:
+                    break  # the plan cannot keep the EE on its plane
+                if math.hypot(err[0], err[1]) > LINE_TOLERANCE or abs(err[5]) > 5 * LINE_TOLERANCE:
+                    break  # ... or on its line
+                q = q + pinv @ err
+                if not self._interval_ok(nodes[-1], q):
+                    break
+            v = np.zeros(6)  # the reference's mean planar twist over the next interval (0 once it is done)
+            v[0], v[1], v[5] = (progress(t + h) - progress(t)) / h * delta
+            center = CENTERING_GAIN * (_MID - q) / _HALF_RANGE
+            qdot = pinv @ v + center - pinv @ (J @ center)
+            if not self._node_ok(q, qdot):
+                break
+            nodes.append(q)
+            rates.append(qdot)
+            q = q + h * qdot
+            p, R, J = kin.jacobian(q)
+        return nodes, rates
+
+    def _interpolate(self, nodes: list, rates: list, steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Cubic Hermite interpolation of the nodes (positions and rates) for physics steps 1..steps.
+
+        Row j targets the plan at time (j - 1) dt, the start of its step: position actuators pull toward the
+        target during the step, so the arm arrives at the plan's pose for time j dt (targets for the end of
+        the step would make the arm run one step ahead of its plan). Rows reach as far as the nodes do, and
+        stop before the first one whose velocity would exceed a limit.
+        """
+        n = len(nodes)
+        usable = min(steps, (n - 1) * CONTROL_EVERY) if n > 1 else 0
+        if usable <= 0:
+            return np.empty((0, 7)), np.empty((0, 7))
+        Q, V = np.array(nodes), np.array(rates)
+        j = np.arange(usable)
+        k = j // CONTROL_EVERY
+        tau = ((j - k * CONTROL_EVERY) / CONTROL_EVERY)[:, None]
+        h = self._h
+        q0, q1, v0, v1 = Q[k], Q[k + 1], V[k], V[k + 1]
+        t2, t3 = tau * tau, tau * tau * tau
+        pos = (2 * t3 - 3 * t2 + 1) * q0 + (t3 - 2 * t2 + tau) * h * v0 + (-2 * t3 + 3 * t2) * q1 + (t3 - t2) * h * v1
+        vel = ((6 * t2 - 6 * tau) * q0 + (3 * t2 - 4 * tau + 1) * h * v0 + (-6 * t2 + 6 * tau) * q1
+               + (3 * t2 - 2 * tau) * h * v1) / h
+        fast = np.flatnonzero((np.abs(vel) > VELOCITY_LIMITS).any(axis=1))
+        if len(fast):  # the spline between two nodes would exceed a velocity limit: stop before it
+            pos, vel = pos[: fast[0]], vel[: fast[0]]
+        return pos, vel
+
+
+def _xyz(v) -> str:
+    return " ".join(repr(float(c)) for c in v)
+
+
+def _quat(R: np.ndarray) -> str:
+    """MuJoCo quaternion (w x y z) of a rotation matrix (Shepperd's method: stable for every rotation)."""
+    t = np.trace(R)
+    if t > max(R[0, 0], R[1, 1], R[2, 2]):
+        w = math.sqrt(1.0 + t) / 2
+        x, y, z = (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        v = np.empty(3)
+        v[i] = math.sqrt(max(0.0, 1.0 + R[i, i] - R[j, j] - R[k, k])) / 2
+        w = (R[k, j] - R[j, k]) / (4 * v[i])
+        v[j] = (R[j, i] + R[i, j]) / (4 * v[i])
+        v[k] = (R[k, i] + R[i, k]) / (4 * v[i])
+        x, y, z = v
+    return " ".join(repr(round(float(c), 15)) for c in (w, x, y, z))
