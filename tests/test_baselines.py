@@ -14,7 +14,7 @@ from rearrange.cli import main
 from rearrange.planner import PLANNERS, PlanResult, planner_options
 from rearrange.robots import make_robot
 from rearrange.scene import MovableObject, Obstacle
-from rearrange.solve import solve
+from rearrange.pipeline import solve
 from rearrange.world import World
 
 NAMES = list(BASELINES)

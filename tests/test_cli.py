@@ -147,3 +147,28 @@ def test_ctrl_c_during_plan_writes_the_json_and_exits_130(tmp_path):
     doc = json.loads(out.read_text())
     assert doc["solved"] is False and doc["stats"]["interrupted"] is True
     assert doc["stats"]["plan_time"] < 30
+
+
+def test_export_mjcf_writes_a_model_mujoco_loads(tmp_path, capsys):
+    import mujoco
+
+    out = tmp_path / "scene.xml"
+    assert run(capsys, "export-mjcf", "krex-easy-2", str(out))[0] == 0
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert model.nq == 3 + 3 * 3  # the car and three objects, planar joints each
+    assert run(capsys, "export-mjcf", "krex-easy-2", str(tmp_path / "scene.txt"))[0] == 2
+
+
+def test_render_3d_writes_frames_or_says_why_not(tmp_path):
+    path = tmp_path / "p.json"
+    subprocess.run([sys.executable, "-m", "rearrange", "plan", "krex-easy-1", "--out", str(path)], check=True,
+                   capture_output=True)
+    done = subprocess.run([sys.executable, "-m", "rearrange", "render", str(path), str(tmp_path / "p.png"), "--3d"],
+                          capture_output=True, text=True)
+    if done.returncode == 0:
+        from PIL import Image
+
+        image = Image.open(tmp_path / "p.png")
+        assert image.size == (640, 480) and len(set(image.convert("RGB").getdata())) > 10
+    else:  # no OpenGL backend on this machine: a clear one-line message, no file
+        assert done.returncode == 1 and "OpenGL" in done.stderr and not (tmp_path / "p.png").exists()

@@ -17,7 +17,7 @@ from rearrange.planner import planner_options
 from rearrange.robots import Action, make_robot
 from rearrange.robots import herb
 from rearrange.scene import SceneError, load_scene, parse_scene
-from rearrange.solve import solve
+from rearrange.pipeline import solve
 from rearrange.world import PhysicsOptions, World
 
 DT = 0.005

@@ -12,7 +12,7 @@ from rearrange.path import replay
 from rearrange.planner import PlannerOptions, Tree, make_embedding, planner_options, truncate
 from rearrange.robots import Action, make_robot, start_configuration
 from rearrange.scene import Obstacle, load_scene
-from rearrange.solve import solve
+from rearrange.pipeline import solve
 
 
 def test_hybrid_solves_krex_easy_1_and_the_path_replays_to_the_goal():

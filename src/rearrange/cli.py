@@ -87,6 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
     p.add_argument("out")
+    p.add_argument("--3d", dest="three_d", action="store_true",
+                   help="frames from MuJoCo's renderer instead of the top-down drawing (needs EGL or OSMesa)")
+
+    p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
+    p.add_argument("scene")
+    p.add_argument("out")
 
     sub.add_parser("scenes", help="list the bundled scenes")
 
@@ -143,6 +149,10 @@ def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if getattr(args, "three_d", False):
+        import os
+
+        os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco loads
     from rearrange.bench import commands
     from rearrange.bench.spec import BenchError
     from rearrange.path import PathFormatError
@@ -150,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return {"plan": cmd_plan, "replay": cmd_replay, "render": cmd_render, "scenes": cmd_scenes,
-                "check": cmd_check, "bench": commands.cmd_bench, "report": commands.cmd_report,
+                "check": cmd_check, "export-mjcf": cmd_export_mjcf, "bench": commands.cmd_bench, "report": commands.cmd_report,
                 "experiment": commands.cmd_experiment}[args.command](args)
     except (SceneError, PathFormatError, BadInput, BenchError) as exc:
         print(f"rearrange {args.command}: {exc}", file=sys.stderr)
@@ -173,7 +183,7 @@ def cmd_plan(args) -> int:
     from rearrange.path import write_path
     from rearrange.planner import planner_options
     from rearrange.scene import load_scene
-    from rearrange.solve import solve
+    from rearrange.pipeline import solve
 
     scene = load_scene(args.scene)
     _check_output(args.out, "--out", (".json",))
@@ -270,8 +280,32 @@ def cmd_render(args) -> int:
     doc = read_path(args.path)
     scene = _scene_of(doc, args.path)
     edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
-    render(scene, doc, args.out)
+    if args.three_d:
+        from rearrange.viz import render_3d
+
+        try:
+            render_3d(scene, doc, args.out)
+        except RuntimeError as exc:
+            print(f"rearrange render: --3d: {exc}", file=sys.stderr)
+            return EXIT_UNSOLVED
+    else:
+        render(scene, doc, args.out)
     print(f"wrote {args.out}")
+    return EXIT_SOLVED
+
+
+def cmd_export_mjcf(args) -> int:
+    from rearrange.path import write_text
+    from rearrange.robots import make_robot
+    from rearrange.scene import load_scene
+    from rearrange.world import World, physics_for
+
+    scene = load_scene(args.scene)
+    _check_output(args.out, "export-mjcf", (".xml",))
+    physics = physics_for(scene)
+    with World(scene, make_robot(scene, physics.timestep), physics) as world:
+        write_text(world.xml, args.out)
+    print(f"wrote {args.out} ({scene.name}: open it with `python -m mujoco.viewer --mjcf {args.out}`)")
     return EXIT_SOLVED
 
 
@@ -287,11 +321,11 @@ def cmd_scenes(args) -> int:
 def cmd_check(args) -> int:
     from rearrange.robots import make_robot
     from rearrange.scene import load_scene
-    from rearrange.world import World
+    from rearrange.world import World, physics_for
 
     scene = load_scene(args.scene)
-    robot = make_robot(scene, 0.01)
-    with World(scene, robot) as world:
+    physics = physics_for(scene)
+    with World(scene, make_robot(scene, physics.timestep), physics) as world:
         nq, nu = world.nq, world.nu
     b = scene.bounds
     print(f"{scene.name}: ok ({scene.source})")

@@ -26,7 +26,7 @@ from rearrange.scene import Scene
 from rearrange.world import PhysicsOptions, World, physics_for
 
 __all__ = ["PathFormatError", "Replay", "TRAJECTORY_RATE", "edges_from_document", "path_document",
-           "read_path", "replay", "write_path"]
+           "read_path", "replay", "write_path", "write_text"]
 
 FORMAT = "rearrange-path/1"
 TRAJECTORY_RATE = 20.0  # Hz
@@ -151,6 +151,11 @@ def path_document(scene: Scene, planner: dict, stats: dict, solved: bool, edges:
 
 def write_path(document: dict, out: str | Path) -> None:
     """Write the JSON atomically (a temporary file renamed into place), so no half-written file is left."""
+    write_text(json.dumps(document, indent=1) + "\n", out)
+
+
+def write_text(text: str, out: str | Path) -> None:
+    """Write a text file atomically (a temporary file renamed into place)."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
@@ -159,8 +164,7 @@ def write_path(document: dict, out: str | Path) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
         with os.fdopen(fd, "w") as f:
-            json.dump(document, f, indent=1)
-            f.write("\n")
+            f.write(text)
         os.replace(tmp, out)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

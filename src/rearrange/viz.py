@@ -26,6 +26,7 @@ from matplotlib import animation  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle  # noqa: E402
+import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from rearrange.scene import RigidBody, Scene  # noqa: E402
@@ -400,3 +401,36 @@ def render(scene: Scene, path: dict, out_path: str | os.PathLike) -> None:
         render_gif(scene, path, out_path)
     else:
         raise ValueError(f"{out_path}: output must end in .png or .gif")
+
+
+def render_3d(scene: Scene, path: dict, out_path: str | os.PathLike, max_frames: int = 80, fps: int = 10,
+              size: tuple[int, int] = (640, 480)) -> None:
+    """Frames from MuJoCo's own renderer: the final state as a PNG, or the whole path as a GIF.
+
+    Needs an OpenGL backend (EGL or OSMesa, chosen with MUJOCO_GL); raises RuntimeError without one.
+    """
+    from rearrange.robots import make_robot
+    from rearrange.world import World, physics_for
+
+    suffix = Path(out_path).suffix.lower()
+    if suffix not in (".png", ".gif"):
+        raise ValueError(f"{out_path}: output must end in .png or .gif")
+    traj = path.get("trajectory") or []
+    names = scene.object_names()
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+    if traj:
+        picks = _even_indices(len(traj), max_frames) if suffix == ".gif" else [len(traj) - 1]
+        configs = [list(traj[i]["robot"]) + [v for n in names for v in traj[i]["objects"][n]] for i in picks]
+    else:
+        from rearrange.robots import start_configuration
+
+        configs = [start_configuration(scene, robot)]
+    with World(scene, robot, physics) as world:
+        frames = [Image.fromarray(f) for f in world.render_frames(np.array(configs, float), *size)]
+    if suffix == ".png":
+        _atomic_write(out_path, lambda tmp: frames[-1].save(tmp, format="PNG"))
+    else:
+        _atomic_write(out_path, lambda tmp: frames[0].save(tmp, format="GIF", save_all=True,
+                                                           append_images=frames[1:], duration=int(1000 / fps),
+                                                           loop=0))

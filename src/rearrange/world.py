@@ -131,6 +131,32 @@ class World:
         states[:, self._qvel_slice] = 0.0
         return states
 
+    def render_frames(self, configs: np.ndarray, width: int = 640, height: int = 480) -> list[np.ndarray]:
+        """RGB images of the given configurations from MuJoCo's own renderer, looking down on the bounds at
+        an angle. Needs an OpenGL backend (MUJOCO_GL=egl or osmesa); raises RuntimeError without one."""
+        try:
+            renderer = mujoco.Renderer(self.model, height, width)
+        except Exception as exc:  # no display, no EGL/OSMesa: say so rather than crash
+            raise RuntimeError(f"no OpenGL backend for MuJoCo's renderer ({type(exc).__name__}: {exc}); "
+                               "install EGL or OSMesa and set MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
+        b = self.scene.bounds
+        camera = mujoco.MjvCamera()
+        camera.lookat[:] = (sum(b.x) / 2, sum(b.y) / 2, self.robot.surface_height)
+        camera.distance = 1.1 * max(b.x[1] - b.x[0], b.y[1] - b.y[0]) + 0.5
+        camera.elevation = -55.0
+        camera.azimuth = 90.0
+        data = mujoco.MjData(self.model)
+        frames = []
+        try:
+            for config in np.atleast_2d(configs):
+                data.qpos[:] = config
+                mujoco.mj_forward(self.model, data)
+                renderer.update_scene(data, camera)
+                frames.append(renderer.render().copy())
+        finally:
+            renderer.close()
+        return frames
+
     # -- roll-out ------------------------------------------------------------------------------------
     def simulate(self, starts: np.ndarray, controls: list[np.ndarray], deadline: float | None = None) -> Rollouts:
         """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`.
@@ -290,6 +316,15 @@ def _geom(shape: str, size: tuple[float, ...], half_height: float, **attrs: str)
     return f'<geom type="box" size="{size[0] / 2!r} {size[1] / 2!r} {half_height!r}" {extra}/>'
 
 
+def _floor_center(scene: Scene) -> str:
+    return f"{sum(scene.bounds.x) / 2!r} {sum(scene.bounds.y) / 2!r} 0"
+
+
+def _floor_size(scene: Scene) -> str:
+    # visual only (no contact): a margin around the bounds so the arm's base stands on it too
+    return f"{(scene.bounds.x[1] - scene.bounds.x[0]) / 2 + 1.5!r} {(scene.bounds.y[1] - scene.bounds.y[0]) / 2 + 1.5!r} 0.1"
+
+
 def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     """The scene's MJCF: the robot's fragment, planar objects, static obstacles in one body, sensors."""
     z0 = robot.surface_height
@@ -319,7 +354,12 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
   <compiler angle="radian"/>
   <option timestep="{options.timestep!r}" integrator="implicitfast" iterations="{options.solver_iterations}"
           ls_iterations="{options.ls_iterations}"/>
+  <visual><headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/></visual>
   <worldbody>
+    <geom name="floor" type="plane" size="{_floor_size(scene)}" pos="{_floor_center(scene)}" contype="0" conaffinity="0"
+          rgba="0.85 0.85 0.8 1"/>
+    <site name="goal" type="cylinder" size="{scene.goal.radius!r} 0.002"
+          pos="{scene.goal.center[0]!r} {scene.goal.center[1]!r} {z0 + 0.003!r}" rgba="0.1 0.7 0.2 0.5"/>
 {robot.mjcf_body(scene)}
     <body name="obstacles">
 {obstacles}

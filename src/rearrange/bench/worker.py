@@ -32,7 +32,7 @@ def execute_run(spec) -> dict:
     peak memory). Exceptions propagate."""
     from dataclasses import replace
 
-    from rearrange.solve import solve
+    from rearrange.pipeline import solve
     from rearrange.world import physics_for
 
     _inject_fault(spec.trial)
