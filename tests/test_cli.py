@@ -169,6 +169,6 @@ def test_render_3d_writes_frames_or_says_why_not(tmp_path):
         from PIL import Image
 
         image = Image.open(tmp_path / "p.png")
-        assert image.size == (640, 480) and len(set(image.convert("RGB").getdata())) > 10
+        assert image.size == (640, 480) and len(image.convert("RGB").getcolors(1 << 20)) > 10
     else:  # no OpenGL backend on this machine: a clear one-line message, no file
         assert done.returncode == 1 and "OpenGL" in done.stderr and not (tmp_path / "p.png").exists()
