@@ -91,7 +91,8 @@ def test_crushing_a_box_against_a_wall_is_invalid():
                        obstacles=(wall(7.0),), goal=("box", (12.0, 1.0), 0.5))
     _, controls, out = simulate(scene, [drive(0.5, 10.0)])
     assert out.valid_steps[0] < len(controls[0])
-    assert World.reason_names[out.reason[0]] == "penetration"
+    # the car is stopped by the wedged box (it falls behind its command) or contacts penetrate too deep
+    assert World.reason_names[out.reason[0]] in ("robot", "penetration")
     # the box never went through the wall
     assert out.end[0][3] + 0.25 < 7.0
 
@@ -110,3 +111,24 @@ def test_batched_roll_out_equals_one_candidate_at_a_time():
             alone = world.simulate(start[None], [c])
             assert alone.valid_steps[0] == batch.valid_steps[i]
             np.testing.assert_array_equal(alone.end[0], batch.end[i])
+
+
+@pytest.mark.parametrize("mass", [1e-4, 1e4])
+def test_extreme_masses_and_wedged_objects_end_candidates_not_the_plan(mass):
+    # A feather-light or immovable box wedged between the car and a wall, with a second one behind it.
+    objects = (MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), mass),
+               MovableObject("drum", "cylinder", (0.2,), (6.6, 5.0, 0.0), mass))
+    scene = krex_scene(objects=objects, obstacles=(wall(7.2),))
+    candidates = [drive(0.5, 8.0, steer) for steer in (0.0, 0.2, -0.2)]
+    _, controls, out = simulate(scene, candidates)
+    assert np.isfinite(out.end).all()
+    straight = World.reason_names[out.reason[0]]
+    assert out.valid_steps[0] < len(controls[0])  # driving into the wedge is never valid to the end
+    assert straight in ("penetration", "robot")
+    if mass > 1:
+        assert straight == "robot"  # the car cannot shove 10 t: it falls behind its command
+    from rearrange.pipeline import solve
+    from rearrange.planner import planner_options
+
+    solution = solve(scene, planner_options("hybrid", seed=0, max_iterations=5))
+    assert solution.document["stats"]["iterations"] == 5

@@ -201,7 +201,7 @@ class World:
             )
             physics_seconds += time.perf_counter() - t0
             steps_simulated += len(active) * n
-            bad = self._invalid_reason(states[active], out_state, out_sensor)
+            bad = self._invalid_reason(states[active], out_state, out_sensor, ctrl)
             still = []
             for j, i in enumerate(active):
                 end_here = min(lengths[i] - offset, n)
@@ -244,7 +244,7 @@ class World:
             )
             physics_seconds += time.perf_counter() - t0
             steps_simulated += len(survivors) * settle
-            bad = self._invalid_reason(settle_from, out_state, out_sensor)
+            bad = self._invalid_reason(settle_from, out_state, out_sensor, ctrl)
             for j, i in enumerate(survivors):
                 fails = np.flatnonzero(bad[j])
                 if len(fails):  # the world did not come to rest validly: discard the candidate
@@ -255,7 +255,8 @@ class World:
                 qpos[i] = np.concatenate([qpos[i], out_state[j, :, self._qpos_slice]])
         return Rollouts(valid_steps, reason, ok, end, qpos, steps_simulated, physics_seconds)
 
-    def _invalid_reason(self, initial: np.ndarray, states: np.ndarray, sensors: np.ndarray) -> np.ndarray:
+    def _invalid_reason(self, initial: np.ndarray, states: np.ndarray, sensors: np.ndarray,
+                        controls: np.ndarray) -> np.ndarray:
         """Per step, 0 if valid, else an index into INVALID_REASONS."""
         dt = self.options.timestep
         times = np.concatenate([initial[:, None, 0], states[:, :, 0]], axis=1)
@@ -267,7 +268,11 @@ class World:
         obstacle = sensors[:, :, self._hit_adr] > 0
         objects = qpos[:, :, self.robot_dof :].reshape(*qpos.shape[:2], self.n_objects, 3)
         out = ~self._objects_in_bounds(objects) | ~self.robot.in_bounds(self.scene, qpos[:, :, : self.robot_dof])
-        robot_bad = ~self.robot.config_valid(qpos[:, :, : self.robot_dof])
+        robot_q = qpos[:, :, : self.robot_dof]
+        # The robot is driven kinematically: if it falls behind its command (an object too heavy to push,
+        # an arm pinned), the kinematic model no longer holds. Controls begin with the position targets.
+        lag = np.abs(robot_q - controls[:, :, : self.robot_dof]).max(axis=2)
+        robot_bad = ~self.robot.config_valid(robot_q) | (lag > self.robot.tracking_tolerance)
         reason = np.zeros(qpos.shape[:2], dtype=int)
         # later assignments win: the most fundamental reason is reported
         reason[robot_bad] = 5

@@ -55,6 +55,9 @@ class Robot(Protocol):
     object_half_height: float
     angle_dims: tuple[int, ...]  # configuration dims that wrap around (for the metric)
     timestep: float
+    # Per-step controls start with the `dof` position targets; a robot further than this from them (m or
+    # rad) has been blocked, and the step is invalid.
+    tracking_tolerance: float
 
     def start_config(self, scene: Scene) -> np.ndarray: ...
     def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray: ...

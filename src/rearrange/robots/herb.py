@@ -285,6 +285,7 @@ class Herb:
     root_body = "robot"
     object_half_height = 0.05
     angle_dims = ()  # the joints are limited, they do not wrap
+    tracking_tolerance = 0.05  # rad; the arm follows its joint plan within ~3 mrad while pushing
 
     def __init__(self, scene: Scene, timestep: float):
         spec = scene.robot

@@ -35,6 +35,7 @@ class KRex:
     surface_height = 0.0
     object_half_height = 0.25
     angle_dims = (2,)
+    tracking_tolerance = 0.05  # m / rad; the car lags its arc by ~5 mm while pushing
 
     def __init__(self, scene: Scene, timestep: float):
         spec = scene.robot
