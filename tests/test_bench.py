@@ -423,3 +423,33 @@ def test_p_rand_experiment_runs_through_the_bench_machinery(tmp_path, capsys):
         assert sorted(r[0] for r in conn.execute("SELECT name FROM plannerConfigs")) == ["hybrid:p_rand=0",
                                                                                          "hybrid:p_rand=1"]
         assert conn.execute("SELECT name FROM experiments").fetchall() == [("p-rand/krex-easy-1",)]
+
+
+# --- determinism and concurrency --------------------------------------------------------------------
+
+DETERMINISTIC = ("trial", "seed", "status", "solved", "iterations", "graph_states", "propagations", "physics_steps",
+                 "best_distance")
+
+
+def test_one_worker_and_two_workers_give_identical_runs(tmp_path, capsys):
+    args = ["bench", "--scenes", "krex-easy-2,krex-easy-3", "--planners", f"{QUICK},robot-centric:max_iterations=6",
+            "--trials", "2", "--time-limit", "30", "--quiet"]
+    assert cli(capsys, *args, "--workers", "1", "--db", str(tmp_path / "one.db"))[0] == 0
+    assert cli(capsys, *args, "--workers", "2", "--db", str(tmp_path / "two.db"))[0] == 0
+    one, two = run_rows(tmp_path / "one.db", DETERMINISTIC), run_rows(tmp_path / "two.db", DETERMINISTIC)
+    assert len(one) == 8 and one == two
+
+
+def test_two_bench_processes_on_one_database_store_every_run_once(tmp_path):
+    db = tmp_path / "shared.db"
+    command = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners",
+               f"{QUICK},object-centric:max_iterations=2", "--trials", "3", "--time-limit", "30", "--workers", "1",
+               "--db", str(db), "--quiet"]
+    procs = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
+    for p in procs:
+        _, err = p.communicate(timeout=240)
+        assert p.returncode == 0, err.decode()
+    with sqlite3.connect(db) as conn:
+        assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        rows = conn.execute("SELECT experimentid, plannerid, trial, seed FROM runs").fetchall()
+    assert len(rows) == 6 and len(set(rows)) == 6

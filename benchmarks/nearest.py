@@ -1,0 +1,48 @@
+"""Nearest-neighbour query time of the planner's tree as it grows (numpy, brute force over the embedding).
+
+    .venv/bin/python benchmarks/nearest.py krex-easy-2 --sizes 1000,10000,100000 --queries 500
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from rearrange import load_scene
+from rearrange.planner import PlannerOptions, Tree, _sample_configuration, make_embedding
+from rearrange.robots import make_robot
+from rearrange.world import physics_for
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scene")
+    parser.add_argument("--sizes", default="1000,10000,100000")
+    parser.add_argument("--queries", type=int, default=500)
+    args = parser.parse_args()
+    scene = load_scene(args.scene)
+    robot = make_robot(scene, physics_for(scene).timestep)
+    rng = np.random.default_rng(0)
+    embed = make_embedding(robot, len(scene.objects), scene.target_index, PlannerOptions().weights)
+    sample = lambda: _sample_configuration(rng, robot, scene, 0.1, scene.target_index)  # noqa: E731
+    dim = len(sample())
+    print(f"{scene.name}: configuration dim {dim}, embedding dim {embed(np.zeros((1, dim))).shape[1]}")
+    tree = Tree(embed, dim)
+    for size in (int(s) for s in args.sizes.split(",")):
+        while tree.size < size:
+            tree.add(sample(), tree.size - 1, ())
+        queries = [sample() for _ in range(args.queries)]
+        times = []
+        for q in queries:
+            t0 = time.perf_counter()
+            tree.nearest(q)
+            times.append(time.perf_counter() - t0)
+        print(f"  {size:>8d} nodes: nearest {statistics.median(times) * 1e3:7.3f} ms median, "
+              f"{np.percentile(times, 95) * 1e3:7.3f} ms p95")
+
+
+if __name__ == "__main__":
+    main()

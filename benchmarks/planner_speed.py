@@ -1,0 +1,106 @@
+"""Where plan time goes: extension and candidate rates, physics share, and the batched roll-out speed-up.
+
+    .venv/bin/python benchmarks/planner_speed.py krex-easy-2 herb-easy-2 --iterations 60
+
+For each scene, in one run:
+- the hybrid planner for a fixed number of extensions (no goal stop): extensions/s, candidates/s,
+  physics steps per second of plan time, and the share of plan wall time spent inside MuJoCo roll-outs;
+- the same model's raw roll-out rate with no planner around it (the ceiling);
+- the same candidates rolled out as one batch on 2 threads vs one at a time on 1 thread (candidates/s).
+Medians over --repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from rearrange import load_scene
+from rearrange.planner import _primitive, _sample_configuration, plan_with, planner_options
+from rearrange.robots import make_robot
+from rearrange.world import World, physics_for
+
+
+def planner_rates(scene, iterations: int, seed: int) -> dict:
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+    # the goal is moved out of reach so every run does exactly `iterations` extensions
+    options = planner_options("hybrid", seed=seed, max_iterations=iterations, time_limit=1e9)
+    with World(scene, robot, physics) as world:
+        start = world.start_config()
+        unreachable = replace(scene, goal=replace(scene.goal, center=(1e6, 1e6)))
+        result = plan_with(unreachable, robot, world, start, options)
+    st = result.stats
+    return {"extensions/s": st["iterations"] / st["plan_time"], "candidates/s": st["candidates"] / st["plan_time"],
+            "physics steps/s of plan time": st["physics_steps"] / st["plan_time"],
+            "share in MuJoCo": st["physics_time"] / st["plan_time"],
+            "raw roll-out steps/s (in the planner)": st["physics_steps"] / st["physics_time"]}
+
+
+def candidate_batches(scene, n_batches: int, seed: int) -> list[tuple[np.ndarray, list[np.ndarray]]]:
+    """Extensions' worth of hybrid candidates (controls) from the start configuration."""
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+    rng = np.random.default_rng(seed)
+    options = planner_options("hybrid")
+    with World(scene, robot, physics) as world:
+        start = world.start_config()
+    batches = []
+    for _ in range(n_batches):
+        x_rand = _sample_configuration(rng, robot, scene, options.goal_bias, scene.target_index)
+        cands = [robot.random_actions(rng, 1) if rng.random() < 0.5 else
+                 _primitive(rng, robot, scene, start, x_rand, scene.target_index, options) for _ in range(options.k)]
+        batches.append((start, [robot.controls(c, start[: robot.dof]) for c in cands]))
+    return batches
+
+
+def batch_vs_sequential(scene, batches) -> dict:
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+    out = {}
+    n = sum(len(c) for _, c in batches)
+    with World(scene, robot, replace(physics, nthread=2)) as world:
+        t0 = time.perf_counter()
+        for start, controls in batches:
+            world.simulate(start[None], controls)
+        out["batch, 2 threads (candidates/s)"] = n / (time.perf_counter() - t0)
+    with World(scene, robot, replace(physics, nthread=1)) as world:
+        t0 = time.perf_counter()
+        for start, controls in batches:
+            for c in controls:
+                world.simulate(start[None], [c])
+        out["one at a time, 1 thread (candidates/s)"] = n / (time.perf_counter() - t0)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenes", nargs="+")
+    parser.add_argument("--iterations", type=int, default=60)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--batches", type=int, default=20)
+    args = parser.parse_args()
+    for name in args.scenes:
+        scene = load_scene(name)
+        rows: dict[str, list[float]] = {}
+        for r in range(args.repeats):
+            for key, value in planner_rates(scene, args.iterations, seed=r).items():
+                rows.setdefault(key, []).append(value)
+            for key, value in batch_vs_sequential(scene, candidate_batches(scene, args.batches, seed=r)).items():
+                rows.setdefault(key, []).append(value)
+        print(f"{scene.name} ({scene.robot.type}, {len(scene.objects)} objects, dt {physics_for(scene).timestep} s): "
+              f"medians of {args.repeats} repeats")
+        for key, values in rows.items():
+            v = statistics.median(values)
+            print(f"  {key:42s} {v:12.3f}" if v < 10 else f"  {key:42s} {v:12.0f}")
+        batch = statistics.median(rows["batch, 2 threads (candidates/s)"])
+        single = statistics.median(rows["one at a time, 1 thread (candidates/s)"])
+        print(f"  {'batch speed-up over one at a time':42s} {batch / single:12.2f}x")
+
+
+if __name__ == "__main__":
+    main()
