@@ -1,4 +1,4 @@
-"""Nearest-neighbour query time of the planner's tree as it grows (numpy, brute force over the embedding).
+"""Nearest-neighbour query time of the planner's tree as it grows (vectorised scan, then a cKDTree).
 
     .venv/bin/python benchmarks/nearest.py krex-easy-2 --sizes 1000,10000,100000 --queries 500
 """
@@ -31,9 +31,13 @@ def main() -> None:
     dim = len(sample())
     print(f"{scene.name}: configuration dim {dim}, embedding dim {embed(np.zeros((1, dim))).shape[1]}")
     tree = Tree(embed, dim)
+    tree.add(sample(), -1, ())
     for size in (int(s) for s in args.sizes.split(",")):
-        while tree.size < size:
+        grown, t0 = tree.size, time.perf_counter()
+        while tree.size < size:  # grow as the planner does: one query, then one new node
+            tree.nearest(sample())
             tree.add(sample(), tree.size - 1, ())
+        per_extension = (time.perf_counter() - t0) / max(1, tree.size - grown)
         queries = [sample() for _ in range(args.queries)]
         times = []
         for q in queries:
@@ -41,7 +45,8 @@ def main() -> None:
             tree.nearest(q)
             times.append(time.perf_counter() - t0)
         print(f"  {size:>8d} nodes: nearest {statistics.median(times) * 1e3:7.3f} ms median, "
-              f"{np.percentile(times, 95) * 1e3:7.3f} ms p95")
+              f"{np.percentile(times, 95) * 1e3:7.3f} ms p95; growing to here cost {per_extension * 1e3:6.3f} ms "
+              "per extension (query + add + index rebuilds)")
 
 
 if __name__ == "__main__":

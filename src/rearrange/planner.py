@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
@@ -122,10 +123,20 @@ class PlanResult:
 
 
 class Tree:
-    """RRT nodes in growing numpy arrays, with a vectorised nearest-neighbour query."""
+    """RRT nodes in growing numpy arrays, with an exact nearest-neighbour query.
+
+    Up to `KD_TREE_AFTER` nodes the query is one vectorised pass over all nodes; beyond, the nodes up to
+    the last rebuild sit in a scipy cKDTree (rebuilt whenever a tenth more nodes have come) and only the
+    newer ones are scanned, which keeps a query near 0.1 ms at 100,000 nodes (BENCHMARKS.md).
+    """
+
+    KD_TREE_AFTER = 10_000
+    REBUILD_GROWTH = 0.1
 
     def __init__(self, embed: Callable[[np.ndarray], np.ndarray], dim: int, capacity: int = 1024):
         self._embed = embed
+        self._kd: cKDTree | None = None
+        self._indexed = 0
         self.configs = np.empty((capacity, dim))
         self.points = np.empty((capacity, embed(np.zeros((1, dim))).shape[1]))
         self.sqnorms = np.empty(capacity)
@@ -150,7 +161,19 @@ class Tree:
         """Index of the node nearest to `config` under the embedding's Euclidean distance."""
         q = self._embed(config[None])[0]
         n = self.size
-        return int(np.argmin(self.sqnorms[:n] - 2.0 * (self.points[:n] @ q)))
+        if n <= self.KD_TREE_AFTER:
+            return int(np.argmin(self.sqnorms[:n] - 2.0 * (self.points[:n] @ q)))
+        if n - self._indexed > self.REBUILD_GROWTH * self._indexed:
+            self._kd = cKDTree(self.points[:n])
+            self._indexed = n
+        distance, best = self._kd.query(q)
+        if self._indexed < n:
+            tail = self.points[self._indexed : n] - q
+            d2 = np.einsum("ij,ij->i", tail, tail)
+            j = int(np.argmin(d2))
+            if d2[j] < distance * distance:
+                best = self._indexed + j
+        return int(best)
 
     def path_to(self, node: int) -> list[int]:
         """Node indices from the root to `node`."""
