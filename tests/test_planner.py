@@ -75,7 +75,8 @@ def test_start_already_in_goal_is_solved_with_an_empty_path():
     assert solution.solved and solution.document["actions"] == []
 
 
-def test_nearest_matches_a_direct_wrapped_angle_distance():
+@pytest.mark.parametrize("kd_tree_after", [10_000, 50])  # the vectorised scan, and the cKDTree + scan
+def test_nearest_matches_a_direct_wrapped_angle_distance(kd_tree_after):
     scene = krex_scene()
     robot = make_robot(scene, 0.01)
     weights = PlannerOptions().weights
@@ -84,7 +85,11 @@ def test_nearest_matches_a_direct_wrapped_angle_distance():
     configs = np.column_stack([rng.uniform(0, 15, 500), rng.uniform(0, 10, 500), rng.uniform(-9, 9, 500),
                                rng.uniform(0, 15, 500), rng.uniform(0, 10, 500), rng.uniform(-9, 9, 500)])
     tree = Tree(embed, 6, capacity=4)  # small capacity: exercises growth
-    for c in configs:
+    tree.KD_TREE_AFTER = kd_tree_after
+    for c in configs[:300]:
+        tree.add(c, -1, ())
+    tree.nearest(configs[0])  # builds the index over the first 300 nodes; the rest stay in the scanned tail
+    for c in configs[300:]:
         tree.add(c, -1, ())
 
     def chord(a, b):
