@@ -86,6 +86,7 @@ def test_nearest_matches_a_direct_wrapped_angle_distance(kd_tree_after):
                                rng.uniform(0, 15, 500), rng.uniform(0, 10, 500), rng.uniform(-9, 9, 500)])
     tree = Tree(embed, 6, capacity=4)  # small capacity: exercises growth
     tree.KD_TREE_AFTER = kd_tree_after
+    tree.REBUILD_GROWTH = 10.0  # no rebuild after the first: queries use the index and scan the tail
     for c in configs[:300]:
         tree.add(c, -1, ())
     tree.nearest(configs[0])  # builds the index over the first 300 nodes; the rest stay in the scanned tail
