@@ -1,0 +1,60 @@
+"""Load: a 20-object KRex scene, the tree grown to many nodes; peak memory and time per extension.
+
+    .venv/bin/python benchmarks/load.py --nodes 20000 --checkpoints 1000,5000,10000,20000
+
+The robot-centric planner with k=1 (one random action per extension, the cheapest extension) grows the
+tree toward an unreachable goal, so it never stops early; at each checkpoint it prints the tree size, the
+mean wall time per extension since the previous checkpoint, and the process's peak RSS.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+from dataclasses import replace
+
+from rearrange.pipeline import solve
+from rearrange.planner import planner_options
+from rearrange.scene import Bounds, Goal, MovableObject, RobotSpec, Scene
+
+
+def crowded_scene(n_objects: int = 20) -> Scene:
+    """A 15 x 10 m floor with a 5 x 4 grid of boxes and cylinders, the car at the left."""
+    objects = []
+    for i in range(n_objects):
+        x, y = 5.0 + 1.6 * (i % 5), 2.0 + 2.0 * (i // 5)
+        shape, size = ("box", (0.5, 0.5)) if i % 2 == 0 else ("cylinder", (0.25,))
+        objects.append(MovableObject(f"o{i}", shape, size, (x, y, 0.0), 10.0))
+    return Scene("load-20", "20 objects", Bounds((0.0, 15.0), (0.0, 10.0)), RobotSpec("krex", (1.5, 5.0, 0.0)),
+                 tuple(objects), (), Goal("o0", (13.5, 8.5), 0.5))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--nodes", type=int, default=20000)
+    parser.add_argument("--checkpoints", default="1000,5000,10000,20000")
+    args = parser.parse_args()
+    scene = crowded_scene()
+    unreachable = replace(scene, goal=replace(scene.goal, center=(1e6, 1e6)))  # never reached: no early stop
+    checkpoints = sorted(int(c) for c in args.checkpoints.split(","))
+    marks: list[tuple[int, float, float]] = []
+    t0 = time.perf_counter()
+
+    def on_progress(p) -> None:
+        while checkpoints and p.nodes >= checkpoints[0]:
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            marks.append((p.nodes, time.perf_counter() - t0, rss))
+            prev_nodes, prev_t = (marks[-2][0], marks[-2][1]) if len(marks) > 1 else (0, 0.0)
+            per = (marks[-1][1] - prev_t) / max(1, p.nodes - prev_nodes)
+            print(f"  {p.nodes:>7d} nodes  {marks[-1][1]:8.1f} s  {per * 1e3:7.2f} ms per extension since the "
+                  f"last line  peak RSS {rss:7.1f} MB", flush=True)
+            checkpoints.pop(0)
+
+    print(f"{scene.name}: {len(scene.objects)} objects, robot-centric k=1, up to {args.nodes} extensions")
+    solve(unreachable, planner_options("robot-centric", k=1, seed=0, max_iterations=args.nodes, time_limit=1e9),
+          progress=on_progress)
+
+
+if __name__ == "__main__":
+    main()
