@@ -161,7 +161,8 @@ def test_database_has_the_planner_arena_schema(small_db):
         assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
 
 
-def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
+@pytest.mark.parametrize("stop", ["SIGKILL", "SIGINT"])
+def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
     db = tmp_path / "resume.db"
     argv = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners", QUICK,
             "--trials", "4", "--time-limit", "20", "--workers", "1", "--db", str(db), "--quiet"]
@@ -178,9 +179,13 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path):
                 except sqlite3.OperationalError:  # schema not created yet
                     pass
             time.sleep(0.05)
-        os.killpg(first.pid, signal.SIGKILL)  # the bench and its worker processes
+        if stop == "SIGKILL":
+            os.killpg(first.pid, signal.SIGKILL)  # the bench and its worker processes, at once
+        else:
+            os.kill(first.pid, signal.SIGINT)  # Ctrl-C: the bench stops its workers and exits 130
     finally:
-        first.wait()
+        code = first.wait(timeout=60)
+    assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130)
     with sqlite3.connect(db) as conn:
         before = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
     assert 1 <= len(before) < 4
