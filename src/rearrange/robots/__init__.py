@@ -14,7 +14,7 @@ import numpy as np
 
 from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
 
-__all__ = ["DEFAULT_TIMESTEP", "Action", "PrimitiveNoise", "Robot", "make_robot", "start_configuration", "support_distance", "ROBOT_TYPES"]
+__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "make_robot", "start_configuration", "support_distance", "ROBOT_TYPES"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,45 @@ def start_configuration(scene: Scene, robot: Robot) -> np.ndarray:
     """The scene's start configuration: the robot's joints, then x, y, yaw of every object."""
     objects = np.array([o.pose for o in scene.objects], float).reshape(-1)
     return np.concatenate([robot.start_config(scene), objects])
+
+
+@dataclass(frozen=True)
+class PushGeometry:
+    """Where a push starts and how far it goes: the pusher at `behind` = (x, y, heading), its front
+    `standoff` from the object, then `drive` metres along the heading; `target` is the object's aim."""
+
+    behind: np.ndarray
+    drive: float
+    target: np.ndarray
+
+    def push_action(self, steps: int, object_name: str) -> Action:
+        """The straight-line part of the push as an Action (its controls are the robot's business)."""
+        params = {"start": [float(b) for b in self.behind], "distance": float(self.drive),
+                  "target": [float(t) for t in self.target]}
+        return Action("push", params, steps, object=object_name)
+
+
+def push_geometry(rng: np.random.Generator, body: RigidBody, object_pose: np.ndarray, target_xy: np.ndarray,
+                  noise: PrimitiveNoise | None, pusher_reach: float) -> PushGeometry | None:
+    """The push primitive's geometry, shared by every robot: the pose "behind" the object on the ray from
+    the object through its (noisy) target, facing along the ray, with a noisy standoff and push distance.
+    `pusher_reach` is how far the pusher's front is ahead of its reference point. None if the object is
+    already at the target."""
+    target = np.array(target_xy[:2], float)
+    if noise is not None:
+        target += rng.normal(0.0, noise.target_position, 2)
+    obj = np.asarray(object_pose, float)
+    ray = target - obj[:2]
+    distance = float(np.hypot(*ray))
+    if distance < 1e-6:
+        return None
+    u = ray / distance
+    standoff = rng.uniform(*noise.standoff) if noise is not None else 0.05
+    if noise is not None:
+        distance *= rng.uniform(*noise.push_distance)
+    back = support_distance(body, obj[2], u) + standoff + pusher_reach
+    behind = np.array([obj[0] - u[0] * back, obj[1] - u[1] * back, math.atan2(u[1], u[0])])
+    return PushGeometry(behind, distance + standoff, target)
 
 
 def finite_number(v) -> bool:

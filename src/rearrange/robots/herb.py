@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from rearrange.robots import Action, PrimitiveNoise, finite_number, support_distance
+from rearrange.robots import Action, PrimitiveNoise, finite_number, push_geometry
 from rearrange.scene import Scene
 
 __all__ = [
@@ -426,34 +426,12 @@ class Herb:
     def push(self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None) -> list[Action]:
         """Transit to a pose behind the object on the ray toward `target_xy`, palm facing the ray, then move
         the EE straight along the ray."""
-        target = np.array(target_xy[:2], float)
-        if noise is not None:
-            target += rng.normal(0.0, noise.target_position, 2)
-        obj = np.asarray(object_pose, float)
-        ray = target - obj[:2]
-        distance = float(np.hypot(*ray))
-        if distance < 1e-6:
+        body = self.objects[object_index]
+        push = push_geometry(rng, body, object_pose, target_xy, noise, pusher_reach=PADDLE_FRONT)
+        if push is None:
             return []
-        u = ray / distance
-        heading = math.atan2(u[1], u[0])
-        standoff = rng.uniform(*noise.standoff) if noise is not None else 0.05
-        if noise is not None:
-            distance *= rng.uniform(*noise.push_distance)
-        reach = support_distance(self.objects[object_index], obj[2], u)
-        back = reach + standoff + PADDLE_FRONT
-        behind = np.array([obj[0] - u[0] * back, obj[1] - u[1] * back, heading])
-        actions = self.transit(None, start, behind, None)
-        drive = distance + standoff
-        steps = self._line_steps(drive / EE_SPEED)
-        actions.append(
-            Action(
-                "push",
-                {"start": [float(b) for b in behind], "distance": float(drive), "target": [float(t) for t in target]},
-                steps,
-                object=self.objects[object_index].name,
-            )
-        )
-        return actions
+        steps = self._line_steps(push.drive / EE_SPEED)
+        return self.transit(None, start, push.behind, None) + [push.push_action(steps, body.name)]
 
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
         """Per-step controls (7 position targets, 7 velocity targets) of a sequence of actions from joints

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from ompl import base as ob
 
-from rearrange.robots import Action, PrimitiveNoise, finite_number, support_distance
+from rearrange.robots import Action, PrimitiveNoise, finite_number, push_geometry
 from rearrange.scene import Scene
 
 __all__ = ["KRex"]
@@ -132,34 +132,12 @@ class KRex:
 
     def push(self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None) -> list[Action]:
         """Transit to a pose behind the object on the ray toward `target_xy`, then drive along the ray."""
-        target = np.array(target_xy[:2], float)
-        if noise is not None:
-            target += rng.normal(0.0, noise.target_position, 2)
-        obj = np.asarray(object_pose, float)
-        ray = target - obj[:2]
-        distance = float(np.hypot(*ray))
-        if distance < 1e-6:
+        body = self.objects[object_index]
+        push = push_geometry(rng, body, object_pose, target_xy, noise, pusher_reach=self._half[0])
+        if push is None:
             return []
-        u = ray / distance
-        heading = math.atan2(u[1], u[0])
-        standoff = rng.uniform(*noise.standoff) if noise is not None else 0.05
-        if noise is not None:
-            distance *= rng.uniform(*noise.push_distance)
-        reach = support_distance(self.objects[object_index], obj[2], u)
-        back = reach + standoff + self._half[0]
-        behind = np.array([obj[0] - u[0] * back, obj[1] - u[1] * back, heading])
-        actions = self.transit(None, start, behind, None)
-        drive = distance + standoff
-        steps = int(math.ceil(drive / self.speed / self.timestep))
-        actions.append(
-            Action(
-                "push",
-                {"start": [float(b) for b in behind], "distance": float(drive), "target": [float(t) for t in target]},
-                steps,
-                object=self.objects[object_index].name,
-            )
-        )
-        return actions
+        steps = int(math.ceil(push.drive / self.speed / self.timestep))
+        return self.transit(None, start, push.behind, None) + [push.push_action(steps, body.name)]
 
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
         """Per-step controls of a sequence of actions from the car's configuration `start`."""
