@@ -132,3 +132,23 @@ def test_extreme_masses_and_wedged_objects_end_candidates_not_the_plan(mass):
 
     solution = solve(scene, planner_options("hybrid", seed=0, max_iterations=5))
     assert solution.document["stats"]["iterations"] == 5
+
+
+def test_a_truncated_action_replays_exactly_the_first_steps_of_the_full_one():
+    # Replay regenerates controls from the stored (truncated) actions: they must be a prefix of what the
+    # planner rolled out, or the replayed path drifts from the planned one.
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(5)
+    start = np.array([2.0, 5.0, 0.3])
+    sequences = [robot.random_actions(rng, 1), robot.transit(rng, start, np.array([9.0, 2.0, 2.0]), None),
+                 robot.push(rng, start, 0, np.array([6.0, 5.0, 0.0]), np.array([11.0, 8.0]), None)]
+    for actions in sequences:
+        full = robot.controls(actions, start)
+        for cut in (1, len(full) // 3, len(full) - 1):
+            kept, left = [], cut
+            for a in actions:
+                if left > 0:
+                    kept.append(a if a.steps <= left else a.truncated(left))
+                left -= a.steps
+            np.testing.assert_array_equal(robot.controls(kept, start), full[:cut])

@@ -202,8 +202,13 @@ class KRex:
         return self._dubins.distance(self._a, self._b)
 
     def _dubins_track(self, start: np.ndarray, goal: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """Sample OMPL's Dubins curve and time it at constant speed, the yaw continuous from `start`."""
+        """Sample OMPL's Dubins curve and time it at constant speed, the yaw continuous from `start`.
+
+        The whole transit is timed and then cut to `steps`, so a truncated transit's controls are exactly
+        the first rows of the full one's (the heading rate is a finite difference along the whole path).
+        """
         length = self._dubins_length(start, goal)
+        planned = max(steps, int(math.ceil(length / self.speed / self.timestep)))
         n = max(2, int(math.ceil(length / DUBINS_SAMPLE_SPACING)) + 1)
         samples = np.empty((n, 3))
         for j in range(n):
@@ -212,13 +217,13 @@ class KRex:
         samples[:, 2] = np.unwrap(samples[:, 2])
         samples[:, 2] += start[2] - samples[0, 2]
         arc = np.linspace(0.0, length, n)
-        s = np.minimum((np.arange(steps) + 1) * self.timestep * self.speed, length)
+        s = np.minimum((np.arange(planned) + 1) * self.timestep * self.speed, length)
         poses = np.column_stack([np.interp(s, arc, samples[:, k]) for k in range(3)])
-        heading_rate = np.gradient(poses[:, 2], self.timestep) if steps > 1 else np.zeros(steps)
+        heading_rate = np.gradient(poses[:, 2], self.timestep) if planned > 1 else np.zeros(planned)
         moving = s < length
         speed = np.where(moving, self.speed, 0.0)
         vel = np.column_stack([speed * np.cos(poses[:, 2]), speed * np.sin(poses[:, 2]), heading_rate * moving])
-        return poses, vel
+        return poses[:steps], vel[:steps]
 
 
 def _wrap(angle: float) -> float:
