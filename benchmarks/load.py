@@ -52,7 +52,7 @@ def main() -> None:
             checkpoints.pop(0)
 
     print(f"{scene.name}: {len(scene.objects)} objects, robot-centric k=1, up to {args.nodes} extensions")
-    solve(unreachable, planner_options("robot-centric", k=1, seed=0, max_iterations=args.nodes, time_limit=1e9),
+    solve(unreachable, planner_options("robot-centric", k=1, seed=0, max_iterations=args.nodes, time_limit=1e9, goal_bias=0.0),
           progress=on_progress)
 
 

@@ -28,8 +28,8 @@ from rearrange.world import World, physics_for
 def planner_rates(scene, iterations: int, seed: int) -> dict:
     physics = physics_for(scene)
     robot = make_robot(scene, physics.timestep)
-    # the goal is moved out of reach so every run does exactly `iterations` extensions
-    options = planner_options("hybrid", seed=seed, max_iterations=iterations, time_limit=1e9)
+    # the goal is moved out of reach (and not sampled) so every run does exactly `iterations` extensions
+    options = planner_options("hybrid", seed=seed, max_iterations=iterations, time_limit=1e9, goal_bias=0.0)
     with World(scene, robot, physics) as world:
         start = world.start_config()
         unreachable = replace(scene, goal=replace(scene.goal, center=(1e6, 1e6)))
