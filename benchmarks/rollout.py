@@ -38,7 +38,10 @@ def main() -> None:
         # every candidate a random action of exactly --steps steps
         actions = [a.truncated(args.steps) for a in robot.random_actions(rng, args.candidates)]
         actions = [type(a)(a.type, a.params, args.steps, a.object) for a in actions]
-        controls = np.stack([robot.controls([a], start[: robot.dof]) for a in actions])
+        plans = [robot.controls([a], start[: robot.dof]) for a in actions]
+        steps = min(len(p) for p in plans)  # an arm's plan may stop early (a joint limit): cut all alike
+        controls = np.stack([p[:steps] for p in plans])
+        args.steps = steps
         state0 = world._full_states(np.repeat(start[None], args.candidates, axis=0))
     n = args.candidates * args.steps
     results = {}
