@@ -150,7 +150,7 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
 
     md += ["## Paths that end in an object-centric primitive", "",
            "Of the solved (verified) paths, how many end in a primitive (transit or push) rather than a random "
-           "action, and the actions they consist of. The paper reports 89.2% (207/232) for KRex's hybrid planner.",
+           "action, and the actions they consist of. The paper reports 89.2% (207/232) for KRex's hybrid planner and 80.3% (155/193) for HERB's.",
            ""]
     headers = ["planner", "solved paths", "end in a primitive", "random actions", "primitive actions",
                "primitive share", "actions per path"]
