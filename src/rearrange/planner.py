@@ -64,7 +64,7 @@ class PlannerOptions:
     transit_probability: float = 0.2  # share of primitive candidates that are a transit (the rest push)
     target_probability: float = 0.7  # share of pushes aimed at the goal's object
     # "all": the goal test runs along every candidate of an extension, and one that reaches the goal is
-    # taken instead of the nearest (30% fewer physics steps to a solution over 20 KRex runs, BENCHMARKS.md);
+    # taken instead of the nearest (0.61x the physics steps to a solution over 20 KRex runs, BENCHMARKS.md);
     # "chosen": only along the candidate chosen as nearest to x_rand (the paper's Algorithm 3).
     goal_test: str = "all"
     weights: MetricWeights = field(default_factory=MetricWeights)
