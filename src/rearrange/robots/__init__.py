@@ -14,7 +14,7 @@ import numpy as np
 
 from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
 
-__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "make_robot", "start_configuration", "support_distance", "ROBOT_TYPES"]
+__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "make_robot", "params_have", "start_configuration", "support_distance", "ROBOT_TYPES"]
 
 
 @dataclass(frozen=True)
@@ -124,6 +124,20 @@ def push_geometry(rng: np.random.Generator, body: RigidBody, object_pose: np.nda
 def finite_number(v) -> bool:
     """A real, finite JSON number (booleans excluded)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def params_have(params: dict, shapes: dict[str, int] | None) -> bool:
+    """Whether action `params` (read from a path file) hold every key of `shapes`: 0 means one finite
+    number, n a list of n finite numbers. `shapes` None (an unknown action type) is never satisfied."""
+    if shapes is None:
+        return False
+    for key, length in shapes.items():
+        v = params.get(key)
+        if length == 0 and not finite_number(v):
+            return False
+        if length != 0 and not (isinstance(v, list) and len(v) == length and all(map(finite_number, v))):
+            return False
+    return True
 
 
 def support_distance(body: RigidBody, yaw: float, direction: np.ndarray) -> float:

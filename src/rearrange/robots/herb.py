@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from rearrange.robots import Action, PrimitiveNoise, finite_number, push_geometry
+from rearrange.robots import Action, PrimitiveNoise, finite_number, params_have, push_geometry
 from rearrange.scene import Scene
 
 __all__ = [
@@ -454,14 +454,7 @@ class Herb:
         action's `duration`, where its speed ramps down to zero, is optional)."""
         if action_type == "random" and "duration" in params and not finite_number(params["duration"]):
             return False
-        need = {"random": {"qdot": 7}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}
-        for key, length in need.get(action_type, {"": -1}).items():
-            v = params.get(key)
-            if length == 0 and not finite_number(v):
-                return False
-            if length != 0 and not (isinstance(v, list) and len(v) == length and all(map(finite_number, v))):
-                return False
-        return True
+        return params_have(params, {"random": {"qdot": 7}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}.get(action_type))
 
     # -- trajectories --------------------------------------------------------------------------------
     def plan(self, action: Action, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from ompl import base as ob
 
-from rearrange.robots import Action, PrimitiveNoise, finite_number, push_geometry
+from rearrange.robots import Action, PrimitiveNoise, params_have, push_geometry
 from rearrange.scene import Scene
 
 __all__ = ["KRex"]
@@ -162,14 +162,7 @@ class KRex:
 
     def params_valid(self, action_type: str, params: dict) -> bool:
         """Whether `params` (from a path file) carry what `controls` needs for this action type."""
-        need = {"random": {"v": 0, "steer": 0}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}
-        for key, length in need.get(action_type, {"": -1}).items():
-            v = params.get(key)
-            if length == 0 and not finite_number(v):
-                return False
-            if length != 0 and not (isinstance(v, list) and len(v) == length and all(map(finite_number, v))):
-                return False
-        return True
+        return params_have(params, {"random": {"v": 0, "steer": 0}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}.get(action_type))
 
     # -- trajectories --------------------------------------------------------------------------------
     def _arc(self, pose: np.ndarray, v: float, steer: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
