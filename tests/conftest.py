@@ -20,6 +20,18 @@ def wall(x: float, y: float = 5.0, length: float = 4.0, name: str = "wall") -> O
     return Obstacle(name, "box", (0.3, length), (x, y, 0.0))
 
 
+def run_cli(capsys, *argv):
+    """Run the `rearrange` command line in-process: (exit code, stdout, stderr)."""
+    from rearrange.cli import main
+
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse errors exit directly
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
 @pytest.fixture
 def scene_factory():
     return krex_scene

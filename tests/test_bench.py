@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import run_cli
 from scipy import stats as scipy_stats
 
 from rearrange.bench.benchmark import BenchmarkRequest, run_benchmark
@@ -23,7 +24,6 @@ from rearrange.bench.spec import (BenchError, PlannerSpec, parse_planner_spec, p
                                   reproduce_command, resolve_scenes, run_seed, scene_group)
 from rearrange.bench.stats import censored_time, compare_times, format_p, success_curve, success_rate
 from rearrange.bench.store import Status, Store
-from rearrange.cli import main
 
 # Column lists of OMPL's benchmark database, as created by OMPL's scripts/ompl_benchmark_statistics.py and
 # read by Planner Arena (plannerarena/database.py: runs.columns[3:] are the attributes, experiments.columns[12:]
@@ -41,13 +41,7 @@ OMPL_STATUS = ["UNKNOWN", "INVALID_START", "INVALID_GOAL", "UNRECOGNIZED_GOAL_TY
 QUICK = "hybrid:max_iterations=4"  # a few extensions: quick, and the same result however loaded the machine is
 
 
-def cli(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+cli = run_cli
 
 
 def columns(conn, table):

@@ -7,8 +7,8 @@ import subprocess
 import sys
 
 import pytest
+from conftest import run_cli
 
-from rearrange.cli import main
 
 BAD_SCENE = """
 name = "bad"
@@ -29,13 +29,7 @@ radius = 0.5
 """
 
 
-def run(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse errors exit directly
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+run = run_cli
 
 
 def test_plan_replay_render_round_trip(tmp_path, capsys):
