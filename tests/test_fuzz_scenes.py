@@ -111,7 +111,21 @@ def _survives_roll_outs(scene) -> None:
     assert np.isfinite(out.end).all()
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_tiny_masses_and_sizes_are_rejected_not_crashed():
+    # found by this fuzzer: a mass of 1e-320 kg passed as "positive" and MuJoCo refused to build the model
+    for path, value in (("mass", 1e-320), ("size", [1e-320, 0.5])):
+        doc = copy.deepcopy(BASE)
+        doc["objects"][0][path] = value
+        try:
+            parse_scene(doc, source="fuzz.toml")
+        except SceneError as exc:
+            assert f"objects[0].{path}" in str(exc) and "at least" in str(exc)
+        else:
+            raise AssertionError(f"{path} = {value} was accepted")
+
+
+# derandomize: the same examples on every run, so CI is reproducible (bugs found so far have regression tests)
+@settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(mutated_scenes())
 def test_loader_accepts_or_rejects_with_one_line(doc):
     try:
@@ -125,7 +139,7 @@ def test_loader_accepts_or_rejects_with_one_line(doc):
     _survives_roll_outs(scene)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(doc=mutated_scenes())
 def test_check_command_exits_0_or_2_with_one_line(doc, tmp_path_factory, capsys):
     path = tmp_path_factory.mktemp("fuzz") / "scene.toml"

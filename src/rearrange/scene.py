@@ -253,6 +253,7 @@ def _boxes_overlap(a: RigidBody, b: RigidBody, tol: float) -> bool:
 ROBOT_TYPES = ("krex", "herb")
 SHAPES = ("box", "cylinder")
 MAX_MAGNITUDE = 1e4  # metres (or kg, rad, ...): anything larger is a typo, not a scene
+MIN_POSITIVE = 1e-3  # 1 mm, 1 g: smaller sizes and masses are typos, and MuJoCo cannot simulate them
 
 _TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstacles", "goal")
 _TOP_REQUIRED = ("name", "world", "robot", "goal")
@@ -337,6 +338,8 @@ class _Checker:
             self.fail(path, f"must be at most {MAX_MAGNITUDE:g} in magnitude, got {_describe(value)}")
         if positive and value <= 0:
             self.fail(path, f"must be positive, got {value!r}")
+        if positive and value < MIN_POSITIVE:
+            self.fail(path, f"must be at least {MIN_POSITIVE:g}, got {value!r}")
         return float(value)
 
     def numbers(self, path: str, value: object, n: int, layout: str) -> tuple[float, ...]:
@@ -352,6 +355,8 @@ class _Checker:
         size = tuple(self.number(f"{path}[{i}]", v) for i, v in enumerate(value))
         if any(v <= 0 for v in size):
             self.fail(path, f"must be {wanted}, got {_describe(value)}")
+        if any(v < MIN_POSITIVE for v in size):
+            self.fail(path, f"must be at least {MIN_POSITIVE:g} m, got {_describe(value)}")
         return size
 
 
