@@ -24,6 +24,7 @@ is refused with a one-line `BenchError` before anything is written to it.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import json
 import os
@@ -269,9 +270,25 @@ class Store:
                 self.conn.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
 
     # --- writing ---------------------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _exclusive(self):
+        """A write transaction taken at once, so a look-up and the insert it decides on are atomic across
+        processes sharing the database (two benchmarks must not both create the same experiment)."""
+        self.conn.execute("BEGIN IMMEDIATE")
+        try:
+            yield
+        except BaseException:
+            self.conn.execute("ROLLBACK")
+            raise
+        self.conn.execute("COMMIT")
+
     def experiment(self, name: str, timelimit: float, seed: int, runcount: int, setup: dict) -> int:
         """The id of the experiment row for (name, time limit, base seed), created if new; its runcount
         (runs per planner) is raised to `runcount`. BenchError if the stored row is of another scene file."""
+        with self._exclusive():
+            return self._experiment(name, timelimit, seed, runcount, setup)
+
+    def _experiment(self, name: str, timelimit: float, seed: int, runcount: int, setup: dict) -> int:
         from rearrange import __version__
 
         row = self.conn.execute(
@@ -298,12 +315,13 @@ class Store:
     def planner(self, name: str, settings: dict) -> int:
         """The id of the plannerConfigs row with this name and settings, created if new."""
         text = json.dumps(settings, sort_keys=True)
-        row = self.conn.execute("SELECT id FROM plannerConfigs WHERE name = ? AND settings = ?",
-                                (name, text)).fetchone()
-        if row is not None:
-            return int(row["id"])
-        cur = self.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text))
-        return int(cur.lastrowid)
+        with self._exclusive():
+            row = self.conn.execute("SELECT id FROM plannerConfigs WHERE name = ? AND settings = ?",
+                                    (name, text)).fetchone()
+            if row is not None:
+                return int(row["id"])
+            cur = self.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text))
+            return int(cur.lastrowid)
 
     def stored_runs(self) -> set[tuple[int, int, int, int]]:
         """(experimentid, plannerid, trial, seed) of every stored run."""
