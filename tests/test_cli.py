@@ -166,3 +166,9 @@ def test_render_3d_writes_frames_or_says_why_not(tmp_path):
         assert image.size == (640, 480) and len(image.convert("RGB").getcolors(1 << 20)) > 10
     else:  # no OpenGL backend on this machine: a clear one-line message, no file
         assert done.returncode == 1 and "OpenGL" in done.stderr and not (tmp_path / "p.png").exists()
+
+
+def test_a_closed_pipe_is_not_a_traceback():
+    done = subprocess.run(f"{sys.executable} -m rearrange check krex-easy-2 | head -c 1", shell=True,
+                          capture_output=True, text=True)
+    assert "Traceback" not in done.stderr
