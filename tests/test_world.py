@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import krex_scene, wall
+from rearrange.planner import truncate
 from rearrange.robots import Action, make_robot
 from rearrange.scene import MovableObject
 from rearrange.world import World
@@ -146,9 +147,5 @@ def test_a_truncated_action_replays_exactly_the_first_steps_of_the_full_one():
     for actions in sequences:
         full = robot.controls(actions, start)
         for cut in (1, len(full) // 3, len(full) - 1):
-            kept, left = [], cut
-            for a in actions:
-                if left > 0:
-                    kept.append(a if a.steps <= left else a.truncated(left))
-                left -= a.steps
+            kept = list(truncate(actions, cut))  # what the planner stores for a truncated candidate
             np.testing.assert_array_equal(robot.controls(kept, start), full[:cut])
