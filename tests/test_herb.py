@@ -245,6 +245,24 @@ def test_pushing_the_box_off_the_table_truncates_the_candidate():
     assert out.ok[0] and out.end[0][8] + 0.05 <= 0.4  # the kept part ends with the box still on the table
 
 
+def test_the_hand_leaving_its_plane_is_invalid():
+    # the shoulder lifts (j2 back by 0.15 rad in 1 s): nothing is touched, but the EE rises off its plane
+    scene = load_scene("herb-easy-1")
+    robot = make_robot(scene, DT)
+    with World(scene, robot, PHYSICS) as world:
+        start = world.start_config()
+        n = 200
+        pos = np.repeat(start[None, :7], n, axis=0)
+        pos[:, 1] -= np.linspace(0.0, 0.15, n)
+        vel = np.zeros((n, 7))
+        vel[:, 1] = -0.15 / (n * DT)
+        out = world.simulate(start[None], [np.hstack([pos, vel])])
+        assert 0 < out.valid_steps[0] < n
+        assert world.reason_names[out.reason[0]] == "robot"
+        height, _ = herb.plane_errors(out.qpos[0][:, :7], robot.base, robot.table_height, robot.plane_height)
+        assert height.max() < herb.JAM_TOLERANCE  # the kept part stays near the plane
+
+
 def test_the_arm_touching_the_table_is_invalid():
     # an in-plane random action (the EE stays on its plane) that unfolds the elbow and swings the forearm
     # down onto the table; herb-easy-1 has no obstacles, so the only thing the arm can hit is the table

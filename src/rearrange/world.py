@@ -101,6 +101,9 @@ class World:
         self._qvel_slice = slice(1 + self.nq, 1 + self.nq + self.model.nv)
         self._hit_adr = self.model.sensor("robot_obstacle").adr[0]
         self._pen_adr = self.model.sensor("min_distance").adr[0]
+        sensors = (self.model.sensor(i) for i in range(self.model.nsensor))
+        self._robot_sensors = {s.name: slice(s.adr[0], s.adr[0] + s.dim[0]) for s in sensors
+                               if s.name not in ("robot_obstacle", "min_distance")}
         self._object_shapes = _object_half_extent_table(scene)
         self._bounds = np.array([scene.bounds.x[0], scene.bounds.x[1], scene.bounds.y[0], scene.bounds.y[1]])
 
@@ -272,7 +275,8 @@ class World:
         # The robot is driven kinematically: if it falls behind its command (an object too heavy to push,
         # an arm pinned), the kinematic model no longer holds. Controls begin with the position targets.
         lag = np.abs(robot_q - controls[:, :, : self.robot_dof]).max(axis=2)
-        robot_bad = ~self.robot.config_valid(robot_q) | (lag > self.robot.tracking_tolerance)
+        robot_sensors = {name: sensors[:, :, where] for name, where in self._robot_sensors.items()}
+        robot_bad = ~self.robot.config_valid(robot_q, robot_sensors) | (lag > self.robot.tracking_tolerance)
         reason = np.zeros(qpos.shape[:2], dtype=int)
         # later assignments win: the most fundamental reason is reported
         reason[robot_bad] = 5
@@ -378,6 +382,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
   <sensor>
     <contact name="robot_obstacle" subtree1="{robot.root_body}" body2="obstacles" data="found"/>
     <contact name="min_distance" data="dist" reduce="mindist" num="1"/>
+{robot.mjcf_sensors(scene)}
   </sensor>
 </mujoco>
 """

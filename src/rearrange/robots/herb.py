@@ -314,13 +314,12 @@ class Herb:
         """The arm stands beside the table: no bounds on it (its contacts are checked by the world)."""
         return np.ones(configs.shape[:-1], dtype=bool)
 
-    def config_valid(self, configs: np.ndarray) -> np.ndarray:
-        """True where every joint is within its limits and the EE is within `JAM_TOLERANCE` of its plane
-        (the plan keeps it there to a fraction of a millimetre; far off means the arm is blocked, e.g.
-        pressing an object onto the table from above)."""
+    def config_valid(self, configs: np.ndarray, sensors: dict[str, np.ndarray]) -> np.ndarray:
+        """True where every joint is within its limits and the EE (the `tool_position` sensor) is within
+        `JAM_TOLERANCE` of its plane (the plan keeps it there to a fraction of a millimetre; far off means the
+        arm is blocked, e.g. pressing an object onto the table from above)."""
         inside = ((configs >= JOINT_LIMITS[:, 0]) & (configs <= JOINT_LIMITS[:, 1])).all(axis=-1)
-        _, _, tool, _ = forward_kinematics(configs, self.base, self.table_height)
-        return inside & (np.abs(tool[..., 2] - self.kin.plane_z) <= JAM_TOLERANCE)
+        return inside & (np.abs(sensors["tool_position"][..., 2] - self.kin.plane_z) <= JAM_TOLERANCE)
 
     def ee_pose(self, q: np.ndarray) -> np.ndarray:
         """(x, y, z, yaw) of the EE for joints `q` (..., 7)."""
@@ -354,7 +353,8 @@ class Herb:
              f'<geom type="cylinder" size="0.01 0.015" mass="{0.1 * m[6]!r}" {arm}/>'],
             [f'<geom type="cylinder" size="0.023 0.0075" pos="0 0 0.063" mass="{m[7]!r}" {arm}/>',
              f'<geom name="paddle" type="box" size="{PADDLE_HALF[0]!r} {PADDLE_HALF[1]!r} {PADDLE_HALF[2]!r}" '
-             f'pos="0 0 {TOOL_OFFSET + PADDLE_HALF[2]!r}" mass="{PADDLE_MASS!r}" {hand}/>'],
+             f'pos="0 0 {TOOL_OFFSET + PADDLE_HALF[2]!r}" mass="{PADDLE_MASS!r}" {hand}/>',
+             f'<site name="tool" pos="0 0 {TOOL_OFFSET!r}" size="0.005"/>'],
         ]
         lines = [f'    <body name="robot" pos="{_xyz(p0)}" quat="{_quat(R0)}">',
                  f'      <geom name="base" type="box" size="0.186 0.146 0.084" pos="0.18 0.141 0.081" '
@@ -384,6 +384,10 @@ class Herb:
         return (f'      <geom name="table" type="box" size="{hx!r} {hy!r} {hz!r}" '
                 f'pos="{(b.x[0] + b.x[1]) / 2!r} {(b.y[0] + b.y[1]) / 2!r} {hz!r}" contype="0" conaffinity="2" '
                 f'rgba="0.55 0.4 0.25 1"/>')
+
+    def mjcf_sensors(self, scene: Scene) -> str:
+        """The tool frame's world position, for the plane check in `config_valid`."""
+        return '    <framepos name="tool_position" objtype="site" objname="tool"/>'
 
     def hold_control(self, config: np.ndarray) -> np.ndarray:
         """Hold the joints where they are, at zero velocity."""

@@ -67,7 +67,7 @@ class KRex:
         x, y, b = configs[..., 0], configs[..., 1], self.bounds
         return (x - hx >= b.x[0]) & (x + hx <= b.x[1]) & (y - hy >= b.y[0]) & (y + hy <= b.y[1])
 
-    def config_valid(self, configs: np.ndarray) -> np.ndarray:
+    def config_valid(self, configs: np.ndarray, sensors: dict[str, np.ndarray]) -> np.ndarray:
         return np.ones(configs.shape[:-1], dtype=bool)
 
     # -- model ---------------------------------------------------------------------------------------
@@ -93,6 +93,9 @@ class KRex:
         return "\n".join(pos + vel)
 
     def mjcf_obstacle_geoms(self, scene: Scene) -> str:
+        return ""
+
+    def mjcf_sensors(self, scene: Scene) -> str:
         return ""
 
     def hold_control(self, config: np.ndarray) -> np.ndarray:
