@@ -74,10 +74,10 @@ def test_fk_with_the_shoulder_pitched_forward_and_a_turned_base():
     assert abs(height) < 1e-12 and tilt < 1e-6
 
 
-def test_fast_kinematics_and_jacobian_match_numpy_fk():
+def test_compiled_kinematics_and_jacobian_match_numpy_fk():
     rng = np.random.default_rng(3)
     base = (-0.4, -0.14, 0.3)
-    kin = herb._Kinematics(base, 0.74, 0.07)
+    kin = herb._arm(base, 0.74, 0.07)
     for q in rng.uniform(herb.JOINT_LIMITS[:, 0], herb.JOINT_LIMITS[:, 1], (5, 7)):
         _, _, tool, R = herb.forward_kinematics(q, base, 0.74)
         p, R2, J = kin.jacobian(q)
@@ -88,7 +88,8 @@ def test_fast_kinematics_and_jacobian_match_numpy_fk():
             dq[i] = eps
             p1, R1, _ = kin.jacobian(q + dq)
             assert (p1 - p) / eps == pytest.approx(J[:3, i], abs=1e-5)
-            assert herb._rotation_error(R1, R) / eps == pytest.approx(J[3:, i], abs=1e-5)
+            E = R1 @ R.T  # the small rotation from R to R1, as a rotation vector
+            assert 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]]) / eps == pytest.approx(J[3:, i], abs=1e-5)
 
 
 def test_mjcf_model_matches_the_kinematics():

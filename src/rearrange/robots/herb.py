@@ -14,9 +14,9 @@ next node by one Gauss-Newton step back onto the plane. The primitives are resol
 the EE to a target planar pose; push moves it behind the object on the ray toward the object's target,
 palm facing the ray (that transit is its own action), then straight along the ray.
 
-Everything is computed from the kinematics alone (numpy forward kinematics and Jacobian from the joint
-table in `JOINTS`), open loop, at the control rate, and interpolated per physics step with cubic Hermite
-splines; the arm tracks it with per-joint position (kp 5e3) and velocity (kv 5e2) actuators, so contact
+Everything is computed from the kinematics alone (forward kinematics and Jacobian from the joint table in
+`JOINTS`; the per-node loops are compiled with numba in `wam_ik`, the batched numpy FK serves checks and
+drawings), open loop, at the control rate, and interpolated per physics step with cubic Hermite splines; the arm tracks it with per-joint position (kp 5e3) and velocity (kv 5e2) actuators, so contact
 with objects does not stop it. An action stops at the first node where the plan leaves the joint limits,
 needs more than a joint velocity limit, or cannot keep the EE on its plane or its line (the action then
 has fewer control rows than its nominal steps, and the planner keeps the valid prefix; zero rows when it
@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from rearrange.robots import Action, PrimitiveNoise, finite_number, params_have, push_geometry
+from rearrange.robots import wam_ik
 from rearrange.scene import Scene
 
 __all__ = [
@@ -179,7 +180,7 @@ def level_joints(ee: tuple[float, float, float], base=(0.0, 0.0, 0.0), table_hei
 
     Damped least squares from `seed` (default: a forward-reaching elbow-up posture), then random restarts.
     """
-    kin = _Kinematics(base, table_height, plane_height)
+    kin = _arm(base, table_height, plane_height)
     rng = np.random.default_rng(0)
     seeds = [np.array(seed, float)] if seed is not None else []
     seeds += [np.array([0.0, 0.9, 0.0, 1.6, 0.0, -0.9, 0.0])]
@@ -204,71 +205,11 @@ def level_joints(ee: tuple[float, float, float], base=(0.0, 0.0, 0.0), table_hei
     return None
 
 
-class _Kinematics:
-    """Fast single-configuration FK + Jacobian for the controller (plain floats; ~4x faster than numpy
-    on 3-vectors), and the EE errors against the level orientation."""
-
-    def __init__(self, base, table_height: float, plane_height: float):
-        R0, p0 = _base_frame(base, table_height)
-        self._R0 = [float(v) for v in R0.T.reshape(-1)]  # columns x, y, z
-        self._p0 = [float(v) for v in p0]
-        self.plane_z = table_height + plane_height
-
-    def frames(self, q):
-        """Joint origins and axes (lists of 7 3-lists), tool position and tool rotation columns."""
-        q = q.tolist() if isinstance(q, np.ndarray) else q
-        ax, ay, az, bx, by, bz, cx, cy, cz = self._R0  # current rotation columns a (x), b (y), c (z)
-        px, py, pz = self._p0
-        origins, axes = [], []
-        for i, ((ox, oy, oz), (roll, _, _)) in enumerate(JOINTS):
-            px += ax * ox + bx * oy + cx * oz
-            py += ay * ox + by * oy + cy * oz
-            pz += az * ox + bz * oy + cz * oz
-            if roll < 0:  # Rx(-pi/2): (a, b, c) -> (a, -c, b)
-                bx, by, bz, cx, cy, cz = -cx, -cy, -cz, bx, by, bz
-            elif roll > 0:  # Rx(+pi/2): (a, b, c) -> (a, c, -b)
-                bx, by, bz, cx, cy, cz = cx, cy, cz, -bx, -by, -bz
-            origins.append((px, py, pz))
-            axes.append((cx, cy, cz))
-            co, si = math.cos(q[i]), math.sin(q[i])
-            ax, ay, az, bx, by, bz = (co * ax + si * bx, co * ay + si * by, co * az + si * bz,
-                                      -si * ax + co * bx, -si * ay + co * by, -si * az + co * bz)
-        tool = (px + TOOL_OFFSET * cx, py + TOOL_OFFSET * cy, pz + TOOL_OFFSET * cz)
-        return origins, axes, tool, ((ax, ay, az), (bx, by, bz), (cx, cy, cz))
-
-    def jacobian(self, q):
-        """Tool position (3,), rotation (3, 3) and the world-frame Jacobian (6, 7): rows v, then omega."""
-        origins, axes, tool, cols = self.frames(q)
-        tx, ty, tz = tool
-        rows = [[], [], []]
-        for (ox, oy, oz), (zx, zy, zz) in zip(origins, axes):  # z_i x (tool - o_i), in plain floats
-            dx, dy, dz = tx - ox, ty - oy, tz - oz
-            rows[0].append(zy * dz - zz * dy)
-            rows[1].append(zz * dx - zx * dz)
-            rows[2].append(zx * dy - zy * dx)
-        J = np.array(rows + [list(r) for r in zip(*axes)])
-        return np.array(tool), np.array(cols).T, J
-
-    def pose_error(self, p, R, target):
-        """Desired minus current: (x, y, z, rotation vector) toward the level EE at planar pose `target`."""
-        c, s = math.cos(target[2]), math.sin(target[2])
-        desired = np.array([[0.0, -s, c], [0.0, c, s], [-1.0, 0.0, 0.0]])
-        return np.concatenate([[target[0] - p[0], target[1] - p[1], self.plane_z - p[2]], _rotation_error(desired, R)])
-
-    def level_error(self, p, R):
-        """Off-plane error (height, roll and pitch as world x, y rotation) toward the level EE at the current
-        heading: desired minus current."""
-        yaw = math.atan2(R[1, 2], R[0, 2])
-        c, s = math.cos(yaw), math.sin(yaw)
-        desired = np.array([[0.0, -s, c], [0.0, c, s], [-1.0, 0.0, 0.0]])
-        w = _rotation_error(desired, R)
-        return np.array([self.plane_z - p[2], w[0], w[1]]), yaw
-
-
-def _rotation_error(desired: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Rotation vector (world frame, small-angle form) that turns R toward `desired`."""
-    E = desired @ R.T
-    return 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
+def _arm(base, table_height: float, plane_height: float) -> wam_ik.Arm:
+    """The compiled kinematics' constants for an arm base pose and plane."""
+    R0, p0 = _base_frame(base, table_height)
+    return wam_ik.Arm(R0, p0, [xyz for xyz, _ in JOINTS], [rpy[0] for _, rpy in JOINTS], TOOL_OFFSET,
+                      table_height + plane_height)
 
 
 def _wrap(angle: float) -> float:
@@ -297,7 +238,8 @@ class Herb:
         self.table_height = float(spec.params.get("table_height", DEFAULT_TABLE_HEIGHT))
         self.plane_height = float(spec.params.get("plane_height", DEFAULT_PLANE_HEIGHT))
         self.surface_height = self.table_height
-        self.kin = _Kinematics(self.base, self.table_height, self.plane_height)
+        self.kin = _arm(self.base, self.table_height, self.plane_height)
+        wam_ik.compile_loops()
         self._h = CONTROL_EVERY * timestep  # control interval (s)
         self._lo = JOINT_LIMITS[:, 0] + LIMIT_MARGIN
         self._hi = JOINT_LIMITS[:, 1] - LIMIT_MARGIN
@@ -323,7 +265,8 @@ class Herb:
 
     def ee_pose(self, q: np.ndarray) -> np.ndarray:
         """(x, y, z, yaw) of the EE for joints `q` (..., 7)."""
-        return ee_pose(q, self.base, self.table_height)
+        q = np.asarray(q, float)
+        return self.kin.tool_pose(q) if q.ndim == 1 else ee_pose(q, self.base, self.table_height)
 
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
@@ -416,12 +359,12 @@ class Herb:
         """Move the EE along a straight line in its plane to the planar pose of the configuration `target`
         (7 joints; or an EE pose (x, y, yaw) if 3 values are given), jittered by `noise`."""
         target = np.asarray(target, float)
-        goal = np.array(ee_pose(target, self.base, self.table_height)[[0, 1, 3]] if len(target) == 7 else target[:3])
+        goal = np.array(self.ee_pose(target)[[0, 1, 3]] if len(target) == 7 else target[:3])
         if noise is not None:
             goal[:2] += rng.normal(0.0, noise.target_position, 2)
             goal[2] += rng.normal(0.0, noise.target_yaw)
         goal[2] = _wrap(goal[2])
-        begin = ee_pose(np.asarray(start, float), self.base, self.table_height)[[0, 1, 3]]
+        begin = self.ee_pose(start)[[0, 1, 3]]
         steps = self._transit_steps(begin, goal)
         if steps == 0:
             return []
@@ -498,105 +441,35 @@ class Herb:
     def _nodes_needed(self, steps: int) -> int:
         return (steps - 1) // CONTROL_EVERY + 2 if steps > 0 else 0  # the last row's time needs the node after
 
-    def _node_ok(self, q: np.ndarray, qdot: np.ndarray) -> bool:
-        """Inside the joint limits (with a margin) and the velocity limits."""
-        return bool(((q >= self._lo) & (q <= self._hi) & (np.abs(qdot) <= VELOCITY_LIMITS)).all())
-
-    def _interval_ok(self, previous: np.ndarray, q: np.ndarray) -> bool:
-        """The mean joint velocity from the previous node (prediction plus projection) within the limits."""
-        return bool((np.abs(q - previous) <= self._h * VELOCITY_LIMITS).all())
-
     def _random_nodes(self, q: np.ndarray, u: np.ndarray, steps: int,
-                      duration: float | None) -> tuple[list, list]:
+                      duration: float | None) -> tuple[np.ndarray, np.ndarray]:
         """Control nodes of a random action: the joint velocity `u` projected onto the null space of the
-        out-of-plane Jacobian rows and scaled into the limits. Each node after the first is first predicted
-        (Euler) and then projected back onto the plane by one Gauss-Newton step (the drift correction).
-        The speed ramps up over `RAMP_TIME` from the start and, if the nominal `duration` is known, down to
-        zero at its end (the profile depends on the params only, so a truncated action is a prefix)."""
-        h, kin = self._h, self.kin
-
-        def speed(t: float) -> float:
-            share = min(1.0, t / RAMP_TIME)
-            if duration is not None:
-                share = min(share, max(0.0, (duration - t) / RAMP_TIME))
-            return share
-
-        nodes, rates = [], []
-        q = np.array(q, float)
-        p, R, J = kin.jacobian(q)
-        for k in range(self._nodes_needed(steps)):
-            A = J[2:5]  # v_z, omega_x, omega_y
-            A_pinv = A.T @ np.linalg.inv(A @ A.T + 1e-10 * np.eye(3))
-            if k > 0:
-                err, _ = kin.level_error(p, R)
-                if abs(err[0]) > PLANE_TOLERANCE or math.hypot(err[1], err[2]) > TILT_TOLERANCE:
-                    break  # the plan cannot keep the EE on its plane
-                q = q + A_pinv @ err
-                if not self._interval_ok(nodes[-1], q):
-                    break
-            move = u - A_pinv @ (A @ u)
-            over = float(np.max(np.abs(move) / VELOCITY_LIMITS)) / RANDOM_SPEED_SHARE
-            if over > 1.0:
-                move /= over
-            if not self._node_ok(q, move):
-                break
-            nodes.append(q)
-            rates.append(speed(k * h) * move)
-            q = q + h * speed((k + 0.5) * h) * move  # the midpoint's speed: the ramp's mean over the interval
-            p, R, J = kin.jacobian(q)
-        return nodes, rates
+        out-of-plane Jacobian rows and scaled into `RANDOM_SPEED_SHARE` of the limits. Each node after the
+        first is first predicted (Euler) and then projected back onto the plane by one Gauss-Newton step (the
+        drift correction). The speed ramps up over `RAMP_TIME` from the start and, if the nominal `duration`
+        is known, down to zero at its end (the profile depends on the params only, so a truncated action is a
+        prefix). Compiled: `wam_ik.random_nodes`."""
+        nodes, rates, count = wam_ik.random_nodes(
+            np.array(q, float), np.ascontiguousarray(u, float), self._nodes_needed(steps),
+            math.nan if duration is None else duration, self._h, RAMP_TIME, RANDOM_SPEED_SHARE, PLANE_TOLERANCE,
+            TILT_TOLERANCE, self._lo, self._hi, VELOCITY_LIMITS, *self.kin.chain)
+        return nodes[:count], rates[:count]
 
     def _line_nodes(self, q: np.ndarray, begin: np.ndarray, goal: np.ndarray, cruise: float,
-                    steps: int) -> tuple[list, list]:
+                    steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Control nodes of a straight EE line from planar pose `begin` to `goal`, by resolved-rate damped
         least squares with joint centering in the null space. The reference moves with a trapezoidal speed
         profile: `cruise` s at full speed, ramps of `RAMP_TIME` up and down (a sudden stop kicks a pushed
         box away). Each node after the first is predicted (Euler) and then corrected onto the reference pose
-        by one DLS step."""
-        h, kin = self._h, self.kin
+        by one DLS step. Compiled: `wam_ik.line_nodes`."""
         delta = np.array([goal[0] - begin[0], goal[1] - begin[1], _wrap(float(goal[2] - begin[2]))])
+        nodes, rates, count = wam_ik.line_nodes(
+            np.array(q, float), np.ascontiguousarray(begin, float), delta, float(cruise), self._nodes_needed(steps),
+            self._h, RAMP_TIME, DLS_DAMPING, CENTERING_GAIN, _MID, _HALF_RANGE, PLANE_TOLERANCE, TILT_TOLERANCE,
+            LINE_TOLERANCE, self._lo, self._hi, VELOCITY_LIMITS, *self.kin.chain)
+        return nodes[:count], rates[:count]
 
-        ramp = min(RAMP_TIME, cruise)
-        end = cruise + ramp
-
-        def progress(t: float) -> float:  # share of the line done at time t
-            if t >= end or cruise <= 0:
-                return 1.0
-            if t < ramp:
-                return t * t / (2 * ramp * cruise)
-            if t > cruise:
-                return 1.0 - (end - t) ** 2 / (2 * ramp * cruise)
-            return (t - ramp / 2) / cruise
-
-        nodes, rates = [], []
-        q = np.array(q, float)
-        damping = DLS_DAMPING**2 * np.eye(6)
-        p, R, J = kin.jacobian(q)
-        for k in range(self._nodes_needed(steps)):
-            t = k * h
-            pinv = J.T @ np.linalg.inv(J @ J.T + damping)
-            if k > 0:
-                err = kin.pose_error(p, R, begin + progress(t) * delta)
-                if abs(err[2]) > PLANE_TOLERANCE or math.hypot(err[3], err[4]) > TILT_TOLERANCE:
-                    break  # the plan cannot keep the EE on its plane
-                if math.hypot(err[0], err[1]) > LINE_TOLERANCE or abs(err[5]) > 5 * LINE_TOLERANCE:
-                    break  # ... or on its line
-                q = q + pinv @ err
-                if not self._interval_ok(nodes[-1], q):
-                    break
-            v = np.zeros(6)  # the reference's mean planar twist over the next interval (0 once it is done)
-            v[0], v[1], v[5] = (progress(t + h) - progress(t)) / h * delta
-            center = CENTERING_GAIN * (_MID - q) / _HALF_RANGE
-            qdot = pinv @ v + center - pinv @ (J @ center)
-            if not self._node_ok(q, qdot):
-                break
-            nodes.append(q)
-            rates.append(qdot)
-            q = q + h * qdot
-            p, R, J = kin.jacobian(q)
-        return nodes, rates
-
-    def _interpolate(self, nodes: list, rates: list, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def _interpolate(self, nodes: np.ndarray, rates: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
         """Cubic Hermite interpolation of the nodes (positions and rates) for physics steps 1..steps.
 
         Row j targets the plan at time (j - 1) dt, the start of its step: position actuators pull toward the
@@ -604,24 +477,8 @@ class Herb:
         the step would make the arm run one step ahead of its plan). Rows reach as far as the nodes do, and
         stop before the first one whose velocity would exceed a limit.
         """
-        n = len(nodes)
-        usable = min(steps, (n - 1) * CONTROL_EVERY) if n > 1 else 0
-        if usable <= 0:
-            return np.empty((0, 7)), np.empty((0, 7))
-        Q, V = np.array(nodes), np.array(rates)
-        j = np.arange(usable)
-        k = j // CONTROL_EVERY
-        tau = ((j - k * CONTROL_EVERY) / CONTROL_EVERY)[:, None]
-        h = self._h
-        q0, q1, v0, v1 = Q[k], Q[k + 1], V[k], V[k + 1]
-        t2, t3 = tau * tau, tau * tau * tau
-        pos = (2 * t3 - 3 * t2 + 1) * q0 + (t3 - 2 * t2 + tau) * h * v0 + (-2 * t3 + 3 * t2) * q1 + (t3 - t2) * h * v1
-        vel = ((6 * t2 - 6 * tau) * q0 + (3 * t2 - 4 * tau + 1) * h * v0 + (-6 * t2 + 6 * tau) * q1
-               + (3 * t2 - 2 * tau) * h * v1) / h
-        fast = np.flatnonzero((np.abs(vel) > VELOCITY_LIMITS).any(axis=1))
-        if len(fast):  # the spline between two nodes would exceed a velocity limit: stop before it
-            pos, vel = pos[: fast[0]], vel[: fast[0]]
-        return pos, vel
+        return wam_ik.hermite(np.ascontiguousarray(nodes), np.ascontiguousarray(rates), steps, CONTROL_EVERY, self._h,
+                              VELOCITY_LIMITS)
 
 
 def _xyz(v) -> str:
