@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from rearrange import load_scene
-from rearrange.planner import PlannerOptions, Tree, _sample_configuration, make_embedding
+from rearrange.planner import PlannerOptions, Tree, sample_configuration, make_embedding
 from rearrange.robots import make_robot
 from rearrange.world import physics_for
 
@@ -27,7 +27,7 @@ def main() -> None:
     robot = make_robot(scene, physics_for(scene).timestep)
     rng = np.random.default_rng(0)
     embed = make_embedding(robot, len(scene.objects), scene.target_index, PlannerOptions().weights)
-    sample = lambda: _sample_configuration(rng, robot, scene, 0.1, scene.target_index)  # noqa: E731
+    sample = lambda: sample_configuration(rng, robot, scene, 0.1, scene.target_index)  # noqa: E731
     dim = len(sample())
     print(f"{scene.name}: configuration dim {dim}, embedding dim {embed(np.zeros((1, dim))).shape[1]}")
     tree = Tree(embed, dim)

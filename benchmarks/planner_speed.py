@@ -20,7 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from rearrange import load_scene
-from rearrange.planner import _primitive, _sample_configuration, plan_with, planner_options
+from rearrange.planner import primitive_candidate, sample_configuration, plan_with, planner_options
 from rearrange.robots import make_robot
 from rearrange.world import World, physics_for
 
@@ -51,9 +51,9 @@ def candidate_batches(scene, n_batches: int, seed: int) -> list[tuple[np.ndarray
         start = world.start_config()
     batches = []
     for _ in range(n_batches):
-        x_rand = _sample_configuration(rng, robot, scene, options.goal_bias, scene.target_index)
+        x_rand = sample_configuration(rng, robot, scene, options.goal_bias, scene.target_index)
         cands = [robot.random_actions(rng, 1) if rng.random() < 0.5 else
-                 _primitive(rng, robot, scene, start, x_rand, scene.target_index, options) for _ in range(options.k)]
+                 primitive_candidate(rng, robot, scene, start, x_rand, scene.target_index, options) for _ in range(options.k)]
         batches.append((start, [robot.controls(c, start[: robot.dof]) for c in cands]))
     return batches
 

@@ -57,7 +57,7 @@ from ompl import base as ob
 from ompl import control as oc
 from ompl import util as ou
 
-from rearrange.planner import Edge, PlannerOptions, PlanResult, Progress, Propagator, _sample_configuration
+from rearrange.planner import Edge, PlannerOptions, PlanResult, Progress, Propagator, sample_configuration
 from rearrange.robots import Action, Robot
 from rearrange.scene import Scene
 
@@ -369,7 +369,7 @@ def plan_baseline(
     ss.setStartState(ompl_start)
 
     def sample_goal() -> tuple[float, ...]:
-        return layout.values(_sample_configuration(rng, robot, scene, 1.0, target))
+        return layout.values(sample_configuration(rng, robot, scene, 1.0, target))
 
     ss.setGoal(_GoalRegion(si, target, scene.goal.center, scene.goal.radius, sample_goal, layout.write))
     if options.name == "ompl-rrt":

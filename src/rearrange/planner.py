@@ -23,8 +23,9 @@ from scipy.spatial import cKDTree
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
 
-__all__ = ["GOAL_TESTS", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree", "plan_with",
-           "planner_options"]
+__all__ = ["GOAL_TESTS", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree",
+           "closest_candidate", "draw_candidates", "plan_with", "planner_options", "primitive_candidate",
+           "sample_configuration"]
 
 GOAL_TESTS = ("all", "chosen")
 
@@ -282,17 +283,12 @@ def plan_with(
             progress(Progress(elapsed, stats["iterations"], tree.size, best))
         stats["iterations"] += 1
 
-        x_rand = _sample_configuration(rng, robot, scene, options.goal_bias, target)
+        x_rand = sample_configuration(rng, robot, scene, options.goal_bias, target)
         near = tree.nearest(x_rand)
         x_near = tree.configs[near].copy()
-        candidates = []
-        for _ in range(options.k):
-            if rng.random() < options.p_rand:
-                candidates.append(robot.random_actions(rng, 1))
-                stats["random_candidates"] += 1
-            else:
-                candidates.append(_primitive(rng, robot, scene, x_near, x_rand, target, options))
-                stats["primitive_candidates"] += 1
+        candidates, n_random = draw_candidates(rng, robot, scene, x_near, x_rand, target, options)
+        stats["random_candidates"] += n_random
+        stats["primitive_candidates"] += len(candidates) - n_random
         _, out = run_batch(x_near, candidates)
         if out.expired:  # the time limit passed mid-extension: drop it
             break
@@ -302,11 +298,10 @@ def plan_with(
             stats["invalid_reasons"][name] = stats["invalid_reasons"].get(name, 0) + 1
         ok = np.flatnonzero(out.ok)
         stats["discarded_candidates"] += len(candidates) - len(ok)
-        if len(ok) == 0:
+        best_i = closest_candidate(embed, out, x_rand)
+        if best_i is None:
             stats["failed_extensions"] += 1
             continue
-        dists = np.linalg.norm(embed(out.end[ok]) - embed(x_rand[None]), axis=1)
-        best_i = int(ok[np.argmin(dists)])
         if options.goal_test == "all":  # any candidate that reaches the goal wins over the nearest one
             reaching = [i for i in ok if (goal_distance(out.qpos[i][:, target_cols]) <= goal_radius).any()]
             if reaching:
@@ -342,8 +337,30 @@ def plan_with(
     return PlanResult(goal_node >= 0, np.asarray(start, float), edges, stats)
 
 
-def _sample_configuration(rng: np.random.Generator, robot: Robot, scene: Scene, goal_bias: float,
-                          target: int) -> np.ndarray:
+def draw_candidates(rng: np.random.Generator, robot: Robot, scene: Scene, x_near: np.ndarray, x_rand: np.ndarray,
+                    target: int, options: PlannerOptions) -> tuple[list[list[Action]], int]:
+    """The k candidates of one extension (Algorithm 3): each, with probability p_rand, one random robot
+    action, else a noisy primitive sequence toward x_rand. Returns them and how many are random."""
+    candidates, n_random = [], 0
+    for _ in range(options.k):
+        if rng.random() < options.p_rand:
+            candidates.append(robot.random_actions(rng, 1))
+            n_random += 1
+        else:
+            candidates.append(primitive_candidate(rng, robot, scene, x_near, x_rand, target, options))
+    return candidates, n_random
+
+
+def closest_candidate(embed: Callable[[np.ndarray], np.ndarray], rollouts, x_rand: np.ndarray) -> int | None:
+    """Index of the valid candidate whose settled end is nearest x_rand in the metric, or None if none is."""
+    ok = np.flatnonzero(rollouts.ok)
+    if len(ok) == 0:
+        return None
+    return int(ok[np.argmin(np.linalg.norm(embed(rollouts.end[ok]) - embed(x_rand[None]), axis=1))])
+
+
+def sample_configuration(rng: np.random.Generator, robot: Robot, scene: Scene, goal_bias: float,
+                         target: int) -> np.ndarray:
     """Uniform over the bounds for the robot and each object; with probability `goal_bias` the goal's
     object is placed uniformly inside the goal disk."""
     b = scene.bounds
@@ -356,8 +373,8 @@ def _sample_configuration(rng: np.random.Generator, robot: Robot, scene: Scene, 
     return np.concatenate([robot.sample_config(rng, 1)[0], objects.reshape(-1)])
 
 
-def _primitive(rng, robot: Robot, scene: Scene, x_near: np.ndarray, x_rand: np.ndarray, target: int,
-               options: PlannerOptions) -> list[Action]:
+def primitive_candidate(rng, robot: Robot, scene: Scene, x_near: np.ndarray, x_rand: np.ndarray, target: int,
+                        options: PlannerOptions) -> list[Action]:
     """A noisy primitive sequence from x_near toward x_rand: a transit, or a push of one object."""
     dof = robot.dof
     if rng.random() < options.transit_probability or not scene.objects:

@@ -29,7 +29,8 @@ from rearrange.bench.atomic import atomic_write_text, save_figure
 from rearrange.bench.benchmark import BenchmarkRequest, experiment_name, run_benchmark
 from rearrange.bench.spec import BenchError, PlannerSpec
 from rearrange.bench.store import Store
-from rearrange.planner import Tree, _primitive, _sample_configuration, make_embedding, planner_options, truncate
+from rearrange.planner import (Tree, closest_candidate, draw_candidates, make_embedding, planner_options,
+                               primitive_candidate, sample_configuration, truncate)
 from rearrange.robots import make_robot
 from rearrange.scene import Scene
 from rearrange.world import World, physics_for
@@ -83,27 +84,24 @@ def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: i
         attempts = 0
         while tree.size < tree_size and attempts < 50 * tree_size:
             attempts += 1
-            x_rand = _sample_configuration(rng, robot, scene, options.goal_bias, target)
+            x_rand = sample_configuration(rng, robot, scene, options.goal_bias, target)
             near = tree.nearest(x_rand)
             x_near = tree.configs[near].copy()
-            candidates = [robot.random_actions(rng, 1) if rng.random() < options.p_rand
-                          else _primitive(rng, robot, scene, x_near, x_rand, target, options)
-                          for _ in range(options.k)]
+            candidates, _ = draw_candidates(rng, robot, scene, x_near, x_rand, target, options)
             rolled = _rollout(world, robot, x_near, candidates)
-            ok = np.flatnonzero(rolled.ok)
-            if len(ok) == 0:
+            best = closest_candidate(embed, rolled, x_rand)
+            if best is None:
                 continue
-            best = int(ok[np.argmin(np.linalg.norm(embed(rolled.end[ok]) - embed(x_rand[None]), axis=1))])
             tree.add(rolled.end[best], near, truncate(candidates[best], int(rolled.valid_steps[best])))
             if tree.size % 50 == 0:
                 log(f"tree: {tree.size}/{tree_size} nodes")
         log(f"tree: {tree.size} nodes after {attempts} extensions; measuring {pairs} pairs")
 
         for pair in range(pairs):
-            x_rand = _sample_configuration(rng, robot, scene, options.goal_bias, target)
+            x_rand = sample_configuration(rng, robot, scene, options.goal_bias, target)
             x_near = tree.configs[tree.nearest(x_rand)].copy()
             random_c = [robot.random_actions(rng, 1) for _ in range(kmax)]
-            primitive_c = [_primitive(rng, robot, scene, x_near, x_rand, target, options) for _ in range(kmax)]
+            primitive_c = [primitive_candidate(rng, robot, scene, x_near, x_rand, target, options) for _ in range(kmax)]
             rolled = _rollout(world, robot, x_near, random_c + primitive_c)
             goal = embed(x_rand[None])
             d = np.linalg.norm(embed(rolled.end) - goal, axis=1)
