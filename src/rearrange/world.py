@@ -19,7 +19,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from rearrange.robots import DEFAULT_TIMESTEP, Robot, start_configuration
+from rearrange.robots import DEFAULT_TIMESTEP, Robot, rectangle_half_extents, start_configuration
 from rearrange.scene import Scene
 
 __all__ = ["physics_for", "PhysicsOptions", "Rollouts", "World", "INVALID_REASONS"]
@@ -309,11 +309,9 @@ def _object_half_extent_table(scene: Scene) -> np.ndarray:
 
 def object_half_extents(table: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned half extents of rectangles (or circles) at the given yaws (broadcast over objects)."""
-    c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
     hl, hw, cyl = table[:, 0], table[:, 1], table[:, 2] > 0
-    hx = np.where(cyl, hl, c * hl + s * hw)
-    hy = np.where(cyl, hl, s * hl + c * hw)
-    return hx, hy
+    hx, hy = rectangle_half_extents(hl, hw, yaw)
+    return np.where(cyl, hl, hx), np.where(cyl, hl, hy)
 
 
 # -- model building ----------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ import numpy as np
 
 from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
 
-__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "make_robot", "params_have", "start_configuration", "support_distance", "ROBOT_TYPES"]
+__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "make_robot", "params_have", "rectangle_half_extents", "start_configuration", "support_distance", "ROBOT_TYPES"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,13 @@ class Robot(Protocol):
              target_xy: np.ndarray, noise: PrimitiveNoise | None) -> list[Action]: ...
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray: ...
     def params_valid(self, action_type: str, params: dict) -> bool: ...
+
+
+def rectangle_half_extents(half_length, half_width, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Half widths (x, y) of the axis-aligned boxes around rectangles with these half sizes at yaws `yaw`
+    (numpy, broadcast): the vectorised form of `RigidBody.half_extents`."""
+    c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
+    return c * half_length + s * half_width, s * half_length + c * half_width
 
 
 def start_configuration(scene: Scene, robot: Robot) -> np.ndarray:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from ompl import base as ob
 
-from rearrange.robots import Action, PrimitiveNoise, params_have, push_geometry
+from rearrange.robots import Action, PrimitiveNoise, params_have, push_geometry, rectangle_half_extents
 from rearrange.scene import Scene
 
 __all__ = ["KRex"]
@@ -60,10 +60,7 @@ class KRex:
 
     def in_bounds(self, scene: Scene, configs: np.ndarray) -> np.ndarray:
         """True where the car's rectangle lies inside the world bounds."""
-        yaw = configs[..., 2]
-        c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
-        hx = c * self._half[0] + s * self._half[1]
-        hy = s * self._half[0] + c * self._half[1]
+        hx, hy = rectangle_half_extents(self._half[0], self._half[1], configs[..., 2])
         x, y, b = configs[..., 0], configs[..., 1], self.bounds
         return (x - hx >= b.x[0]) & (x + hx <= b.x[1]) & (y - hy >= b.y[0]) & (y + hy <= b.y[1])
 
