@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
+import threading
 
 import numpy as np
 from numba import njit
@@ -253,7 +255,23 @@ def tool_pose(q, R0, p0, offsets, rolls, tool_offset):
 @functools.cache
 def compile_loops() -> None:
     """Compile (or load from numba's disk cache) every loop once per process, so the first plan's clock does
-    not include it: several seconds on a first run, a fraction of a second from the cache."""
+    not include it: tens of seconds on a first run (a line on a terminal says so), under a second from the
+    cache."""
+    notice = threading.Timer(2.0, _say_compiling)
+    notice.daemon = True
+    notice.start()
+    try:
+        _call_every_loop()
+    finally:
+        notice.cancel()
+
+
+def _say_compiling() -> None:
+    if sys.stderr.isatty():
+        print("compiling the arm's IK loops (first run only; cached afterwards)...", file=sys.stderr, flush=True)
+
+
+def _call_every_loop() -> None:
     R0, p0, offsets, rolls, limits = np.eye(3), np.zeros(3), np.zeros((7, 3)), np.zeros(7), np.ones(7)
     q = np.zeros(7)
     random_nodes(q, q, 2, math.nan, 0.1, 0.2, 0.9, 0.01, 0.05, -limits, limits, limits, R0, p0, offsets, rolls, 0.06, 0.0)
