@@ -18,7 +18,6 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
@@ -136,7 +135,7 @@ class Tree:
 
     def __init__(self, embed: Callable[[np.ndarray], np.ndarray], dim: int, capacity: int = 1024):
         self._embed = embed
-        self._kd: cKDTree | None = None
+        self._kd = None  # scipy.spatial.cKDTree over the first nodes, once there are many
         self._indexed = 0
         self.configs = np.empty((capacity, dim))
         self.points = np.empty((capacity, embed(np.zeros((1, dim))).shape[1]))
@@ -165,6 +164,8 @@ class Tree:
         if n <= self.KD_TREE_AFTER:
             return int(np.argmin(self.sqnorms[:n] - 2.0 * (self.points[:n] @ q)))
         if n - self._indexed > self.REBUILD_GROWTH * self._indexed:
+            from scipy.spatial import cKDTree  # imported on first use: it costs ~0.5 s at start-up
+
             self._kd = cKDTree(self.points[:n])
             self._indexed = n
         distance, best = self._kd.query(q)
