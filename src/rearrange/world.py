@@ -275,6 +275,7 @@ class World:
         # The robot is driven kinematically: if it falls behind its command (an object too heavy to push,
         # an arm pinned), the kinematic model no longer holds. Controls begin with the position targets.
         lag = np.abs(robot_q - controls[:, :, : self.robot_dof]).max(axis=2)
+        # (sensor values are MuJoCo's at the start of each step, so they lag the state by one step)
         robot_sensors = {name: sensors[:, :, where] for name, where in self._robot_sensors.items()}
         robot_bad = ~self.robot.config_valid(robot_q, robot_sensors) | (lag > self.robot.tracking_tolerance)
         reason = np.zeros(qpos.shape[:2], dtype=int)
