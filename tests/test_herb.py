@@ -74,7 +74,7 @@ def test_fk_with_the_shoulder_pitched_forward_and_a_turned_base():
     assert abs(height) < 1e-12 and tilt < 1e-6
 
 
-def test_compiled_kinematics_and_jacobian_match_numpy_fk():
+def test_jacobian_matches_finite_differences_of_the_kinematics():
     rng = np.random.default_rng(3)
     base = (-0.4, -0.14, 0.3)
     kin = herb._arm(base, 0.74, 0.07)

@@ -91,7 +91,7 @@ _MID = JOINT_LIMITS.mean(axis=1)
 _HALF_RANGE = (JOINT_LIMITS[:, 1] - JOINT_LIMITS[:, 0]) / 2
 
 
-# -- kinematics (numpy, batched over leading dimensions) ------------------------------------------------
+# -- kinematics (compiled in wam_ik; these wrappers take any leading dimensions) ---------------------
 
 def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     """URDF roll-pitch-yaw: R = Rz(y) Ry(p) Rx(r)."""
@@ -99,10 +99,6 @@ def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
                      [-sp, cp * sr, cp * cr]])
-
-
-_FIXED_R = [_rpy_matrix(*rpy) for _, rpy in JOINTS]
-_FIXED_P = [np.array(xyz) for xyz, _ in JOINTS]
 
 
 def _base_frame(base: tuple[float, float, float], table_height: float) -> tuple[np.ndarray, np.ndarray]:
@@ -120,21 +116,9 @@ def forward_kinematics(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float 
     frame's position (..., 3) and rotation (..., 3, 3).
     """
     q = np.asarray(q, float)
-    R0, p0 = _base_frame(base, table_height)
-    R = np.broadcast_to(R0, q.shape[:-1] + (3, 3))
-    p = np.broadcast_to(p0, q.shape[:-1] + (3,))
-    origins, axes = [], []
-    for i in range(7):
-        p = p + R @ _FIXED_P[i]
-        R = R @ _FIXED_R[i]
-        origins.append(p)
-        axes.append(R[..., :, 2])
-        c, s = np.cos(q[..., i]), np.sin(q[..., i])
-        x_col, y_col = R[..., :, 0], R[..., :, 1]
-        R = np.stack([c[..., None] * x_col + s[..., None] * y_col, -s[..., None] * x_col + c[..., None] * y_col,
-                      R[..., :, 2]], axis=-1)
-    tool_p = p + TOOL_OFFSET * R[..., :, 2]
-    return np.stack(origins, axis=-2), np.stack(axes, axis=-2), tool_p, R
+    lead = q.shape[:-1]
+    origins, axes, tool, R = _arm(base, table_height, 0.0).frames(q.reshape(-1, 7))
+    return origins.reshape(lead + (7, 3)), axes.reshape(lead + (7, 3)), tool.reshape(lead + (3,)), R.reshape(lead + (3, 3))
 
 
 def _heading(R: np.ndarray) -> np.ndarray:

@@ -17,7 +17,7 @@ import threading
 import numpy as np
 from numba import njit
 
-__all__ = ["Arm", "compile_loops", "hermite", "jacobian", "line_nodes", "pose_error", "random_nodes"]
+__all__ = ["Arm", "compile_loops", "frames", "frames_many", "hermite", "jacobian", "line_nodes", "pose_error", "random_nodes"]
 
 
 class Arm:
@@ -35,6 +35,11 @@ class Arm:
         """Tool position (3,), rotation (3, 3) and world-frame Jacobian (6, 7) for joints `q`."""
         return jacobian(np.ascontiguousarray(q, float), self.R0, self.p0, self.offsets, self.rolls, self.tool_offset)
 
+    def frames(self, qs: np.ndarray):
+        """Joint origins (n, 7, 3), z axes (n, 7, 3), tool positions (n, 3) and rotations (n, 3, 3) of joints
+        qs (n, 7)."""
+        return frames_many(np.ascontiguousarray(qs, float), self.R0, self.p0, self.offsets, self.rolls, self.tool_offset)
+
     def pose_error(self, p: np.ndarray, R: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Desired minus current (x, y, z, rotation vector) toward the level EE at planar pose `target`."""
         return pose_error(p, R, np.ascontiguousarray(target, float), self.plane_z)
@@ -50,8 +55,8 @@ class Arm:
 
 
 @njit(cache=True)
-def jacobian(q, R0, p0, offsets, rolls, tool_offset):
-    """Tool position, rotation (columns x, y, z) and the Jacobian (rows v, then omega) of joints q."""
+def frames(q, R0, p0, offsets, rolls, tool_offset):
+    """Joint origins (7, 3), joint z axes (7, 3), tool position (3,) and rotation (3, 3) of joints q."""
     a = R0[:, 0].copy()
     b = R0[:, 1].copy()
     c = R0[:, 2].copy()
@@ -72,9 +77,15 @@ def jacobian(q, R0, p0, offsets, rolls, tool_offset):
         co, si = math.cos(q[i]), math.sin(q[i])
         for r in range(3):
             a[r], b[r] = co * a[r] + si * b[r], -si * a[r] + co * b[r]
-    tool = p + tool_offset * c
     R = np.empty((3, 3))
     R[:, 0], R[:, 1], R[:, 2] = a, b, c
+    return origins, axes, p + tool_offset * c, R
+
+
+@njit(cache=True)
+def jacobian(q, R0, p0, offsets, rolls, tool_offset):
+    """Tool position, rotation (columns x, y, z) and the Jacobian (rows v, then omega) of joints q."""
+    origins, axes, tool, R = frames(q, R0, p0, offsets, rolls, tool_offset)
     J = np.empty((6, 7))
     for i in range(7):
         z = axes[i]
@@ -84,6 +95,17 @@ def jacobian(q, R0, p0, offsets, rolls, tool_offset):
         J[2, i] = z[0] * d[1] - z[1] * d[0]
         J[3, i], J[4, i], J[5, i] = z[0], z[1], z[2]
     return tool, R, J
+
+
+@njit(cache=True)
+def frames_many(qs, R0, p0, offsets, rolls, tool_offset):
+    """`frames` of every row of qs (n, 7): origins (n, 7, 3), axes (n, 7, 3), tools (n, 3), rotations (n, 3, 3)."""
+    n = qs.shape[0]
+    origins, axes = np.empty((n, 7, 3)), np.empty((n, 7, 3))
+    tools, Rs = np.empty((n, 3)), np.empty((n, 3, 3))
+    for j in range(n):
+        origins[j], axes[j], tools[j], Rs[j] = frames(qs[j], R0, p0, offsets, rolls, tool_offset)
+    return origins, axes, tools, Rs
 
 
 @njit(cache=True)
@@ -278,5 +300,6 @@ def _call_every_loop() -> None:
     line_nodes(q, np.zeros(3), np.zeros(3), 1.0, 2, 0.1, 0.2, 0.01, 0.3, q, limits, 0.01, 0.05, 0.01, -limits, limits,
                limits, R0, p0, offsets, rolls, 0.06, 0.0)
     pose_error(p0, R0, np.zeros(3), 0.0)
+    frames_many(np.zeros((1, 7)), R0, p0, offsets, rolls, 0.06)
     hermite(np.zeros((2, 7)), np.zeros((2, 7)), 1, 20, 0.1, limits)
     tool_pose(q, R0, p0, offsets, rolls, 0.06)
