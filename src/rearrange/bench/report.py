@@ -139,7 +139,7 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
                        "median time (censored)"], rows), ""]
         cmp = compare_times(censored)
         if cmp.f is not None:
-            md += [f"One-way ANOVA on censored plan time: F = {cmp.f:.3f}, p = {format_p(cmp.p)} "
+            md += [f"One-way ANOVA on censored plan time: F = {cmp.f:.3f}, p {_p_clause(cmp.p)} "
                    f"({', '.join(f'{p} n={n}' for p, n in zip(cmp.planners, cmp.n))}).", "",
                    "Tukey HSD post-hoc:", "",
                    _table(["planner A", "planner B", "mean A - mean B", "p"],
@@ -163,7 +163,7 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
 
     md += ["## Per scene", ""]
     rows = []
-    for experiment in _ordered([r["experiment"] for r in runs]):
+    for experiment in sorted(set(r["experiment"] for r in runs)):
         e_runs = [r for r in runs if r["experiment"] == experiment]
         for p in _ordered([r["planner"] for r in e_runs], planner_order):
             rs = [r for r in e_runs if r["planner"] == p]
@@ -193,3 +193,9 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
     atomic_write_text(report, "\n".join(md))
     written.append(report)
     return written
+
+
+def _p_clause(p: float | None) -> str:
+    """"= 0.0123" or "< 0.0001" (so a sentence never reads "p = < 0.0001")."""
+    text = format_p(p)
+    return text if text.startswith("<") else f"= {text}"
