@@ -190,7 +190,9 @@ def level_joints(ee: tuple[float, float, float], base=(0.0, 0.0, 0.0), table_hei
 
 
 def _arm(base, table_height: float, plane_height: float) -> wam_ik.Arm:
-    """The compiled kinematics' constants for an arm base pose and plane."""
+    """The compiled kinematics' constants for an arm base pose and plane (the joint table's fixed rotations
+    are rolls about x only)."""
+    assert all(pitch == yaw == 0.0 for _, (_, pitch, yaw) in JOINTS)
     R0, p0 = _base_frame(base, table_height)
     return wam_ik.Arm(R0, p0, [xyz for xyz, _ in JOINTS], [rpy[0] for _, rpy in JOINTS], TOOL_OFFSET,
                       table_height + plane_height)

@@ -27,7 +27,10 @@ class Arm:
         self.R0 = np.ascontiguousarray(R0, float)
         self.p0 = np.ascontiguousarray(p0, float)
         self.offsets = np.ascontiguousarray(offsets, float)  # (7, 3) joint origins in the previous frame
-        self.rolls = np.sign(np.asarray(rolls, float))  # (7,) -1, 0 or +1: a fixed -90, 0 or +90 degree roll
+        rolls = np.asarray(rolls, float)
+        if not np.all((rolls == 0.0) | (np.abs(np.abs(rolls) - math.pi / 2) < 1e-12)):
+            raise ValueError("the compiled chain supports fixed joint rolls of 0 or +-90 degrees only")
+        self.rolls = np.sign(rolls)  # (7,) -1, 0 or +1: a fixed -90, 0 or +90 degree roll
         self.tool_offset = float(tool_offset)
         self.plane_z = float(plane_z)
 
