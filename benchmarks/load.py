@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/load.py --nodes 20000 --checkpoints 1000,5000,10000,20000
 
 The robot-centric planner with k=1 (one random action per extension, the cheapest extension) grows the
-tree toward an unreachable goal, so it never stops early; at each checkpoint it prints the tree size, the
-mean wall time per extension since the previous checkpoint, and the process's peak RSS.
+tree toward an unreachable goal until it has --nodes nodes; at each checkpoint it prints the tree size,
+the mean wall time per added node since the previous checkpoint, and the process's peak RSS, and at the
+end the totals.
 """
 
 from __future__ import annotations
@@ -47,14 +48,24 @@ def main() -> None:
             marks.append((p.nodes, time.perf_counter() - t0, rss))
             prev_nodes, prev_t = (marks[-2][0], marks[-2][1]) if len(marks) > 1 else (0, 0.0)
             per = (marks[-1][1] - prev_t) / max(1, p.nodes - prev_nodes)
-            print(f"  {p.nodes:>7d} nodes  {marks[-1][1]:8.1f} s  {per * 1e3:7.2f} ms per extension since the "
+            print(f"  {p.nodes:>7d} nodes  {marks[-1][1]:8.1f} s  {per * 1e3:7.2f} ms per node since the "
                   f"last line  peak RSS {rss:7.1f} MB", flush=True)
             checkpoints.pop(0)
 
-    print(f"{scene.name}: {len(scene.objects)} objects, robot-centric k=1, up to {args.nodes} extensions")
-    solve(unreachable, planner_options("robot-centric", k=1, seed=0, max_iterations=args.nodes, time_limit=1e9, goal_bias=0.0),
-          progress=on_progress)
+    print(f"{scene.name}: {len(scene.objects)} objects, robot-centric k=1, until the tree has {args.nodes} nodes")
+    seen = {"nodes": 0}
 
+    def track(p) -> None:
+        seen["nodes"] = p.nodes
+        on_progress(p)
+
+    # an extension whose candidate is invalid adds no node, so stop on the node count, not the iterations
+    sol = solve(unreachable, planner_options("robot-centric", k=1, seed=0, time_limit=1e9, goal_bias=0.0),
+                progress=track, should_stop=lambda: seen["nodes"] >= args.nodes)
+    st = sol.document["stats"]
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"done: {st['nodes']} nodes after {st['iterations']} extensions in {st['plan_time']:.1f} s "
+          f"({st['plan_time'] / max(1, st['iterations']) * 1e3:.2f} ms per extension), peak RSS {rss:.1f} MB")
 
 if __name__ == "__main__":
     main()
