@@ -105,6 +105,10 @@ class World:
         self._robot_sensors = {s.name: slice(s.adr[0], s.adr[0] + s.dim[0]) for s in sensors
                                if s.name not in ("robot_obstacle", "min_distance")}
         self._object_shapes = _object_half_extent_table(scene)
+        # enclosing-circle radius per object, a hair larger so the quick test never accepts what the exact
+        # one would reject
+        self._object_radius = np.hypot(self._object_shapes[:, 0], np.where(self._object_shapes[:, 2] > 0, 0.0,
+                                                                           self._object_shapes[:, 1])) * (1 + 1e-9) + 1e-12
         self._bounds = np.array([scene.bounds.x[0], scene.bounds.x[1], scene.bounds.y[0], scene.bounds.y[1]])
 
     # -- lifetime ------------------------------------------------------------------------------------
@@ -288,12 +292,19 @@ class World:
         return reason
 
     def _objects_in_bounds(self, objects: np.ndarray) -> np.ndarray:
+        """Per step, whether every object's footprint lies inside the bounds. Objects whose enclosing circle
+        is inside need no trigonometry; only those near an edge get the exact rotated-footprint test."""
         if self.n_objects == 0:
             return np.ones(objects.shape[:2], dtype=bool)
-        hx, hy = object_half_extents(self._object_shapes, objects[..., 2])
         x, y = objects[..., 0], objects[..., 1]
-        b = self._bounds
-        inside = (x - hx >= b[0]) & (x + hx <= b[1]) & (y - hy >= b[2]) & (y + hy <= b[3])
+        b, r = self._bounds, self._object_radius
+        inside = (x - r >= b[0]) & (x + r <= b[1]) & (y - r >= b[2]) & (y + r <= b[3])
+        near = np.nonzero(~inside)
+        if len(near[0]):
+            table = self._object_shapes[near[2]]
+            hx, hy = object_half_extents(table, objects[..., 2][near])
+            xn, yn = x[near], y[near]
+            inside[near] = (xn - hx >= b[0]) & (xn + hx <= b[1]) & (yn - hy >= b[2]) & (yn + hy <= b[3])
         return inside.all(axis=-1)
 
 
