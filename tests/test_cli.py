@@ -8,7 +8,7 @@ import sys
 import time
 
 import pytest
-from conftest import run_cli
+from conftest import krex_scene, run_cli, scene_toml, sealing_walls
 
 
 BAD_SCENE = """
@@ -60,50 +60,11 @@ def test_unsolved_plan_exits_1_and_still_writes_the_json(tmp_path, capsys):
     assert doc["solved"] is False and doc["stats"]["iterations"] == 2
 
 
-SEALED_SCENE = """
-name = "sealed"
-[world]
-bounds = { x = [0.0, 15.0], y = [0.0, 10.0] }
-[robot]
-type = "krex"
-pose = [2.0, 5.0, 0.0]
-[[objects]]
-name = "box"
-shape = "box"
-size = [0.5, 0.5]
-pose = [6.0, 5.0, 0.0]
-[[obstacles]]
-name = "west"
-shape = "box"
-size = [0.3, 1.6]
-pose = [5.4, 5.0, 0.0]
-[[obstacles]]
-name = "east"
-shape = "box"
-size = [0.3, 1.6]
-pose = [6.6, 5.0, 0.0]
-[[obstacles]]
-name = "south"
-shape = "box"
-size = [1.5, 0.3]
-pose = [6.0, 4.1, 0.0]
-[[obstacles]]
-name = "north"
-shape = "box"
-size = [1.5, 0.3]
-pose = [6.0, 5.9, 0.0]
-[goal]
-object = "box"
-center = [12.0, 5.0]
-radius = 0.5
-"""
-
-
 def test_plan_of_an_unsolvable_scene_returns_at_its_time_limit(tmp_path, capsys):
     # the box is sealed in by walls the car may not touch; the whole command (load, build, plan, write)
     # must end within max(5%, 0.5 s) of --time-limit
     scene = tmp_path / "sealed.toml"
-    scene.write_text(SEALED_SCENE)
+    scene.write_text(scene_toml(krex_scene(obstacles=sealing_walls(), name="sealed")))
     path = tmp_path / "p.json"
     import rearrange.pipeline  # noqa: F401  (module imports are start-up, not the command's work)
 

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from conftest import krex_scene, wall
+from conftest import krex_scene, sealing_walls, wall
 from rearrange.path import replay
 from rearrange.planner import PlannerOptions, Tree, make_embedding, planner_options, truncate
 from rearrange.robots import Action, make_robot, start_configuration
-from rearrange.scene import Obstacle, load_scene
+from rearrange.scene import load_scene
 from rearrange.pipeline import solve
 
 
@@ -52,9 +52,7 @@ def test_same_seed_same_path_bit_for_bit_and_other_seed_differs():
 
 def test_unsolved_run_reports_stats_and_no_path():
     # The box is sealed in by walls the car may not touch: no plan exists.
-    walls = (wall(5.4, 5.0, 1.6, "w1"), wall(6.6, 5.0, 1.6, "w2"),
-             Obstacle("w3", "box", (1.5, 0.3), (6.0, 4.1, 0.0)), Obstacle("w4", "box", (1.5, 0.3), (6.0, 5.9, 0.0)))
-    scene = krex_scene(obstacles=walls)
+    scene = krex_scene(obstacles=sealing_walls())
     solution = solve(scene, planner_options("hybrid", seed=0, max_iterations=10))
     assert not solution.solved
     assert solution.document["actions"] == [] and solution.document["trajectory"] == []
