@@ -149,3 +149,17 @@ def test_a_truncated_action_replays_exactly_the_first_steps_of_the_full_one():
         for cut in (1, len(full) // 3, len(full) - 1):
             kept = list(truncate(actions, cut))  # what the planner stores for a truncated candidate
             np.testing.assert_array_equal(robot.controls(kept, start), full[:cut])
+
+
+def test_a_short_candidate_beside_a_long_one_costs_only_its_own_steps(tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)  # MuJoCo's default warning handler would write MUJOCO_LOG.TXT here
+    scene = krex_scene()
+    short, long = drive(0.3, 0.3), drive(-0.3, 4.0)
+    start, controls, out = simulate(scene, [short, long])
+    assert out.ok.all() and list(out.valid_steps) == [30, 400]
+    settle = 2 * 15
+    # the short one's steps past its end are not simulated (one step flags the end), whatever the chunks
+    assert out.steps_simulated <= 30 + 1 + 400 + settle
+    assert out.end[0][0] > start[0] + 0.05 and out.end[1][0] < start[0] - 0.5  # each went its own way
+    assert not list(tmp_path.iterdir())
+    assert "WARNING" not in capfd.readouterr().out

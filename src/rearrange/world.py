@@ -5,13 +5,16 @@ joints followed by x, y, yaw of every object), which is exactly the model's `qpo
 at the origin with planar joints, so a slide joint's value is the absolute coordinate.
 
 A candidate is an open-loop array of per-step controls. `World.simulate` rolls a batch of candidates of
-different lengths out through one reusable `mujoco.rollout.Rollout`, in chunks, so a short candidate does
-not pay for the longest one and an invalid candidate stops at its chunk. Each surviving candidate then
+different lengths out through one reusable `mujoco.rollout.Rollout`, in growing chunks; an invalid
+candidate stops at the end of its chunk, and a short one stops stepping at its end (NaN controls there
+make MuJoCo freeze its state), so it does not pay for the longest one. Each surviving candidate then
 settles with the robot held still, and its end configuration is stored with velocities zero.
 """
 
 from __future__ import annotations
 
+import functools
+import logging
 import time
 from dataclasses import dataclass
 
@@ -34,7 +37,12 @@ class PhysicsOptions:
 
     timestep: float = 0.01
     settle_time: float = 0.15  # robot held still after each candidate so objects come to rest
-    chunk_steps: int = 200  # roll-out granularity: candidates that end or fail stop costing steps
+    # Roll-out granularity: a candidate that fails stops costing steps at the end of its chunk. Chunks double
+    # from the first to the last length, since most failures come early (a transit from near a wall): on 14
+    # KRex runs, 25 then 50, 100, 200 took 0.89x the physics steps of 200 throughout, 0.74x on
+    # krex-difficult-1 (benchmarks/chunks.py, BENCHMARKS.md).
+    first_chunk_steps: int = 25
+    chunk_steps: int = 200
     backoff_time: float = 0.05  # a truncated candidate ends this long before its first invalid step
     max_penetration: float = 0.02  # m; deeper contact is physically infeasible
     nthread: int = 2
@@ -47,7 +55,8 @@ class PhysicsOptions:
 
     @property
     def backoff_steps(self) -> int:
-        return min(self.chunk_steps, max(0, round(self.backoff_time / self.timestep)))
+        # at most one chunk back, which `World.simulate` relies on
+        return min(self.first_chunk_steps, self.chunk_steps, max(0, round(self.backoff_time / self.timestep)))
 
 
 def physics_for(scene: Scene) -> PhysicsOptions:
@@ -93,6 +102,7 @@ class World:
         assert self.nq == self.robot_dof + 3 * self.n_objects, "model layout differs from the state layout"
         self._datas = [mujoco.MjData(self.model) for _ in range(max(1, self.options.nthread))]
         self._pool = mujoco.rollout.Rollout(nthread=self.options.nthread)
+        _route_mujoco_warnings()
         self._nstate = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
         self._template = np.zeros(self._nstate)
         mujoco.mj_getState(self.model, self._datas[0], self._template, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
@@ -169,9 +179,10 @@ class World:
         """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`.
 
         Every step of every candidate is checked for validity; a candidate ends at its first invalid step,
-        then settles with the robot held where it stands. Chunks of `chunk_steps` are rolled out in one
-        batch each, continuing only the candidates that are still running. If `time.perf_counter()` passes
-        `deadline` between chunks, the batch is abandoned: `expired` is set and every candidate discarded.
+        then settles with the robot held where it stands. Chunks (`first_chunk_steps`, doubling up to
+        `chunk_steps`) are rolled out in one batch each, continuing only the candidates still running. If
+        `time.perf_counter()` passes `deadline` between chunks, the batch is abandoned: `expired` is set and
+        every candidate discarded.
         """
         opts = self.options
         batch = len(controls)
@@ -191,23 +202,24 @@ class World:
         previous_chunk: dict[int, np.ndarray] = {}
         backoff = opts.backoff_steps
         offset = 0
+        chunk = opts.first_chunk_steps
         while len(active):
             if deadline is not None and time.perf_counter() >= deadline:
                 return Rollouts(np.zeros(batch, dtype=int), reason, np.zeros(batch, dtype=bool), np.array(starts),
                                 [np.empty((0, self.nq))] * batch, steps_simulated, physics_seconds, expired=True)
-            n = int(min(opts.chunk_steps, lengths[active].max() - offset))
-            ctrl = np.empty((len(active), n, self.nu))
+            n = int(min(chunk, lengths[active].max() - offset))
+            chunk = min(2 * chunk, opts.chunk_steps)
+            # Past a candidate's end the controls are NaN: MuJoCo flags the first such step (a warning) and
+            # the roll-out then copies the state instead of stepping, so a short candidate costs one step more
+            # than its length, not the chunk. Those steps are ignored below.
+            ctrl = np.full((len(active), n, self.nu), np.nan)
             for j, i in enumerate(active):
                 part = controls[i][offset : offset + n]
                 ctrl[j, : len(part)] = part
-                if len(part) < n:  # past its end: keep the last command (those steps are ignored)
-                    ctrl[j, len(part) :] = part[-1]
+                steps_simulated += min(n, len(part) + 1)
             t0 = time.perf_counter()
-            out_state, out_sensor = self._pool.rollout(
-                self.model, self._datas, states[active], ctrl, initial_warmstart=np.zeros((len(active), self.model.nv))
-            )
+            out_state, out_sensor = self._rollout(states[active], ctrl)
             physics_seconds += time.perf_counter() - t0
-            steps_simulated += len(active) * n
             bad = self._invalid_reason(states[active], out_state, out_sensor, ctrl)
             still = []
             for j, i in enumerate(active):
@@ -246,9 +258,7 @@ class World:
             )
             ctrl = np.repeat(hold[:, None, :], settle, axis=1)
             t0 = time.perf_counter()
-            out_state, out_sensor = self._pool.rollout(
-                self.model, self._datas, settle_from, ctrl, initial_warmstart=np.zeros((len(survivors), self.model.nv))
-            )
+            out_state, out_sensor = self._rollout(settle_from, ctrl)
             physics_seconds += time.perf_counter() - t0
             steps_simulated += len(survivors) * settle
             bad = self._invalid_reason(settle_from, out_state, out_sensor, ctrl)
@@ -261,6 +271,19 @@ class World:
                 end[i] = out_state[j, -1, self._qpos_slice]
                 qpos[i] = np.concatenate([qpos[i], out_state[j, :, self._qpos_slice]])
         return Rollouts(valid_steps, reason, ok, end, qpos, steps_simulated, physics_seconds)
+
+    def _rollout(self, initial: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One batched roll-out of full-physics states `initial` (batch, nstate) under per-step controls `ctrl`
+        (batch, steps, nu), from a cold solver warm-start; the states and sensor values after every step."""
+        batch, steps = ctrl.shape[:2]
+        state = np.empty((batch, steps, self._nstate))
+        sensordata = np.empty((batch, steps, self.model.nsensordata))
+        # shapes are right by construction, so skip the wrapper's checks (a tenth of a millisecond a call)
+        self._pool.rollout([self.model] * batch, self._datas,
+                           np.ascontiguousarray(initial), ctrl, skip_checks=True, nstep=steps,
+                           control_spec=mujoco.mjtState.mjSTATE_CTRL.value, initial_warmstart=np.zeros((batch, self.model.nv)),
+                           state=state, sensordata=sensordata)
+        return state, sensordata
 
     def _invalid_reason(self, initial: np.ndarray, states: np.ndarray, sensors: np.ndarray,
                         controls: np.ndarray) -> np.ndarray:
@@ -306,6 +329,28 @@ class World:
             xn, yn = x[near], y[near]
             inside[near] = (xn - hx >= b[0]) & (xn + hx <= b[1]) & (yn - hy >= b[2]) & (yn + hy <= b[3])
         return inside.all(axis=-1)
+
+
+_PADDING_WARNING = "Nan, Inf or huge value in CTRL"
+_log = logging.getLogger(__name__)
+
+
+@functools.cache
+def _route_mujoco_warnings() -> None:
+    """Once per process: send MuJoCo's warnings to Python logging (or to a handler the user set before),
+    dropping those that the NaN padding of `World.simulate` raises on purpose. MuJoCo's own default prints
+    every warning and appends it to MUJOCO_LOG.TXT in the working directory."""
+    previous = mujoco.get_mju_user_warning()
+
+    def handle(message: str) -> None:
+        if message.startswith(_PADDING_WARNING):
+            return
+        if previous is not None:
+            previous(message)
+        else:
+            _log.debug("MuJoCo: %s", message)
+
+    mujoco.set_mju_user_warning(handle)
 
 
 def _object_half_extent_table(scene: Scene) -> np.ndarray:

@@ -212,10 +212,12 @@ class KRex:
         length = self._dubins_length(start, goal)
         planned = max(steps, int(math.ceil(length / self.speed / self.timestep)))
         n = max(2, int(math.ceil(length / DUBINS_SAMPLE_SPACING)) + 1)
-        samples = np.empty((n, 3))
+        interpolate, sample = self._dubins.interpolate, self._c
+        rows = []  # a list, then one array: numpy row writes cost as much as OMPL's interpolation
         for j in range(n):
-            self._dubins.interpolate(self._a, self._b, j / (n - 1), self._c)
-            samples[j] = self._c.getX(), self._c.getY(), self._c.getYaw()
+            interpolate(self._a, self._b, j / (n - 1), sample)
+            rows.append((sample.getX(), sample.getY(), sample.getYaw()))
+        samples = np.array(rows)
         samples[:, 2] = np.unwrap(samples[:, 2])
         samples[:, 2] += start[2] - samples[0, 2]
         arc = np.linspace(0.0, length, n)
