@@ -120,6 +120,10 @@ class World:
         self._object_radius = np.hypot(self._object_shapes[:, 0], np.where(self._object_shapes[:, 2] > 0, 0.0,
                                                                            self._object_shapes[:, 1])) * (1 + 1e-9) + 1e-12
         self._bounds = np.array([scene.bounds.x[0], scene.bounds.x[1], scene.bounds.y[0], scene.bounds.y[1]])
+        # where an object's centre may be for its enclosing circle to lie inside: rows lo x, hi x, lo y, hi y
+        b, r = self._bounds, self._object_radius
+        self._circle_limits = np.array([b[0] + r, b[1] - r, b[2] + r, b[3] - r])
+        self._ones = np.ones(self.nq)
 
     # -- lifetime ------------------------------------------------------------------------------------
     def close(self) -> None:
@@ -287,21 +291,30 @@ class World:
 
     def _invalid_reason(self, initial: np.ndarray, states: np.ndarray, sensors: np.ndarray,
                         controls: np.ndarray) -> np.ndarray:
-        """Per step, 0 if valid, else an index into INVALID_REASONS."""
-        dt = self.options.timestep
-        times = np.concatenate([initial[:, None, 0], states[:, :, 0]], axis=1)
-        qpos = states[:, :, self._qpos_slice]
+        """Per step, 0 if valid, else an index into INVALID_REASONS.
+
+        Written for small arrays (10 candidates x 25-200 steps): one contiguous copy of the positions, and no
+        numpy reductions over short trailing axes, which cost more per element than the arithmetic."""
+        dt, dof = self.options.timestep, self.robot_dof
+        qpos = np.ascontiguousarray(states[:, :, self._qpos_slice])
+        times = states[:, :, 0]
+        advanced = np.empty(times.shape)
+        advanced[:, 0] = times[:, 0] - initial[:, 0]
+        np.subtract(times[:, 1:], times[:, :-1], out=advanced[:, 1:])
         # rollout freezes the state once MuJoCo raises a warning (e.g. unstable accelerations):
-        # time stops advancing, so a short time step marks every step from there on.
-        unstable = (np.diff(times, axis=1) < 0.5 * dt) | ~np.isfinite(qpos).all(axis=2)
+        # time stops advancing, so a short time step marks every step from there on. A NaN or inf anywhere
+        # in a row makes its sum non-finite (a matrix product is the cheap sum).
+        unstable = (advanced < 0.5 * dt) | ~np.isfinite(qpos @ self._ones)
         penetration = sensors[:, :, self._pen_adr] < -self.options.max_penetration
         obstacle = sensors[:, :, self._hit_adr] > 0
-        objects = qpos[:, :, self.robot_dof :].reshape(*qpos.shape[:2], self.n_objects, 3)
-        out = ~self._objects_in_bounds(objects) | ~self.robot.in_bounds(self.scene, qpos[:, :, : self.robot_dof])
-        robot_q = qpos[:, :, : self.robot_dof]
+        robot_q = qpos[:, :, :dof]
+        out = self._objects_out_of_bounds(qpos[:, :, dof:]) | ~self.robot.in_bounds(self.scene, robot_q)
         # The robot is driven kinematically: if it falls behind its command (an object too heavy to push,
         # an arm pinned), the kinematic model no longer holds. Controls begin with the position targets.
-        lag = np.abs(robot_q - controls[:, :, : self.robot_dof]).max(axis=2)
+        error = np.abs(robot_q - controls[:, :, :dof])
+        lag = error[:, :, 0].copy()
+        for j in range(1, dof):
+            np.maximum(lag, error[:, :, j], out=lag)
         # (sensor values are MuJoCo's at the start of each step, so they lag the state by one step)
         robot_sensors = {name: sensors[:, :, where] for name, where in self._robot_sensors.items()}
         robot_bad = ~self.robot.config_valid(robot_q, robot_sensors) | (lag > self.robot.tracking_tolerance)
@@ -314,21 +327,23 @@ class World:
         reason[unstable] = 4
         return reason
 
-    def _objects_in_bounds(self, objects: np.ndarray) -> np.ndarray:
-        """Per step, whether every object's footprint lies inside the bounds. Objects whose enclosing circle
-        is inside need no trigonometry; only those near an edge get the exact rotated-footprint test."""
+    def _objects_out_of_bounds(self, object_q: np.ndarray) -> np.ndarray:
+        """Per step, whether some object's footprint leaves the bounds, from the objects' (x, y, yaw) columns
+        `object_q` (..., 3 * n_objects). Objects whose enclosing circle is inside need no trigonometry; only
+        those near an edge get the exact rotated-footprint test."""
+        out = np.zeros(object_q.shape[:-1], dtype=bool)
         if self.n_objects == 0:
-            return np.ones(objects.shape[:2], dtype=bool)
-        x, y = objects[..., 0], objects[..., 1]
-        b, r = self._bounds, self._object_radius
-        inside = (x - r >= b[0]) & (x + r <= b[1]) & (y - r >= b[2]) & (y + r <= b[3])
-        near = np.nonzero(~inside)
+            return out
+        x, y = object_q[..., 0::3], object_q[..., 1::3]
+        lo_x, hi_x, lo_y, hi_y = self._circle_limits
+        near = np.nonzero(~((x >= lo_x) & (x <= hi_x) & (y >= lo_y) & (y <= hi_y)))
         if len(near[0]):
-            table = self._object_shapes[near[2]]
-            hx, hy = object_half_extents(table, objects[..., 2][near])
+            b = self._bounds
+            hx, hy = object_half_extents(self._object_shapes[near[-1]], object_q[..., 2::3][near])
             xn, yn = x[near], y[near]
-            inside[near] = (xn - hx >= b[0]) & (xn + hx <= b[1]) & (yn - hy >= b[2]) & (yn + hy <= b[3])
-        return inside.all(axis=-1)
+            leaves = ~((xn - hx >= b[0]) & (xn + hx <= b[1]) & (yn - hy >= b[2]) & (yn + hy <= b[3]))
+            out[tuple(i[leaves] for i in near[:-1])] = True
+        return out
 
 
 _PADDING_WARNING = "Nan, Inf or huge value in CTRL"
