@@ -57,9 +57,11 @@ def main() -> None:
         totals[schedule] = rows
     print("schedule   solved  extensions  physics steps  plan time  median plan time  median share")
     for schedule, rows in totals.items():
-        print(f"{schedule:>9}  {sum(r['solved'] for r in rows):>3}/{len(rows):<3} {sum(r['extensions'] for r in rows):>10} "
+        solved, extensions = sum(r["solved"] for r in rows), sum(r["extensions"] for r in rows)
+        print(f"{schedule:>9}  {solved:>3}/{len(rows):<3} {extensions:>10} "
               f"{sum(r['physics steps'] for r in rows):>14,} {sum(r['plan time'] for r in rows):>9.1f} s "
-              f"{statistics.median(r['plan time'] for r in rows):>14.2f} s {statistics.median(r['share'] for r in rows):>12.3f}")
+              f"{statistics.median(r['plan time'] for r in rows):>14.2f} s "
+              f"{statistics.median(r['share'] for r in rows):>12.3f}")
 
 
 if __name__ == "__main__":

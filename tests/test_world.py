@@ -163,3 +163,26 @@ def test_a_short_candidate_beside_a_long_one_costs_only_its_own_steps(tmp_path, 
     assert out.end[0][0] > start[0] + 0.05 and out.end[1][0] < start[0] - 0.5  # each went its own way
     assert not list(tmp_path.iterdir())
     assert "WARNING" not in capfd.readouterr().out
+
+
+def test_mujoco_stops_stepping_at_nan_controls():
+    # World.simulate pads a short candidate with NaN controls and counts one step past its end: that holds
+    # only while MuJoCo's roll-out freezes the state (time included) from the first NaN control on.
+    import mujoco
+    import mujoco.rollout
+
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        controls = robot.controls(drive(0.3, 1.0), start[:3])
+        padded = np.vstack([controls[:40], np.full((60, controls.shape[1]), np.nan)])
+        data = mujoco.MjData(world.model)
+        data.qpos[:] = start
+        initial = np.empty(mujoco.mj_stateSize(world.model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value))
+        mujoco.mj_getState(world.model, data, initial, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
+        with mujoco.rollout.Rollout(nthread=1) as pool:
+            state, _ = pool.rollout(world.model, data, initial[None], padded[None])
+    times = state[0, :, 0]
+    assert np.all(np.diff(times[:41]) > 0)  # 40 real steps, then the one that meets the NaN
+    np.testing.assert_array_equal(state[0, 41:], np.repeat(state[0, 40:41], 59, axis=0))  # frozen after it

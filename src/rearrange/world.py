@@ -283,10 +283,9 @@ class World:
         state = np.empty((batch, steps, self._nstate))
         sensordata = np.empty((batch, steps, self.model.nsensordata))
         # shapes are right by construction, so skip the wrapper's checks (a tenth of a millisecond a call)
-        self._pool.rollout([self.model] * batch, self._datas,
-                           np.ascontiguousarray(initial), ctrl, skip_checks=True, nstep=steps,
-                           control_spec=mujoco.mjtState.mjSTATE_CTRL.value, initial_warmstart=np.zeros((batch, self.model.nv)),
-                           state=state, sensordata=sensordata)
+        self._pool.rollout([self.model] * batch, self._datas, np.ascontiguousarray(initial), ctrl,
+                           skip_checks=True, nstep=steps, control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+                           initial_warmstart=np.zeros((batch, self.model.nv)), state=state, sensordata=sensordata)
         return state, sensordata
 
     def _invalid_reason(self, initial: np.ndarray, states: np.ndarray, sensors: np.ndarray,
