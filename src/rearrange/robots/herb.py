@@ -15,9 +15,9 @@ the EE to a target planar pose; push moves it behind the object on the ray towar
 palm facing the ray (that transit is its own action), then straight along the ray.
 
 Everything is computed from the kinematics alone (forward kinematics and Jacobian from the joint table in
-`JOINTS`; the per-node loops are compiled with numba in `wam_ik`, the batched numpy FK serves checks and
-drawings), open loop, at the control rate, and interpolated per physics step with cubic Hermite splines; the arm tracks it with per-joint position (kp 5e3) and velocity (kv 5e2) actuators, so contact
-with objects does not stop it. An action stops at the first node where the plan leaves the joint limits,
+`JOINTS`, compiled with numba in `wam_ik`, as are the per-node loops), open loop, at the control rate, and
+interpolated per physics step with cubic Hermite splines; the arm tracks it with per-joint position
+(kp 5e3) and velocity (kv 5e2) actuators, so contact with objects does not stop it. An action stops at the first node where the plan leaves the joint limits,
 needs more than a joint velocity limit, or cannot keep the EE on its plane or its line (the action then
 has fewer control rows than its nominal steps, and the planner keeps the valid prefix; zero rows when it
 fails at once).
