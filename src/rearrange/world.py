@@ -22,14 +22,11 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from rearrange.robots import DEFAULT_TIMESTEP, Robot, rectangle_half_extents, start_configuration
+from rearrange.robots import DEFAULT_TIMESTEP, Robot, start_configuration
 from rearrange.scene import Scene
+from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
 
 __all__ = ["physics_for", "PhysicsOptions", "Rollouts", "World", "INVALID_REASONS"]
-
-# Why a candidate stopped early; index 0 means it ran to its end.
-INVALID_REASONS = ("ok", "obstacle", "bounds", "penetration", "unstable", "robot")
-
 
 @dataclass(frozen=True)
 class PhysicsOptions:
@@ -109,21 +106,8 @@ class World:
         # FULLPHYSICS layout: time, qpos, qvel, act, ...; we rely on qpos following time.
         self._qpos_slice = slice(1, 1 + self.nq)
         self._qvel_slice = slice(1 + self.nq, 1 + self.nq + self.model.nv)
-        self._hit_adr = self.model.sensor("robot_obstacle").adr[0]
-        self._pen_adr = self.model.sensor("min_distance").adr[0]
-        sensors = (self.model.sensor(i) for i in range(self.model.nsensor))
-        self._robot_sensors = {s.name: slice(s.adr[0], s.adr[0] + s.dim[0]) for s in sensors
-                               if s.name not in ("robot_obstacle", "min_distance")}
-        self._object_shapes = _object_half_extent_table(scene)
-        # enclosing-circle radius per object, a hair larger so the quick test never accepts what the exact
-        # one would reject
-        self._object_radius = np.hypot(self._object_shapes[:, 0], np.where(self._object_shapes[:, 2] > 0, 0.0,
-                                                                           self._object_shapes[:, 1])) * (1 + 1e-9) + 1e-12
-        self._bounds = np.array([scene.bounds.x[0], scene.bounds.x[1], scene.bounds.y[0], scene.bounds.y[1]])
-        # where an object's centre may be for its enclosing circle to lie inside: rows lo x, hi x, lo y, hi y
-        b, r = self._bounds, self._object_radius
-        self._circle_limits = np.array([b[0] + r, b[1] - r, b[2] + r, b[3] - r])
-        self._ones = np.ones(self.nq)
+        self._checks = self._step_checks()
+        compile_checks()
 
     # -- lifetime ------------------------------------------------------------------------------------
     def close(self) -> None:
@@ -182,11 +166,11 @@ class World:
     def simulate(self, starts: np.ndarray, controls: list[np.ndarray], deadline: float | None = None) -> Rollouts:
         """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`.
 
-        Every step of every candidate is checked for validity; a candidate ends at its first invalid step,
-        then settles with the robot held where it stands. Chunks (`first_chunk_steps`, doubling up to
-        `chunk_steps`) are rolled out in one batch each, continuing only the candidates still running. If
-        `time.perf_counter()` passes `deadline` between chunks, the batch is abandoned: `expired` is set and
-        every candidate discarded.
+        Every step of every candidate is checked (`rearrange.validity`); a candidate ends at its first
+        invalid step, then settles with the robot held where it stands. Chunks (`first_chunk_steps`, doubling
+        up to `chunk_steps`) are rolled out in one batch each, continuing only the candidates still running.
+        If `time.perf_counter()` passes `deadline` between chunks, the batch is abandoned: `expired` is set
+        and every candidate discarded.
         """
         opts = self.options
         batch = len(controls)
@@ -202,6 +186,12 @@ class World:
         physics_seconds = 0.0
         steps_simulated = 0
 
+        # Controls past a candidate's end are NaN: MuJoCo flags the first such step (a warning) and the
+        # roll-out then copies the state instead of stepping, so a short candidate costs one step more than
+        # its length, not the chunk. Those steps are ignored below.
+        padded = np.full((batch, int(lengths.max(initial=0)), self.nu), np.nan)
+        for i, c in enumerate(controls):
+            padded[i, : len(c)] = c
         active = np.flatnonzero(lengths > 0)
         previous_chunk: dict[int, np.ndarray] = {}
         backoff = opts.backoff_steps
@@ -211,43 +201,38 @@ class World:
             if deadline is not None and time.perf_counter() >= deadline:
                 return Rollouts(np.zeros(batch, dtype=int), reason, np.zeros(batch, dtype=bool), np.array(starts),
                                 [np.empty((0, self.nq))] * batch, steps_simulated, physics_seconds, expired=True)
-            n = int(min(chunk, lengths[active].max() - offset))
+            remaining = lengths[active] - offset
+            n = int(min(chunk, remaining.max()))
             chunk = min(2 * chunk, opts.chunk_steps)
-            # Past a candidate's end the controls are NaN: MuJoCo flags the first such step (a warning) and
-            # the roll-out then copies the state instead of stepping, so a short candidate costs one step more
-            # than its length, not the chunk. Those steps are ignored below.
-            ctrl = np.full((len(active), n, self.nu), np.nan)
-            for j, i in enumerate(active):
-                part = controls[i][offset : offset + n]
-                ctrl[j, : len(part)] = part
-                steps_simulated += min(n, len(part) + 1)
+            ctrl = padded[active, offset : offset + n]
+            steps_simulated += int(np.minimum(n, remaining + 1).sum())
+            initial = states[active]
             t0 = time.perf_counter()
-            out_state, out_sensor = self._rollout(states[active], ctrl)
+            out_state, out_sensor = self._rollout(initial, ctrl)
             physics_seconds += time.perf_counter() - t0
-            bad = self._invalid_reason(states[active], out_state, out_sensor, ctrl)
-            still = []
-            for j, i in enumerate(active):
-                end_here = min(lengths[i] - offset, n)
-                fails = np.flatnonzero(bad[j, :end_here])
-                if len(fails):
-                    # Truncate a little before the first invalid step, so the robot has room to stop
-                    # while settling without touching what it was about to hit.
-                    keep = max(0, offset + int(fails[0]) - backoff)
-                    valid_steps[i], reason[i] = keep, bad[j, fails[0]]
-                    pieces[i].append(out_state[j, : fails[0], self._qpos_slice])
-                    if keep > offset:
-                        last_valid[i] = out_state[j, keep - offset - 1]
-                    elif keep > 0:  # inside the previous chunk (backoff <= chunk length)
-                        prev = previous_chunk[i]
-                        last_valid[i] = prev[keep - 1 - (offset - len(prev))]
-                    continue
-                pieces[i].append(out_state[j, :end_here, self._qpos_slice])
-                last_valid[i] = out_state[j, end_here - 1]
-                if offset + end_here < lengths[i]:
-                    states[i] = out_state[j, n - 1]
-                    previous_chunk[i] = out_state[j]
-                    still.append(i)
-            active = np.array(still, dtype=int)
+            end_here = np.minimum(remaining, n)
+            first, why = first_invalid_steps(self._checks, initial[:, 0], out_state, out_sensor, ctrl, end_here)
+            fails = first >= 0
+            upto = np.where(fails, first, end_here)
+            for j, i in enumerate(active.tolist()):
+                pieces[i].append(out_state[j, : upto[j], self._qpos_slice])
+            for j in np.flatnonzero(fails).tolist():
+                # Truncate a little before the first invalid step, so the robot has room to stop while
+                # settling without touching what it was about to hit.
+                i = int(active[j])
+                keep = max(0, offset + int(first[j]) - backoff)
+                valid_steps[i], reason[i] = keep, why[j]
+                if keep > offset:
+                    last_valid[i] = out_state[j, keep - offset - 1]
+                elif keep > 0:  # inside the previous chunk (backoff <= chunk length)
+                    prev = previous_chunk[i]
+                    last_valid[i] = prev[keep - 1 - (offset - len(prev))]
+            ran = np.flatnonzero(~fails)
+            last_valid[active[ran]] = out_state[ran, end_here[ran] - 1]
+            going = ran[end_here[ran] < remaining[ran]]
+            states[active[going]] = out_state[going, n - 1]
+            previous_chunk = {int(active[j]): out_state[j] for j in going}
+            active = active[going]
             offset += n
 
         ok = valid_steps > 0
@@ -265,12 +250,12 @@ class World:
             out_state, out_sensor = self._rollout(settle_from, ctrl)
             physics_seconds += time.perf_counter() - t0
             steps_simulated += len(survivors) * settle
-            bad = self._invalid_reason(settle_from, out_state, out_sensor, ctrl)
+            first, why = first_invalid_steps(self._checks, settle_from[:, 0], out_state, out_sensor, ctrl,
+                                             np.full(len(survivors), settle))
             for j, i in enumerate(survivors):
-                fails = np.flatnonzero(bad[j])
-                if len(fails):  # the world did not come to rest validly: discard the candidate
+                if first[j] >= 0:  # the world did not come to rest validly: discard the candidate
                     ok[i] = False
-                    reason[i] = bad[j, fails[0]]
+                    reason[i] = why[j]
                     continue
                 end[i] = out_state[j, -1, self._qpos_slice]
                 qpos[i] = np.concatenate([qpos[i], out_state[j, :, self._qpos_slice]])
@@ -288,61 +273,30 @@ class World:
                            initial_warmstart=np.zeros((batch, self.model.nv)), state=state, sensordata=sensordata)
         return state, sensordata
 
-    def _invalid_reason(self, initial: np.ndarray, states: np.ndarray, sensors: np.ndarray,
-                        controls: np.ndarray) -> np.ndarray:
-        """Per step, 0 if valid, else an index into INVALID_REASONS.
-
-        Written for small arrays (10 candidates x 25-200 steps): one contiguous copy of the positions, and no
-        numpy reductions over short trailing axes, which cost more per element than the arithmetic."""
-        dt, dof = self.options.timestep, self.robot_dof
-        qpos = np.ascontiguousarray(states[:, :, self._qpos_slice])
-        times = states[:, :, 0]
-        advanced = np.empty(times.shape)
-        advanced[:, 0] = times[:, 0] - initial[:, 0]
-        np.subtract(times[:, 1:], times[:, :-1], out=advanced[:, 1:])
-        # rollout freezes the state once MuJoCo raises a warning (e.g. unstable accelerations):
-        # time stops advancing, so a short time step marks every step from there on. A NaN or inf anywhere
-        # in a row makes its sum non-finite (a matrix product is the cheap sum).
-        unstable = (advanced < 0.5 * dt) | ~np.isfinite(qpos @ self._ones)
-        penetration = sensors[:, :, self._pen_adr] < -self.options.max_penetration
-        obstacle = sensors[:, :, self._hit_adr] > 0
-        robot_q = qpos[:, :, :dof]
-        out = self._objects_out_of_bounds(qpos[:, :, dof:]) | ~self.robot.in_bounds(self.scene, robot_q)
-        # The robot is driven kinematically: if it falls behind its command (an object too heavy to push,
-        # an arm pinned), the kinematic model no longer holds. Controls begin with the position targets.
-        error = np.abs(robot_q - controls[:, :, :dof])
-        lag = error[:, :, 0].copy()
-        for j in range(1, dof):
-            np.maximum(lag, error[:, :, j], out=lag)
-        # (sensor values are MuJoCo's at the start of each step, so they lag the state by one step)
-        robot_sensors = {name: sensors[:, :, where] for name, where in self._robot_sensors.items()}
-        robot_bad = ~self.robot.config_valid(robot_q, robot_sensors) | (lag > self.robot.tracking_tolerance)
-        reason = np.zeros(qpos.shape[:2], dtype=int)
-        # later assignments win: the most fundamental reason is reported
-        reason[robot_bad] = 5
-        reason[penetration] = 3
-        reason[out] = 2
-        reason[obstacle] = 1
-        reason[unstable] = 4
-        return reason
-
-    def _objects_out_of_bounds(self, object_q: np.ndarray) -> np.ndarray:
-        """Per step, whether some object's footprint leaves the bounds, from the objects' (x, y, yaw) columns
-        `object_q` (..., 3 * n_objects). Objects whose enclosing circle is inside need no trigonometry; only
-        those near an edge get the exact rotated-footprint test."""
-        out = np.zeros(object_q.shape[:-1], dtype=bool)
-        if self.n_objects == 0:
-            return out
-        x, y = object_q[..., 0::3], object_q[..., 1::3]
-        lo_x, hi_x, lo_y, hi_y = self._circle_limits
-        near = np.nonzero(~((x >= lo_x) & (x <= hi_x) & (y >= lo_y) & (y <= hi_y)))
-        if len(near[0]):
-            b = self._bounds
-            hx, hy = object_half_extents(self._object_shapes[near[-1]], object_q[..., 2::3][near])
-            xn, yn = x[near], y[near]
-            leaves = ~((xn - hx >= b[0]) & (xn + hx <= b[1]) & (yn - hy >= b[2]) & (yn + hy <= b[3]))
-            out[tuple(i[leaves] for i in near[:-1])] = True
-        return out
+    def _step_checks(self) -> StepChecks:
+        """The validity check's constants for this model: sensor addresses, bounds, every footprint that must
+        stay inside the bounds (each object's, and the robot's if it has one) and the robot's limits."""
+        limits = self.robot.limits()
+        columns = [self.robot_dof + 3 * i for i in range(self.n_objects)]
+        sizes = [(o.size[0], o.size[0], 1.0) if o.shape == "cylinder" else (o.size[0] / 2, o.size[1] / 2, 0.0)
+                 for o in self.scene.objects]
+        if limits.footprint is not None:
+            columns.append(0)
+            sizes.append((limits.footprint[0], limits.footprint[1], 0.0))
+        band_sensor, band_center, band_tolerance = -1, 0.0, 0.0
+        if limits.band is not None:
+            name, component, band_center, band_tolerance = limits.band
+            band_sensor = int(self.model.sensor(name).adr[0]) + component
+        b = self.scene.bounds
+        return StepChecks(
+            timestep=self.options.timestep, dof=self.robot_dof, nq=self.nq,
+            obstacle_sensor=int(self.model.sensor("robot_obstacle").adr[0]),
+            distance_sensor=int(self.model.sensor("min_distance").adr[0]),
+            max_penetration=self.options.max_penetration, bounds=np.array([b.x[0], b.x[1], b.y[0], b.y[1]], float),
+            footprint_columns=np.array(columns, np.int64), footprint_sizes=np.array(sizes, float).reshape(-1, 3),
+            joint_low=np.asarray(limits.joint_low, float), joint_high=np.asarray(limits.joint_high, float),
+            tracking_tolerance=self.robot.tracking_tolerance, band_sensor=band_sensor,
+            band_center=float(band_center), band_tolerance=float(band_tolerance))
 
 
 _PADDING_WARNING = "Nan, Inf or huge value in CTRL"
@@ -365,24 +319,6 @@ def _route_mujoco_warnings() -> None:
             _log.debug("MuJoCo: %s", message)
 
     mujoco.set_mju_user_warning(handle)
-
-
-def _object_half_extent_table(scene: Scene) -> np.ndarray:
-    """Rows (half_length, half_width, is_cylinder) per object, for vectorised footprint extents."""
-    rows = []
-    for o in scene.objects:
-        if o.shape == "cylinder":
-            rows.append((o.size[0], o.size[0], 1.0))
-        else:
-            rows.append((o.size[0] / 2, o.size[1] / 2, 0.0))
-    return np.array(rows, float).reshape(-1, 3)
-
-
-def object_half_extents(table: np.ndarray, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Axis-aligned half extents of rectangles (or circles) at the given yaws (broadcast over objects)."""
-    hl, hw, cyl = table[:, 0], table[:, 1], table[:, 2] > 0
-    hx, hy = rectangle_half_extents(hl, hw, yaw)
-    return np.where(cyl, hl, hx), np.where(cyl, hl, hy)
 
 
 # -- model building ----------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ import numpy as np
 
 from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
 
-__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "make_robot", "params_have", "rectangle_half_extents", "start_configuration", "support_distance", "ROBOT_TYPES"]
+__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "RobotLimits", "make_robot", "params_have", "rectangle_half_extents", "start_configuration", "support_distance", "ROBOT_TYPES"]
 
 
 @dataclass(frozen=True)
@@ -45,6 +45,22 @@ class PrimitiveNoise:
     standoff: tuple[float, float] = (0.02, 0.15)  # m, gap between robot and object before a push
 
 
+@dataclass(frozen=True)
+class RobotLimits:
+    """What makes the robot's own state invalid, checked at every physics step (`rearrange.validity`).
+
+    `joint_low`/`joint_high` bound each joint (-inf/inf where free). `footprint` is the half length and half
+    width of a planar body whose (x, y, yaw) are the first three joints and which must stay inside the world
+    bounds (None: no such body). `band` is (sensor name, component, centre, tolerance): a component of one of
+    the robot's sensors that must stay within tolerance of centre (None: no such sensor).
+    """
+
+    joint_low: np.ndarray
+    joint_high: np.ndarray
+    footprint: tuple[float, float] | None = None
+    band: tuple[str, int, float, float] | None = None
+
+
 class Robot(Protocol):
     """What the world and planner need from a robot. Arrays of robot configurations have shape (..., dof)."""
 
@@ -64,12 +80,11 @@ class Robot(Protocol):
     def mjcf_body(self, scene: Scene) -> str: ...
     def mjcf_actuators(self, scene: Scene) -> str: ...
     def mjcf_obstacle_geoms(self, scene: Scene) -> str: ...
-    # MJCF <sensor> elements recorded at every roll-out step; `config_valid` gets them by sensor name,
-    # shaped (..., sensor dim), so a check needs no kinematics in Python.
+    # MJCF <sensor> elements recorded at every roll-out step; `limits().band` may name one, so a check needs
+    # no kinematics in Python.
     def mjcf_sensors(self, scene: Scene) -> str: ...
     def hold_control(self, config: np.ndarray) -> np.ndarray: ...
-    def in_bounds(self, scene: Scene, configs: np.ndarray) -> np.ndarray: ...
-    def config_valid(self, configs: np.ndarray, sensors: dict[str, np.ndarray]) -> np.ndarray: ...
+    def limits(self) -> RobotLimits: ...
     def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]: ...
     def transit(self, rng: np.random.Generator, start: np.ndarray, target: np.ndarray,
                 noise: PrimitiveNoise | None) -> list[Action]: ...

@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from rearrange.robots import Action, PrimitiveNoise, finite_number, params_have, push_geometry
+from rearrange.robots import Action, PrimitiveNoise, RobotLimits, finite_number, params_have, push_geometry
 from rearrange.robots import wam_ik
 from rearrange.scene import Scene
 
@@ -238,16 +238,13 @@ class Herb:
         """Uniform within the joint limits."""
         return rng.uniform(JOINT_LIMITS[:, 0], JOINT_LIMITS[:, 1], (n, 7))
 
-    def in_bounds(self, scene: Scene, configs: np.ndarray) -> np.ndarray:
-        """The arm stands beside the table: no bounds on it (its contacts are checked by the world)."""
-        return np.ones(configs.shape[:-1], dtype=bool)
-
-    def config_valid(self, configs: np.ndarray, sensors: dict[str, np.ndarray]) -> np.ndarray:
-        """True where every joint is within its limits and the EE (the `tool_position` sensor) is within
-        `JAM_TOLERANCE` of its plane (the plan keeps it there to a fraction of a millimetre; far off means the
-        arm is blocked, e.g. pressing an object onto the table from above)."""
-        inside = ((configs >= JOINT_LIMITS[:, 0]) & (configs <= JOINT_LIMITS[:, 1])).all(axis=-1)
-        return inside & (np.abs(sensors["tool_position"][..., 2] - self.kin.plane_z) <= JAM_TOLERANCE)
+    def limits(self) -> RobotLimits:
+        """Every joint within its limits, and the EE (the `tool_position` sensor) within `JAM_TOLERANCE` of its
+        plane: the plan keeps it there to a fraction of a millimetre, so far off means the arm is blocked, e.g.
+        pressing an object onto the table from above. The arm stands beside the table: it has no footprint
+        in the bounds (its contacts are checked by the world)."""
+        return RobotLimits(JOINT_LIMITS[:, 0].copy(), JOINT_LIMITS[:, 1].copy(),
+                           band=("tool_position", 2, self.kin.plane_z, JAM_TOLERANCE))
 
     def ee_pose(self, q: np.ndarray) -> np.ndarray:
         """(x, y, z, yaw) of the EE for joints `q` (..., 7)."""
@@ -315,7 +312,7 @@ class Herb:
                 f'rgba="0.55 0.4 0.25 1"/>')
 
     def mjcf_sensors(self, scene: Scene) -> str:
-        """The tool frame's world position, for the plane check in `config_valid`."""
+        """The tool frame's world position, for the plane check of `limits`."""
         return '    <framepos name="tool_position" objtype="site" objname="tool"/>'
 
     def hold_control(self, config: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from ompl import base as ob
 
-from rearrange.robots import Action, PrimitiveNoise, params_have, push_geometry, rectangle_half_extents
+from rearrange.robots import Action, PrimitiveNoise, RobotLimits, params_have, push_geometry
 from rearrange.scene import Scene
 
 __all__ = ["KRex"]
@@ -48,7 +48,6 @@ class KRex:
         self._dubins = ob.DubinsStateSpace(self.turning_radius)
         self._a, self._b, self._c = (self._dubins.allocState() for _ in range(3))
         self._half = (spec.length / 2, spec.width / 2)
-        self._radius = math.hypot(*self._half) * (1 + 1e-9) + 1e-12  # a hair over the enclosing circle
 
     # -- configuration -------------------------------------------------------------------------------
     def start_config(self, scene: Scene) -> np.ndarray:
@@ -59,22 +58,9 @@ class KRex:
         b = self.bounds
         return np.column_stack([rng.uniform(*b.x, n), rng.uniform(*b.y, n), rng.uniform(-math.pi, math.pi, n)])
 
-    def in_bounds(self, scene: Scene, configs: np.ndarray) -> np.ndarray:
-        """True where the car's rectangle lies inside the world bounds (the exact rotated test only where its
-        enclosing circle is not inside)."""
-        flat = np.asarray(configs, float).reshape(-1, 3)
-        x, y, b = flat[:, 0], flat[:, 1], self.bounds
-        r = self._radius
-        inside = (x - r >= b.x[0]) & (x + r <= b.x[1]) & (y - r >= b.y[0]) & (y + r <= b.y[1])
-        near = np.flatnonzero(~inside)
-        if len(near):
-            hx, hy = rectangle_half_extents(self._half[0], self._half[1], flat[near, 2])
-            xn, yn = x[near], y[near]
-            inside[near] = (xn - hx >= b.x[0]) & (xn + hx <= b.x[1]) & (yn - hy >= b.y[0]) & (yn + hy <= b.y[1])
-        return inside.reshape(np.shape(configs)[:-1])
-
-    def config_valid(self, configs: np.ndarray, sensors: dict[str, np.ndarray]) -> np.ndarray:
-        return np.ones(configs.shape[:-1], dtype=bool)
+    def limits(self) -> RobotLimits:
+        """The car's rectangle must stay inside the world bounds; its joints are free."""
+        return RobotLimits(np.full(3, -np.inf), np.full(3, np.inf), footprint=self._half)
 
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
