@@ -285,8 +285,9 @@ class World:
             sizes.append((limits.footprint[0], limits.footprint[1], 0.0))
         band_sensor, band_center, band_tolerance = -1, 0.0, 0.0
         if limits.band is not None:
-            name, component, band_center, band_tolerance = limits.band
-            band_sensor = int(self.model.sensor(name).adr[0]) + component
+            band = limits.band
+            band_sensor = int(self.model.sensor(band.sensor).adr[0]) + band.component
+            band_center, band_tolerance = band.center, band.tolerance
         b = self.scene.bounds
         return StepChecks(
             timestep=self.options.timestep, dof=self.robot_dof, nq=self.nq,

@@ -14,7 +14,7 @@ import numpy as np
 
 from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
 
-__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "RobotLimits", "make_robot", "params_have", "rectangle_half_extents", "start_configuration", "support_distance", "ROBOT_TYPES"]
+__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "RobotLimits", "SensorBand", "make_robot", "params_have", "start_configuration", "support_distance", "ROBOT_TYPES"]
 
 
 @dataclass(frozen=True)
@@ -46,19 +46,28 @@ class PrimitiveNoise:
 
 
 @dataclass(frozen=True)
+class SensorBand:
+    """Component `component` of the robot's sensor `sensor` must stay within `tolerance` of `center`."""
+
+    sensor: str
+    component: int
+    center: float
+    tolerance: float
+
+
+@dataclass(frozen=True)
 class RobotLimits:
     """What makes the robot's own state invalid, checked at every physics step (`rearrange.validity`).
 
     `joint_low`/`joint_high` bound each joint (-inf/inf where free). `footprint` is the half length and half
     width of a planar body whose (x, y, yaw) are the first three joints and which must stay inside the world
-    bounds (None: no such body). `band` is (sensor name, component, centre, tolerance): a component of one of
-    the robot's sensors that must stay within tolerance of centre (None: no such sensor).
+    bounds (None: no such body). `band` is a sensor value that must stay near a set value (None: none).
     """
 
     joint_low: np.ndarray
     joint_high: np.ndarray
     footprint: tuple[float, float] | None = None
-    band: tuple[str, int, float, float] | None = None
+    band: SensorBand | None = None
 
 
 class Robot(Protocol):
@@ -92,13 +101,6 @@ class Robot(Protocol):
              target_xy: np.ndarray, noise: PrimitiveNoise | None) -> list[Action]: ...
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray: ...
     def params_valid(self, action_type: str, params: dict) -> bool: ...
-
-
-def rectangle_half_extents(half_length, half_width, yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Half widths (x, y) of the axis-aligned boxes around rectangles with these half sizes at yaws `yaw`
-    (numpy, broadcast): the vectorised form of `RigidBody.half_extents`."""
-    c, s = np.abs(np.cos(yaw)), np.abs(np.sin(yaw))
-    return c * half_length + s * half_width, s * half_length + c * half_width
 
 
 def start_configuration(scene: Scene, robot: Robot) -> np.ndarray:

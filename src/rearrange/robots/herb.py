@@ -37,7 +37,7 @@ import math
 
 import numpy as np
 
-from rearrange.robots import Action, PrimitiveNoise, RobotLimits, finite_number, params_have, push_geometry
+from rearrange.robots import Action, PrimitiveNoise, RobotLimits, SensorBand, finite_number, params_have, push_geometry
 from rearrange.robots import wam_ik
 from rearrange.scene import Scene
 
@@ -244,7 +244,7 @@ class Herb:
         pressing an object onto the table from above. The arm stands beside the table: it has no footprint
         in the bounds (its contacts are checked by the world)."""
         return RobotLimits(JOINT_LIMITS[:, 0].copy(), JOINT_LIMITS[:, 1].copy(),
-                           band=("tool_position", 2, self.kin.plane_z, JAM_TOLERANCE))
+                           band=SensorBand("tool_position", 2, self.kin.plane_z, JAM_TOLERANCE))
 
     def ee_pose(self, q: np.ndarray) -> np.ndarray:
         """(x, y, z, yaw) of the EE for joints `q` (..., 7)."""
