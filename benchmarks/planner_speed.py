@@ -4,9 +4,11 @@
 
 For each scene, in one run:
 - the hybrid planner for a fixed number of extensions (no goal stop): extensions/s, candidates/s,
-  physics steps per second of plan time, and the share of plan wall time spent inside MuJoCo roll-outs;
+  physics steps per second of plan time, the share of plan wall time spent inside MuJoCo roll-outs, and
+  the planner's own time (outside MuJoCo) per extension;
 - the same model's raw roll-out rate with no planner around it (the ceiling);
-- the same candidates rolled out as one batch on 2 threads vs one at a time on 1 thread (candidates/s).
+- the same candidates rolled out as one batch on 2 threads vs one at a time on 1 thread (candidates/s),
+  and the time `World.simulate` spends outside MuJoCo per batch (validity checks, bookkeeping).
 Medians over --repeats.
 """
 
@@ -38,6 +40,7 @@ def planner_rates(scene, iterations: int, seed: int) -> dict:
     return {"extensions/s": st["iterations"] / st["plan_time"], "candidates/s": st["candidates"] / st["plan_time"],
             "physics steps/s of plan time": st["physics_steps"] / st["plan_time"],
             "share in MuJoCo": st["physics_time"] / st["plan_time"],
+            "planner's own time per extension (ms)": (st["plan_time"] - st["physics_time"]) / st["iterations"] * 1e3,
             "raw roll-out steps/s (in the planner)": st["physics_steps"] / st["physics_time"]}
 
 
@@ -64,10 +67,13 @@ def batch_vs_sequential(scene, batches) -> dict:
     out = {}
     n = sum(len(c) for _, c in batches)
     with World(scene, robot, replace(physics, nthread=2)) as world:
+        physics_seconds = 0.0
         t0 = time.perf_counter()
         for start, controls in batches:
-            world.simulate(start[None], controls)
-        out["batch, 2 threads (candidates/s)"] = n / (time.perf_counter() - t0)
+            physics_seconds += world.simulate(start[None], controls).physics_seconds
+        elapsed = time.perf_counter() - t0
+        out["batch, 2 threads (candidates/s)"] = n / elapsed
+        out["simulate's own time per batch (ms)"] = (elapsed - physics_seconds) / len(batches) * 1e3
     with World(scene, robot, replace(physics, nthread=1)) as world:
         t0 = time.perf_counter()
         for start, controls in batches:
@@ -96,10 +102,11 @@ def main() -> None:
               f"medians of {args.repeats} repeats")
         for key, values in rows.items():
             v = statistics.median(values)
-            print(f"  {key:42s} {v:12.3f}" if v < 10 else f"  {key:42s} {v:12.0f}")
+            digits = 3 if v < 10 else 1 if v < 1000 else 0
+            print(f"  {key:44s} {v:12.{digits}f}")
         batch = statistics.median(rows["batch, 2 threads (candidates/s)"])
         single = statistics.median(rows["one at a time, 1 thread (candidates/s)"])
-        print(f"  {'batch speed-up over one at a time':42s} {batch / single:12.2f}x")
+        print(f"  {'batch speed-up over one at a time':44s} {batch / single:12.2f}x")
 
 
 if __name__ == "__main__":
