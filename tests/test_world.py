@@ -186,3 +186,50 @@ def test_mujoco_stops_stepping_at_nan_controls():
     times = state[0, :, 0]
     assert np.all(np.diff(times[:41]) > 0)  # 40 real steps, then the one that meets the NaN
     np.testing.assert_array_equal(state[0, 41:], np.repeat(state[0, 40:41], 59, axis=0))  # frozen after it
+
+
+class Recorded:
+    """Lazy controls (the `steps` + `segment` interface) that remember how far they were asked."""
+
+    def __init__(self, rows):
+        self.rows, self.steps, self.asked = rows, len(rows), 0
+
+    def segment(self, begin, end):
+        self.asked = max(self.asked, min(end, self.steps))
+        return self.rows[begin:end]
+
+
+def test_lazy_controls_are_asked_only_for_the_rows_the_roll_out_reaches():
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
+                       obstacles=(wall(5.0),), goal=("box", (12.0, 1.0), 0.5))
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        into_wall = robot.controls(drive(0.5, 20.0), start[:3])  # hits the wall after ~5 s of 20
+        away = robot.controls(drive(-0.5, 2.0), start[:3])
+        eager = world.simulate(start[None], [into_wall, away])
+        lazy = [Recorded(into_wall), Recorded(away)]
+        out = world.simulate(start[None], lazy)
+    assert World.reason_names[out.reason[0]] == "obstacle"
+    assert out.valid_steps.tolist() == eager.valid_steps.tolist()
+    assert np.array_equal(out.end, eager.end) and all(np.array_equal(a, b) for a, b in zip(out.qpos, eager.qpos))
+    assert lazy[0].asked < len(into_wall) / 2  # the rows past the wall were never made
+    assert lazy[1].asked == len(away)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_cars_lazy_controls_equal_its_controls_however_they_are_cut(seed):
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(seed)
+    start = np.array([2.0, 5.0, 0.3])
+    push = robot.push(rng, start, 0, np.array([6.0, 5.0, 0.0]), np.array([9.0, 3.0]), None)
+    transit = robot.transit(rng, start, np.array([12.0, 2.0, -2.5]), None)
+    for actions in (push, transit, robot.random_actions(rng, 1) + transit,
+                    list(truncate(push, sum(a.steps for a in push) // 2))):
+        whole = robot.controls(actions, start)
+        lazy = robot.lazy_controls(actions, start)
+        cuts = np.cumsum(rng.integers(1, 300, 200))
+        ends = [0] + [int(c) for c in cuts if c < lazy.steps] + [lazy.steps]
+        rows = np.concatenate([lazy.segment(a, b) for a, b in zip(ends, ends[1:])])
+        assert lazy.steps == len(whole) and np.array_equal(rows, whole)

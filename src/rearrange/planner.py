@@ -86,12 +86,13 @@ def planner_options(name: str = "hybrid", **overrides) -> PlannerOptions:
 
 
 class Propagator(Protocol):
-    """Rolls out candidates: see `rearrange.world.World.simulate`. `reason_names[code]` names why a
-    candidate stopped early."""
+    """Rolls out candidates: see `rearrange.world.World.simulate` (each candidate's controls an array, or
+    lazy controls with `steps` and `segment(begin, end)`). `reason_names[code]` names why a candidate
+    stopped early."""
 
     reason_names: tuple[str, ...]
 
-    def simulate(self, starts: np.ndarray, controls: list[np.ndarray], deadline: float | None = None): ...
+    def simulate(self, starts: np.ndarray, controls: list, deadline: float | None = None): ...
 
 
 @dataclass(frozen=True)
@@ -265,11 +266,13 @@ def plan_with(
     deadline = t_start + options.time_limit
 
     def run_batch(x_near: np.ndarray, candidates: list[list[Action]]):
-        controls = [robot.controls(c, x_near[:dof]) for c in candidates]
+        # a robot that can make its controls lazily pays only for the steps a candidate survives
+        make = getattr(robot, "lazy_controls", robot.controls)
+        controls = [make(c, x_near[:dof]) for c in candidates]
         out = propagator.simulate(x_near[None], controls, deadline)
         stats["physics_steps"] += out.steps_simulated
         stats["physics_time"] += out.physics_seconds
-        return controls, out
+        return out
 
     while goal_node < 0:
         elapsed = time.perf_counter() - t_start
@@ -290,7 +293,7 @@ def plan_with(
         candidates, n_random = draw_candidates(rng, robot, scene, x_near, x_rand, target, options)
         stats["random_candidates"] += n_random
         stats["primitive_candidates"] += len(candidates) - n_random
-        _, out = run_batch(x_near, candidates)
+        out = run_batch(x_near, candidates)
         if out.expired:  # the time limit passed mid-extension: drop it
             break
         stats["candidates"] += len(candidates)
@@ -317,7 +320,7 @@ def plan_with(
         inside = np.flatnonzero(goal_distance(out.qpos[best_i][:, target_cols]) <= goal_radius)
         if len(inside) and inside[0] < out.valid_steps[best_i] - 1 and goal_distance(end[target_cols]) > goal_radius:
             cut = truncate(list(actions), int(inside[0]) + 1)
-            _, cut_out = run_batch(x_near, [list(cut)])
+            cut_out = run_batch(x_near, [list(cut)])
             if cut_out.ok[0] and goal_distance(cut_out.end[0][target_cols]) <= goal_radius:
                 actions, end = cut, cut_out.end[0]
         node = tree.add(end, near, actions)

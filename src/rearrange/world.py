@@ -163,8 +163,10 @@ class World:
         return frames
 
     # -- roll-out ------------------------------------------------------------------------------------
-    def simulate(self, starts: np.ndarray, controls: list[np.ndarray], deadline: float | None = None) -> Rollouts:
-        """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`.
+    def simulate(self, starts: np.ndarray, controls: list, deadline: float | None = None) -> Rollouts:
+        """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`. A
+        candidate's controls may also be lazy: an object with `steps` (its length) and `segment(begin, end)`
+        (its rows begin..end-1), asked only for the rows the roll-out reaches.
 
         Every step of every candidate is checked (`rearrange.validity`); a candidate ends at its first
         invalid step, then settles with the robot held where it stands. Chunks (`first_chunk_steps`, doubling
@@ -177,7 +179,8 @@ class World:
         starts = np.atleast_2d(np.asarray(starts, float))
         if len(starts) == 1 and batch > 1:
             starts = np.repeat(starts, batch, axis=0)
-        lengths = np.array([len(c) for c in controls], dtype=int)
+        sources = [c if hasattr(c, "segment") else _ArrayControls(c) for c in controls]
+        lengths = np.array([c.steps for c in sources], dtype=int)
         valid_steps = lengths.copy()
         reason = np.zeros(batch, dtype=int)
         states = self._full_states(starts)
@@ -186,12 +189,6 @@ class World:
         physics_seconds = 0.0
         steps_simulated = 0
 
-        # Controls past a candidate's end are NaN: MuJoCo flags the first such step (a warning) and the
-        # roll-out then copies the state instead of stepping, so a short candidate costs one step more than
-        # its length, not the chunk. Those steps are ignored below.
-        padded = np.full((batch, int(lengths.max(initial=0)), self.nu), np.nan)
-        for i, c in enumerate(controls):
-            padded[i, : len(c)] = c
         active = np.flatnonzero(lengths > 0)
         previous_chunk: dict[int, np.ndarray] = {}
         backoff = opts.backoff_steps
@@ -204,7 +201,13 @@ class World:
             remaining = lengths[active] - offset
             n = int(min(chunk, remaining.max()))
             chunk = min(2 * chunk, opts.chunk_steps)
-            ctrl = padded[active, offset : offset + n]
+            # Controls past a candidate's end are NaN: MuJoCo flags the first such step (a warning) and the
+            # roll-out then copies the state instead of stepping, so a short candidate costs one step more
+            # than its length, not the chunk. Those steps are ignored below.
+            ctrl = np.full((len(active), n, self.nu), np.nan)
+            for j, i in enumerate(active.tolist()):
+                part = sources[i].segment(offset, offset + n)
+                ctrl[j, : len(part)] = part
             steps_simulated += int(np.minimum(n, remaining + 1).sum())
             initial = states[active]
             t0 = time.perf_counter()
@@ -298,6 +301,17 @@ class World:
             joint_low=np.asarray(limits.joint_low, float), joint_high=np.asarray(limits.joint_high, float),
             tracking_tolerance=self.robot.tracking_tolerance, band_sensor=band_sensor,
             band_center=float(band_center), band_tolerance=float(band_tolerance))
+
+
+class _ArrayControls:
+    """Controls given as one array, behind the lazy controls' interface."""
+
+    def __init__(self, rows: np.ndarray):
+        self._rows = rows
+        self.steps = len(rows)
+
+    def segment(self, begin: int, end: int) -> np.ndarray:
+        return self._rows[begin:end]
 
 
 _PADDING_WARNING = "Nan, Inf or huge value in CTRL"

@@ -7,6 +7,9 @@ actuator track the arc's pose and velocity every step, so contact with boxes doe
 Primitives (forward only, as in the paper): transit = the shortest Dubins path (OMPL's
 `DubinsStateSpace`, turning radius wheelbase / tan(max_steer)); push = transit to a pose behind the
 object on the ray from the object through its target, then drive straight along the ray.
+
+The planner asks for a candidate's controls chunk by chunk (`CarControls`), so a candidate that fails early
+never pays for sampling the rest of its Dubins curve.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from ompl import base as ob
 from rearrange.robots import Action, PrimitiveNoise, RobotLimits, params_have, push_geometry
 from rearrange.scene import Scene
 
-__all__ = ["KRex"]
+__all__ = ["CarControls", "KRex"]
 
 CAR_MASS = 200.0
 KP, KV = 2e5, 2e4  # measured in the physics notes: ~5 mm tracking error while pushing
@@ -136,32 +139,35 @@ class KRex:
 
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
         """Per-step controls of a sequence of actions from the car's configuration `start`."""
-        pose = np.asarray(start, float)
-        parts = []
-        for action in actions:
-            if action.type == "random":
-                poses, vel = self._arc(pose, action.params["v"], action.params["steer"], action.steps)
-            elif action.type == "transit":
-                poses, vel = self._dubins_track(pose, np.array(action.params["target"]), action.steps)
-            elif action.type == "push":
-                begin = np.array(action.params["start"], float)
-                begin[2] = pose[2] + _wrap(begin[2] - pose[2])  # keep the yaw joint continuous
-                poses, vel = self._straight(begin, action.params["distance"], action.steps)
-            else:
-                raise ValueError(f"unknown action type {action.type!r}")
-            parts.append(np.hstack([poses, vel]))
-            pose = poses[-1]
-        if not parts:
-            return np.empty((0, 6))
-        return np.concatenate(parts)
+        lazy = self.lazy_controls(actions, start)
+        return lazy.segment(0, lazy.steps)
+
+    def lazy_controls(self, actions: list[Action], start: np.ndarray) -> CarControls:
+        """The same controls as `controls`, made only as far as a roll-out asks for them (`CarControls`)."""
+        return CarControls(self, actions, start)
+
+    def _track(self, action: Action, pose: np.ndarray):
+        """One action's rows from the car's pose `pose` at its start."""
+        if action.type == "random":
+            v, steer = action.params["v"], action.params["steer"]
+            return _ClosedForm(lambda begin, end: self._arc(pose, v, steer, begin, end), action.steps)
+        if action.type == "transit":
+            return _DubinsTrack(self, pose, np.array(action.params["target"], float), action.steps)
+        if action.type == "push":
+            begin = np.array(action.params["start"], float)
+            begin[2] = pose[2] + _wrap(begin[2] - pose[2])  # keep the yaw joint continuous
+            distance = action.params["distance"]
+            return _ClosedForm(lambda first, end: self._straight(begin, distance, first, end), action.steps)
+        raise ValueError(f"unknown action type {action.type!r}")
 
     def params_valid(self, action_type: str, params: dict) -> bool:
         """Whether `params` (from a path file) carry what `controls` needs for this action type."""
         return params_have(params, {"random": {"v": 0, "steer": 0}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}.get(action_type))
 
     # -- trajectories --------------------------------------------------------------------------------
-    def _arc(self, pose: np.ndarray, v: float, steer: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        t = (np.arange(steps) + 1) * self.timestep
+    def _arc(self, pose: np.ndarray, v: float, steer: float, begin: int, end: int) -> np.ndarray:
+        """Rows [begin, end) of the exact bicycle-model arc of control (v, steer) from `pose`."""
+        t = (np.arange(begin, end) + 1) * self.timestep
         omega = v * math.tan(steer) / self.spec.wheelbase
         yaw = pose[2] + omega * t
         if abs(omega) > 1e-9:
@@ -170,15 +176,15 @@ class KRex:
         else:
             x = pose[0] + v * t * math.cos(pose[2])
             y = pose[1] + v * t * math.sin(pose[2])
-        vel = np.column_stack([v * np.cos(yaw), v * np.sin(yaw), np.full(steps, omega)])
-        return np.column_stack([x, y, yaw]), vel
+        return np.column_stack([x, y, yaw, v * np.cos(yaw), v * np.sin(yaw), np.full(len(t), omega)])
 
-    def _straight(self, pose: np.ndarray, distance: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        s = np.minimum((np.arange(steps) + 1) * self.timestep * self.speed, distance)
+    def _straight(self, pose: np.ndarray, distance: float, begin: int, end: int) -> np.ndarray:
+        """Rows [begin, end) of driving `distance` straight ahead from `pose` at full speed, then standing."""
+        s = np.minimum((np.arange(begin, end) + 1) * self.timestep * self.speed, distance)
         c, sn = math.cos(pose[2]), math.sin(pose[2])
-        poses = np.column_stack([pose[0] + s * c, pose[1] + s * sn, np.full(steps, pose[2])])
-        vel = np.column_stack([np.full(steps, self.speed * c), np.full(steps, self.speed * sn), np.zeros(steps)])
-        return poses, vel
+        n = len(s)
+        return np.column_stack([pose[0] + s * c, pose[1] + s * sn, np.full(n, pose[2]), np.full(n, self.speed * c),
+                                np.full(n, self.speed * sn), np.zeros(n)])
 
     def _set(self, state, pose) -> None:
         state.setXY(float(pose[0]), float(pose[1]))
@@ -189,31 +195,129 @@ class KRex:
         self._set(self._b, goal)
         return self._dubins.distance(self._a, self._b)
 
-    def _dubins_track(self, start: np.ndarray, goal: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """Sample OMPL's Dubins curve and time it at constant speed, the yaw continuous from `start`.
-
-        The whole transit is timed and then cut to `steps`, so a truncated transit's controls are exactly
-        the first rows of the full one's (the heading rate is a finite difference along the whole path).
-        """
-        length = self._dubins_length(start, goal)
-        planned = max(steps, int(math.ceil(length / self.speed / self.timestep)))
-        n = max(2, int(math.ceil(length / DUBINS_SAMPLE_SPACING)) + 1)
-        interpolate, sample = self._dubins.interpolate, self._c
+    def _dubins_samples(self, start: np.ndarray, goal: np.ndarray, first: int, stop: int, count: int) -> list:
+        """Poses (x, y, yaw) on OMPL's Dubins curve from `start` to `goal` at fractions j / (count - 1) of its
+        length, for j in [first, stop)."""
+        self._set(self._a, start)
+        self._set(self._b, goal)
+        interpolate, a, b, sample = self._dubins.interpolate, self._a, self._b, self._c
         rows = []  # a list, then one array: numpy row writes cost as much as OMPL's interpolation
-        for j in range(n):
-            interpolate(self._a, self._b, j / (n - 1), sample)
+        for j in range(first, stop):
+            interpolate(a, b, j / (count - 1), sample)
             rows.append((sample.getX(), sample.getY(), sample.getYaw()))
-        samples = np.array(rows)
-        samples[:, 2] = np.unwrap(samples[:, 2])
-        samples[:, 2] += start[2] - samples[0, 2]
-        arc = np.linspace(0.0, length, n)
-        s = np.minimum((np.arange(planned) + 1) * self.timestep * self.speed, length)
+        return rows
+
+
+class CarControls:
+    """Per-step controls (x, y, yaw, vx, vy, w) of a sequence of car actions from a start pose, made only as
+    far as a roll-out asks for them.
+
+    In a cluttered scene most candidates stop in their first chunk of steps, and sampling each transit's
+    whole Dubins curve up front cost a third of the plan time on krex-difficult-3 (BENCHMARKS.md). The rows
+    are the same bit for bit however the sequence is cut into segments; `KRex.controls` is one segment.
+    """
+
+    def __init__(self, car: KRex, actions: list[Action], start: np.ndarray):
+        self._car = car
+        self._actions = list(actions)
+        self._starts = np.cumsum([0] + [a.steps for a in self._actions])  # each action's first row
+        self.steps = int(self._starts[-1])
+        self._pose = np.array(start, float)
+        self._tracks: list = []  # the actions' rows, made in order: each starts where the last one ends
+        self._made = np.empty((0, 6))  # the rows made so far
+
+    def segment(self, begin: int, end: int) -> np.ndarray:
+        """Rows [begin, end) of the controls (fewer if the sequence ends first)."""
+        end = min(end, self.steps)
+        if end > len(self._made):
+            # at least double what is made: a roll-out asks chunk by chunk, and each call has a fixed cost
+            self._made = np.concatenate([self._made, self._rows(len(self._made), max(end, 2 * len(self._made)))])
+        return self._made[begin:end]
+
+    def _rows(self, begin: int, end: int) -> np.ndarray:
+        end = min(end, self.steps)
+        parts = []
+        for k in range(len(self._actions)):
+            first, last = int(self._starts[k]), int(self._starts[k + 1])
+            if last <= begin or first >= last:
+                continue
+            if first >= end:
+                break
+            parts.append(self._track(k).rows(max(begin - first, 0), min(end, last) - first))
+        if not parts:
+            return np.empty((0, 6))
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def _track(self, k: int):
+        while len(self._tracks) <= k:
+            pose = self._tracks[-1].last_pose() if self._tracks else self._pose
+            self._tracks.append(self._car._track(self._actions[len(self._tracks)], pose))
+        return self._tracks[k]
+
+
+class _ClosedForm:
+    """An action whose rows are a closed form of the step index (an arc, a straight push)."""
+
+    def __init__(self, rows, steps: int):
+        self.rows, self._steps = rows, steps
+
+    def last_pose(self) -> np.ndarray:
+        return self.rows(self._steps - 1, self._steps)[0, :3]
+
+
+class _DubinsTrack:
+    """A transit: OMPL's Dubins curve sampled every `DUBINS_SAMPLE_SPACING`, timed at constant speed, the
+    yaw continuous from the start. Samples are taken only as far as the rows asked for need them.
+
+    The whole transit is timed and then cut to `steps`, so a truncated transit's controls are exactly the
+    first rows of the full one's (the heading rate is a finite difference along the whole path). Row i's
+    values depend only on samples up to its arc length and on its neighbours' poses, so any segment equals
+    the same rows of the whole (numpy's unwrap is a running sum, its interp uses the bracketing samples,
+    and the differences are numpy's own `gradient` formulas).
+    """
+
+    def __init__(self, car: KRex, start: np.ndarray, goal: np.ndarray, steps: int):
+        self._car, self._start, self._goal, self._steps = car, np.array(start, float), goal, steps
+        self._length = length = car._dubins_length(start, goal)
+        self._planned = max(steps, int(math.ceil(length / car.speed / car.timestep)))
+        self._count = max(2, int(math.ceil(length / DUBINS_SAMPLE_SPACING)) + 1)
+        self._arc = np.linspace(0.0, length, self._count)
+        self._raw: list = []  # OMPL's samples so far
+        self._samples = np.empty((0, 3))  # the same, yaw unwrapped and offset to continue from the start
+
+    def rows(self, begin: int, end: int) -> np.ndarray:
+        car, dt, planned = self._car, self._car.timestep, self._planned
+        lo, hi = max(begin - 1, 0), min(end + 1, planned)  # the neighbours the heading rate needs
+        s = self._arc_length(lo, hi)
+        # samples up to the first at or past the last arc length, and one more
+        need = min(self._count, int(np.searchsorted(self._arc, s[-1])) + 2)
+        if need > len(self._raw):
+            self._raw += car._dubins_samples(self._start, self._goal, len(self._raw), need, self._count)
+            samples = np.array(self._raw)
+            samples[:, 2] = np.unwrap(samples[:, 2])
+            samples[:, 2] += self._start[2] - samples[0, 2]
+            self._samples = samples
+        arc, samples = self._arc[: len(self._samples)], self._samples
         poses = np.column_stack([np.interp(s, arc, samples[:, k]) for k in range(3)])
-        heading_rate = np.gradient(poses[:, 2], self.timestep) if planned > 1 else np.zeros(planned)
-        moving = s < length
-        speed = np.where(moving, self.speed, 0.0)
-        vel = np.column_stack([speed * np.cos(poses[:, 2]), speed * np.sin(poses[:, 2]), heading_rate * moving])
-        return poses[:steps], vel[:steps]
+        yaw = poses[:, 2]
+        rows = np.arange(begin, end)
+        rate = np.zeros(end - begin)
+        if planned > 1:
+            ahead, behind = np.minimum(rows + 1, planned - 1) - lo, np.maximum(rows - 1, 0) - lo
+            spacing = np.where((rows == 0) | (rows == planned - 1), dt, 2.0 * dt)
+            rate = np.where(spacing == dt, (yaw[ahead] - yaw[behind]) / dt, (yaw[ahead] - yaw[behind]) / (2.0 * dt))
+        here = poses[begin - lo : end - lo]
+        moving = s[begin - lo : end - lo] < self._length
+        speed = np.where(moving, car.speed, 0.0)
+        return np.column_stack([here, speed * np.cos(here[:, 2]), speed * np.sin(here[:, 2]), rate * moving])
+
+    def last_pose(self) -> np.ndarray:
+        return self.rows(self._steps - 1, self._steps)[0, :3]
+
+    def _arc_length(self, begin: int, end: int) -> np.ndarray:
+        """How far along the curve the car is after rows [begin, end): at constant speed, then standing."""
+        car = self._car
+        return np.minimum((np.arange(begin, end) + 1) * car.timestep * car.speed, self._length)
 
 
 def _wrap(angle: float) -> float:
