@@ -230,8 +230,12 @@ class CarControls:
         """Rows [begin, end) of the controls (fewer if the sequence ends first)."""
         end = min(end, self.steps)
         if end > len(self._made):
-            # at least double what is made: a roll-out asks chunk by chunk, and each call has a fixed cost
-            self._made = np.concatenate([self._made, self._rows(len(self._made), max(end, 2 * len(self._made)))])
+            # The first request's rows, then all the rest: most candidates that fail do so in their first
+            # chunk, and making rows in more pieces cost more than it saved (every piece has a fixed cost).
+            if len(self._made):
+                self._made = np.concatenate([self._made, self._rows(len(self._made), self.steps)])
+            else:
+                self._made = self._rows(0, end)
         return self._made[begin:end]
 
     def _rows(self, begin: int, end: int) -> np.ndarray:
@@ -299,15 +303,20 @@ class _DubinsTrack:
             self._samples = samples
         arc, samples = self._arc[: len(self._samples)], self._samples
         poses = np.column_stack([np.interp(s, arc, samples[:, k]) for k in range(3)])
-        yaw = poses[:, 2]
-        rows = np.arange(begin, end)
+        # the heading rate: numpy's `gradient` over all planned rows (central, one-sided at both ends)
+        yaw, first = poses[:, 2], begin - lo
         rate = np.zeros(end - begin)
         if planned > 1:
-            ahead, behind = np.minimum(rows + 1, planned - 1) - lo, np.maximum(rows - 1, 0) - lo
-            spacing = np.where((rows == 0) | (rows == planned - 1), dt, 2.0 * dt)
-            rate = np.where(spacing == dt, (yaw[ahead] - yaw[behind]) / dt, (yaw[ahead] - yaw[behind]) / (2.0 * dt))
-        here = poses[begin - lo : end - lo]
-        moving = s[begin - lo : end - lo] < self._length
+            inner_begin, inner_end = max(begin, 1), min(end, planned - 1)
+            if inner_end > inner_begin:
+                i, j = inner_begin - lo, inner_end - lo
+                rate[inner_begin - begin : inner_end - begin] = (yaw[i + 1 : j + 1] - yaw[i - 1 : j - 1]) / (2.0 * dt)
+            if begin == 0:
+                rate[0] = (yaw[1] - yaw[0]) / dt
+            if end == planned:
+                rate[-1] = (yaw[-1] - yaw[-2]) / dt
+        here = poses[first : first + end - begin]
+        moving = s[first : first + end - begin] < self._length
         speed = np.where(moving, car.speed, 0.0)
         return np.column_stack([here, speed * np.cos(here[:, 2]), speed * np.sin(here[:, 2]), rate * moving])
 
