@@ -17,11 +17,14 @@ A step is invalid, in this order of precedence (`INVALID_REASONS` names the code
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from rearrange.compiling import compiling_notice
 
 __all__ = ["INVALID_REASONS", "StepChecks", "first_invalid_steps"]
 
@@ -140,9 +143,12 @@ def _first_invalid(initial_time, states, sensors, controls, ends, dt, dof, nq, o
     return first, reason
 
 
+@functools.cache
 def compile_checks() -> None:
-    """Compile (or load from numba's disk cache) the check once per process, before any plan's clock starts."""
+    """Compile (or load from numba's disk cache) the check once per process, before any plan's clock starts:
+    seconds on a first run (a line on a terminal says so), a fraction of a second from the cache."""
     checks = StepChecks(0.01, 1, 1, 0, 1, 0.02, np.array([-1.0, 1.0, -1.0, 1.0]), np.zeros(0, np.int64),
                         np.zeros((0, 3)), np.zeros(1) - np.inf, np.zeros(1) + np.inf, 0.05, -1, 0.0, 0.0)
-    first_invalid_steps(checks, np.zeros(1), np.zeros((1, 1, 3)), np.zeros((1, 1, 2)), np.zeros((1, 1, 1)),
-                        np.ones(1, np.int64))
+    with compiling_notice("the validity check"):
+        first_invalid_steps(checks, np.zeros(1), np.zeros((1, 1, 3)), np.zeros((1, 1, 2)), np.zeros((1, 1, 1)),
+                            np.ones(1, np.int64))

@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
-import threading
 
 import numpy as np
 from numba import njit
+
+from rearrange.compiling import compiling_notice
 
 __all__ = ["Arm", "compile_loops", "frames", "frames_many", "hermite", "jacobian", "line_nodes", "pose_error", "random_nodes"]
 
@@ -282,18 +282,8 @@ def compile_loops() -> None:
     """Compile (or load from numba's disk cache) every loop once per process, so the first plan's clock does
     not include it: tens of seconds on a first run (a line on a terminal says so), under a second from the
     cache."""
-    notice = threading.Timer(2.0, _say_compiling)
-    notice.daemon = True
-    notice.start()
-    try:
+    with compiling_notice("the arm's IK loops"):
         _call_every_loop()
-    finally:
-        notice.cancel()
-
-
-def _say_compiling() -> None:
-    if sys.stderr.isatty():
-        print("compiling the arm's IK loops (first run only; cached afterwards)...", file=sys.stderr, flush=True)
 
 
 def _call_every_loop() -> None:
