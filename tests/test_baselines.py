@@ -145,3 +145,39 @@ def test_vector_parameters_and_missing_hooks():
         _Layout(krex_scene(), arm)
     with pytest.raises(ValueError, match="random_action_bounds"):
         _Controls(SimpleNamespace(type="bare", timestep=0.01))
+
+
+class NoOpOrStep:
+    """A stand-in world: a control driving forward moves the box 0.5 m toward the goal with all its steps
+    valid; one driving backward is cut after its first step and settles exactly where it started (as an
+    arm's random action that ramps up from rest does)."""
+
+    reason_names = World.reason_names
+
+    def simulate(self, starts, controls, deadline=None):
+        start, rows = np.array(starts[0], float), controls[0]
+        forward = rows[0, 3] > 0  # the car's commanded x velocity at heading 0
+        end = start.copy()
+        if forward:
+            end[3] += 0.5
+        steps = len(rows) if forward else 1
+
+        class Out:
+            valid_steps, reason, ok = np.array([steps]), np.array([0]), np.array([True])
+            steps_simulated, physics_seconds = len(rows), 0.0
+        Out.end = end[None]
+        return Out
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_candidate_that_ends_where_it_started_leaves_the_path_untouched(name):
+    scene = easy_scene()
+    robot = make_robot(scene, 0.01)
+    start = np.array([2.0, 5.0, 0.0, 4.35, 5.0, 0.0])
+    result = plan_baseline(scene, robot, NoOpOrStep(), start, planner_options(name, seed=3, max_iterations=400))
+    assert result.solved
+    # every edge is a forward control, kept whole: none was given a no-op's single step
+    for edge in result.edges:
+        (action,) = edge.actions
+        assert action.params["v"] > 0 and action.steps > 1
+    assert result.stats["discarded_candidates"] > 0  # the backward candidates, which went nowhere

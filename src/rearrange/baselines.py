@@ -293,15 +293,18 @@ class _Propagation:
         if out.reason[0] > 0:
             name = self.world.reason_names[int(out.reason[0])]
             st["invalid_reasons"][name] = st["invalid_reasons"].get(name, 0) + 1
-        if not out.ok[0]:
+        end = out.end[0].copy()
+        values = self.layout.values(end)
+        # A candidate that ends on a state the tree already holds adds nothing, and its entry would replace
+        # that state's own (the steps of the action into it): e.g. an arm whose random action ramps up from
+        # rest and is cut after its first step settles exactly where it started.
+        if not out.ok[0] or values in self.nodes:
             st["discarded_candidates"] += 1
             st["failed_extensions"] += 1
             self.layout.invalidate(result)
         else:
             if out.valid_steps[0] < action.steps:
                 st["truncated_candidates"] += 1
-            end = out.end[0].copy()
-            values = self.layout.values(end)
             self.layout.write(result, values)
             self.nodes[values] = (end, int(out.valid_steps[0]))
             self.best = min(self.best, self.goal_distance(end))
