@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -161,12 +162,8 @@ class NoOpOrStep:
         if forward:
             end[3] += 0.5
         steps = len(rows) if forward else 1
-
-        class Out:
-            valid_steps, reason, ok = np.array([steps]), np.array([0]), np.array([True])
-            steps_simulated, physics_seconds = len(rows), 0.0
-        Out.end = end[None]
-        return Out
+        return SimpleNamespace(valid_steps=np.array([steps]), reason=np.array([0]), ok=np.array([True]),
+                               end=end[None], steps_simulated=len(rows), physics_seconds=0.0)
 
 
 @pytest.mark.parametrize("name", NAMES)
