@@ -64,15 +64,14 @@ class StepChecks:
         # enclosing-circle radius per footprint, a hair larger so the quick test never accepts what the exact
         # one would reject
         radius = np.hypot(sizes[:, 0], np.where(sizes[:, 2] > 0, 0.0, sizes[:, 1])) * (1 + 1e-9) + 1e-12
-        object.__setattr__(self, "_radius", np.ascontiguousarray(radius, float))
-
-    def arguments(self) -> tuple:
-        """The constants `first_invalid_steps` takes after the per-batch arrays."""
-        return (self.timestep, self.dof, self.nq, self.obstacle_sensor, self.distance_sensor, self.max_penetration,
-                np.ascontiguousarray(self.bounds, float), np.ascontiguousarray(self.footprint_columns, np.int64),
-                np.ascontiguousarray(self.footprint_sizes, float), self._radius,
-                np.ascontiguousarray(self.joint_low, float), np.ascontiguousarray(self.joint_high, float),
-                self.tracking_tolerance, self.band_sensor, self.band_center, self.band_tolerance)
+        # the constants the compiled loop takes after the per-batch arrays, made once
+        arguments = (self.timestep, self.dof, self.nq, self.obstacle_sensor, self.distance_sensor,
+                     self.max_penetration, np.ascontiguousarray(self.bounds, float),
+                     np.ascontiguousarray(self.footprint_columns, np.int64),
+                     np.ascontiguousarray(self.footprint_sizes, float), np.ascontiguousarray(radius, float),
+                     np.ascontiguousarray(self.joint_low, float), np.ascontiguousarray(self.joint_high, float),
+                     self.tracking_tolerance, self.band_sensor, self.band_center, self.band_tolerance)
+        object.__setattr__(self, "_arguments", arguments)
 
 
 def first_invalid_steps(checks: StepChecks, initial_time: np.ndarray, states: np.ndarray, sensors: np.ndarray,
@@ -87,7 +86,7 @@ def first_invalid_steps(checks: StepChecks, initial_time: np.ndarray, states: np
     """
     return _first_invalid(np.ascontiguousarray(initial_time, float), np.ascontiguousarray(states),
                           np.ascontiguousarray(sensors), np.ascontiguousarray(controls),
-                          np.ascontiguousarray(ends, np.int64), *checks.arguments())
+                          np.ascontiguousarray(ends, np.int64), *checks._arguments)
 
 
 @njit(cache=True)

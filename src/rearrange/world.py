@@ -281,8 +281,7 @@ class World:
         stay inside the bounds (each object's, and the robot's if it has one) and the robot's limits."""
         limits = self.robot.limits()
         columns = [self.robot_dof + 3 * i for i in range(self.n_objects)]
-        sizes = [(o.size[0], o.size[0], 1.0) if o.shape == "cylinder" else (o.size[0] / 2, o.size[1] / 2, 0.0)
-                 for o in self.scene.objects]
+        sizes = [(*o.half_extents(0.0), float(o.shape == "cylinder")) for o in self.scene.objects]
         if limits.footprint is not None:
             columns.append(0)
             sizes.append((limits.footprint[0], limits.footprint[1], 0.0))

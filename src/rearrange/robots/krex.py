@@ -239,7 +239,6 @@ class CarControls:
         return self._made[begin:end]
 
     def _rows(self, begin: int, end: int) -> np.ndarray:
-        end = min(end, self.steps)
         parts = []
         for k in range(len(self._actions)):
             first, last = int(self._starts[k]), int(self._starts[k + 1])
