@@ -20,6 +20,7 @@ import numpy as np
 from ompl import base as ob
 
 from rearrange.robots import Action, PrimitiveNoise, RobotLimits, params_have, push_geometry
+from rearrange.robots.krex_rows import arc_rows, compile_rows, straight_rows, transit_rows
 from rearrange.scene import Scene
 
 __all__ = ["CarControls", "KRex"]
@@ -51,6 +52,7 @@ class KRex:
         self._dubins = ob.DubinsStateSpace(self.turning_radius)
         self._a, self._b, self._c = (self._dubins.allocState() for _ in range(3))
         self._half = (spec.length / 2, spec.width / 2)
+        compile_rows()
 
     # -- configuration -------------------------------------------------------------------------------
     def start_config(self, scene: Scene) -> np.ndarray:
@@ -167,24 +169,13 @@ class KRex:
     # -- trajectories --------------------------------------------------------------------------------
     def _arc(self, pose: np.ndarray, v: float, steer: float, begin: int, end: int) -> np.ndarray:
         """Rows [begin, end) of the exact bicycle-model arc of control (v, steer) from `pose`."""
-        t = (np.arange(begin, end) + 1) * self.timestep
         omega = v * math.tan(steer) / self.spec.wheelbase
-        yaw = pose[2] + omega * t
-        if abs(omega) > 1e-9:
-            x = pose[0] + v / omega * (np.sin(yaw) - math.sin(pose[2]))
-            y = pose[1] - v / omega * (np.cos(yaw) - math.cos(pose[2]))
-        else:
-            x = pose[0] + v * t * math.cos(pose[2])
-            y = pose[1] + v * t * math.sin(pose[2])
-        return np.column_stack([x, y, yaw, v * np.cos(yaw), v * np.sin(yaw), np.full(len(t), omega)])
+        return arc_rows(float(pose[0]), float(pose[1]), float(pose[2]), v, omega, self.timestep, begin, end)
 
     def _straight(self, pose: np.ndarray, distance: float, begin: int, end: int) -> np.ndarray:
         """Rows [begin, end) of driving `distance` straight ahead from `pose` at full speed, then standing."""
-        s = np.minimum((np.arange(begin, end) + 1) * self.timestep * self.speed, distance)
-        c, sn = math.cos(pose[2]), math.sin(pose[2])
-        n = len(s)
-        return np.column_stack([pose[0] + s * c, pose[1] + s * sn, np.full(n, pose[2]), np.full(n, self.speed * c),
-                                np.full(n, self.speed * sn), np.zeros(n)])
+        return straight_rows(float(pose[0]), float(pose[1]), float(pose[2]), distance, self.speed, self.timestep,
+                             begin, end)
 
     def _set(self, state, pose) -> None:
         state.setXY(float(pose[0]), float(pose[1]))
@@ -213,8 +204,10 @@ class CarControls:
     far as a roll-out asks for them.
 
     In a cluttered scene most candidates stop in their first chunk of steps, and sampling each transit's
-    whole Dubins curve up front cost a third of the plan time on krex-difficult-3 (BENCHMARKS.md). The rows
-    are the same bit for bit however the sequence is cut into segments; `KRex.controls` is one segment.
+    whole Dubins curve up front cost a third of the plan time on krex-difficult-3 (BENCHMARKS.md). Rows are
+    made exactly as far as asked, each transit's Dubins samples as far as those rows need: with the rows
+    compiled (`krex_rows`) a call's fixed cost is a few microseconds, so many small segments cost no more
+    than one. The rows are the same bit for bit however the sequence is cut; `KRex.controls` is one segment.
     """
 
     def __init__(self, car: KRex, actions: list[Action], start: np.ndarray):
@@ -224,18 +217,15 @@ class CarControls:
         self.steps = int(self._starts[-1])
         self._pose = np.array(start, float)
         self._tracks: list = []  # the actions' rows, made in order: each starts where the last one ends
-        self._made = np.empty((0, 6))  # the rows made so far
+        self._made = np.empty((self.steps, 6))  # rows [0, self._upto) are made
+        self._upto = 0
 
     def segment(self, begin: int, end: int) -> np.ndarray:
         """Rows [begin, end) of the controls (fewer if the sequence ends first)."""
         end = min(end, self.steps)
-        if end > len(self._made):
-            # The first request's rows, then all the rest: most candidates that fail do so in their first
-            # chunk, and making rows in more pieces cost more than it saved (every piece has a fixed cost).
-            if len(self._made):
-                self._made = np.concatenate([self._made, self._rows(len(self._made), self.steps)])
-            else:
-                self._made = self._rows(0, end)
+        if end > self._upto:
+            self._made[self._upto : end] = self._rows(self._upto, end)
+            self._upto = end
         return self._made[begin:end]
 
     def _rows(self, begin: int, end: int) -> np.ndarray:
@@ -285,47 +275,23 @@ class _DubinsTrack:
         self._planned = max(steps, int(math.ceil(length / car.speed / car.timestep)))
         self._count = max(2, int(math.ceil(length / DUBINS_SAMPLE_SPACING)) + 1)
         self._arc = np.linspace(0.0, length, self._count)
-        self._raw: list = []  # OMPL's samples so far
-        self._samples = np.empty((0, 3))  # the same, yaw unwrapped and offset to continue from the start
+        self._samples = np.empty((self._count, 3))  # OMPL's samples [0, self._sampled) are taken
+        self._sampled = 0
 
     def rows(self, begin: int, end: int) -> np.ndarray:
-        car, dt, planned = self._car, self._car.timestep, self._planned
-        lo, hi = max(begin - 1, 0), min(end + 1, planned)  # the neighbours the heading rate needs
-        s = self._arc_length(lo, hi)
-        # samples up to the first at or past the last arc length, and one more
-        need = min(self._count, int(np.searchsorted(self._arc, s[-1])) + 2)
-        if need > len(self._raw):
-            self._raw += car._dubins_samples(self._start, self._goal, len(self._raw), need, self._count)
-            samples = np.array(self._raw)
-            samples[:, 2] = np.unwrap(samples[:, 2])
-            samples[:, 2] += self._start[2] - samples[0, 2]
-            self._samples = samples
-        arc, samples = self._arc[: len(self._samples)], self._samples
-        poses = np.column_stack([np.interp(s, arc, samples[:, k]) for k in range(3)])
-        # the heading rate: numpy's `gradient` over all planned rows (central, one-sided at both ends)
-        yaw, first = poses[:, 2], begin - lo
-        rate = np.zeros(end - begin)
-        if planned > 1:
-            inner_begin, inner_end = max(begin, 1), min(end, planned - 1)
-            if inner_end > inner_begin:
-                i, j = inner_begin - lo, inner_end - lo
-                rate[inner_begin - begin : inner_end - begin] = (yaw[i + 1 : j + 1] - yaw[i - 1 : j - 1]) / (2.0 * dt)
-            if begin == 0:
-                rate[0] = (yaw[1] - yaw[0]) / dt
-            if end == planned:
-                rate[-1] = (yaw[-1] - yaw[-2]) / dt
-        here = poses[first : first + end - begin]
-        moving = s[first : first + end - begin] < self._length
-        speed = np.where(moving, car.speed, 0.0)
-        return np.column_stack([here, speed * np.cos(here[:, 2]), speed * np.sin(here[:, 2]), rate * moving])
+        car = self._car
+        # samples up to the first at or past the last row's arc length (and its neighbour's), and one more
+        last = min(min(end + 1, self._planned) * car.timestep * car.speed, self._length)
+        need = min(self._count, int(np.searchsorted(self._arc, last)) + 2)
+        if need > self._sampled:
+            self._samples[self._sampled : need] = car._dubins_samples(self._start, self._goal, self._sampled, need,
+                                                                      self._count)
+            self._sampled = need
+        return transit_rows(self._arc, self._samples[: self._sampled], float(self._start[2]), self._length, car.speed,
+                            car.timestep, self._planned, begin, end)
 
     def last_pose(self) -> np.ndarray:
         return self.rows(self._steps - 1, self._steps)[0, :3]
-
-    def _arc_length(self, begin: int, end: int) -> np.ndarray:
-        """How far along the curve the car is after rows [begin, end): at constant speed, then standing."""
-        car = self._car
-        return np.minimum((np.arange(begin, end) + 1) * car.timestep * car.speed, self._length)
 
 
 def _wrap(angle: float) -> float:
