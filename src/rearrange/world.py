@@ -189,7 +189,10 @@ class World:
         physics_seconds = 0.0
         steps_simulated = 0
 
+        # Longest first: the pool hands candidates to its threads in order, so a long one started last
+        # would run alone after the others end.
         active = np.flatnonzero(lengths > 0)
+        active = active[np.argsort(-lengths[active], kind="stable")]
         previous_chunk: dict[int, np.ndarray] = {}
         backoff = opts.backoff_steps
         offset = 0
