@@ -51,6 +51,18 @@ def test_plan_replay_render_round_trip(tmp_path, capsys):
     assert run(capsys, "render", str(path), str(tmp_path / "p.gif"))[0] == 0
 
 
+def test_the_plan_does_not_depend_on_the_roll_out_threads(tmp_path, capsys):
+    docs = []
+    for threads in ("1", "2"):
+        path = tmp_path / f"p{threads}.json"
+        code, _, _ = run(capsys, "plan", "krex-easy-2", "--seed", "105285406", "--threads", threads,
+                         "--out", str(path))
+        assert code == 0
+        docs.append(json.loads(path.read_text()))
+    assert docs[0]["actions"] == docs[1]["actions"] and docs[0]["trajectory"] == docs[1]["trajectory"]
+    assert docs[0]["stats"]["physics_steps"] == docs[1]["stats"]["physics_steps"]
+
+
 def test_unsolved_plan_exits_1_and_still_writes_the_json(tmp_path, capsys):
     path = tmp_path / "p.json"
     code, _, _ = run(capsys, "plan", "krex-easy-3", "--planner", "robot-centric", "--max-iterations", "2",
@@ -93,6 +105,7 @@ def test_bad_scene_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
     (["plan", "krex-easy-1", "--time-limit", "nan"], "--time-limit"),
     (["plan", "krex-easy-1", "--p-rand", "1.5"], "--p-rand"),
     (["plan", "krex-easy-1", "--k", "0"], "--k"),
+    (["plan", "krex-easy-1", "--threads", "0"], "--threads"),
     (["plan", "krex-easy-1", "--out", "x.txt"], "--out"),
     (["plan", "no-such-scene"], "no-such-scene"),
 ])

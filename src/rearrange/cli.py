@@ -10,6 +10,7 @@ import argparse
 import math
 import signal
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 EXIT_SOLVED, EXIT_UNSOLVED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -77,6 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal-test", choices=("all", "chosen"),
                    help="goal test along all k candidates (default) or only the chosen one (the paper)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0)
+    p.add_argument("--threads", type=_count("--threads", 1),
+                   help="roll-out threads (default 2); the plan does not depend on it, only its speed")
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -189,6 +192,7 @@ def cmd_plan(args) -> int:
     from rearrange.planner import planner_options
     from rearrange.scene import load_scene
     from rearrange.pipeline import solve
+    from rearrange.world import physics_for
 
     scene = load_scene(args.scene)
     _check_output(args.out, "--out", (".json",))
@@ -212,9 +216,12 @@ def cmd_plan(args) -> int:
     def on_sigint(signum, frame) -> None:  # finish the current extension, then stop and write what we have
         interrupted.append(True)
 
+    physics = physics_for(scene)
+    if args.threads is not None:
+        physics = replace(physics, nthread=args.threads)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        solution = solve(scene, options, progress=on_progress, should_stop=lambda: bool(interrupted))
+        solution = solve(scene, options, physics, progress=on_progress, should_stop=lambda: bool(interrupted))
     finally:
         signal.signal(signal.SIGINT, previous)
         if show:
