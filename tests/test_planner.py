@@ -50,6 +50,20 @@ def test_same_seed_same_path_bit_for_bit_and_other_seed_differs():
     assert (a["actions"], strip(a)) != (c["actions"], strip(c))
 
 
+@pytest.mark.parametrize("keep", ["nearest", "valid"])
+def test_keep_valid_adds_every_valid_candidate_and_its_paths_still_replay(keep):
+    scene = load_scene("krex-easy-2")
+    options = planner_options("hybrid", seed=4, max_iterations=6, time_limit=60, keep=keep)
+    stats = solve(scene, options).document["stats"]
+    valid = stats["candidates"] - stats["discarded_candidates"]
+    if keep == "nearest":  # one node per extension that had a valid candidate, plus the root
+        assert stats["nodes"] == 1 + stats["iterations"] - stats["failed_extensions"]
+    else:  # every valid candidate that moved joins the tree
+        assert stats["iterations"] + 1 < stats["nodes"] <= 1 + valid
+    solution = solve(load_scene("krex-easy-1"), planner_options("hybrid", seed=2, time_limit=60, keep=keep))
+    assert solution.solved and solution.document["stats"]["replay_error"] == 0.0
+
+
 def test_unsolved_run_reports_stats_and_no_path():
     # The box is sealed in by walls the car may not touch: no plan exists.
     scene = krex_scene(obstacles=sealing_walls())

@@ -77,6 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
     p.add_argument("--goal-test", choices=("all", "chosen"),
                    help="goal test along all k candidates (default) or only the chosen one (the paper)")
+    p.add_argument("--keep", choices=("nearest", "valid"),
+                   help="candidates that join the tree: the one nearest x_rand (default; the paper) or every valid one")
     p.add_argument("--seed", type=_count("--seed", 0), default=0)
     p.add_argument("--threads", type=_count("--threads", 1),
                    help="roll-out threads (default 2); the plan does not depend on it, only its speed")
@@ -200,7 +202,7 @@ def cmd_plan(args) -> int:
     if args.goal_bias is not None and not 0.0 <= args.goal_bias <= 1.0:
         raise BadInput(f"--goal-bias: must be in [0, 1], got {args.goal_bias}")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test"):
+    for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test", "keep"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)

@@ -22,11 +22,12 @@ import numpy as np
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
 
-__all__ = ["GOAL_TESTS", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree",
+__all__ = ["GOAL_TESTS", "KEEP", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree",
            "closest_candidate", "draw_candidates", "plan_with", "planner_options", "primitive_candidate",
            "sample_configuration"]
 
 GOAL_TESTS = ("all", "chosen")
+KEEP = ("nearest", "valid")
 
 # The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
 # planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
@@ -67,6 +68,9 @@ class PlannerOptions:
     # taken instead of the nearest (0.61x the physics steps to a solution over 20 KRex runs, BENCHMARKS.md);
     # "chosen": only along the candidate chosen as nearest to x_rand (the paper's Algorithm 3).
     goal_test: str = "all"
+    # "nearest": only the candidate ending nearest x_rand joins the tree (the paper's Algorithm 3); "valid":
+    # every valid candidate's end joins it too, as a child of x_near: they were simulated anyway.
+    keep: str = "nearest"
     weights: MetricWeights = field(default_factory=MetricWeights)
     noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
 
@@ -81,6 +85,8 @@ def planner_options(name: str = "hybrid", **overrides) -> PlannerOptions:
         raise ValueError(f"unknown planner {name!r} (known: {', '.join(PLANNERS)})")
     if overrides.get("goal_test", GOAL_TESTS[0]) not in GOAL_TESTS:
         raise ValueError(f"goal_test must be one of {', '.join(GOAL_TESTS)}")
+    if overrides.get("keep", KEEP[0]) not in KEEP:
+        raise ValueError(f"keep must be one of {', '.join(KEEP)}")
     k = 1 if name.startswith("ompl-") else PlannerOptions.k
     return replace(PlannerOptions(name=name, p_rand=PLANNERS[name], k=k), **overrides)
 
@@ -328,6 +334,11 @@ def plan_with(
         best = min(best, d)
         if d == 0.0:
             goal_node = node
+        elif options.keep == "valid":
+            for i in ok.tolist():
+                if i != best_i and not np.array_equal(out.end[i], x_near):
+                    tree.add(out.end[i], near, truncate(candidates[i], int(out.valid_steps[i])))
+                    best = min(best, float(max(0.0, goal_distance(out.end[i][target_cols]) - goal_radius)))
 
     stats["plan_time"] = time.perf_counter() - t_start
     stats["nodes"] = tree.size

@@ -19,7 +19,7 @@ import shlex
 from dataclasses import dataclass, fields
 from fnmatch import fnmatch
 
-from rearrange.planner import GOAL_TESTS, PLANNERS, PlannerOptions, planner_options
+from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PlannerOptions, planner_options
 from rearrange.scene import Scene, bundled_scene_names, load_scene
 
 __all__ = ["BenchError", "PLANNER_KEYS", "PlannerSpec", "RunSpec", "parse_planner_spec", "parse_planner_specs",
@@ -51,6 +51,12 @@ def _goal_test(key: str, text: str) -> str:
     return text
 
 
+def _keep(key: str, text: str) -> str:
+    if text not in KEEP:
+        raise ValueError(f"{key} must be one of {', '.join(KEEP)}, got {text!r}")
+    return text
+
+
 PLANNER_KEYS = {
     "p_rand": _probability,
     "k": _positive_int,
@@ -59,6 +65,7 @@ PLANNER_KEYS = {
     "target_probability": _probability,
     "max_iterations": _positive_int,
     "goal_test": _goal_test,
+    "keep": _keep,
 }
 assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
 
@@ -210,7 +217,7 @@ def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: fl
     """The `rearrange plan` command that repeats one run (keys `plan` has no flag for become a comment)."""
     spec = parse_planner_spec(planner)
     flags = {"p_rand": "--p-rand", "k": "--k", "goal_bias": "--goal-bias", "max_iterations": "--max-iterations",
-             "goal_test": "--goal-test"}
+             "goal_test": "--goal-test", "keep": "--keep"}
     parts = ["rearrange", "plan", shlex.quote(scene_source), "--planner", spec.base, "--seed", str(seed),
              "--time-limit", _number_text(float(time_limit))]
     for key, value in spec.overrides:
