@@ -77,8 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
     p.add_argument("--goal-test", choices=("all", "chosen"),
                    help="goal test along all k candidates (default) or only the chosen one (the paper)")
-    p.add_argument("--keep", choices=("nearest", "valid"),
-                   help="candidates that join the tree: the one nearest x_rand (default; the paper) or every valid one")
+    p.add_argument("--keep", choices=("valid", "nearest"),
+                   help="candidates that join the tree: every valid one (default) or the one nearest x_rand (the paper)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0)
     p.add_argument("--threads", type=_count("--threads", 1),
                    help="roll-out threads (default 2); the plan does not depend on it, only its speed")

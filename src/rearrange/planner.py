@@ -4,7 +4,8 @@ Every extension samples x_rand, finds the nearest tree node x_near, and draws k 
 sequences: with probability p_rand one random robot control, otherwise a noisy object-centric primitive
 (a transit toward x_rand's robot pose, or a push of one object toward its pose in x_rand). All k are rolled
 out in one batch by the propagator (truncated at their first invalid state), and the one ending nearest to
-x_rand joins the tree. p_rand = 0 is the "object-centric" planner, 1 the "robot-centric" one.
+x_rand joins the tree. p_rand = 0 is the "object-centric" planner, 1 the "robot-centric" one. By default
+the other valid candidates join the tree too (`PlannerOptions.keep`); `keep="nearest"` is the paper's rule.
 
 The planner knows a propagator (`simulate(starts, controls)`) and a robot (actions, controls, sampling);
 it never touches the physics engine itself.
@@ -27,7 +28,7 @@ __all__ = ["GOAL_TESTS", "KEEP", "PLANNERS", "Edge", "MetricWeights", "PlanResul
            "sample_configuration"]
 
 GOAL_TESTS = ("all", "chosen")
-KEEP = ("nearest", "valid")
+KEEP = ("valid", "nearest")
 
 # The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
 # planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
@@ -68,9 +69,11 @@ class PlannerOptions:
     # taken instead of the nearest (0.61x the physics steps to a solution over 20 KRex runs, BENCHMARKS.md);
     # "chosen": only along the candidate chosen as nearest to x_rand (the paper's Algorithm 3).
     goal_test: str = "all"
-    # "nearest": only the candidate ending nearest x_rand joins the tree (the paper's Algorithm 3); "valid":
-    # every valid candidate's end joins it too, as a child of x_near: they were simulated anyway.
-    keep: str = "nearest"
+    # "valid": every valid candidate's end joins the tree as a child of x_near, since all were simulated
+    # anyway (over 40 runs per KRex scene, mean time to solve fell on all six and 60/60 difficult runs
+    # solved against 57/60, BENCHMARKS.md); "nearest": only the candidate ending nearest x_rand (the
+    # paper's Algorithm 3).
+    keep: str = "valid"
     weights: MetricWeights = field(default_factory=MetricWeights)
     noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
 
