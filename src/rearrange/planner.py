@@ -70,9 +70,9 @@ class PlannerOptions:
     # "chosen": only along the candidate chosen as nearest to x_rand (the paper's Algorithm 3).
     goal_test: str = "all"
     # "valid": every valid candidate's end joins the tree as a child of x_near, since all were simulated
-    # anyway (over 40 runs per KRex scene, mean time to solve fell on all six and 60/60 difficult runs
-    # solved against 57/60, BENCHMARKS.md); "nearest": only the candidate ending nearest x_rand (the
-    # paper's Algorithm 3).
+    # anyway (the mean time to solve fell on five of the six KRex scenes, krex-easy-3 excepted, and 89/90
+    # difficult runs solved against 57/60, BENCHMARKS.md); "nearest": only the candidate ending nearest
+    # x_rand (the paper's Algorithm 3).
     keep: str = "valid"
     weights: MetricWeights = field(default_factory=MetricWeights)
     noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
