@@ -78,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal-test", choices=("all", "chosen"),
                    help="goal test along all k candidates (default) or only the chosen one (the paper)")
     p.add_argument("--keep", choices=("valid", "nearest"),
-                   help="candidates that join the tree: every valid one (default) or the one nearest x_rand (the paper)")
+                   help="candidates that join the tree: every valid one (default) or only the one nearest x_rand "
+                        "(the paper)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0)
     p.add_argument("--threads", type=_count("--threads", 1),
                    help="roll-out threads (default 2); the plan does not depend on it, only its speed")

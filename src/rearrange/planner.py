@@ -23,8 +23,8 @@ import numpy as np
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
 
-__all__ = ["GOAL_TESTS", "KEEP", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress", "Tree",
-           "closest_candidate", "draw_candidates", "plan_with", "planner_options", "primitive_candidate",
+__all__ = ["GOAL_TESTS", "KEEP", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress",
+           "Tree", "closest_candidate", "draw_candidates", "plan_with", "planner_options", "primitive_candidate",
            "sample_configuration"]
 
 GOAL_TESTS = ("all", "chosen")
@@ -340,8 +340,12 @@ def plan_with(
         elif options.keep == "valid":
             for i in ok.tolist():
                 if i != best_i and not np.array_equal(out.end[i], x_near):
-                    tree.add(out.end[i], near, truncate(candidates[i], int(out.valid_steps[i])))
-                    best = min(best, float(max(0.0, goal_distance(out.end[i][target_cols]) - goal_radius)))
+                    node = tree.add(out.end[i], near, truncate(candidates[i], int(out.valid_steps[i])))
+                    d = float(max(0.0, goal_distance(out.end[i][target_cols]) - goal_radius))
+                    best = min(best, d)
+                    if d == 0.0:  # only with goal_test "chosen": "all" would have chosen this candidate
+                        goal_node = node
+                        break
 
     stats["plan_time"] = time.perf_counter() - t_start
     stats["nodes"] = tree.size
