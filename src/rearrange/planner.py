@@ -267,7 +267,11 @@ def plan_with(
     def goal_distance(points_xy: np.ndarray) -> np.ndarray:
         return np.hypot(points_xy[..., 0] - goal_center[0], points_xy[..., 1] - goal_center[1])
 
-    best = float(max(0.0, goal_distance(start[target_cols]) - goal_radius))
+    def goal_gap(config: np.ndarray) -> float:
+        """How far the goal's object in `config` is outside the goal disk (0 inside)."""
+        return float(max(0.0, goal_distance(config[target_cols]) - goal_radius))
+
+    best = goal_gap(np.asarray(start, float))
     goal_node = 0 if best == 0.0 else -1
     t_start = time.perf_counter()
     last_report = -1.0
@@ -333,7 +337,7 @@ def plan_with(
             if cut_out.ok[0] and goal_distance(cut_out.end[0][target_cols]) <= goal_radius:
                 actions, end = cut, cut_out.end[0]
         node = tree.add(end, near, actions)
-        d = float(max(0.0, goal_distance(end[target_cols]) - goal_radius))
+        d = goal_gap(end)
         best = min(best, d)
         if d == 0.0:
             goal_node = node
@@ -341,7 +345,7 @@ def plan_with(
             for i in ok.tolist():
                 if i != best_i and not np.array_equal(out.end[i], x_near):
                     node = tree.add(out.end[i], near, truncate(candidates[i], int(out.valid_steps[i])))
-                    d = float(max(0.0, goal_distance(out.end[i][target_cols]) - goal_radius))
+                    d = goal_gap(out.end[i])
                     best = min(best, d)
                     if d == 0.0:  # only with goal_test "chosen": "all" would have chosen this candidate
                         goal_node = node

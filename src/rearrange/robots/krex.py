@@ -243,7 +243,11 @@ class CarControls:
 
     def _track(self, k: int):
         while len(self._tracks) <= k:
-            pose = self._tracks[-1].last_pose() if self._tracks else self._pose
+            if self._tracks:  # the next action starts where the last one ends
+                last = self._tracks[-1]
+                pose = last.rows(last.steps - 1, last.steps)[0, :3]
+            else:
+                pose = self._pose
             self._tracks.append(self._car._track(self._actions[len(self._tracks)], pose))
         return self._tracks[k]
 
@@ -252,10 +256,7 @@ class _ClosedForm:
     """An action whose rows are a closed form of the step index (an arc, a straight push)."""
 
     def __init__(self, rows, steps: int):
-        self.rows, self._steps = rows, steps
-
-    def last_pose(self) -> np.ndarray:
-        return self.rows(self._steps - 1, self._steps)[0, :3]
+        self.rows, self.steps = rows, steps
 
 
 class _DubinsTrack:
@@ -270,7 +271,7 @@ class _DubinsTrack:
     """
 
     def __init__(self, car: KRex, start: np.ndarray, goal: np.ndarray, steps: int):
-        self._car, self._start, self._goal, self._steps = car, np.array(start, float), goal, steps
+        self._car, self._start, self._goal, self.steps = car, np.array(start, float), goal, steps
         self._length = length = car._dubins_length(start, goal)
         self._planned = max(steps, int(math.ceil(length / car.speed / car.timestep)))
         self._count = max(2, int(math.ceil(length / DUBINS_SAMPLE_SPACING)) + 1)
@@ -289,9 +290,6 @@ class _DubinsTrack:
             self._sampled = need
         return transit_rows(self._arc, self._samples[: self._sampled], float(self._start[2]), self._length, car.speed,
                             car.timestep, self._planned, begin, end)
-
-    def last_pose(self) -> np.ndarray:
-        return self.rows(self._steps - 1, self._steps)[0, :3]
 
 
 def _wrap(angle: float) -> float:

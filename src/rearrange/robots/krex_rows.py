@@ -30,12 +30,10 @@ def _unwrapped_yaw(raw, start_yaw):
     correction = 0.0
     for i in range(1, m):
         dd = raw[i, 2] - raw[i - 1, 2]
-        # numpy's float mod: fmod, then moved into the divisor's sign
+        # numpy's float mod: fmod, then moved into the (positive) divisor's sign
         mod = np.fmod(dd + pi, period)
-        if mod != 0.0 and (mod < 0.0) != (period < 0.0):
+        if mod < 0.0:
             mod += period
-        elif mod == 0.0:
-            mod = 0.0
         ddmod = mod - pi
         if ddmod == -pi and dd > 0.0:
             ddmod = pi
