@@ -62,7 +62,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rearrange.planner import PLANNERS
+    from rearrange.planner import PLANNERS, PlannerOptions
 
     parser = _Parser(prog="rearrange", description="Rearrangement planning with pushing (hybrid RRT on MuJoCo).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -71,8 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene")
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
     p.add_argument("--p-rand", type=_probability, help="probability of a random action per candidate")
-    p.add_argument("--k", type=_count("--k", 1), help="candidates per extension (default 10)")
-    p.add_argument("--goal-bias", type=float, help="probability of sampling the goal region (default 0.1)")
+    p.add_argument("--k", type=_count("--k", 1), help=f"candidates per extension (default {PlannerOptions.k})")
+    p.add_argument("--goal-bias", type=float, help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})")
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
     p.add_argument("--goal-test", choices=("all", "chosen"),

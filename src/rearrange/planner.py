@@ -59,7 +59,10 @@ class PlannerOptions:
     name: str = "hybrid"
     p_rand: float = 0.5
     k: int = 10
-    goal_bias: float = 0.1
+    # 0.3, not 0.1: with every valid candidate kept, goal samples cut the mean physics steps to a solution
+    # on all six KRex scenes (e.g. krex-easy-3 150k -> 96k, krex-difficult-2 1.44M -> 1.02M) and on HERB's
+    # easy ones; HERB's difficult scenes solved 11/20 against 12/20 in 30 s (BENCHMARKS.md, "Goal bias").
+    goal_bias: float = 0.3
     time_limit: float = 60.0
     seed: int = 0
     max_iterations: int | None = None
