@@ -2,9 +2,9 @@
 
     .venv/bin/python benchmarks/goal_bias.py krex-easy-3,krex-difficult-2 --values 0.1,0.3 --seeds 20
 
-Counts physics steps and extensions, which a seed fixes (one roll-out thread, so the counts do not depend
-on the machine's speed), unless a run stops at `--time-limit` first. Runs that stop at `--max-iterations`
-or the time limit count as unsolved, with the steps they took.
+Counts physics steps and extensions, which a seed fixes unless a run stops at `--time-limit` first. Runs
+that stop at `--max-iterations` or the time limit count as unsolved, with the steps they took. Roll-outs
+use one thread, so two of these commands can share the machine's two cores.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=120.0)
     args = parser.parse_args()
     values = [float(v) for v in args.values.split(",")]
-    print(f"{args.seeds} seeds from {args.first_seed}, at most {args.max_iterations} extensions and "
-          f"{args.time_limit:g} s; physics steps in thousands")
+    cap = f"at most {args.max_iterations} extensions and " if args.max_iterations else ""
+    print(f"{args.seeds} seeds from {args.first_seed}, {cap}{args.time_limit:g} s a run; physics steps in thousands")
     print(f"{'scene':18s} {'bias':>5s} {'solved':>7s} {'median':>7s} {'mean':>7s} {'p90':>7s} {'ext mean':>9s}")
     for name in args.scenes.split(","):
         scene = load_scene(name)

@@ -72,7 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
     p.add_argument("--p-rand", type=_probability, help="probability of a random action per candidate")
     p.add_argument("--k", type=_count("--k", 1), help=f"candidates per extension (default {PlannerOptions.k})")
-    p.add_argument("--goal-bias", type=float, help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})")
+    p.add_argument("--goal-bias", type=float,
+                   help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})")
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
     p.add_argument("--goal-test", choices=("all", "chosen"),
