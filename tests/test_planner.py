@@ -9,7 +9,7 @@ import pytest
 
 from conftest import krex_scene, sealing_walls, wall
 from rearrange.path import replay
-from rearrange.planner import PlannerOptions, Tree, make_embedding, planner_options, truncate
+from rearrange.planner import PlannerOptions, Tree, make_embedding, planner_options, sample_configuration, truncate
 from rearrange.robots import Action, make_robot, start_configuration
 from rearrange.scene import load_scene
 from rearrange.pipeline import solve
@@ -126,3 +126,20 @@ def test_truncate_keeps_whole_actions_then_part_of_one():
     assert truncate([a, b], 120) == (a, b.truncated(20))
     assert truncate([a, b], 60) == (a.truncated(60),)
     assert truncate([a, b], 0) == ()
+
+
+@pytest.mark.parametrize("goal_bias", [0.0, 0.3, 1.0])
+def test_goal_bias_is_the_share_of_samples_with_the_goal_object_in_the_goal_disk(goal_bias):
+    scene = load_scene("krex-easy-3")
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(7)
+    samples = np.stack([sample_configuration(rng, robot, scene, goal_bias, scene.target_index) for _ in range(2000)])
+    target = samples[:, robot.dof + 3 * scene.target_index : robot.dof + 3 * scene.target_index + 2]
+    inside = np.hypot(*(target - np.array(scene.goal.center)).T) <= scene.goal.radius
+    # a uniform sample lands in the disk with probability (disk area / bounds area), about 0.5%
+    uniform = math.pi * scene.goal.radius**2 / (np.ptp(scene.bounds.x) * np.ptp(scene.bounds.y))
+    expected = goal_bias + (1 - goal_bias) * uniform
+    assert abs(inside.mean() - expected) < 4 * math.sqrt(expected * (1 - expected) / len(samples)) + 1e-9
+    other = samples[:, robot.dof + 3 * (1 - scene.target_index) : robot.dof + 3 * (1 - scene.target_index) + 2]
+    assert other[:, 0].min() >= scene.bounds.x[0] and other[:, 0].max() <= scene.bounds.x[1]
+    assert np.ptp(other[:, 0]) > 0.9 * np.ptp(scene.bounds.x)  # the other object stays uniform over the bounds
