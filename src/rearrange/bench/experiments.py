@@ -2,14 +2,14 @@
 
 `extension_distance` (Fig. 4): how close an extension gets to its target x_rand with k random-action
 candidates versus k object-centric primitive candidates. A tree is grown from the start with the hybrid
-planner's own extension step (sampling, Nearest, k noisy candidates rolled out in one physics batch, the
-one ending nearest x_rand kept, truncated at its first invalid state); then for each of `pairs` fresh
-samples x_rand with their nearest node x_near, max(k) random and max(k) primitive candidates are rolled out
-from x_near, and for each k the best of the first k of each kind gives the distance, in the planner's metric,
-from its end to x_rand. (The first k of max(k) independent draws are k independent draws, so each k's mean
-is that of k fresh draws; the curves are merely correlated across k.) When no candidate of a kind is valid,
-the extension fails and the distance is that of x_near itself. The mean distance of x_near (no extension)
-is written alongside, and drawn as a baseline.
+planner's own extension step (sampling, Nearest, k noisy candidates rolled out in one physics batch, the one
+ending nearest x_rand kept, truncated at its first invalid state); then for each of `pairs` fresh samples
+x_rand (goal bias 0.1) with their nearest node x_near, max(k) random and max(k) primitive candidates are
+rolled out from x_near, and for each k the best of the first k of each kind gives the distance, in the
+planner's metric, from its end to x_rand. (The first k of max(k) independent draws are k independent draws,
+so each k's mean is that of k fresh draws; the curves are merely correlated across k.) When no candidate of
+a kind is valid, the extension fails and the distance is that of x_near itself. The mean distance of x_near
+(no extension) is written alongside, and drawn as a baseline.
 
 `p_rand_success` (Fig. 14): success rate at the time limit as p_rand varies, run as a benchmark of the
 planner specs `hybrid:p_rand=V`, one curve per scene.
@@ -69,7 +69,9 @@ def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: i
         raise BenchError("--k: needs whole numbers >= 1")
     out = _out_dir(out)
     log = log or (lambda _: None)
-    options = planner_options("hybrid", seed=seed)
+    # goal bias 0.1, the planner's default when EXPERIMENTS.md measured this study: its samples stay the same
+    # when the planner's default moves (0.3 since 09d2ce6)
+    options = planner_options("hybrid", seed=seed, goal_bias=0.1)
     rng = np.random.default_rng(seed)
     physics = physics_for(scene)
     robot = make_robot(scene, physics.timestep)
