@@ -61,7 +61,7 @@ class PlannerOptions:
     k: int = 10
     # 0.3, not 0.1: with every valid candidate kept, goal samples cut the mean physics steps to a solution
     # on all six KRex scenes (e.g. krex-easy-3 150k -> 96k, krex-difficult-2 1.44M -> 1.02M) and on HERB's
-    # easy ones; HERB's difficult scenes solved 11/20 against 12/20 in 30 s (BENCHMARKS.md, "Goal bias").
+    # easy ones; HERB's difficult scenes solved 19/40 against 18/40 in 30 s (BENCHMARKS.md, "Goal bias").
     goal_bias: float = 0.3
     time_limit: float = 60.0
     seed: int = 0
