@@ -62,7 +62,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rearrange.planner import PLANNERS, PlannerOptions
+    from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PlannerOptions
 
     parser = _Parser(prog="rearrange", description="Rearrangement planning with pushing (hybrid RRT on MuJoCo).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -76,9 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})")
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
-    p.add_argument("--goal-test", choices=("all", "chosen"),
+    p.add_argument("--goal-test", choices=GOAL_TESTS,
                    help="goal test along all k candidates (default) or only the chosen one (the paper)")
-    p.add_argument("--keep", choices=("valid", "nearest"),
+    p.add_argument("--keep", choices=KEEP,
                    help="candidates that join the tree: every valid one (default) or only the one nearest x_rand "
                         "(the paper)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0)

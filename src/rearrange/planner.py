@@ -89,10 +89,9 @@ def planner_options(name: str = "hybrid", **overrides) -> PlannerOptions:
     field overridden."""
     if name not in PLANNERS:
         raise ValueError(f"unknown planner {name!r} (known: {', '.join(PLANNERS)})")
-    if overrides.get("goal_test", GOAL_TESTS[0]) not in GOAL_TESTS:
-        raise ValueError(f"goal_test must be one of {', '.join(GOAL_TESTS)}")
-    if overrides.get("keep", KEEP[0]) not in KEEP:
-        raise ValueError(f"keep must be one of {', '.join(KEEP)}")
+    for key, choices in (("goal_test", GOAL_TESTS), ("keep", KEEP)):
+        if overrides.get(key, choices[0]) not in choices:
+            raise ValueError(f"{key} must be one of {', '.join(choices)}")
     k = 1 if name.startswith("ompl-") else PlannerOptions.k
     return replace(PlannerOptions(name=name, p_rand=PLANNERS[name], k=k), **overrides)
 

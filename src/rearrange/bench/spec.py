@@ -45,16 +45,13 @@ def _positive_int(key: str, text: str) -> int:
 
 
 # The PlannerOptions fields a spec may set, with their parsers.
-def _goal_test(key: str, text: str) -> str:
-    if text not in GOAL_TESTS:
-        raise ValueError(f"{key} must be one of {', '.join(GOAL_TESTS)}, got {text!r}")
-    return text
+def _one_of(choices: tuple[str, ...]):
+    def parse(key: str, text: str) -> str:
+        if text not in choices:
+            raise ValueError(f"{key} must be one of {', '.join(choices)}, got {text!r}")
+        return text
 
-
-def _keep(key: str, text: str) -> str:
-    if text not in KEEP:
-        raise ValueError(f"{key} must be one of {', '.join(KEEP)}, got {text!r}")
-    return text
+    return parse
 
 
 PLANNER_KEYS = {
@@ -64,8 +61,8 @@ PLANNER_KEYS = {
     "transit_probability": _probability,
     "target_probability": _probability,
     "max_iterations": _positive_int,
-    "goal_test": _goal_test,
-    "keep": _keep,
+    "goal_test": _one_of(GOAL_TESTS),
+    "keep": _one_of(KEEP),
 }
 assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
 
