@@ -4,8 +4,10 @@
 
 For each scene, in one run:
 - the hybrid planner for a fixed number of extensions (no goal stop): extensions/s, candidates/s,
-  physics steps per second of plan time, the share of plan wall time spent inside MuJoCo roll-outs, and
-  the planner's own time (outside MuJoCo) per extension;
+  physics steps per second of plan time, the share of plan wall time spent inside MuJoCo roll-outs (some
+  roll-out thread in MuJoCo), the roll-out threads' own share (their time in MuJoCo over threads x plan
+  time: below the first while one thread runs Python or waits for the other), and the planner's own time
+  (outside MuJoCo) per extension;
 - the same model's raw roll-out rate with no planner around it (the ceiling);
 - the same candidates rolled out as one batch on 2 threads vs one at a time on 1 thread (candidates/s),
   and the time `World.simulate` spends outside MuJoCo per batch (validity checks, bookkeeping).
@@ -40,6 +42,7 @@ def planner_rates(scene, iterations: int, seed: int) -> dict:
     return {"extensions/s": st["iterations"] / st["plan_time"], "candidates/s": st["candidates"] / st["plan_time"],
             "physics steps/s of plan time": st["physics_steps"] / st["plan_time"],
             "share in MuJoCo": st["physics_time"] / st["plan_time"],
+            "roll-out threads' share in MuJoCo": st["physics_thread_time"] / (physics.nthread * st["plan_time"]),
             "planner's own time per extension (ms)": (st["plan_time"] - st["physics_time"]) / st["iterations"] * 1e3,
             "raw roll-out steps/s (in the planner)": st["physics_steps"] / st["physics_time"]}
 

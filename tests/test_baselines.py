@@ -163,7 +163,8 @@ class NoOpOrStep:
             end[3] += 0.5
         steps = len(rows) if forward else 1
         return SimpleNamespace(valid_steps=np.array([steps]), reason=np.array([0]), ok=np.array([True]),
-                               end=end[None], steps_simulated=len(rows), physics_seconds=0.0)
+                               end=end[None], steps_simulated=len(rows), physics_seconds=0.0,
+                               thread_seconds=0.0)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from conftest import krex_scene, wall
 from rearrange.planner import truncate
 from rearrange.robots import Action, make_robot
 from rearrange.scene import MovableObject
-from rearrange.world import World
+from rearrange.world import PhysicsOptions, World
 
 
 def drive(v: float, seconds: float, steer: float = 0.0) -> list[Action]:
@@ -157,35 +159,73 @@ def test_a_short_candidate_beside_a_long_one_costs_only_its_own_steps(tmp_path, 
     short, long = drive(0.3, 0.3), drive(-0.3, 4.0)
     start, controls, out = simulate(scene, [short, long])
     assert out.ok.all() and list(out.valid_steps) == [30, 400]
-    settle = 2 * 15
-    # the short one's steps past its end are not simulated (one step flags the end), whatever the chunks
-    assert out.steps_simulated <= 30 + 1 + 400 + settle
+    settle = 15
+    # the short one's steps past its end are not simulated, whatever the chunks
+    assert out.steps_simulated == 30 + 400 + 2 * settle
     assert out.end[0][0] > start[0] + 0.05 and out.end[1][0] < start[0] - 0.5  # each went its own way
     assert not list(tmp_path.iterdir())
     assert "WARNING" not in capfd.readouterr().out
 
 
-def test_mujoco_stops_stepping_at_nan_controls():
-    # World.simulate pads a short candidate with NaN controls and counts one step past its end: that holds
-    # only while MuJoCo's roll-out freezes the state (time included) from the first NaN control on.
-    import mujoco
-    import mujoco.rollout
+def mixed_candidates(robot, start, rng):
+    """Random drives, transits and pushes from `start`; some run into the wall, some end early."""
+    candidates = [[a] for a in robot.random_actions(rng, 5)]
+    candidates += [robot.transit(rng, start[:3], np.array([x, y, yaw]), None)
+                   for x, y, yaw in ((9.0, 2.0, 2.0), (4.0, 8.0, -1.0), (7.0, 5.0, 3.0))]
+    candidates.append(robot.push(rng, start[:3], 0, start[3:6], np.array([9.0, 6.0]), None))
+    candidates.append([])  # nothing to roll out: discarded
+    return candidates
 
+
+@pytest.mark.parametrize("threads", [2, 3, 16])
+def test_a_batch_rolls_out_the_same_on_any_number_of_threads(threads):
+    # Each thread makes its candidates' lazy controls (OMPL's Dubins curves among them) while the others
+    # step: the outcome must be the one of a single thread, bit for bit.
+    scene = krex_scene(obstacles=(wall(7.5),))
+    robot = make_robot(scene, 0.01)
+    outcomes = []
+    for nthread in (1, threads):
+        with World(scene, robot, PhysicsOptions(nthread=nthread)) as world:
+            start = world.start_config()
+            candidates = mixed_candidates(robot, start, np.random.default_rng(11))
+            outcomes.append(world.simulate(start[None], [robot.lazy_controls(c, start[:3]) for c in candidates]))
+    one, many = outcomes
+    assert one.valid_steps.tolist() == many.valid_steps.tolist() and one.reason.tolist() == many.reason.tolist()
+    assert 0 < one.ok.sum() < len(one.ok) and "obstacle" in [World.reason_names[r] for r in one.reason]
+    assert np.array_equal(one.end, many.end) and all(np.array_equal(a, b) for a, b in zip(one.qpos, many.qpos))
+    assert one.steps_simulated == many.steps_simulated
+
+
+def test_a_deadline_that_has_passed_abandons_the_batch():
     scene = krex_scene()
     robot = make_robot(scene, 0.01)
     with World(scene, robot) as world:
         start = world.start_config()
-        controls = robot.controls(drive(0.3, 1.0), start[:3])
-        padded = np.vstack([controls[:40], np.full((60, controls.shape[1]), np.nan)])
-        data = mujoco.MjData(world.model)
-        data.qpos[:] = start
-        initial = np.empty(mujoco.mj_stateSize(world.model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value))
-        mujoco.mj_getState(world.model, data, initial, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
-        with mujoco.rollout.Rollout(nthread=1) as pool:
-            state, _ = pool.rollout(world.model, data, initial[None], padded[None])
-    times = state[0, :, 0]
-    assert np.all(np.diff(times[:41]) > 0)  # 40 real steps, then the one that meets the NaN
-    np.testing.assert_array_equal(state[0, 41:], np.repeat(state[0, 40:41], 59, axis=0))  # frozen after it
+        controls = [robot.controls(drive(0.5, 2.0, steer), start[:3]) for steer in (0.0, 0.3, -0.3)]
+        out = world.simulate(start[None], controls, deadline=time.perf_counter() - 1.0)
+        assert out.expired and not out.ok.any()
+        assert world.simulate(start[None], controls).ok.all()  # the world is still usable after it
+
+
+class Broken:
+    """Lazy controls whose rows cannot be made."""
+
+    steps = 50
+
+    def segment(self, begin, end):
+        raise ValueError("no rows")
+
+
+def test_an_error_making_controls_on_any_thread_reaches_the_caller():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot, PhysicsOptions(nthread=2)) as world:
+        start = world.start_config()
+        fine = robot.controls(drive(0.5, 2.0), start[:3])
+        for controls in ([Broken(), fine, fine], [fine, fine, Broken()]):
+            with pytest.raises(ValueError, match="no rows"):
+                world.simulate(start[None], controls)
+        assert world.simulate(start[None], [fine, fine]).ok.all()
 
 
 class Recorded:

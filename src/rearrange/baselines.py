@@ -272,7 +272,7 @@ class _Propagation:
         self.stats = {
             "iterations": 0, "candidates": 0, "random_candidates": 0, "primitive_candidates": 0,
             "discarded_candidates": 0, "truncated_candidates": 0, "physics_steps": 0, "physics_time": 0.0,
-            "invalid_reasons": {}, "failed_extensions": 0, "propagate_time": 0.0,
+            "physics_thread_time": 0.0, "invalid_reasons": {}, "failed_extensions": 0, "propagate_time": 0.0,
         }
 
     def goal_distance(self, config: np.ndarray) -> float:
@@ -290,6 +290,7 @@ class _Propagation:
         st["random_candidates"] += 1
         st["physics_steps"] += out.steps_simulated
         st["physics_time"] += out.physics_seconds
+        st["physics_thread_time"] += out.thread_seconds
         if out.reason[0] > 0:
             name = self.world.reason_names[int(out.reason[0])]
             st["invalid_reasons"][name] = st["invalid_reasons"].get(name, 0) + 1

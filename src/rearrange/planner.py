@@ -263,7 +263,7 @@ def plan_with(
     stats = {
         "iterations": 0, "candidates": 0, "random_candidates": 0, "primitive_candidates": 0,
         "discarded_candidates": 0, "truncated_candidates": 0, "physics_steps": 0, "physics_time": 0.0,
-        "invalid_reasons": {}, "failed_extensions": 0,
+        "physics_thread_time": 0.0, "invalid_reasons": {}, "failed_extensions": 0,
     }
 
     def goal_distance(points_xy: np.ndarray) -> np.ndarray:
@@ -287,6 +287,7 @@ def plan_with(
         out = propagator.simulate(x_near[None], controls, deadline)
         stats["physics_steps"] += out.steps_simulated
         stats["physics_time"] += out.physics_seconds
+        stats["physics_thread_time"] += out.thread_seconds
         return out
 
     while goal_node < 0:

@@ -89,7 +89,7 @@ def first_invalid_steps(checks: StepChecks, initial_time: np.ndarray, states: np
                           np.ascontiguousarray(ends, np.int64), *checks._arguments)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _first_invalid(initial_time, states, sensors, controls, ends, dt, dof, nq, obstacle_sensor, distance_sensor,
                    max_penetration, bounds, footprint_columns, footprint_sizes, radius, joint_low, joint_high,
                    tracking_tolerance, band_sensor, band_center, band_tolerance):

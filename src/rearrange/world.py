@@ -4,19 +4,24 @@ This is the only module that imports `mujoco`. The planner's state is a configur
 joints followed by x, y, yaw of every object), which is exactly the model's `qpos`: every object body sits
 at the origin with planar joints, so a slide joint's value is the absolute coordinate.
 
-A candidate is an open-loop array of per-step controls. `World.simulate` rolls a batch of candidates of
-different lengths out through one reusable `mujoco.rollout.Rollout`, in growing chunks; an invalid
-candidate stops at the end of its chunk, and a short one stops stepping at its end (NaN controls there
-make MuJoCo freeze its state), so it does not pay for the longest one. Each surviving candidate then
-settles with the robot held still, and its end configuration is stored with velocities zero.
+A candidate is an open-loop array of per-step controls. `World.simulate` hands a batch of candidates to its
+roll-out threads, each with its own `MjData` and `mujoco.rollout.Rollout`. A thread rolls one candidate
+out at a time in growing chunks, so an invalid candidate stops at the end of its chunk, and while one
+thread is between chunks (making controls, checking validity, in Python) the other keeps stepping: in
+lock-step batches, every thread waited for the batch's slowest candidate and for the Python between
+chunks. Each surviving candidate then settles with the robot held still, and its end configuration is
+stored with velocities zero.
 """
 
 from __future__ import annotations
 
 import functools
 import logging
+import math
+import threading
 import time
-from dataclasses import dataclass
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 
 import mujoco
 import mujoco.rollout
@@ -66,9 +71,14 @@ class Rollouts:
     """Outcome of one batch. Entry i belongs to the i-th candidate.
 
     `valid_steps[i]` is how many steps the candidate keeps: all of them, or, when a step is invalid, those
-    up to `backoff_time` before the first invalid one; 0 means it is discarded. `ok[i]` is False for discarded candidates (invalid at
-    once, or unstable while settling). `end[i]` is the settled end configuration (velocities zero) and
-    `qpos[i]` the configuration after every valid step (shape (valid_steps[i], nq)), then the settle.
+    up to `backoff_time` before the first invalid one; 0 means it is discarded. `ok[i]` is False for
+    discarded candidates (invalid at once, or unstable while settling). `end[i]` is the settled end
+    configuration (velocities zero) and `qpos[i]` the configuration after every valid step (shape
+    (valid_steps[i], nq)), then the settle.
+
+    `steps_simulated` counts the physics steps taken. `physics_seconds` is the wall time during which some
+    roll-out thread was inside MuJoCo; `thread_seconds` adds up each thread's own time there (it is
+    `physics_seconds` on one thread, and less than threads x wall time when threads wait or run Python).
     """
 
     valid_steps: np.ndarray
@@ -78,6 +88,7 @@ class Rollouts:
     qpos: list[np.ndarray]
     steps_simulated: int
     physics_seconds: float
+    thread_seconds: float
     expired: bool = False  # the deadline passed before the batch was done
 
 
@@ -97,12 +108,15 @@ class World:
         self.n_objects = len(scene.objects)
         self.robot_dof = robot.dof
         assert self.nq == self.robot_dof + 3 * self.n_objects, "model layout differs from the state layout"
-        self._datas = [mujoco.MjData(self.model) for _ in range(max(1, self.options.nthread))]
-        self._pool = mujoco.rollout.Rollout(nthread=self.options.nthread)
+        # One lane per roll-out thread: its own MjData and a pool-less Rollout, which steps on the calling
+        # thread with the GIL released. The calling thread is the first lane; helpers run the others.
+        self._lanes = [_Lane(mujoco.MjData(self.model), mujoco.rollout.Rollout(nthread=0))
+                       for _ in range(max(1, self.options.nthread))]
+        self._helpers = ThreadPoolExecutor(max_workers=len(self._lanes) - 1) if len(self._lanes) > 1 else None
         _route_mujoco_warnings()
         self._nstate = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
         self._template = np.zeros(self._nstate)
-        mujoco.mj_getState(self.model, self._datas[0], self._template, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
+        mujoco.mj_getState(self.model, self._lanes[0].data, self._template, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
         # FULLPHYSICS layout: time, qpos, qvel, act, ...; we rely on qpos following time.
         self._qpos_slice = slice(1, 1 + self.nq)
         self._qvel_slice = slice(1 + self.nq, 1 + self.nq + self.model.nv)
@@ -112,7 +126,10 @@ class World:
     # -- lifetime ------------------------------------------------------------------------------------
     def close(self) -> None:
         """Stop the roll-out threads."""
-        self._pool.close()
+        if self._helpers is not None:
+            self._helpers.shutdown()
+        for lane in self._lanes:
+            lane.pool.close()
 
     def __enter__(self) -> World:
         return self
@@ -166,117 +183,144 @@ class World:
     def simulate(self, starts: np.ndarray, controls: list, deadline: float | None = None) -> Rollouts:
         """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`. A
         candidate's controls may also be lazy: an object with `steps` (its length) and `segment(begin, end)`
-        (its rows begin..end-1), asked only for the rows the roll-out reaches.
+        (its rows begin..end-1), asked only for the rows the roll-out reaches; fewer rows than asked end the
+        candidate there.
 
         Every step of every candidate is checked (`rearrange.validity`); a candidate ends at its first
-        invalid step, then settles with the robot held where it stands. Chunks (`first_chunk_steps`, doubling
-        up to `chunk_steps`) are rolled out in one batch each, continuing only the candidates still running.
-        If `time.perf_counter()` passes `deadline` between chunks, the batch is abandoned: `expired` is set
-        and every candidate discarded.
+        invalid step, then settles with the robot held where it stands. Each candidate is rolled out in
+        chunks (`first_chunk_steps`, doubling up to `chunk_steps`) by one of the world's `nthread` roll-out
+        threads, which take the candidates longest first; the outcome does not depend on the thread or the
+        batch. If `time.perf_counter()` passes `deadline` between chunks, the batch is abandoned: `expired` is
+        set and every candidate discarded.
         """
-        opts = self.options
         batch = len(controls)
         starts = np.atleast_2d(np.asarray(starts, float))
         if len(starts) == 1 and batch > 1:
             starts = np.repeat(starts, batch, axis=0)
         sources = [c if hasattr(c, "segment") else _ArrayControls(c) for c in controls]
-        lengths = np.array([c.steps for c in sources], dtype=int)
-        valid_steps = lengths.copy()
-        reason = np.zeros(batch, dtype=int)
-        states = self._full_states(starts)
-        last_valid = states.copy()
-        pieces: list[list[np.ndarray]] = [[] for _ in range(batch)]
-        physics_seconds = 0.0
-        steps_simulated = 0
+        lengths = [c.steps for c in sources]
+        # Longest first: a long candidate taken last would run alone after the others end.
+        order = sorted((i for i in range(batch) if lengths[i] > 0), key=lambda i: -lengths[i])
+        outcomes: list[_Outcome | None] = [None] * batch
+        queue = iter(order)  # shared by the threads; taking the next index holds the GIL, so none is taken twice
+        stop = threading.Event()  # the deadline passed, or a thread failed: the others take no more
+        expired = False
 
-        # Longest first: the pool hands candidates to its threads in order, so a long one started last
-        # would run alone after the others end.
-        active = np.flatnonzero(lengths > 0)
-        active = active[np.argsort(-lengths[active], kind="stable")]
-        previous_chunk: dict[int, np.ndarray] = {}
-        backoff = opts.backoff_steps
-        offset = 0
-        chunk = opts.first_chunk_steps
-        while len(active):
+        def work(lane: _Lane) -> None:
+            nonlocal expired
+            try:
+                for i in queue:
+                    if stop.is_set():
+                        return
+                    outcome = self._roll_out_one(lane, starts[i], sources[i], deadline)
+                    if outcome is None:
+                        expired = True
+                        stop.set()
+                        return
+                    outcomes[i] = outcome
+            except BaseException:
+                stop.set()
+                raise
+
+        lanes = self._lanes[: max(1, min(len(self._lanes), len(order)))]
+        for lane in lanes:
+            lane.spans, lane.steps = [], 0
+        helpers = [self._helpers.submit(work, lane) for lane in lanes[1:]]
+        try:
+            work(lanes[0])
+        finally:
+            for helper in helpers:
+                helper.result()  # waits for it, and raises what it raised
+        spans = [span for lane in lanes for span in lane.spans]
+        physics_seconds = _covered_seconds(spans)
+        thread_seconds = sum(end - begin for begin, end in spans)
+        steps_simulated = sum(lane.steps for lane in lanes)
+        if expired:
+            return Rollouts(np.zeros(batch, dtype=int), np.zeros(batch, dtype=int), np.zeros(batch, dtype=bool),
+                            np.array(starts), [np.empty((0, self.nq))] * batch, steps_simulated, physics_seconds,
+                            thread_seconds, expired=True)
+        empty = _Outcome(0, 0, False, None, np.empty((0, self.nq)))
+        outcomes = [o if o is not None else empty for o in outcomes]
+        end = np.array(starts, copy=True)
+        for i, o in enumerate(outcomes):
+            if o.ok:
+                end[i] = o.end
+        return Rollouts(np.array([o.valid_steps for o in outcomes], dtype=int),
+                        np.array([o.reason for o in outcomes], dtype=int), np.array([o.ok for o in outcomes], bool),
+                        end, [o.qpos for o in outcomes], steps_simulated, physics_seconds, thread_seconds)
+
+    def _roll_out_one(self, lane: _Lane, start: np.ndarray, source, deadline: float | None) -> _Outcome | None:
+        """One candidate's roll-out on one thread: chunks until its end or its first invalid step, then the
+        settle. None if the deadline passed between chunks."""
+        opts = self.options
+        length = source.steps
+        state = self._full_states(start[None])
+        last_valid = state[0]
+        previous = state[0, None]  # the last chunk's states, for a back-off that reaches into it
+        pieces: list[np.ndarray] = []
+        valid_steps, reason = None, 0
+        offset, chunk = 0, opts.first_chunk_steps
+        while offset < length:
             if deadline is not None and time.perf_counter() >= deadline:
-                return Rollouts(np.zeros(batch, dtype=int), reason, np.zeros(batch, dtype=bool), np.array(starts),
-                                [np.empty((0, self.nq))] * batch, steps_simulated, physics_seconds, expired=True)
-            remaining = lengths[active] - offset
-            n = int(min(chunk, remaining.max()))
+                return None
+            n = min(chunk, length - offset)
             chunk = min(2 * chunk, opts.chunk_steps)
-            # Controls past a candidate's end are NaN: MuJoCo flags the first such step (a warning) and the
-            # roll-out then copies the state instead of stepping, so a short candidate costs one step more
-            # than its length, not the chunk. Those steps are ignored below.
-            ctrl = np.full((len(active), n, self.nu), np.nan)
-            for j, i in enumerate(active.tolist()):
-                part = sources[i].segment(offset, offset + n)
-                ctrl[j, : len(part)] = part
-            steps_simulated += int(np.minimum(n, remaining + 1).sum())
-            initial = states[active]
-            t0 = time.perf_counter()
-            out_state, out_sensor = self._rollout(initial, ctrl)
-            physics_seconds += time.perf_counter() - t0
-            end_here = np.minimum(remaining, n)
-            first, why = first_invalid_steps(self._checks, initial[:, 0], out_state, out_sensor, ctrl, end_here)
-            fails = first >= 0
-            upto = np.where(fails, first, end_here)
-            for j, i in enumerate(active.tolist()):
-                pieces[i].append(out_state[j, : upto[j], self._qpos_slice])
-            for j in np.flatnonzero(fails).tolist():
+            ctrl = np.ascontiguousarray(source.segment(offset, offset + n), float)[None]
+            if ctrl.shape[1] < n:  # the controls end early (an arm's plan that fails part-way)
+                n = ctrl.shape[1]
+                length = offset + n
+                if n == 0:
+                    break
+            out_state, out_sensor = self._rollout(lane, state, ctrl)
+            first, why = first_invalid_steps(self._checks, state[:, 0], out_state, out_sensor, ctrl,
+                                             np.array([n], np.int64))
+            out = out_state[0]
+            if first[0] >= 0:
                 # Truncate a little before the first invalid step, so the robot has room to stop while
                 # settling without touching what it was about to hit.
-                i = int(active[j])
-                keep = max(0, offset + int(first[j]) - backoff)
-                valid_steps[i], reason[i] = keep, why[j]
-                if keep > offset:
-                    last_valid[i] = out_state[j, keep - offset - 1]
-                elif keep > 0:  # inside the previous chunk (backoff <= chunk length)
-                    prev = previous_chunk[i]
-                    last_valid[i] = prev[keep - 1 - (offset - len(prev))]
-            ran = np.flatnonzero(~fails)
-            last_valid[active[ran]] = out_state[ran, end_here[ran] - 1]
-            going = ran[end_here[ran] < remaining[ran]]
-            states[active[going]] = out_state[going, n - 1]
-            previous_chunk = {int(active[j]): out_state[j] for j in going}
-            active = active[going]
+                pieces.append(out[: first[0], self._qpos_slice])
+                valid_steps = max(0, offset + int(first[0]) - opts.backoff_steps)
+                reason = int(why[0])
+                if valid_steps > offset:
+                    last_valid = out[valid_steps - offset - 1]
+                elif valid_steps > 0:  # inside the previous chunk (backoff <= chunk length)
+                    last_valid = previous[valid_steps - 1 - (offset - len(previous))]
+                break
+            pieces.append(out[:, self._qpos_slice])
+            last_valid = previous_end = out[n - 1]
+            state, previous = previous_end[None], out
             offset += n
+        if valid_steps is None:  # no invalid step: all of them are kept
+            valid_steps = offset
+        qpos = np.concatenate(pieces)[:valid_steps] if pieces else np.empty((0, self.nq))
+        if valid_steps == 0:
+            return _Outcome(0, reason, False, None, qpos)
+        settle = opts.settle_steps
+        hold = self.robot.hold_control(last_valid[self._qpos_slice][: self.robot_dof])
+        ctrl = np.repeat(hold[None, None, :], settle, axis=1)
+        out_state, out_sensor = self._rollout(lane, last_valid[None], ctrl)
+        first, why = first_invalid_steps(self._checks, last_valid[None, 0], out_state, out_sensor, ctrl,
+                                         np.array([settle], np.int64))
+        if first[0] >= 0:  # the world did not come to rest validly: discard the candidate
+            return _Outcome(valid_steps, int(why[0]), False, None, qpos)
+        out = out_state[0]
+        return _Outcome(valid_steps, reason, True, out[-1, self._qpos_slice],
+                        np.concatenate([qpos, out[:, self._qpos_slice]]))
 
-        ok = valid_steps > 0
-        end = np.array(starts, copy=True)
-        qpos = [np.concatenate(p)[:v] if p else np.empty((0, self.nq)) for p, v in zip(pieces, valid_steps)]
-        survivors = np.flatnonzero(ok)
-        if len(survivors):
-            settle = self.options.settle_steps
-            settle_from = last_valid[survivors]
-            hold = np.stack(
-                [self.robot.hold_control(s[self._qpos_slice][: self.robot_dof]) for s in settle_from]
-            )
-            ctrl = np.repeat(hold[:, None, :], settle, axis=1)
-            t0 = time.perf_counter()
-            out_state, out_sensor = self._rollout(settle_from, ctrl)
-            physics_seconds += time.perf_counter() - t0
-            steps_simulated += len(survivors) * settle
-            first, why = first_invalid_steps(self._checks, settle_from[:, 0], out_state, out_sensor, ctrl,
-                                             np.full(len(survivors), settle))
-            for j, i in enumerate(survivors):
-                if first[j] >= 0:  # the world did not come to rest validly: discard the candidate
-                    ok[i] = False
-                    reason[i] = why[j]
-                    continue
-                end[i] = out_state[j, -1, self._qpos_slice]
-                qpos[i] = np.concatenate([qpos[i], out_state[j, :, self._qpos_slice]])
-        return Rollouts(valid_steps, reason, ok, end, qpos, steps_simulated, physics_seconds)
-
-    def _rollout(self, initial: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One batched roll-out of full-physics states `initial` (batch, nstate) under per-step controls `ctrl`
-        (batch, steps, nu), from a cold solver warm-start; the states and sensor values after every step."""
+    def _rollout(self, lane: _Lane, initial: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One roll-out on `lane`'s thread of full-physics states `initial` (batch, nstate) under per-step
+        controls `ctrl` (batch, steps, nu), from a cold solver warm-start; the states and sensor values after
+        every step. Records its span of wall time and its steps on the lane."""
         batch, steps = ctrl.shape[:2]
         state = np.empty((batch, steps, self._nstate))
         sensordata = np.empty((batch, steps, self.model.nsensordata))
+        t0 = time.perf_counter()
         # shapes are right by construction, so skip the wrapper's checks (a tenth of a millisecond a call)
-        self._pool.rollout([self.model] * batch, self._datas, np.ascontiguousarray(initial), ctrl,
-                           skip_checks=True, nstep=steps, control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
-                           initial_warmstart=np.zeros((batch, self.model.nv)), state=state, sensordata=sensordata)
+        lane.pool.rollout([self.model] * batch, [lane.data], np.ascontiguousarray(initial), ctrl, skip_checks=True,
+                          nstep=steps, control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+                          initial_warmstart=np.zeros((batch, self.model.nv)), state=state, sensordata=sensordata)
+        lane.spans.append((t0, time.perf_counter()))
+        lane.steps += batch * steps
         return state, sensordata
 
     def _step_checks(self) -> StepChecks:
@@ -305,6 +349,38 @@ class World:
             band_center=float(band_center), band_tolerance=float(band_tolerance))
 
 
+@dataclass
+class _Lane:
+    """A roll-out thread's own MuJoCo data and roll-out object, and its spans of wall time inside MuJoCo and
+    its steps in the current batch."""
+
+    data: mujoco.MjData
+    pool: mujoco.rollout.Rollout
+    spans: list[tuple[float, float]] = field(default_factory=list)
+    steps: int = 0
+
+
+def _covered_seconds(spans: list[tuple[float, float]]) -> float:
+    """The length of the union of time spans (begin, end)."""
+    covered, reach = 0.0, -math.inf
+    for begin, end in sorted(spans):
+        if end > reach:
+            covered += end - max(begin, reach)
+            reach = end
+    return covered
+
+
+@dataclass(frozen=True)
+class _Outcome:
+    """One candidate's part of `Rollouts` (`end` is None unless `ok`)."""
+
+    valid_steps: int
+    reason: int
+    ok: bool
+    end: np.ndarray | None
+    qpos: np.ndarray
+
+
 class _ArrayControls:
     """Controls given as one array, behind the lazy controls' interface."""
 
@@ -316,20 +392,16 @@ class _ArrayControls:
         return self._rows[begin:end]
 
 
-_PADDING_WARNING = "Nan, Inf or huge value in CTRL"
 _log = logging.getLogger(__name__)
 
 
 @functools.cache
 def _route_mujoco_warnings() -> None:
-    """Once per process: send MuJoCo's warnings to Python logging (or to a handler the user set before),
-    dropping those that the NaN padding of `World.simulate` raises on purpose. MuJoCo's own default prints
-    every warning and appends it to MUJOCO_LOG.TXT in the working directory."""
+    """Once per process: send MuJoCo's warnings to Python logging (or to a handler the user set before).
+    MuJoCo's own default prints every warning and appends it to MUJOCO_LOG.TXT in the working directory."""
     previous = mujoco.get_mju_user_warning()
 
     def handle(message: str) -> None:
-        if message.startswith(_PADDING_WARNING):
-            return
         if previous is not None:
             previous(message)
         else:

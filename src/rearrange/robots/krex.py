@@ -15,6 +15,7 @@ never pays for sampling the rest of its Dubins curve.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 from ompl import base as ob
@@ -50,7 +51,7 @@ class KRex:
         self.speed = spec.max_speed
         self.turning_radius = spec.turning_radius
         self._dubins = ob.DubinsStateSpace(self.turning_radius)
-        self._a, self._b, self._c = (self._dubins.allocState() for _ in range(3))
+        self._scratch = threading.local()  # OMPL states per thread: roll-out threads make controls at once
         self._half = (spec.length / 2, spec.width / 2)
         compile_rows()
 
@@ -177,21 +178,25 @@ class KRex:
         return straight_rows(float(pose[0]), float(pose[1]), float(pose[2]), distance, self.speed, self.timestep,
                              begin, end)
 
-    def _set(self, state, pose) -> None:
-        state.setXY(float(pose[0]), float(pose[1]))
-        state.setYaw(float(pose[2]))
+    def _states(self, start: np.ndarray, goal: np.ndarray) -> tuple:
+        """This thread's three OMPL states, the first two set to `start` and `goal`."""
+        scratch = self._scratch
+        if not hasattr(scratch, "states"):
+            scratch.states = tuple(self._dubins.allocState() for _ in range(3))
+        for state, pose in zip(scratch.states, (start, goal)):
+            state.setXY(float(pose[0]), float(pose[1]))
+            state.setYaw(float(pose[2]))
+        return scratch.states
 
     def _dubins_length(self, start: np.ndarray, goal: np.ndarray) -> float:
-        self._set(self._a, start)
-        self._set(self._b, goal)
-        return self._dubins.distance(self._a, self._b)
+        a, b, _ = self._states(start, goal)
+        return self._dubins.distance(a, b)
 
     def _dubins_samples(self, start: np.ndarray, goal: np.ndarray, first: int, stop: int, count: int) -> list:
         """Poses (x, y, yaw) on OMPL's Dubins curve from `start` to `goal` at fractions j / (count - 1) of its
         length, for j in [first, stop)."""
-        self._set(self._a, start)
-        self._set(self._b, goal)
-        interpolate, a, b, sample = self._dubins.interpolate, self._a, self._b, self._c
+        a, b, sample = self._states(start, goal)
+        interpolate = self._dubins.interpolate
         rows = []  # a list, then one array: numpy row writes cost as much as OMPL's interpolation
         for j in range(first, stop):
             interpolate(a, b, j / (count - 1), sample)

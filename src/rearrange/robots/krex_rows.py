@@ -48,7 +48,7 @@ def _unwrapped_yaw(raw, start_yaw):
     return yaw
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def transit_rows(arc, raw, start_yaw, length, speed, dt, planned, begin, end):
     """Rows [begin, end) of a transit timed at constant `speed` along a curve of `length` whose samples
     `raw` (x, y, yaw) lie at arc lengths `arc` and cover every row asked for and its neighbours; the yaw is
@@ -107,7 +107,7 @@ def transit_rows(arc, raw, start_yaw, length, speed, dt, planned, begin, end):
     return rows
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def arc_rows(x0, y0, yaw0, v, omega, dt, begin, end):
     """Rows [begin, end) of the exact bicycle-model arc at speed `v` and heading rate `omega` from a pose."""
     rows = np.empty((end - begin, 6))
@@ -125,7 +125,7 @@ def arc_rows(x0, y0, yaw0, v, omega, dt, begin, end):
     return rows
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def straight_rows(x0, y0, yaw0, distance, speed, dt, begin, end):
     """Rows [begin, end) of driving `distance` straight ahead from a pose at `speed`, then standing."""
     rows = np.empty((end - begin, 6))
