@@ -193,6 +193,33 @@ def test_a_plan_stops_where_it_would_leave_the_joint_or_velocity_limits_and_fail
     assert len(robot.controls([Action("random", {"qdot": [0.0] * 7}, 100)], at_limit)) == 0
 
 
+def test_lazy_arm_controls_roll_out_as_the_whole_controls_do():
+    # The planner hands the world lazy controls: each action is planned when the roll-out reaches it, and a
+    # plan that fails part-way ends the candidate where the whole controls would end.
+    scene = load_scene("herb-easy-1")
+    robot = make_robot(scene, DT)
+    rng = np.random.default_rng(4)
+    with World(scene, robot, PHYSICS) as world:
+        start = world.start_config()
+        q, box = start[:7], start[7:10]
+        far = robot.transit(None, q, np.array([1.5, 0.0, 0.0]), None)  # its plan stops part-way
+        sequences = [robot.random_actions(rng, 1), robot.random_actions(rng, 1),
+                     robot.push(rng, q, 0, box, np.array(scene.goal.center), planner_options().noise),
+                     far + robot.push(rng, q, 0, box, np.array(scene.goal.center), None)]
+        whole = [robot.controls(c, q) for c in sequences]
+        assert len(whole[3]) < far[0].steps  # the push after the failed transit adds no rows
+        for rows, actions in zip(whole, sequences):
+            lazy = robot.lazy_controls(actions, q)
+            cuts = [0, 7, 30, 31, 250, lazy.steps]
+            parts = [lazy.segment(a, b) for a, b in zip(cuts, cuts[1:])]
+            assert np.array_equal(np.concatenate(parts), rows)
+        eager = world.simulate(start[None], whole)
+        out = world.simulate(start[None], [robot.lazy_controls(c, q) for c in sequences])
+    assert out.valid_steps.tolist() == eager.valid_steps.tolist() and out.reason.tolist() == eager.reason.tolist()
+    assert out.valid_steps[3] <= len(whole[3])
+    assert np.array_equal(out.end, eager.end) and all(np.array_equal(a, b) for a, b in zip(out.qpos, eager.qpos))
+
+
 # -- primitives and validity in the physics ----------------------------------------------------------
 
 

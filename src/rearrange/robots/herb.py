@@ -366,18 +366,12 @@ class Herb:
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
         """Per-step controls (7 position targets, 7 velocity targets) of a sequence of actions from joints
         `start`. Stops at the first action whose plan fails (fewer rows than the actions' steps)."""
-        q = np.asarray(start, float)[:7]
-        parts = []
-        for action in actions:
-            pos, vel = self.plan(action, q)
-            if len(pos):
-                parts.append(np.hstack([pos, vel]))
-                q = pos[-1]
-            if len(pos) < action.steps:
-                break
-        if not parts:
-            return np.empty((0, 14))
-        return np.concatenate(parts)
+        lazy = self.lazy_controls(actions, start)
+        return lazy.segment(0, lazy.steps)
+
+    def lazy_controls(self, actions: list[Action], start: np.ndarray) -> ArmControls:
+        """The same controls as `controls`, each action planned only when a roll-out reaches it."""
+        return ArmControls(self, actions, start)
 
     def params_valid(self, action_type: str, params: dict) -> bool:
         """Whether `params` (from a path file) carry what `controls` needs for this action type (a random
@@ -462,6 +456,37 @@ class Herb:
         """
         return wam_ik.hermite(np.ascontiguousarray(nodes), np.ascontiguousarray(rates), steps, CONTROL_EVERY, self._h,
                               VELOCITY_LIMITS)
+
+
+class ArmControls:
+    """Per-step controls of a sequence of arm actions from joints `start`, each action planned (`Herb.plan`)
+    only when a roll-out first asks for its rows: a push whose transit meets an obstacle is never planned,
+    and the roll-out threads plan while the others step. `steps` is the actions' nominal length; where an
+    action's plan fails the sequence ends, and `segment` returns fewer rows than asked from there on."""
+
+    def __init__(self, arm: Herb, actions: list[Action], start: np.ndarray):
+        self._arm = arm
+        self._actions = list(actions)
+        self.steps = sum(a.steps for a in self._actions)
+        self._q = np.asarray(start, float)[:7]  # where the next action starts
+        self._rows = np.empty((self.steps, 14))  # rows [0, self._made) are made
+        self._made = 0
+        self._planned = 0  # actions planned so far
+        self._ended = False  # an action's plan failed: no rows after it
+
+    def segment(self, begin: int, end: int) -> np.ndarray:
+        """Rows [begin, end) of the controls, fewer where the sequence ends first."""
+        while self._made < end and not self._ended and self._planned < len(self._actions):
+            action = self._actions[self._planned]
+            self._planned += 1
+            pos, vel = self._arm.plan(action, self._q)
+            if len(pos):
+                self._rows[self._made : self._made + len(pos), :7] = pos
+                self._rows[self._made : self._made + len(pos), 7:] = vel
+                self._made += len(pos)
+                self._q = pos[-1]
+            self._ended = len(pos) < action.steps
+        return self._rows[begin : min(end, self._made)]
 
 
 def _xyz(v) -> str:

@@ -57,7 +57,7 @@ class Arm:
         return self.R0, self.p0, self.offsets, self.rolls, self.tool_offset, self.plane_z
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def frames(q, R0, p0, offsets, rolls, tool_offset):
     """Joint origins (7, 3), joint z axes (7, 3), tool position (3,) and rotation (3, 3) of joints q."""
     a = R0[:, 0].copy()
@@ -85,7 +85,7 @@ def frames(q, R0, p0, offsets, rolls, tool_offset):
     return origins, axes, p + tool_offset * c, R
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def jacobian(q, R0, p0, offsets, rolls, tool_offset):
     """Tool position, rotation (columns x, y, z) and the Jacobian (rows v, then omega) of joints q."""
     origins, axes, tool, R = frames(q, R0, p0, offsets, rolls, tool_offset)
@@ -100,7 +100,7 @@ def jacobian(q, R0, p0, offsets, rolls, tool_offset):
     return tool, R, J
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def frames_many(qs, R0, p0, offsets, rolls, tool_offset):
     """`frames` of every row of qs (n, 7): origins (n, 7, 3), axes (n, 7, 3), tools (n, 3), rotations (n, 3, 3)."""
     n = qs.shape[0]
@@ -111,7 +111,7 @@ def frames_many(qs, R0, p0, offsets, rolls, tool_offset):
     return origins, axes, tools, Rs
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _level_rotation_error(R, yaw):
     """Rotation vector (small-angle form) turning R toward the level EE at heading yaw:
     D = [[0, -s, c], [0, c, s], [-1, 0, 0]], E = D R^T, w = vee(E - E^T) / 2."""
@@ -122,7 +122,7 @@ def _level_rotation_error(R, yaw):
     return 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def pose_error(p, R, target, plane_z):
     """Desired minus current (6,): x, y, z and the rotation vector toward the level EE at planar pose
     `target` (x, y, yaw) on the plane at height `plane_z`."""
@@ -130,7 +130,7 @@ def pose_error(p, R, target, plane_z):
     return np.array([target[0] - p[0], target[1] - p[1], plane_z - p[2], wx, wy, wz])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _within(q, qdot, lo, hi, vlim):
     for j in range(7):
         if q[j] < lo[j] or q[j] > hi[j] or abs(qdot[j]) > vlim[j]:
@@ -138,7 +138,7 @@ def _within(q, qdot, lo, hi, vlim):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _interval_within(previous, q, h, vlim):
     for j in range(7):
         if abs(q[j] - previous[j]) > h * vlim[j]:
@@ -146,7 +146,7 @@ def _interval_within(previous, q, h, vlim):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def random_nodes(q0, u, n_nodes, duration, h, ramp_time, speed_share, plane_tol, tilt_tol, lo, hi, vlim,
                  R0, p0, offsets, rolls, tool_offset, plane_z):
     """Nodes and rates (n_nodes, 7) of a random action and how many are valid (duration NaN: no ramp down)."""
@@ -185,7 +185,7 @@ def random_nodes(q0, u, n_nodes, duration, h, ramp_time, speed_share, plane_tol,
     return nodes, rates, count
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _ramp(t, duration, ramp_time):
     share = min(1.0, t / ramp_time)
     if not math.isnan(duration):
@@ -193,7 +193,7 @@ def _ramp(t, duration, ramp_time):
     return share
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _progress(t, cruise, ramp, end):
     """Share of a line done at time t (trapezoidal speed: ramps of `ramp` s, `cruise` s at full speed)."""
     if t >= end or cruise <= 0:
@@ -205,7 +205,7 @@ def _progress(t, cruise, ramp, end):
     return (t - ramp / 2) / cruise
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def line_nodes(q0, begin, delta, cruise, n_nodes, h, ramp_time, damping, centering_gain, mid, half_range,
                plane_tol, tilt_tol, line_tol, lo, hi, vlim, R0, p0, offsets, rolls, tool_offset, plane_z):
     """Nodes and rates (n_nodes, 7) of a straight EE line from planar pose `begin` by `delta` (x, y, yaw)
@@ -246,7 +246,7 @@ def line_nodes(q0, begin, delta, cruise, n_nodes, h, ramp_time, damping, centeri
     return nodes, rates, count
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hermite(nodes, rates, steps, every, h, vlim):
     """Cubic Hermite interpolation of nodes (positions and rates, one node every `every` rows of duration
     h / every) for rows 0..steps-1; stops before the first row whose velocity exceeds a limit."""
@@ -268,7 +268,7 @@ def hermite(nodes, rates, steps, every, h, vlim):
     return pos, vel
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def tool_pose(q, R0, p0, offsets, rolls, tool_offset):
     """(x, y, z, heading of tool z) of joints q (tool x's heading if tool z is vertical)."""
     tool, R, _ = jacobian(q, R0, p0, offsets, rolls, tool_offset)
