@@ -112,7 +112,8 @@ class World:
         # thread with the GIL released. The calling thread is the first lane; helpers run the others.
         self._lanes = [_Lane(mujoco.MjData(self.model), mujoco.rollout.Rollout(nthread=0))
                        for _ in range(max(1, self.options.nthread))]
-        self._helpers = ThreadPoolExecutor(max_workers=len(self._lanes) - 1) if len(self._lanes) > 1 else None
+        self._helpers = (ThreadPoolExecutor(len(self._lanes) - 1, thread_name_prefix="rearrange-rollout")
+                         if len(self._lanes) > 1 else None)
         _route_mujoco_warnings()
         self._nstate = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
         self._template = np.zeros(self._nstate)
@@ -120,6 +121,8 @@ class World:
         # FULLPHYSICS layout: time, qpos, qvel, act, ...; we rely on qpos following time.
         self._qpos_slice = slice(1, 1 + self.nq)
         self._qvel_slice = slice(1 + self.nq, 1 + self.nq + self.model.nv)
+        self._template[0] = 0.0  # time
+        self._template[self._qvel_slice] = 0.0
         self._checks = self._step_checks()
         compile_checks()
 
@@ -147,10 +150,9 @@ class World:
         return config[..., self.robot_dof :].reshape(*config.shape[:-1], self.n_objects, 3)
 
     def _full_states(self, configs: np.ndarray) -> np.ndarray:
-        states = np.tile(self._template, (len(configs), 1))
-        states[:, 0] = 0.0
+        """Full-physics states at rest at time 0 in the given configurations."""
+        states = np.repeat(self._template[None], len(configs), axis=0)  # half the time of np.tile
         states[:, self._qpos_slice] = configs
-        states[:, self._qvel_slice] = 0.0
         return states
 
     def render_frames(self, configs: np.ndarray, width: int = 640, height: int = 480) -> list[np.ndarray]:
