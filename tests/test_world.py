@@ -222,7 +222,7 @@ def test_an_error_making_controls_on_any_thread_reaches_the_caller():
     with World(scene, robot, PhysicsOptions(nthread=2)) as world:
         start = world.start_config()
         fine = robot.controls(drive(0.5, 2.0), start[:3])
-        for controls in ([Broken(), fine, fine], [fine, fine, Broken()]):
+        for controls in ([Broken(), fine, fine], [fine, fine, Broken()], [Broken(), Broken()]):
             with pytest.raises(ValueError, match="no rows"):
                 world.simulate(start[None], controls)
         assert world.simulate(start[None], [fine, fine]).ok.all()
