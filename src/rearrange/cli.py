@@ -62,7 +62,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PlannerOptions
+    from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions
 
     parser = _Parser(prog="rearrange", description="Rearrangement planning with pushing (hybrid RRT on MuJoCo).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -76,8 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})")
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
+    p.add_argument("--preset", choices=list(PRESETS),
+                   help="start from named option values: 'paper' is the paper's Algorithm 3 as written "
+                        "(goal test at the chosen candidate's end, keep the nearest, no goal bias)")
     p.add_argument("--goal-test", choices=GOAL_TESTS,
-                   help="goal test along all k candidates (default) or only the chosen one (the paper)")
+                   help="goal test along all k candidates (default), only along the chosen one, or only at "
+                        "the chosen one's end (the paper)")
     p.add_argument("--keep", choices=KEEP,
                    help="candidates that join the tree: every valid one (default) or only the one nearest x_rand "
                         "(the paper)")
@@ -204,7 +208,7 @@ def cmd_plan(args) -> int:
     if args.goal_bias is not None and not 0.0 <= args.goal_bias <= 1.0:
         raise BadInput(f"--goal-bias: must be in [0, 1], got {args.goal_bias}")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test", "keep"):
+    for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test", "keep", "preset"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)

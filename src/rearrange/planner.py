@@ -23,12 +23,20 @@ import numpy as np
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
 
-__all__ = ["GOAL_TESTS", "KEEP", "PLANNERS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress",
+__all__ = ["GOAL_TESTS", "KEEP", "PLANNERS", "PRESETS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress",
            "Tree", "closest_candidate", "draw_candidates", "plan_with", "planner_options", "primitive_candidate",
            "sample_configuration"]
 
-GOAL_TESTS = ("all", "chosen")
+GOAL_TESTS = ("all", "chosen", "end")
 KEEP = ("valid", "nearest")
+
+# Named sets of option values. "paper" is the paper's Algorithm 3 as written: the goal test only at the end
+# of the candidate that joins the tree (ContainsGoal on the tree's nodes), only the candidate nearest x_rand
+# joins it, and x_rand is uniform (no goal bias).
+PRESETS: dict[str, dict[str, object]] = {
+    "default": {},
+    "paper": {"goal_test": "end", "keep": "nearest", "goal_bias": 0.0},
+}
 
 # The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
 # planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
@@ -70,7 +78,8 @@ class PlannerOptions:
     target_probability: float = 0.7  # share of pushes aimed at the goal's object
     # "all": the goal test runs along every candidate of an extension, and one that reaches the goal is
     # taken instead of the nearest (0.61x the physics steps to a solution over 20 KRex runs, BENCHMARKS.md);
-    # "chosen": only along the candidate chosen as nearest to x_rand (the paper's Algorithm 3).
+    # "chosen": only along the candidate chosen as nearest to x_rand; "end": only at the end of the chosen
+    # candidate, as the paper's Algorithm 3 tests the tree's nodes.
     goal_test: str = "all"
     # "valid": every valid candidate's end joins the tree as a child of x_near, since all were simulated
     # anyway (the mean time to solve fell on five of the six KRex scenes, krex-easy-3 excepted, and 89/90
@@ -79,21 +88,25 @@ class PlannerOptions:
     keep: str = "valid"
     weights: MetricWeights = field(default_factory=MetricWeights)
     noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
+    preset: str = "default"  # the `PRESETS` entry the options started from
 
     def to_json(self) -> dict:
         return asdict(self)
 
 
-def planner_options(name: str = "hybrid", **overrides) -> PlannerOptions:
-    """Options of a named planner (hybrid, object-centric, robot-centric, or an ompl- baseline) with any
-    field overridden."""
+def planner_options(name: str = "hybrid", preset: str = "default", **overrides) -> PlannerOptions:
+    """Options of a named planner (hybrid, object-centric, robot-centric, or an ompl- baseline), starting
+    from the `PRESETS` entry `preset`, with any field overridden."""
     if name not in PLANNERS:
         raise ValueError(f"unknown planner {name!r} (known: {', '.join(PLANNERS)})")
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r} (known: {', '.join(PRESETS)})")
+    overrides = {**PRESETS[preset], **overrides}
     for key, choices in (("goal_test", GOAL_TESTS), ("keep", KEEP)):
         if overrides.get(key, choices[0]) not in choices:
             raise ValueError(f"{key} must be one of {', '.join(choices)}")
     k = 1 if name.startswith("ompl-") else PlannerOptions.k
-    return replace(PlannerOptions(name=name, p_rand=PLANNERS[name], k=k), **overrides)
+    return replace(PlannerOptions(name=name, p_rand=PLANNERS[name], k=k, preset=preset), **overrides)
 
 
 class Propagator(Protocol):
@@ -334,6 +347,8 @@ def plan_with(
 
         # Goal test on every state along the chosen candidate: cut it where it first enters the goal.
         inside = np.flatnonzero(goal_distance(out.qpos[best_i][:, target_cols]) <= goal_radius)
+        if options.goal_test == "end":
+            inside = inside[:0]
         if len(inside) and inside[0] < out.valid_steps[best_i] - 1 and goal_distance(end[target_cols]) > goal_radius:
             cut = truncate(list(actions), int(inside[0]) + 1)
             cut_out = run_batch(x_near, [list(cut)])

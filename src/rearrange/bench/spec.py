@@ -19,7 +19,7 @@ import shlex
 from dataclasses import dataclass, fields
 from fnmatch import fnmatch
 
-from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PlannerOptions, planner_options
+from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions, planner_options
 from rearrange.scene import Scene, bundled_scene_names, load_scene
 
 __all__ = ["BenchError", "PLANNER_KEYS", "PlannerSpec", "RunSpec", "parse_planner_spec", "parse_planner_specs",
@@ -63,6 +63,7 @@ PLANNER_KEYS = {
     "max_iterations": _positive_int,
     "goal_test": _one_of(GOAL_TESTS),
     "keep": _one_of(KEEP),
+    "preset": _one_of(tuple(PRESETS)),
 }
 assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
 
@@ -214,7 +215,7 @@ def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: fl
     """The `rearrange plan` command that repeats one run (keys `plan` has no flag for become a comment)."""
     spec = parse_planner_spec(planner)
     flags = {"p_rand": "--p-rand", "k": "--k", "goal_bias": "--goal-bias", "max_iterations": "--max-iterations",
-             "goal_test": "--goal-test", "keep": "--keep"}
+             "goal_test": "--goal-test", "keep": "--keep", "preset": "--preset"}
     parts = ["rearrange", "plan", shlex.quote(scene_source), "--planner", spec.base, "--seed", str(seed),
              "--time-limit", _number_text(float(time_limit))]
     for key, value in spec.overrides:
