@@ -150,6 +150,8 @@ def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
                    help="seconds per run (default 60)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="base seed; each run's seed derives from it")
     p.add_argument("--workers", type=_count("--workers", 1), help="runs at a time (default: the number of CPUs)")
+    p.add_argument("--threads", type=_count("--threads", 1),
+                   help="roll-out threads per run (default: the CPUs shared out among the workers; one on Dask)")
     p.add_argument("--executor", choices=("local", "dask"), default="local",
                    help="local child processes, or a Dask distributed cluster")
     p.add_argument("--scheduler", help="with --executor dask: the scheduler address (default: a LocalCluster)")

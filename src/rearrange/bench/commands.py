@@ -46,8 +46,10 @@ def _executor(args):
 
 
 def _physics_threads(args) -> int:
-    """Roll-out threads per run so that runs x threads fill the local cores without oversubscribing them
-    (one on a Dask cluster, whose workers run single-threaded)."""
+    """Roll-out threads per run: `--threads`, else so that runs x threads fill the local cores without
+    oversubscribing them (one on a Dask cluster, whose workers run single-threaded)."""
+    if getattr(args, "threads", None) is not None:
+        return args.threads
     if args.executor == "dask":
         return 1
     cores = os.cpu_count() or 1
