@@ -1,18 +1,19 @@
-# Quickstart: `make demo` plans a bundled scene and draws it; `make test` runs the test suite.
-# Both create the virtual environment in .venv and install the pinned dependencies when needed.
+# Quickstart: `make demo` plans a bundled scene and draws it; `make test` runs the linters, the type checker
+# and the test suite. Both create the virtual environment in .venv and install the dependencies at the
+# versions in constraints.txt when needed.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed-$(shell cat pyproject.toml | cksum | cut -d' ' -f1)
+STAMP := $(VENV)/.installed-$(shell cat pyproject.toml constraints.txt | cksum | cut -d' ' -f1)
 
-.PHONY: demo test install clean bench
+.PHONY: demo test lint install clean bench
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+$(STAMP): $(BIN)/python pyproject.toml constraints.txt
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[dev]'
 	rm -f $(VENV)/.installed-*
 	touch $(STAMP)
 
@@ -22,7 +23,11 @@ demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/rearrange plan krex-easy-1 --seed 0 --time-limit 60 --out out/krex-easy-1.json --render out/krex-easy-1.png
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+
+test: lint
 	$(BIN)/python -m pytest -q
 
 clean:

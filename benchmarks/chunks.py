@@ -36,11 +36,22 @@ def run(scene_names: list[str], seeds: int, first: int, longest: int) -> list[di
         for seed in range(seeds):
             solution = solve(scene, planner_options("hybrid", seed=seed, time_limit=30.0), physics=physics)
             st = solution.document["stats"]
-            rows.append({"scene": name, "seed": seed, "solved": solution.solved, "extensions": st["iterations"],
-                         "physics steps": st["physics_steps"], "plan time": st["plan_time"],
-                         "share": st["physics_time"] / st["plan_time"]})
-            print(f"  {first}:{longest}  {name} seed {seed}: solved {solution.solved}, {st['iterations']} extensions, "
-                  f"{st['physics_steps']:,} steps, {st['plan_time']:.2f} s, share {rows[-1]['share']:.3f}", flush=True)
+            rows.append(
+                {
+                    "scene": name,
+                    "seed": seed,
+                    "solved": solution.solved,
+                    "extensions": st["iterations"],
+                    "physics steps": st["physics_steps"],
+                    "plan time": st["plan_time"],
+                    "share": st["physics_time"] / st["plan_time"],
+                }
+            )
+            print(
+                f"  {first}:{longest}  {name} seed {seed}: solved {solution.solved}, {st['iterations']} extensions, "
+                f"{st['physics_steps']:,} steps, {st['plan_time']:.2f} s, share {rows[-1]['share']:.3f}",
+                flush=True,
+            )
     return rows
 
 
@@ -58,10 +69,12 @@ def main() -> None:
     print("schedule   solved  extensions  physics steps  plan time  median plan time  median share")
     for schedule, rows in totals.items():
         solved, extensions = sum(r["solved"] for r in rows), sum(r["extensions"] for r in rows)
-        print(f"{schedule:>9}  {solved:>3}/{len(rows):<3} {extensions:>10} "
-              f"{sum(r['physics steps'] for r in rows):>14,} {sum(r['plan time'] for r in rows):>9.1f} s "
-              f"{statistics.median(r['plan time'] for r in rows):>14.2f} s "
-              f"{statistics.median(r['share'] for r in rows):>12.3f}")
+        print(
+            f"{schedule:>9}  {solved:>3}/{len(rows):<3} {extensions:>10} "
+            f"{sum(r['physics steps'] for r in rows):>14,} {sum(r['plan time'] for r in rows):>9.1f} s "
+            f"{statistics.median(r['plan time'] for r in rows):>14.2f} s "
+            f"{statistics.median(r['share'] for r in rows):>12.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -46,11 +46,15 @@ def main() -> None:
             for c in candidates:
                 lazy(c, start).segment(0, args.first_rows)
             first_times.append(time.perf_counter() - t0)
-    print(f"{scene.name}: median {statistics.median(times) * 1e3:.2f} ms per set of 10 candidates "
-          f"({rows / args.sets:.0f} control rows per set)")
+    print(
+        f"{scene.name}: median {statistics.median(times) * 1e3:.2f} ms per set of 10 candidates "
+        f"({rows / args.sets:.0f} control rows per set)"
+    )
     if first_times:
-        print(f"{scene.name}: median {statistics.median(first_times) * 1e3:.3f} ms per set for the first "
-              f"{args.first_rows} rows of each candidate")
+        print(
+            f"{scene.name}: median {statistics.median(first_times) * 1e3:.3f} ms per set for the first "
+            f"{args.first_rows} rows of each candidate"
+        )
 
 
 if __name__ == "__main__":

@@ -37,15 +37,23 @@ def main() -> None:
         for bias in values:
             steps, extensions, solved = [], [], 0
             for seed in range(args.first_seed, args.first_seed + args.seeds):
-                options = planner_options("hybrid", seed=seed, goal_bias=bias, time_limit=args.time_limit,
-                                          max_iterations=args.max_iterations or None)
+                options = planner_options(
+                    "hybrid",
+                    seed=seed,
+                    goal_bias=bias,
+                    time_limit=args.time_limit,
+                    max_iterations=args.max_iterations or None,
+                )
                 solution = solve(scene, options, physics)
                 stats = solution.result.stats
                 solved += solution.solved
                 steps.append(stats["physics_steps"] / 1e3)
                 extensions.append(stats["iterations"])
-            print(f"{scene.name:18s} {bias:5.2f} {solved:>4d}/{args.seeds:<2d} {np.median(steps):7.0f} "
-                  f"{np.mean(steps):7.0f} {np.percentile(steps, 90):7.0f} {np.mean(extensions):9.1f}", flush=True)
+            print(
+                f"{scene.name:18s} {bias:5.2f} {solved:>4d}/{args.seeds:<2d} {np.median(steps):7.0f} "
+                f"{np.mean(steps):7.0f} {np.percentile(steps, 90):7.0f} {np.mean(extensions):9.1f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

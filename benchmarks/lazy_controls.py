@@ -60,8 +60,10 @@ def main() -> None:
                 times[lazy].append(ms)
             steps.append(per_candidate)
         whole, lazy = statistics.median(times[False]), statistics.median(times[True])
-        print(f"{name}: planner's own time per extension {whole:.2f} ms with whole controls, {lazy:.2f} ms lazy "
-              f"({lazy / whole:.2f}x); {statistics.median(steps):.0f} physics steps per candidate")
+        print(
+            f"{name}: planner's own time per extension {whole:.2f} ms with whole controls, {lazy:.2f} ms lazy "
+            f"({lazy / whole:.2f}x); {statistics.median(steps):.0f} physics steps per candidate"
+        )
 
 
 if __name__ == "__main__":

@@ -27,8 +27,15 @@ def crowded_scene(n_objects: int = 20) -> Scene:
         x, y = 5.0 + 1.6 * (i % 5), 2.0 + 2.0 * (i // 5)
         shape, size = ("box", (0.5, 0.5)) if i % 2 == 0 else ("cylinder", (0.25,))
         objects.append(MovableObject(f"o{i}", shape, size, (x, y, 0.0), 10.0))
-    return Scene("load-20", "20 objects", Bounds((0.0, 15.0), (0.0, 10.0)), RobotSpec("krex", (1.5, 5.0, 0.0)),
-                 tuple(objects), (), Goal("o0", (13.5, 8.5), 0.5))
+    return Scene(
+        "load-20",
+        "20 objects",
+        Bounds((0.0, 15.0), (0.0, 10.0)),
+        RobotSpec("krex", (1.5, 5.0, 0.0)),
+        tuple(objects),
+        (),
+        Goal("o0", (13.5, 8.5), 0.5),
+    )
 
 
 def main() -> None:
@@ -48,8 +55,11 @@ def main() -> None:
             marks.append((p.nodes, time.perf_counter() - t0, rss))
             prev_nodes, prev_t = (marks[-2][0], marks[-2][1]) if len(marks) > 1 else (0, 0.0)
             per = (marks[-1][1] - prev_t) / max(1, p.nodes - prev_nodes)
-            print(f"  {p.nodes:>7d} nodes  {marks[-1][1]:8.1f} s  {per * 1e3:7.2f} ms per node since the "
-                  f"last line  peak RSS {rss:7.1f} MB", flush=True)
+            print(
+                f"  {p.nodes:>7d} nodes  {marks[-1][1]:8.1f} s  {per * 1e3:7.2f} ms per node since the "
+                f"last line  peak RSS {rss:7.1f} MB",
+                flush=True,
+            )
             checkpoints.pop(0)
 
     print(f"{scene.name}: {len(scene.objects)} objects, robot-centric k=1, until the tree has {args.nodes} nodes")
@@ -60,12 +70,19 @@ def main() -> None:
         on_progress(p)
 
     # an extension whose candidate is invalid adds no node, so stop on the node count, not the iterations
-    sol = solve(unreachable, planner_options("robot-centric", k=1, seed=0, time_limit=1e9, goal_bias=0.0),
-                progress=track, should_stop=lambda: seen["nodes"] >= args.nodes)
+    sol = solve(
+        unreachable,
+        planner_options("robot-centric", k=1, seed=0, time_limit=1e9, goal_bias=0.0),
+        progress=track,
+        should_stop=lambda: seen["nodes"] >= args.nodes,
+    )
     st = sol.document["stats"]
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"done: {st['nodes']} nodes after {st['iterations']} extensions in {st['plan_time']:.1f} s "
-          f"({st['plan_time'] / max(1, st['iterations']) * 1e3:.2f} ms per extension), peak RSS {rss:.1f} MB")
+    print(
+        f"done: {st['nodes']} nodes after {st['iterations']} extensions in {st['plan_time']:.1f} s "
+        f"({st['plan_time'] / max(1, st['iterations']) * 1e3:.2f} ms per extension), peak RSS {rss:.1f} MB"
+    )
+
 
 if __name__ == "__main__":
     main()

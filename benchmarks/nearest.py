@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from rearrange import load_scene
-from rearrange.planner import PlannerOptions, Tree, sample_configuration, make_embedding
+from rearrange.planner import PlannerOptions, Tree, make_embedding, sample_configuration
 from rearrange.robots import make_robot, start_configuration
 from rearrange.world import physics_for
 
@@ -61,9 +61,11 @@ def main() -> None:
             t0 = time.perf_counter()
             tree.nearest(q)
             times.append(time.perf_counter() - t0)
-        print(f"  {size:>8d} nodes: nearest {statistics.median(times) * 1e3:7.3f} ms median, "
-              f"{np.percentile(times, 95) * 1e3:7.3f} ms p95; growing to here cost {per_extension * 1e3:6.3f} ms "
-              "per extension (query + add + index rebuilds)")
+        print(
+            f"  {size:>8d} nodes: nearest {statistics.median(times) * 1e3:7.3f} ms median, "
+            f"{np.percentile(times, 95) * 1e3:7.3f} ms p95; growing to here cost {per_extension * 1e3:6.3f} ms "
+            "per extension (query + add + index rebuilds)"
+        )
 
 
 if __name__ == "__main__":

@@ -41,12 +41,21 @@ def run(args) -> None:
         for seed in args.seeds:
             st = plan_with(scene, robot, world, start, planner_options("hybrid", seed=seed, time_limit=60.0)).stats
             threads = st.get("physics_thread_time")  # absent before the roll-out threads took whole candidates
-            print(json.dumps({
-                "label": args.label, "scene": args.scene, "seed": seed, "plan_time": st["plan_time"],
-                "iterations": st["iterations"], "physics_steps": st["physics_steps"],
-                "share": st["physics_time"] / st["plan_time"],
-                "threads_share": None if threads is None else threads / (args.threads * st["plan_time"]),
-            }), flush=True)
+            print(
+                json.dumps(
+                    {
+                        "label": args.label,
+                        "scene": args.scene,
+                        "seed": seed,
+                        "plan_time": st["plan_time"],
+                        "iterations": st["iterations"],
+                        "physics_steps": st["physics_steps"],
+                        "share": st["physics_time"] / st["plan_time"],
+                        "threads_share": None if threads is None else threads / (args.threads * st["plan_time"]),
+                    }
+                ),
+                flush=True,
+            )
 
 
 def compare(args) -> None:
@@ -71,11 +80,16 @@ def compare(args) -> None:
             threads_share += [r["threads_share"] for r in sides[args.new] if r["threads_share"] is not None]
         if not ratios:
             continue
-        print(f"{scene}: {len(ratios)} runs; {args.new} / {args.old} plan time median {statistics.median(ratios):.2f} "
-              f"({min(ratios):.2f}-{max(ratios):.2f}); total {totals[args.old]:.1f} s -> {totals[args.new]:.1f} s; "
-              f"share in MuJoCo {statistics.median(shares[args.old]):.3f} -> {statistics.median(shares[args.new]):.3f}"
-              + (f"; {args.new}'s roll-out threads' share {statistics.median(threads_share):.3f}"
-                 if threads_share else ""))
+        print(
+            f"{scene}: {len(ratios)} runs; {args.new} / {args.old} plan time median {statistics.median(ratios):.2f} "
+            f"({min(ratios):.2f}-{max(ratios):.2f}); total {totals[args.old]:.1f} s -> {totals[args.new]:.1f} s; "
+            f"share in MuJoCo {statistics.median(shares[args.old]):.3f} -> {statistics.median(shares[args.new]):.3f}"
+            + (
+                f"; {args.new}'s roll-out threads' share {statistics.median(threads_share):.3f}"
+                if threads_share
+                else ""
+            )
+        )
 
 
 def seeds(text: str) -> list[int]:

@@ -24,7 +24,7 @@ from dataclasses import replace
 import numpy as np
 
 from rearrange import load_scene
-from rearrange.planner import primitive_candidate, sample_configuration, plan_with, planner_options
+from rearrange.planner import plan_with, planner_options, primitive_candidate, sample_configuration
 from rearrange.robots import make_robot
 from rearrange.world import World, physics_for
 
@@ -39,12 +39,15 @@ def planner_rates(scene, iterations: int, seed: int) -> dict:
         unreachable = replace(scene, goal=replace(scene.goal, center=(1e6, 1e6)))
         result = plan_with(unreachable, robot, world, start, options)
     st = result.stats
-    return {"extensions/s": st["iterations"] / st["plan_time"], "candidates/s": st["candidates"] / st["plan_time"],
-            "physics steps/s of plan time": st["physics_steps"] / st["plan_time"],
-            "share in MuJoCo": st["physics_time"] / st["plan_time"],
-            "roll-out threads' share in MuJoCo": st["physics_thread_time"] / (physics.nthread * st["plan_time"]),
-            "planner's own time per extension (ms)": (st["plan_time"] - st["physics_time"]) / st["iterations"] * 1e3,
-            "raw roll-out steps/s (in the planner)": st["physics_steps"] / st["physics_time"]}
+    return {
+        "extensions/s": st["iterations"] / st["plan_time"],
+        "candidates/s": st["candidates"] / st["plan_time"],
+        "physics steps/s of plan time": st["physics_steps"] / st["plan_time"],
+        "share in MuJoCo": st["physics_time"] / st["plan_time"],
+        "roll-out threads' share in MuJoCo": st["physics_thread_time"] / (physics.nthread * st["plan_time"]),
+        "planner's own time per extension (ms)": (st["plan_time"] - st["physics_time"]) / st["iterations"] * 1e3,
+        "raw roll-out steps/s (in the planner)": st["physics_steps"] / st["physics_time"],
+    }
 
 
 def candidate_batches(scene, n_batches: int, seed: int) -> list[tuple[np.ndarray, list[np.ndarray]]]:
@@ -58,8 +61,12 @@ def candidate_batches(scene, n_batches: int, seed: int) -> list[tuple[np.ndarray
     batches = []
     for _ in range(n_batches):
         x_rand = sample_configuration(rng, robot, scene, options.goal_bias, scene.target_index)
-        cands = [robot.random_actions(rng, 1) if rng.random() < 0.5 else
-                 primitive_candidate(rng, robot, scene, start, x_rand, scene.target_index, options) for _ in range(options.k)]
+        cands = [
+            robot.random_actions(rng, 1)
+            if rng.random() < 0.5
+            else primitive_candidate(rng, robot, scene, start, x_rand, scene.target_index, options)
+            for _ in range(options.k)
+        ]
         batches.append((start, [robot.controls(c, start[: robot.dof]) for c in cands]))
     return batches
 
@@ -101,8 +108,10 @@ def main() -> None:
                 rows.setdefault(key, []).append(value)
             for key, value in batch_vs_sequential(scene, candidate_batches(scene, args.batches, seed=r)).items():
                 rows.setdefault(key, []).append(value)
-        print(f"{scene.name} ({scene.robot.type}, {len(scene.objects)} objects, dt {physics_for(scene).timestep} s): "
-              f"medians of {args.repeats} repeats")
+        print(
+            f"{scene.name} ({scene.robot.type}, {len(scene.objects)} objects, dt {physics_for(scene).timestep} s): "
+            f"medians of {args.repeats} repeats"
+        )
         for key, values in rows.items():
             v = statistics.median(values)
             digits = 3 if v < 10 else 1 if v < 1000 else 0

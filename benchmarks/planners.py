@@ -33,8 +33,11 @@ def main() -> None:
             times.append(st["plan_time"] if sol.solved else args.time_limit)
             shares.append(st["physics_share"])
             iters.append(st["iterations"])
-        print(f"{name:16s} {solved:>4d}/{args.seeds:<2d} {statistics.median(times):9.2f} {statistics.mean(times):8.2f} "
-              f"{statistics.median(shares):14.2f} {statistics.median(iters):11.0f}", flush=True)
+        print(
+            f"{name:16s} {solved:>4d}/{args.seeds:<2d} {statistics.median(times):9.2f} {statistics.mean(times):8.2f} "
+            f"{statistics.median(shares):14.2f} {statistics.median(iters):11.0f}",
+            flush=True,
+        )
     print("(unsolved runs count at the time limit in the median and mean)")
 
 

@@ -69,8 +69,10 @@ def main() -> None:
     base = results["python mj_step loop"]
     print(f"{scene.name}: {args.candidates} candidates x {args.steps} steps, nq={model.nq}, dt={physics.timestep}")
     for name, t in results.items():
-        print(f"  {name:24s} {t * 1e3:8.1f} ms  {n / t / 1e3:8.1f} k steps/s  {t / n * 1e6:6.2f} us/step  "
-              f"x{base / t:4.2f} vs loop")
+        print(
+            f"  {name:24s} {t * 1e3:8.1f} ms  {n / t / 1e3:8.1f} k steps/s  {t / n * 1e6:6.2f} us/step  "
+            f"x{base / t:4.2f} vs loop"
+        )
 
 
 if __name__ == "__main__":

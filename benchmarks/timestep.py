@@ -39,10 +39,14 @@ def main() -> None:
         scene = load_scene(name)
         base = physics_for(scene)
         reference = replace(base, timestep=args.reference_timestep, settle_time=0.3)
-        print(f"{scene.name}: hybrid, {args.seeds} seeds, {args.time_limit:g} s limit; "
-              f"reference dt {reference.timestep:g} s, settle {reference.settle_time:g} s")
-        print(f"{'dt s':>7s} {'settle s':>9s} {'solved':>7s} {'median steps':>13s} {'median time s':>14s} "
-              f"{'replay at reference':>20s}")
+        print(
+            f"{scene.name}: hybrid, {args.seeds} seeds, {args.time_limit:g} s limit; "
+            f"reference dt {reference.timestep:g} s, settle {reference.settle_time:g} s"
+        )
+        print(
+            f"{'dt s':>7s} {'settle s':>9s} {'solved':>7s} {'median steps':>13s} {'median time s':>14s} "
+            f"{'replay at reference':>20s}"
+        )
         for dt in (float(v) for v in args.timesteps.split(",")):
             for settle in (float(v) for v in args.settles.split(",")):
                 physics = replace(base, timestep=dt, settle_time=settle)
@@ -58,8 +62,11 @@ def main() -> None:
                     check = replay(scene, sol.result.start, edges, reference)
                     transferred += check.valid and check.reached_goal
                 median = lambda xs: statistics.median(xs) if xs else float("nan")  # noqa: E731
-                print(f"{dt:7.4f} {settle:9.2f} {solved:>4d}/{args.seeds:<2d} {median(steps):13,.0f} "
-                      f"{median(times):14.2f} {transferred:>11d}/{solved:<2d}", flush=True)
+                print(
+                    f"{dt:7.4f} {settle:9.2f} {solved:>4d}/{args.seeds:<2d} {median(steps):13,.0f} "
+                    f"{median(times):14.2f} {transferred:>11d}/{solved:<2d}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

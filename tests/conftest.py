@@ -7,13 +7,21 @@ import pytest
 from rearrange.scene import Bounds, Goal, MovableObject, Obstacle, RobotSpec, Scene
 
 
-def krex_scene(robot=(2.0, 5.0, 0.0), objects=None, obstacles=(), goal=("box", (12.0, 5.0), 0.5),
-               name="test-scene") -> Scene:
+def krex_scene(
+    robot=(2.0, 5.0, 0.0), objects=None, obstacles=(), goal=("box", (12.0, 5.0), 0.5), name="test-scene"
+) -> Scene:
     """A 15 x 10 m floor with the car and, by default, one 10 kg box straight ahead."""
     if objects is None:
         objects = (MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),)
-    return Scene(name, "", Bounds((0.0, 15.0), (0.0, 10.0)), RobotSpec("krex", tuple(robot)), tuple(objects),
-                 tuple(obstacles), Goal(goal[0], tuple(goal[1]), goal[2]))
+    return Scene(
+        name,
+        "",
+        Bounds((0.0, 15.0), (0.0, 10.0)),
+        RobotSpec("krex", tuple(robot)),
+        tuple(objects),
+        tuple(obstacles),
+        Goal(goal[0], tuple(goal[1]), goal[2]),
+    )
 
 
 def wall(x: float, y: float = 5.0, length: float = 4.0, name: str = "wall") -> Obstacle:
@@ -22,19 +30,33 @@ def wall(x: float, y: float = 5.0, length: float = 4.0, name: str = "wall") -> O
 
 def sealing_walls() -> tuple[Obstacle, ...]:
     """Four walls around the default box at (6, 5): the car may not touch them, so no plan exists."""
-    return (wall(5.4, 5.0, 1.6, "w1"), wall(6.6, 5.0, 1.6, "w2"),
-            Obstacle("w3", "box", (1.5, 0.3), (6.0, 4.1, 0.0)), Obstacle("w4", "box", (1.5, 0.3), (6.0, 5.9, 0.0)))
+    return (
+        wall(5.4, 5.0, 1.6, "w1"),
+        wall(6.6, 5.0, 1.6, "w2"),
+        Obstacle("w3", "box", (1.5, 0.3), (6.0, 4.1, 0.0)),
+        Obstacle("w4", "box", (1.5, 0.3), (6.0, 5.9, 0.0)),
+    )
 
 
 def scene_toml(scene: Scene) -> str:
     """A KRex scene built in code as the TOML text a user would write, for tests of the command line."""
-    lines = [f'name = "{scene.name}"', "[world]",
-             f"bounds = {{ x = {list(scene.bounds.x)}, y = {list(scene.bounds.y)} }}",
-             "[robot]", 'type = "krex"', f"pose = {list(scene.robot.pose)}"]
+    lines = [
+        f'name = "{scene.name}"',
+        "[world]",
+        f"bounds = {{ x = {list(scene.bounds.x)}, y = {list(scene.bounds.y)} }}",
+        "[robot]",
+        'type = "krex"',
+        f"pose = {list(scene.robot.pose)}",
+    ]
     for table, bodies in (("objects", scene.objects), ("obstacles", scene.obstacles)):
         for b in bodies:
-            lines += [f"[[{table}]]", f'name = "{b.name}"', f'shape = "{b.shape}"', f"size = {list(b.size)}",
-                      f"pose = {list(b.pose)}"] + ([f"mass = {b.mass}"] if table == "objects" else [])
+            lines += [
+                f"[[{table}]]",
+                f'name = "{b.name}"',
+                f'shape = "{b.shape}"',
+                f"size = {list(b.size)}",
+                f"pose = {list(b.pose)}",
+            ] + ([f"mass = {b.mass}"] if table == "objects" else [])
     g = scene.goal
     lines += ["[goal]", f'object = "{g.object}"', f"center = {list(g.center)}", f"radius = {g.radius}"]
     return "\n".join(lines) + "\n"

@@ -12,10 +12,10 @@ import pytest
 from conftest import krex_scene, wall
 from rearrange.baselines import BASELINES, control_ranges, plan_baseline
 from rearrange.cli import main
+from rearrange.pipeline import solve
 from rearrange.planner import PLANNERS, PlanResult, planner_options
 from rearrange.robots import make_robot
 from rearrange.scene import MovableObject, Obstacle
-from rearrange.pipeline import solve
 from rearrange.world import World
 
 NAMES = list(BASELINES)
@@ -29,8 +29,12 @@ def easy_scene():
 
 def sealed_scene():
     """The box boxed in by walls the car may not touch: no plan exists."""
-    walls = (wall(5.4, 5.0, 1.6, "w1"), wall(6.6, 5.0, 1.6, "w2"),
-             Obstacle("w3", "box", (1.5, 0.3), (6.0, 4.1, 0.0)), Obstacle("w4", "box", (1.5, 0.3), (6.0, 5.9, 0.0)))
+    walls = (
+        wall(5.4, 5.0, 1.6, "w1"),
+        wall(6.6, 5.0, 1.6, "w2"),
+        Obstacle("w3", "box", (1.5, 0.3), (6.0, 4.1, 0.0)),
+        Obstacle("w4", "box", (1.5, 0.3), (6.0, 5.9, 0.0)),
+    )
     return krex_scene(obstacles=walls)
 
 
@@ -102,7 +106,7 @@ def test_controls_follow_the_ranges_of_random_actions():
         seen = []
         original = robot.controls
 
-        def recording(actions, start):
+        def recording(actions, start, seen=seen, original=original):
             seen.extend(actions)
             return original(actions, start)
 
@@ -123,8 +127,9 @@ def test_controls_follow_the_ranges_of_random_actions():
 
 def test_cli_plans_with_a_baseline(tmp_path, capsys):
     out = tmp_path / "path.json"
-    code = main(["plan", "krex-easy-1", "--planner", "ompl-kpiece", "--max-iterations", "5", "--out", str(out),
-                 "--quiet"])
+    code = main(
+        ["plan", "krex-easy-1", "--planner", "ompl-kpiece", "--max-iterations", "5", "--out", str(out), "--quiet"]
+    )
     text = capsys.readouterr().out
     assert code in (0, 1) and "ompl-kpiece" in text
     doc = json.loads(out.read_text())
@@ -136,8 +141,13 @@ def test_vector_parameters_and_missing_hooks():
 
     from rearrange.baselines import _Controls, _Layout
 
-    arm = SimpleNamespace(type="arm", dof=7, angle_dims=(), timestep=0.005,
-                          random_action_bounds=lambda: ({"qdot": ([-1.0] * 7, [1.0] * 7)}, (0.5, 5.0)))
+    arm = SimpleNamespace(
+        type="arm",
+        dof=7,
+        angle_dims=(),
+        timestep=0.005,
+        random_action_bounds=lambda: ({"qdot": ([-1.0] * 7, [1.0] * 7)}, (0.5, 5.0)),
+    )
     controls = _Controls(arm)
     assert controls.n == 7 and controls.low == [-1.0] * 7
     action = controls.action([0.1 * i for i in range(7)] + [1.0])
@@ -162,9 +172,15 @@ class NoOpOrStep:
         if forward:
             end[3] += 0.5
         steps = len(rows) if forward else 1
-        return SimpleNamespace(valid_steps=np.array([steps]), reason=np.array([0]), ok=np.array([True]),
-                               end=end[None], steps_simulated=len(rows), physics_seconds=0.0,
-                               thread_seconds=0.0)
+        return SimpleNamespace(
+            valid_steps=np.array([steps]),
+            reason=np.array([0]),
+            ok=np.array([True]),
+            end=end[None],
+            steps_simulated=len(rows),
+            physics_seconds=0.0,
+            thread_seconds=0.0,
+        )
 
 
 @pytest.mark.parametrize("name", NAMES)

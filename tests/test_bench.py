@@ -15,28 +15,58 @@ import time
 
 import numpy as np
 import pytest
-from conftest import run_cli
 from scipy import stats as scipy_stats
 
+from conftest import run_cli
 from rearrange.bench.benchmark import BenchmarkRequest, run_benchmark
 from rearrange.bench.runner import LocalExecutor
-from rearrange.bench.spec import (BenchError, PlannerSpec, parse_planner_spec, parse_planner_specs,
-                                  reproduce_command, resolve_scenes, run_seed, scene_group)
+from rearrange.bench.spec import (
+    BenchError,
+    PlannerSpec,
+    parse_planner_spec,
+    parse_planner_specs,
+    reproduce_command,
+    resolve_scenes,
+    run_seed,
+    scene_group,
+)
 from rearrange.bench.stats import censored_time, compare_times, format_p, success_curve, success_rate
 from rearrange.bench.store import Status, Store
 
 # Column lists of OMPL's benchmark database, as created by OMPL's scripts/ompl_benchmark_statistics.py and
 # read by Planner Arena (plannerarena/database.py: runs.columns[3:] are the attributes, experiments.columns[12:]
 # the problem parameters, progress.columns[2:] the progress attributes).
-OMPL_EXPERIMENTS = ["id", "name", "totaltime", "timelimit", "memorylimit", "runcount", "version", "hostname",
-                    "cpuinfo", "date", "seed", "setup"]
+OMPL_EXPERIMENTS = [
+    "id",
+    "name",
+    "totaltime",
+    "timelimit",
+    "memorylimit",
+    "runcount",
+    "version",
+    "hostname",
+    "cpuinfo",
+    "date",
+    "seed",
+    "setup",
+]
 OMPL_PLANNER_CONFIGS = ["id", "name", "settings"]
 OMPL_ENUMS = ["name", "value", "description"]
 OMPL_RUNS_PREFIX = ["id", "experimentid", "plannerid"]
 OMPL_PROGRESS_PREFIX = ["runid", "time"]
 # ompl::base::PlannerStatus::StatusType, in order.
-OMPL_STATUS = ["UNKNOWN", "INVALID_START", "INVALID_GOAL", "UNRECOGNIZED_GOAL_TYPE", "TIMEOUT",
-               "APPROXIMATE_SOLUTION", "EXACT_SOLUTION", "CRASH", "ABORT", "INFEASIBLE"]
+OMPL_STATUS = [
+    "UNKNOWN",
+    "INVALID_START",
+    "INVALID_GOAL",
+    "UNRECOGNIZED_GOAL_TYPE",
+    "TIMEOUT",
+    "APPROXIMATE_SOLUTION",
+    "EXACT_SOLUTION",
+    "CRASH",
+    "ABORT",
+    "INFEASIBLE",
+]
 
 QUICK = "hybrid:max_iterations=4"  # a few extensions: quick, and the same result however loaded the machine is
 
@@ -70,6 +100,7 @@ def small_db(tmp_path_factory, scene):
 
 # --- specs and seeds ------------------------------------------------------------------------------------
 
+
 def test_planner_specs_are_canonical_and_bad_ones_name_the_spec():
     spec = parse_planner_spec("hybrid:p_rand=0.30, k=5")
     assert spec.name == "hybrid:k=5,p_rand=0.3"
@@ -77,10 +108,20 @@ def test_planner_specs_are_canonical_and_bad_ones_name_the_spec():
     assert spec.options(7, 3.0).seed == 7 and spec.options(7, 3.0).time_limit == 3.0
     assert parse_planner_spec("object-centric").name == "object-centric"
     assert [s.name for s in parse_planner_specs("hybrid:p_rand=0.3,k=5,robot-centric,hybrid")] == [
-        "hybrid:k=5,p_rand=0.3", "robot-centric", "hybrid"]
-    for bad, why in [("hybrid:p_rand=2", "p_rand must be a number in [0, 1]"), ("hybrid:k=0", "k must be"),
-                     ("hybrid:k=2.5", "k must be"), ("astar", "unknown planner"), ("hybrid:zz=1", "unknown key"),
-                     ("hybrid:p_rand", "not key=value"), ("hybrid:k=1,k=2", "given twice"), ("hybrid:", "nothing")]:
+        "hybrid:k=5,p_rand=0.3",
+        "robot-centric",
+        "hybrid",
+    ]
+    for bad, why in [
+        ("hybrid:p_rand=2", "p_rand must be a number in [0, 1]"),
+        ("hybrid:k=0", "k must be"),
+        ("hybrid:k=2.5", "k must be"),
+        ("astar", "unknown planner"),
+        ("hybrid:zz=1", "unknown key"),
+        ("hybrid:p_rand", "not key=value"),
+        ("hybrid:k=1,k=2", "given twice"),
+        ("hybrid:", "nothing"),
+    ]:
         with pytest.raises(BenchError, match=re.escape(why)) as err:
             parse_planner_spec(bad)
         assert repr(bad) in str(err.value) and "\n" not in str(err.value)
@@ -89,12 +130,25 @@ def test_planner_specs_are_canonical_and_bad_ones_name_the_spec():
 def test_run_seeds_are_stable_and_distinct():
     assert run_seed(0, "krex-easy-1", "hybrid", 0) == 1398388641  # SHA-256 based: the same on every machine
     # ... and in a fresh interpreter with another hash seed
-    out = subprocess.run([sys.executable, "-c", "from rearrange.bench.spec import run_seed; "
-                          "print(run_seed(0, 'krex-easy-1', 'hybrid', 0))"],
-                         env={**os.environ, "PYTHONHASHSEED": "123"}, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "from rearrange.bench.spec import run_seed; print(run_seed(0, 'krex-easy-1', 'hybrid', 0))",
+        ],
+        env={**os.environ, "PYTHONHASHSEED": "123"},
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert int(out.stdout) == 1398388641
-    seeds = {run_seed(s, sc, p, t) for s in (0, 1) for sc in ("a", "b") for p in ("hybrid", "robot-centric")
-             for t in range(5)}
+    seeds = {
+        run_seed(s, sc, p, t)
+        for s in (0, 1)
+        for sc in ("a", "b")
+        for p in ("hybrid", "robot-centric")
+        for t in range(5)
+    }
     assert len(seeds) == 40 and all(0 <= x < 2**31 for x in seeds)
 
 
@@ -122,6 +176,7 @@ def test_a_stored_run_repeats_alone_with_rearrange_plan(small_db, capsys, tmp_pa
 
 # --- the database -----------------------------------------------------------------------------------------
 
+
 def test_database_has_the_planner_arena_schema(small_db):
     db, request = small_db
     with sqlite3.connect(db) as conn:
@@ -134,9 +189,23 @@ def test_database_has_the_planner_arena_schema(small_db):
         assert [c for c, _ in columns(conn, "runs")][:3] == OMPL_RUNS_PREFIX
         assert [c for c, _ in columns(conn, "progress")][:2] == OMPL_PROGRESS_PREFIX
         assert runs["time"] == "REAL" and runs["solved"] == "BOOLEAN" and runs["status"] == "ENUM"
-        for name in ("graph_states", "iterations", "propagations", "physics_time", "physics_steps", "physics_share",
-                     "random_actions", "primitive_actions", "ends_in_primitive", "path_duration", "best_distance",
-                     "seed", "scene", "trial", "memory"):
+        for name in (
+            "graph_states",
+            "iterations",
+            "propagations",
+            "physics_time",
+            "physics_steps",
+            "physics_share",
+            "random_actions",
+            "primitive_actions",
+            "ends_in_primitive",
+            "path_duration",
+            "best_distance",
+            "seed",
+            "scene",
+            "trial",
+            "memory",
+        ):
             assert name in runs, name
         assert {"best_distance", "graph_states"} <= {c for c, _ in columns(conn, "progress")}
         enums = conn.execute("SELECT value, description FROM enums WHERE name = 'status' ORDER BY value").fetchall()
@@ -158,10 +227,28 @@ def test_database_has_the_planner_arena_schema(small_db):
 @pytest.mark.parametrize("stop", ["SIGKILL", "SIGINT"])
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
     db = tmp_path / "resume.db"
-    argv = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners", QUICK,
-            "--trials", "4", "--time-limit", "20", "--workers", "1", "--db", str(db), "--quiet"]
-    first = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL)
+    argv = [
+        sys.executable,
+        "-m",
+        "rearrange",
+        "bench",
+        "--scenes",
+        "krex-easy-1",
+        "--planners",
+        QUICK,
+        "--trials",
+        "4",
+        "--time-limit",
+        "20",
+        "--workers",
+        "1",
+        "--db",
+        str(db),
+        "--quiet",
+    ]
+    first = subprocess.Popen(
+        argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -190,7 +277,7 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
         after = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
         trials = [r[0] for r in conn.execute("SELECT trial FROM runs")]
     assert sorted(trials) == [0, 1, 2, 3]
-    assert after[:len(before)] == before  # the runs stored before the kill are untouched
+    assert after[: len(before)] == before  # the runs stored before the kill are untouched
 
 
 def group_workers(pgid):
@@ -211,10 +298,31 @@ def group_workers(pgid):
 
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs /proc")
 def test_workers_exit_when_the_bench_dies(tmp_path):
-    argv = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners", QUICK,
-            "--trials", "1", "--time-limit", "20", "--db", str(tmp_path / "o.db"), "--quiet"]
-    bench = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL, env={**os.environ, "REARRANGE_BENCH_FAULT": "hang@0"})
+    argv = [
+        sys.executable,
+        "-m",
+        "rearrange",
+        "bench",
+        "--scenes",
+        "krex-easy-1",
+        "--planners",
+        QUICK,
+        "--trials",
+        "1",
+        "--time-limit",
+        "20",
+        "--db",
+        str(tmp_path / "o.db"),
+        "--quiet",
+    ]
+    bench = subprocess.Popen(
+        argv,
+        cwd=tmp_path,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, "REARRANGE_BENCH_FAULT": "hang@0"},
+    )
     try:
         deadline = time.monotonic() + 30
         while not group_workers(bench.pid) and time.monotonic() < deadline:
@@ -263,8 +371,10 @@ def test_dask_local_cluster_gives_the_same_runs_as_the_process_pool(small_db, tm
 
 
 def test_dask_executor_without_dask_is_a_one_line_error(tmp_path):
-    code = ("import sys; sys.modules['distributed'] = None; from rearrange.cli import main; "
-            "sys.exit(main(['bench', '--scenes', 'krex-easy-1', '--db', 'x.db', '--executor', 'dask']))")
+    code = (
+        "import sys; sys.modules['distributed'] = None; from rearrange.cli import main; "
+        "sys.exit(main(['bench', '--scenes', 'krex-easy-1', '--db', 'x.db', '--executor', 'dask']))"
+    )
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert out.returncode == 2 and "dask[distributed]" in out.stderr and len(out.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x.db").exists()
@@ -295,10 +405,11 @@ def test_a_corrupt_or_foreign_database_is_refused_and_left_unchanged(tmp_path, c
         db.write_bytes(b"SQLite format 3\x00" + bytes(range(256)) * 8)
     before = db.read_bytes()
     listing = sorted(os.listdir(tmp_path))
-    for argv in (["bench", "--scenes", "krex-easy-1", "--planners", QUICK, "--trials", "1", "--db", str(db)],
-                 ["report", str(db), "--out", str(tmp_path / "rep")],
-                 ["experiment", "p-rand", "krex-easy-1", "--trials", "1", "--db", str(db),
-                  "--out", str(tmp_path / "pr")]):
+    for argv in (
+        ["bench", "--scenes", "krex-easy-1", "--planners", QUICK, "--trials", "1", "--db", str(db)],
+        ["report", str(db), "--out", str(tmp_path / "rep")],
+        ["experiment", "p-rand", "krex-easy-1", "--trials", "1", "--db", str(db), "--out", str(tmp_path / "pr")],
+    ):
         code, out, err = cli(capsys, *argv)
         assert code == 2, (argv, out, err)
         assert str(db) in err and len(err.strip().splitlines()) == 1
@@ -308,14 +419,18 @@ def test_a_corrupt_or_foreign_database_is_refused_and_left_unchanged(tmp_path, c
 
 # --- statistics and the report ----------------------------------------------------------------------------
 
+
 def test_statistics_match_scipy_and_the_censoring_rule():
     assert censored_time(3.2, True, 10.0) == 3.2
     assert censored_time(3.2, False, 10.0) == 10.0  # unsolved: the time limit
     assert censored_time(10.4, True, 10.0) == 10.0  # solved by the extension that crossed the limit
     assert censored_time(None, False, 10.0) == 10.0
     rng = np.random.default_rng(3)
-    data = {"hybrid": rng.gamma(2.0, 2.0, 30), "object-centric": rng.gamma(2.0, 2.2, 25),
-            "robot-centric": rng.gamma(4.0, 3.0, 28)}
+    data = {
+        "hybrid": rng.gamma(2.0, 2.0, 30),
+        "object-centric": rng.gamma(2.0, 2.2, 25),
+        "robot-centric": rng.gamma(4.0, 3.0, 28),
+    }
     result = compare_times(data)
     anova = scipy_stats.f_oneway(*data.values())
     tukey = scipy_stats.tukey_hsd(*data.values())
@@ -340,23 +455,40 @@ def synthetic_db(path):
     limit = 60.0
     censored: dict[str, dict[str, list[float]]] = {"easy": {}, "difficult": {}}
     with Store.open(path) as store:
-        planners = {name: store.planner(name, PlannerSpec(name).settings())
-                    for name in ("hybrid", "object-centric", "robot-centric")}
+        planners = {
+            name: store.planner(name, PlannerSpec(name).settings())
+            for name in ("hybrid", "object-centric", "robot-centric")
+        }
         for scene, tags in (("krex-easy-1", ["easy"]), ("krex-easy-2", ["easy"]), ("krex-difficult-1", ["difficult"])):
             group = scene_group(scene, tags)
-            exp = store.experiment(scene, limit, 0, 12, {"scene": scene, "tags": tags, "group": group,
-                                                         "source": scene, "sha256": "0" * 64})
+            exp = store.experiment(
+                scene, limit, 0, 12, {"scene": scene, "tags": tags, "group": group, "source": scene, "sha256": "0" * 64}
+            )
             scale = {"hybrid": 5.0, "object-centric": 8.0 if group == "easy" else 40.0, "robot-centric": 30.0}
             for name, pid in planners.items():
                 for trial in range(12):
                     t = float(rng.exponential(scale[name]))
                     solved = t < limit
                     ends = bool(rng.random() < 0.9) if name != "robot-centric" else False
-                    outcome = {"status": Status.EXACT_SOLUTION if solved else Status.TIMEOUT, "solved": solved,
-                               "claimed": solved, "wall_time": min(t, limit) + 0.5, "memory": 100.0, "progress": [],
-                               "stats": {"plan_time": min(t, limit + 0.1), "iterations": 10, "nodes": 11,
-                                         "candidates": 100, "random_actions": 1, "primitive_actions": 2,
-                                         "ends_in_primitive": ends, "path_duration": 12.0, "best_distance": 0.0}}
+                    outcome = {
+                        "status": Status.EXACT_SOLUTION if solved else Status.TIMEOUT,
+                        "solved": solved,
+                        "claimed": solved,
+                        "wall_time": min(t, limit) + 0.5,
+                        "memory": 100.0,
+                        "progress": [],
+                        "stats": {
+                            "plan_time": min(t, limit + 0.1),
+                            "iterations": 10,
+                            "nodes": 11,
+                            "candidates": 100,
+                            "random_actions": 1,
+                            "primitive_actions": 2,
+                            "ends_in_primitive": ends,
+                            "path_duration": 12.0,
+                            "best_distance": 0.0,
+                        },
+                    }
                     store.add_run(exp, pid, scene, trial, run_seed(0, scene, name, trial), outcome)
                     censored[group].setdefault(name, []).append(censored_time(min(t, limit + 0.1), solved, limit))
     return censored
@@ -388,9 +520,23 @@ def test_report_of_a_missing_database_is_bad_input(tmp_path, capsys):
 
 # --- the paper's parameter studies ------------------------------------------------------------------------
 
+
 def test_extension_distance_experiment_writes_csv_and_png(tmp_path, capsys):
-    code, _, err = cli(capsys, "experiment", "extension-distance", "krex-easy-1", "--k", "1,3", "--pairs", "4",
-                       "--tree-size", "4", "--out", str(tmp_path / "ext"), "--quiet")
+    code, _, err = cli(
+        capsys,
+        "experiment",
+        "extension-distance",
+        "krex-easy-1",
+        "--k",
+        "1,3",
+        "--pairs",
+        "4",
+        "--tree-size",
+        "4",
+        "--out",
+        str(tmp_path / "ext"),
+        "--quiet",
+    )
     assert code == 0, err
     rows = (tmp_path / "ext" / "extension_distance.csv").read_text().splitlines()
     assert rows[0].startswith("k,action,mean_distance,std_error,pairs")
@@ -410,8 +556,24 @@ def test_extension_distance_experiment_writes_csv_and_png(tmp_path, capsys):
 
 def test_p_rand_experiment_runs_through_the_bench_machinery(tmp_path, capsys):
     db = tmp_path / "prand.db"
-    argv = ["experiment", "p-rand", "krex-easy-1", "--values", "0,1", "--trials", "1", "--time-limit", "0.5",
-            "--workers", "2", "--db", str(db), "--out", str(tmp_path / "pr"), "--quiet"]
+    argv = [
+        "experiment",
+        "p-rand",
+        "krex-easy-1",
+        "--values",
+        "0,1",
+        "--trials",
+        "1",
+        "--time-limit",
+        "0.5",
+        "--workers",
+        "2",
+        "--db",
+        str(db),
+        "--out",
+        str(tmp_path / "pr"),
+        "--quiet",
+    ]
     code, _, err = cli(capsys, *argv)
     assert code == 0, err
     rows = (tmp_path / "pr" / "p_rand.csv").read_text().splitlines()
@@ -419,20 +581,41 @@ def test_p_rand_experiment_runs_through_the_bench_machinery(tmp_path, capsys):
     assert [r.split(",")[:3] for r in rows[1:]] == [["krex-easy-1", "0.0", "1"], ["krex-easy-1", "1.0", "1"]]
     assert (tmp_path / "pr" / "p_rand.png").stat().st_size > 1000
     with sqlite3.connect(db) as conn:
-        assert sorted(r[0] for r in conn.execute("SELECT name FROM plannerConfigs")) == ["hybrid:p_rand=0",
-                                                                                         "hybrid:p_rand=1"]
+        assert sorted(r[0] for r in conn.execute("SELECT name FROM plannerConfigs")) == [
+            "hybrid:p_rand=0",
+            "hybrid:p_rand=1",
+        ]
         assert conn.execute("SELECT name FROM experiments").fetchall() == [("p-rand/krex-easy-1",)]
 
 
 # --- determinism and concurrency --------------------------------------------------------------------
 
-DETERMINISTIC = ("trial", "seed", "status", "solved", "iterations", "graph_states", "propagations", "physics_steps",
-                 "best_distance")
+DETERMINISTIC = (
+    "trial",
+    "seed",
+    "status",
+    "solved",
+    "iterations",
+    "graph_states",
+    "propagations",
+    "physics_steps",
+    "best_distance",
+)
 
 
 def test_one_worker_and_two_workers_give_identical_runs(tmp_path, capsys):
-    args = ["bench", "--scenes", "krex-easy-2,krex-easy-3", "--planners", f"{QUICK},robot-centric:max_iterations=6",
-            "--trials", "2", "--time-limit", "30", "--quiet"]
+    args = [
+        "bench",
+        "--scenes",
+        "krex-easy-2,krex-easy-3",
+        "--planners",
+        f"{QUICK},robot-centric:max_iterations=6",
+        "--trials",
+        "2",
+        "--time-limit",
+        "30",
+        "--quiet",
+    ]
     assert cli(capsys, *args, "--workers", "1", "--db", str(tmp_path / "one.db"))[0] == 0
     assert cli(capsys, *args, "--workers", "2", "--db", str(tmp_path / "two.db"))[0] == 0
     one, two = run_rows(tmp_path / "one.db", DETERMINISTIC), run_rows(tmp_path / "two.db", DETERMINISTIC)
@@ -441,9 +624,25 @@ def test_one_worker_and_two_workers_give_identical_runs(tmp_path, capsys):
 
 def test_two_bench_processes_on_one_database_store_every_run_once(tmp_path):
     db = tmp_path / "shared.db"
-    command = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners",
-               f"{QUICK},object-centric:max_iterations=2", "--trials", "3", "--time-limit", "30", "--workers", "1",
-               "--db", str(db), "--quiet"]
+    command = [
+        sys.executable,
+        "-m",
+        "rearrange",
+        "bench",
+        "--scenes",
+        "krex-easy-1",
+        "--planners",
+        f"{QUICK},object-centric:max_iterations=2",
+        "--trials",
+        "3",
+        "--time-limit",
+        "30",
+        "--workers",
+        "1",
+        "--db",
+        str(db),
+        "--quiet",
+    ]
     procs = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE) for _ in range(2)]
     for p in procs:
         _, err = p.communicate(timeout=240)

@@ -8,8 +8,8 @@ import sys
 import time
 
 import pytest
-from conftest import krex_scene, run_cli, scene_toml, sealing_walls
 
+from conftest import krex_scene, run_cli, scene_toml, sealing_walls
 
 BAD_SCENE = """
 name = "bad"
@@ -35,8 +35,9 @@ run = run_cli
 
 def test_plan_replay_render_round_trip(tmp_path, capsys):
     path = tmp_path / "p.json"
-    code, out, _ = run(capsys, "plan", "krex-easy-1", "--seed", "0", "--out", str(path),
-                       "--render", str(tmp_path / "p.png"))
+    code, out, _ = run(
+        capsys, "plan", "krex-easy-1", "--seed", "0", "--out", str(path), "--render", str(tmp_path / "p.png")
+    )
     assert code == 0 and "solved" in out
     doc = json.loads(path.read_text())
     assert doc["solved"] is True
@@ -55,8 +56,7 @@ def test_the_plan_does_not_depend_on_the_roll_out_threads(tmp_path, capsys):
     docs = []
     for threads in ("1", "2"):
         path = tmp_path / f"p{threads}.json"
-        code, _, _ = run(capsys, "plan", "krex-easy-2", "--seed", "105285406", "--threads", threads,
-                         "--out", str(path))
+        code, _, _ = run(capsys, "plan", "krex-easy-2", "--seed", "105285406", "--threads", threads, "--out", str(path))
         assert code == 0
         docs.append(json.loads(path.read_text()))
     assert docs[0]["actions"] == docs[1]["actions"] and docs[0]["trajectory"] == docs[1]["trajectory"]
@@ -65,8 +65,9 @@ def test_the_plan_does_not_depend_on_the_roll_out_threads(tmp_path, capsys):
 
 def test_unsolved_plan_exits_1_and_still_writes_the_json(tmp_path, capsys):
     path = tmp_path / "p.json"
-    code, _, _ = run(capsys, "plan", "krex-easy-3", "--planner", "robot-centric", "--max-iterations", "2",
-                     "--out", str(path))
+    code, _, _ = run(
+        capsys, "plan", "krex-easy-3", "--planner", "robot-centric", "--max-iterations", "2", "--out", str(path)
+    )
     assert code == 1
     doc = json.loads(path.read_text())
     assert doc["solved"] is False and doc["stats"]["iterations"] == 2
@@ -100,15 +101,18 @@ def test_bad_scene_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
     assert run(capsys, "check", str(scene))[0] == 2
 
 
-@pytest.mark.parametrize("argv, flag", [
-    (["plan", "krex-easy-1", "--time-limit", "-5"], "--time-limit"),
-    (["plan", "krex-easy-1", "--time-limit", "nan"], "--time-limit"),
-    (["plan", "krex-easy-1", "--p-rand", "1.5"], "--p-rand"),
-    (["plan", "krex-easy-1", "--k", "0"], "--k"),
-    (["plan", "krex-easy-1", "--threads", "0"], "--threads"),
-    (["plan", "krex-easy-1", "--out", "x.txt"], "--out"),
-    (["plan", "no-such-scene"], "no-such-scene"),
-])
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["plan", "krex-easy-1", "--time-limit", "-5"], "--time-limit"),
+        (["plan", "krex-easy-1", "--time-limit", "nan"], "--time-limit"),
+        (["plan", "krex-easy-1", "--p-rand", "1.5"], "--p-rand"),
+        (["plan", "krex-easy-1", "--k", "0"], "--k"),
+        (["plan", "krex-easy-1", "--threads", "0"], "--threads"),
+        (["plan", "krex-easy-1", "--out", "x.txt"], "--out"),
+        (["plan", "no-such-scene"], "no-such-scene"),
+    ],
+)
 def test_bad_arguments_exit_2_with_a_one_line_error(argv, flag, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     code, _, err = run(capsys, *argv)
@@ -161,9 +165,24 @@ def test_ctrl_c_during_plan_writes_the_json_and_exits_130(tmp_path):
     import time
 
     out = tmp_path / "p.json"
-    proc = subprocess.Popen([sys.executable, "-m", "rearrange", "plan", "krex-difficult-1", "--planner",
-                             "object-centric", "--time-limit", "60", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rearrange",
+            "plan",
+            "krex-difficult-1",
+            "--planner",
+            "object-centric",
+            "--time-limit",
+            "60",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(3.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
@@ -185,10 +204,14 @@ def test_export_mjcf_writes_a_model_mujoco_loads(tmp_path, capsys):
 
 def test_render_3d_writes_frames_or_says_why_not(tmp_path):
     path = tmp_path / "p.json"
-    subprocess.run([sys.executable, "-m", "rearrange", "plan", "krex-easy-1", "--out", str(path)], check=True,
-                   capture_output=True)
-    done = subprocess.run([sys.executable, "-m", "rearrange", "render", str(path), str(tmp_path / "p.png"), "--3d"],
-                          capture_output=True, text=True)
+    subprocess.run(
+        [sys.executable, "-m", "rearrange", "plan", "krex-easy-1", "--out", str(path)], check=True, capture_output=True
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "rearrange", "render", str(path), str(tmp_path / "p.png"), "--3d"],
+        capture_output=True,
+        text=True,
+    )
     if done.returncode == 0:
         from PIL import Image
 
@@ -199,6 +222,7 @@ def test_render_3d_writes_frames_or_says_why_not(tmp_path):
 
 
 def test_a_closed_pipe_is_not_a_traceback():
-    done = subprocess.run(f"{sys.executable} -m rearrange check krex-easy-2 | head -c 1", shell=True,
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        f"{sys.executable} -m rearrange check krex-easy-2 | head -c 1", shell=True, capture_output=True, text=True
+    )
     assert "Traceback" not in done.stderr

@@ -139,7 +139,12 @@ def test_loader_accepts_or_rejects_with_one_line(doc):
     _survives_roll_outs(scene)
 
 
-@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 @given(doc=mutated_scenes())
 def test_check_command_exits_0_or_2_with_one_line(doc, tmp_path_factory, capsys):
     path = tmp_path_factory.mktemp("fuzz") / "scene.toml"

@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 
 from rearrange.path import replay
-from rearrange.planner import planner_options
-from rearrange.robots import Action, make_robot
-from rearrange.robots import herb
-from rearrange.scene import SceneError, load_scene, parse_scene
 from rearrange.pipeline import solve
+from rearrange.planner import planner_options
+from rearrange.robots import Action, herb, make_robot
+from rearrange.scene import SceneError, load_scene, parse_scene
 from rearrange.world import PhysicsOptions, World
 
 DT = 0.005
@@ -55,7 +54,7 @@ def test_fk_of_the_zero_configuration_sums_the_joint_table():
     assert tool == pytest.approx([0.22, 0.14, base_z + 0.346 + 0.55 + 0.3 + 0.06])
     assert origins[3] == pytest.approx([0.22 + 0.045, 0.14, base_z + 0.346 + 0.55])  # elbow (j4)
     assert origins[5] == pytest.approx([0.22, 0.14, base_z + 0.346 + 0.55 + 0.3])  # wrist (j6)
-    assert R == pytest.approx(np.eye(3))
+    assert pytest.approx(np.eye(3)) == R
     assert axes[1] == pytest.approx([0.0, 1.0, 0.0])  # j2 turns about the base's +y
 
 
@@ -81,7 +80,7 @@ def test_jacobian_matches_finite_differences_of_the_kinematics():
     for q in rng.uniform(herb.JOINT_LIMITS[:, 0], herb.JOINT_LIMITS[:, 1], (5, 7)):
         _, _, tool, R = herb.forward_kinematics(q, base, 0.74)
         p, R2, J = kin.jacobian(q)
-        assert p == pytest.approx(tool, abs=1e-12) and R2 == pytest.approx(R, abs=1e-12)
+        assert p == pytest.approx(tool, abs=1e-12) and pytest.approx(R, abs=1e-12) == R2
         eps = 1e-7
         for i in range(7):
             dq = np.zeros(7)
@@ -89,7 +88,9 @@ def test_jacobian_matches_finite_differences_of_the_kinematics():
             p1, R1, _ = kin.jacobian(q + dq)
             assert (p1 - p) / eps == pytest.approx(J[:3, i], abs=1e-5)
             E = R1 @ R.T  # the small rotation from R to R1, as a rotation vector
-            assert 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]]) / eps == pytest.approx(J[3:, i], abs=1e-5)
+            assert 0.5 * np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]]) / eps == pytest.approx(
+                J[3:, i], abs=1e-5
+            )
 
 
 def test_mjcf_model_matches_the_kinematics():
@@ -119,8 +120,9 @@ def test_mjcf_model_matches_the_kinematics():
 def test_level_joints_solves_the_start_pose_of_the_bundled_scene():
     scene = load_scene("herb-easy-1")
     p = scene.robot.params
-    q = herb.level_joints((0.25, -0.15, math.pi / 2), p["base"], p["table_height"], p["plane_height"],
-                          seed=scene.robot.pose)
+    q = herb.level_joints(
+        (0.25, -0.15, math.pi / 2), p["base"], p["table_height"], p["plane_height"], seed=scene.robot.pose
+    )
     assert q is not None
     x, y, z, yaw = herb.ee_pose(q, p["base"], p["table_height"])
     assert (x, y, z, yaw) == pytest.approx((0.25, -0.15, p["table_height"] + p["plane_height"], math.pi / 2))
@@ -158,8 +160,11 @@ def test_controls_regenerate_exactly_from_json_params_and_truncate_as_prefixes()
     start = robot.start_config(scene)
     rng = np.random.default_rng(2)
     box = np.array(scene.objects[0].pose)
-    sequences = [robot.random_actions(rng, 1), robot.transit(rng, start, robot.sample_config(rng, 1)[0], None),
-                 robot.push(rng, start, 0, box, np.array(scene.goal.center), planner_options().noise)]
+    sequences = [
+        robot.random_actions(rng, 1),
+        robot.transit(rng, start, robot.sample_config(rng, 1)[0], None),
+        robot.push(rng, start, 0, box, np.array(scene.goal.center), planner_options().noise),
+    ]
     for actions in sequences:
         controls = robot.controls(actions, start)
         assert len(controls) > 0
@@ -203,9 +208,12 @@ def test_lazy_arm_controls_roll_out_as_the_whole_controls_do():
         start = world.start_config()
         q, box = start[:7], start[7:10]
         far = robot.transit(None, q, np.array([1.5, 0.0, 0.0]), None)  # its plan stops part-way
-        sequences = [robot.random_actions(rng, 1), robot.random_actions(rng, 1),
-                     robot.push(rng, q, 0, box, np.array(scene.goal.center), planner_options().noise),
-                     far + robot.push(rng, q, 0, box, np.array(scene.goal.center), None)]
+        sequences = [
+            robot.random_actions(rng, 1),
+            robot.random_actions(rng, 1),
+            robot.push(rng, q, 0, box, np.array(scene.goal.center), planner_options().noise),
+            far + robot.push(rng, q, 0, box, np.array(scene.goal.center), None),
+        ]
         whole = [robot.controls(c, q) for c in sequences]
         assert len(whole[3]) < far[0].steps  # the push after the failed transit adds no rows
         for rows, actions in zip(whole, sequences):
@@ -246,8 +254,10 @@ def test_pushed_boxes_stop_with_the_arm():
     start = robot.start_config(scene)
     rng = np.random.default_rng(3)
     box = np.array(scene.objects[0].pose)
-    pushes = [robot.push(rng, start, 0, box, np.array(scene.goal.center) + rng.normal(0.0, 0.1, 2),
-                         planner_options().noise) for _ in range(12)]
+    pushes = [
+        robot.push(rng, start, 0, box, np.array(scene.goal.center) + rng.normal(0.0, 0.1, 2), planner_options().noise)
+        for _ in range(12)
+    ]
     _, controls, out = rollout(scene, pushes)
     slides = []
     for c, qpos, steps, ok in zip(controls, out.qpos, out.valid_steps, out.ok):
@@ -315,8 +325,11 @@ def test_the_arm_touching_the_table_is_invalid():
             mujoco.mj_step(model, data)
             if data.sensordata[model.sensor("robot_obstacle").adr[0]] > 0:
                 break
-        touching = {model.body(model.geom_bodyid[c.geom1]).name for c in data.contact[: data.ncon]
-                    if model.geom(c.geom2).name == "table"}
+        touching = {
+            model.body(model.geom_bodyid[c.geom1]).name
+            for c in data.contact[: data.ncon]
+            if model.geom(c.geom2).name == "table"
+        }
         assert touching == {"link4"}
 
 
@@ -348,20 +361,23 @@ def test_herb_scene_keys_are_read_with_defaults():
     assert (params["table_height"], params["plane_height"]) == (herb.DEFAULT_TABLE_HEIGHT, herb.DEFAULT_PLANE_HEIGHT)
 
 
-@pytest.mark.parametrize("edit, field, problem", [
-    ({"colour": "red"}, "robot.colour", "unknown key (known: type, joints, base, table_height, plane_height)"),
-    ({"pose": [0.0, 0.0, 0.0]}, "robot.pose", "unknown key"),
-    ({"joints": [0.0] * 6}, "robot.joints", "must be a list of 7 numbers"),
-    ({"joints": [0.0, 0.0, 0.0, "1", 0.0, 0.0, 0.0]}, "robot.joints[3]", "must be a number"),
-    ({"joints": [0.0, 0.0, 0.0, 3.2, 0.0, 0.0, 0.0]}, "robot.joints[3]", "outside its limits [-0.9, 3.1]"),
-    ({"base": [0.0, 0.0]}, "robot.base", "must be a list of 3 numbers [x, y, yaw]"),
-    ({"base": [0.0, 0.0, True]}, "robot.base[2]", "boolean"),
-    ({"table_height": 0.0}, "robot.table_height", "must be positive"),
-    ({"plane_height": math.inf}, "robot.plane_height", "finite"),
-    ({"plane_height": 0.09}, "robot.joints", "-20.0 mm off its plane (0.09 m above the table)"),
-    ({"plane_height": 0.076}, "robot.joints", "-6.0 mm off its plane"),
-    ({"joints": [-0.6766, 1.5176, 0.3238, 2.0532, -2.1148, -1.068, -0.3]}, "robot.joints", "tilted"),
-])
+@pytest.mark.parametrize(
+    "edit, field, problem",
+    [
+        ({"colour": "red"}, "robot.colour", "unknown key (known: type, joints, base, table_height, plane_height)"),
+        ({"pose": [0.0, 0.0, 0.0]}, "robot.pose", "unknown key"),
+        ({"joints": [0.0] * 6}, "robot.joints", "must be a list of 7 numbers"),
+        ({"joints": [0.0, 0.0, 0.0, "1", 0.0, 0.0, 0.0]}, "robot.joints[3]", "must be a number"),
+        ({"joints": [0.0, 0.0, 0.0, 3.2, 0.0, 0.0, 0.0]}, "robot.joints[3]", "outside its limits [-0.9, 3.1]"),
+        ({"base": [0.0, 0.0]}, "robot.base", "must be a list of 3 numbers [x, y, yaw]"),
+        ({"base": [0.0, 0.0, True]}, "robot.base[2]", "boolean"),
+        ({"table_height": 0.0}, "robot.table_height", "must be positive"),
+        ({"plane_height": math.inf}, "robot.plane_height", "finite"),
+        ({"plane_height": 0.09}, "robot.joints", "-20.0 mm off its plane (0.09 m above the table)"),
+        ({"plane_height": 0.076}, "robot.joints", "-6.0 mm off its plane"),
+        ({"joints": [-0.6766, 1.5176, 0.3238, 2.0532, -2.1148, -1.068, -0.3]}, "robot.joints", "tilted"),
+    ],
+)
 def test_herb_scene_errors_are_one_line(edit, field, problem):
     with pytest.raises(SceneError) as err:
         scene_from(easy_doc(), **edit)
@@ -416,8 +432,9 @@ def test_plan_herb_easy_scene_and_replay_it_to_the_goal(tmp_path):
     assert doc["planner"]["physics"]["timestep"] == DT
     assert len(doc["trajectory"][0]["robot"]) == 7
     start = make_robot(scene, DT).start_config(scene)
-    again = replay(scene, np.concatenate([start, scene.objects[0].pose]), [list(e.actions) for e in solution.result.edges],
-                   PHYSICS)
+    again = replay(
+        scene, np.concatenate([start, scene.objects[0].pose]), [list(e.actions) for e in solution.result.edges], PHYSICS
+    )
     assert again.reached_goal
     render(scene, doc, tmp_path / "herb.png")
     assert (tmp_path / "herb.png").stat().st_size > 10_000

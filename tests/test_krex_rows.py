@@ -14,8 +14,9 @@ def reference_transit(arc, samples, start_yaw, length, speed, dt, planned):
     yaw = np.unwrap(samples[:, 2])
     yaw += start_yaw - yaw[0]
     s = np.minimum((np.arange(planned) + 1) * dt * speed, length)
-    poses = np.column_stack([np.interp(s, arc, samples[:, 0]), np.interp(s, arc, samples[:, 1]),
-                             np.interp(s, arc, yaw)])
+    poses = np.column_stack(
+        [np.interp(s, arc, samples[:, 0]), np.interp(s, arc, samples[:, 1]), np.interp(s, arc, yaw)]
+    )
     rate = np.gradient(poses[:, 2], dt) if planned > 1 else np.zeros(planned)
     moving = s < length
     v = np.where(moving, speed, 0.0)
@@ -29,8 +30,13 @@ def test_transit_rows_equal_numpys_unwrap_interp_and_gradient(seed):
     count = int(math.ceil(length / 0.05)) + 1
     arc = np.linspace(0.0, length, count)
     heading = np.cumsum(rng.normal(0.0, 0.3, count))  # turns through +-pi, so the unwrap matters
-    samples = np.column_stack([np.cumsum(np.cos(heading)) * 0.05, np.cumsum(np.sin(heading)) * 0.05,
-                               (heading + math.pi) % (2 * math.pi) - math.pi])
+    samples = np.column_stack(
+        [
+            np.cumsum(np.cos(heading)) * 0.05,
+            np.cumsum(np.sin(heading)) * 0.05,
+            (heading + math.pi) % (2 * math.pi) - math.pi,
+        ]
+    )
     speed, dt = 0.5, 0.01
     planned = int(math.ceil(length / speed / dt)) + int(rng.integers(0, 30))  # some rows standing at the end
     whole = reference_transit(arc, samples, 0.3, length, speed, dt, planned)

@@ -9,10 +9,10 @@ import pytest
 
 from conftest import krex_scene, sealing_walls, wall
 from rearrange.path import replay
+from rearrange.pipeline import solve
 from rearrange.planner import PlannerOptions, Tree, make_embedding, planner_options, sample_configuration, truncate
 from rearrange.robots import Action, make_robot, start_configuration
 from rearrange.scene import load_scene
-from rearrange.pipeline import solve
 
 
 def test_hybrid_solves_krex_easy_1_and_the_path_replays_to_the_goal():
@@ -43,7 +43,10 @@ def test_named_planners_differ_in_their_action_mix(name):
 def test_same_seed_same_path_bit_for_bit_and_other_seed_differs():
     scene = load_scene("krex-easy-3")
     runs = [solve(scene, planner_options("hybrid", seed=s, max_iterations=25, time_limit=60)) for s in (7, 7, 8)]
-    strip = lambda d: {k: v for k, v in d["stats"].items() if "time" not in k and k != "physics_share"}
+
+    def strip(d):
+        return {k: v for k, v in d["stats"].items() if "time" not in k and k != "physics_share"}
+
     a, b, c = (r.document for r in runs)
     assert a["actions"] == b["actions"] and a["trajectory"] == b["trajectory"] and strip(a) == strip(b)
     assert runs[0].result.stats["nodes"] == runs[1].result.stats["nodes"]
@@ -94,8 +97,16 @@ def test_nearest_matches_a_direct_wrapped_angle_distance(kd_tree_after):
     weights = PlannerOptions().weights
     embed = make_embedding(robot, 1, 0, weights)
     rng = np.random.default_rng(0)
-    configs = np.column_stack([rng.uniform(0, 15, 500), rng.uniform(0, 10, 500), rng.uniform(-9, 9, 500),
-                               rng.uniform(0, 15, 500), rng.uniform(0, 10, 500), rng.uniform(-9, 9, 500)])
+    configs = np.column_stack(
+        [
+            rng.uniform(0, 15, 500),
+            rng.uniform(0, 10, 500),
+            rng.uniform(-9, 9, 500),
+            rng.uniform(0, 15, 500),
+            rng.uniform(0, 10, 500),
+            rng.uniform(-9, 9, 500),
+        ]
+    )
     tree = Tree(embed, 6, capacity=4)  # small capacity: exercises growth
     tree.KD_TREE_AFTER = kd_tree_after
     tree.REBUILD_GROWTH = 10.0  # no rebuild after the first: queries use the index and scan the tail
@@ -109,10 +120,12 @@ def test_nearest_matches_a_direct_wrapped_angle_distance(kd_tree_after):
         return 2 * np.abs(np.sin((a - b) / 2))
 
     def distance(a, b):
-        return math.sqrt((weights.robot * np.hypot(*(a[:2] - b[:2]))) ** 2
-                         + (weights.robot_heading * chord(a[2], b[2])) ** 2
-                         + (weights.target * np.hypot(*(a[3:5] - b[3:5]))) ** 2
-                         + (weights.object_heading * chord(a[5], b[5])) ** 2)
+        return math.sqrt(
+            (weights.robot * np.hypot(*(a[:2] - b[:2]))) ** 2
+            + (weights.robot_heading * chord(a[2], b[2])) ** 2
+            + (weights.target * np.hypot(*(a[3:5] - b[3:5]))) ** 2
+            + (weights.object_heading * chord(a[5], b[5])) ** 2
+        )
 
     for q in configs[:20] + rng.normal(0, 0.3, (20, 6)):
         expected = min(range(len(configs)), key=lambda i: distance(configs[i], q))

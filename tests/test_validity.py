@@ -10,10 +10,22 @@ from rearrange.validity import INVALID_REASONS, StepChecks, first_invalid_steps
 DT = 0.01
 # a 2-joint robot with limits [-1, 1], one 1 x 0.5 box object at qpos columns 2..4, bounds [0, 10] x [0, 5]
 CHECKS = StepChecks(
-    timestep=DT, dof=2, nq=5, obstacle_sensor=0, distance_sensor=1, max_penetration=0.02,
-    bounds=np.array([0.0, 10.0, 0.0, 5.0]), footprint_columns=np.array([2]),
-    footprint_sizes=np.array([[0.5, 0.25, 0.0]]), joint_low=np.full(2, -1.0), joint_high=np.full(2, 1.0),
-    tracking_tolerance=0.05, band_sensor=2, band_center=0.7, band_tolerance=0.01)
+    timestep=DT,
+    dof=2,
+    nq=5,
+    obstacle_sensor=0,
+    distance_sensor=1,
+    max_penetration=0.02,
+    bounds=np.array([0.0, 10.0, 0.0, 5.0]),
+    footprint_columns=np.array([2]),
+    footprint_sizes=np.array([[0.5, 0.25, 0.0]]),
+    joint_low=np.full(2, -1.0),
+    joint_high=np.full(2, 1.0),
+    tracking_tolerance=0.05,
+    band_sensor=2,
+    band_center=0.7,
+    band_tolerance=0.01,
+)
 
 
 def rollout(steps=6):
@@ -38,16 +50,19 @@ def test_a_valid_rollout_has_no_invalid_step():
     assert check(*rollout()) == (-1, "ok")
 
 
-@pytest.mark.parametrize("spoil, reason", [
-    (lambda st, se, c: st.__setitem__((0, 3, 0), st[0, 2, 0]), "unstable"),  # time stalled
-    (lambda st, se, c: st.__setitem__((0, 3, 4), math.nan), "unstable"),
-    (lambda st, se, c: se.__setitem__((0, 3, 0), 1.0), "obstacle"),
-    (lambda st, se, c: st.__setitem__((0, 3, 3), 9.8), "bounds"),  # the box's end crosses x = 10
-    (lambda st, se, c: se.__setitem__((0, 3, 1), -0.03), "penetration"),
-    (lambda st, se, c: st.__setitem__((0, 3, 1), 1.2), "robot"),  # a joint past its limit
-    (lambda st, se, c: c.__setitem__((0, 3, 1), 0.06), "robot"),  # the robot lags its command
-    (lambda st, se, c: se.__setitem__((0, 3, 2), 0.72), "robot"),  # the banded sensor off its band
-])
+@pytest.mark.parametrize(
+    "spoil, reason",
+    [
+        (lambda st, se, c: st.__setitem__((0, 3, 0), st[0, 2, 0]), "unstable"),  # time stalled
+        (lambda st, se, c: st.__setitem__((0, 3, 4), math.nan), "unstable"),
+        (lambda st, se, c: se.__setitem__((0, 3, 0), 1.0), "obstacle"),
+        (lambda st, se, c: st.__setitem__((0, 3, 3), 9.8), "bounds"),  # the box's end crosses x = 10
+        (lambda st, se, c: se.__setitem__((0, 3, 1), -0.03), "penetration"),
+        (lambda st, se, c: st.__setitem__((0, 3, 1), 1.2), "robot"),  # a joint past its limit
+        (lambda st, se, c: c.__setitem__((0, 3, 1), 0.06), "robot"),  # the robot lags its command
+        (lambda st, se, c: se.__setitem__((0, 3, 2), 0.72), "robot"),  # the banded sensor off its band
+    ],
+)
 def test_each_reason_is_found_at_its_step(spoil, reason):
     states, sensors, controls = rollout()
     spoil(states, sensors, controls)

@@ -49,8 +49,9 @@ def make_path(solved: bool = True) -> dict:
             robot = [2.2 + 1.6 * (t - 2.0), 1.0, 0.0]
         box_x = 3.2 + max(0.0, robot[0] - 2.2)
         action = 0 if t < 1.0 else 1 if t < 2.0 else 2
-        trajectory.append({"t": t, "robot": robot, "action": action,
-                           "objects": {"box": [box_x, 1.0, 0.0], "can": [1.5, 3.0, 0.0]}})
+        trajectory.append(
+            {"t": t, "robot": robot, "action": action, "objects": {"box": [box_x, 1.0, 0.0], "can": [1.5, 3.0, 0.0]}}
+        )
     return {
         "solved": solved,
         "scene": {"name": "viz-test", "path": "viz-test.toml", "sha256": "0" * 64},
@@ -63,7 +64,7 @@ def make_path(solved: bool = True) -> dict:
 
 def _has_color(pixels: np.ndarray, hex_color: str, tol: int = 30) -> int:
     """Number of pixels within `tol` (per channel) of hex_color."""
-    target = np.array([int(hex_color[i: i + 2], 16) for i in (1, 3, 5)])
+    target = np.array([int(hex_color[i : i + 2], 16) for i in (1, 3, 5)])
     return int((np.abs(pixels[..., :3].astype(int) - target).max(axis=-1) <= tol).sum())
 
 
@@ -108,7 +109,7 @@ def test_gif_frames_are_capped(tmp_path):
 
 @pytest.mark.parametrize("name", ["plan.jpg", "plan", "plan.png.txt"])
 def test_bad_suffix_raises_and_writes_nothing(tmp_path, name):
-    with pytest.raises(ValueError, match="output must end in .png or .gif"):
+    with pytest.raises(ValueError, match=r"output must end in \.png or \.gif"):
         viz.render(make_scene(), make_path(), tmp_path / name)
     assert list(tmp_path.iterdir()) == []
 
@@ -128,7 +129,7 @@ def test_unknown_robot_type_is_a_clear_error(tmp_path):
 
     scene = make_scene()
     scene = replace(scene, robot=replace(scene.robot, type="pr2"))
-    with pytest.raises(ValueError, match="ROBOT_DRAWERS.*'pr2'"):
+    with pytest.raises(ValueError, match=r"ROBOT_DRAWERS.*'pr2'"):
         viz.render(scene, make_path(), tmp_path / "plan.png")
     assert list(tmp_path.iterdir()) == []
 

@@ -67,8 +67,11 @@ def test_untouched_objects_do_not_drift():
 
 
 def test_touching_a_wall_truncates_the_candidate_before_the_wall():
-    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
-                       obstacles=(wall(5.0),), goal=("box", (12.0, 1.0), 0.5))
+    scene = krex_scene(
+        objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
+        obstacles=(wall(5.0),),
+        goal=("box", (12.0, 1.0), 0.5),
+    )
     _, controls, out = simulate(scene, [drive(0.5, 5.0)])
     assert 0 < out.valid_steps[0] < len(controls[0])
     assert World.reason_names[out.reason[0]] == "obstacle"
@@ -90,8 +93,11 @@ def test_a_candidate_invalid_from_its_first_step_is_discarded():
 
 
 def test_crushing_a_box_against_a_wall_is_invalid():
-    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),),
-                       obstacles=(wall(7.0),), goal=("box", (12.0, 1.0), 0.5))
+    scene = krex_scene(
+        objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),),
+        obstacles=(wall(7.0),),
+        goal=("box", (12.0, 1.0), 0.5),
+    )
     _, controls, out = simulate(scene, [drive(0.5, 10.0)])
     assert out.valid_steps[0] < len(controls[0])
     # the car is stopped by the wedged box (it falls behind its command) or contacts penetrate too deep
@@ -119,8 +125,10 @@ def test_batched_roll_out_equals_one_candidate_at_a_time():
 @pytest.mark.parametrize("mass", [1e-4, 1e4])
 def test_extreme_masses_and_wedged_objects_end_candidates_not_the_plan(mass):
     # A feather-light or immovable box wedged between the car and a wall, with a second one behind it.
-    objects = (MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), mass),
-               MovableObject("drum", "cylinder", (0.2,), (6.6, 5.0, 0.0), mass))
+    objects = (
+        MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), mass),
+        MovableObject("drum", "cylinder", (0.2,), (6.6, 5.0, 0.0), mass),
+    )
     scene = krex_scene(objects=objects, obstacles=(wall(7.2),))
     candidates = [drive(0.5, 8.0, steer) for steer in (0.0, 0.2, -0.2)]
     _, controls, out = simulate(scene, candidates)
@@ -144,8 +152,11 @@ def test_a_truncated_action_replays_exactly_the_first_steps_of_the_full_one():
     robot = make_robot(scene, 0.01)
     rng = np.random.default_rng(5)
     start = np.array([2.0, 5.0, 0.3])
-    sequences = [robot.random_actions(rng, 1), robot.transit(rng, start, np.array([9.0, 2.0, 2.0]), None),
-                 robot.push(rng, start, 0, np.array([6.0, 5.0, 0.0]), np.array([11.0, 8.0]), None)]
+    sequences = [
+        robot.random_actions(rng, 1),
+        robot.transit(rng, start, np.array([9.0, 2.0, 2.0]), None),
+        robot.push(rng, start, 0, np.array([6.0, 5.0, 0.0]), np.array([11.0, 8.0]), None),
+    ]
     for actions in sequences:
         full = robot.controls(actions, start)
         for cut in (1, len(full) // 3, len(full) - 1):
@@ -170,8 +181,10 @@ def test_a_short_candidate_beside_a_long_one_costs_only_its_own_steps(tmp_path, 
 def mixed_candidates(robot, start, rng):
     """Random drives, transits and pushes from `start`; some run into the wall, some end early."""
     candidates = [[a] for a in robot.random_actions(rng, 5)]
-    candidates += [robot.transit(rng, start[:3], np.array([x, y, yaw]), None)
-                   for x, y, yaw in ((9.0, 2.0, 2.0), (4.0, 8.0, -1.0), (7.0, 5.0, 3.0))]
+    candidates += [
+        robot.transit(rng, start[:3], np.array([x, y, yaw]), None)
+        for x, y, yaw in ((9.0, 2.0, 2.0), (4.0, 8.0, -1.0), (7.0, 5.0, 3.0))
+    ]
     candidates.append(robot.push(rng, start[:3], 0, start[3:6], np.array([9.0, 6.0]), None))
     candidates.append([])  # nothing to roll out: discarded
     return candidates
@@ -240,8 +253,11 @@ class Recorded:
 
 
 def test_lazy_controls_are_asked_only_for_the_rows_the_roll_out_reaches():
-    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
-                       obstacles=(wall(5.0),), goal=("box", (12.0, 1.0), 0.5))
+    scene = krex_scene(
+        objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
+        obstacles=(wall(5.0),),
+        goal=("box", (12.0, 1.0), 0.5),
+    )
     robot = make_robot(scene, 0.01)
     with World(scene, robot) as world:
         start = world.start_config()
@@ -265,8 +281,12 @@ def test_the_cars_lazy_controls_equal_its_controls_however_they_are_cut(seed):
     start = np.array([2.0, 5.0, 0.3])
     push = robot.push(rng, start, 0, np.array([6.0, 5.0, 0.0]), np.array([9.0, 3.0]), None)
     transit = robot.transit(rng, start, np.array([12.0, 2.0, -2.5]), None)
-    for actions in (push, transit, robot.random_actions(rng, 1) + transit,
-                    list(truncate(push, sum(a.steps for a in push) // 2))):
+    for actions in (
+        push,
+        transit,
+        robot.random_actions(rng, 1) + transit,
+        list(truncate(push, sum(a.steps for a in push) // 2)),
+    ):
         whole = robot.controls(actions, start)
         lazy = robot.lazy_controls(actions, start)
         cuts = np.cumsum(rng.integers(1, 300, 200))

@@ -8,9 +8,14 @@ Names are imported on first use, so `import rearrange` stays cheap and loads MuJ
 from importlib import import_module
 
 _EXPORTS = {
-    "PLANNERS": "rearrange.planner", "PlannerOptions": "rearrange.planner", "planner_options": "rearrange.planner",
-    "Scene": "rearrange.scene", "SceneError": "rearrange.scene", "load_scene": "rearrange.scene",
-    "Solution": "rearrange.pipeline", "solve": "rearrange.pipeline",
+    "PLANNERS": "rearrange.planner",
+    "PlannerOptions": "rearrange.planner",
+    "planner_options": "rearrange.planner",
+    "Scene": "rearrange.scene",
+    "SceneError": "rearrange.scene",
+    "load_scene": "rearrange.scene",
+    "Solution": "rearrange.pipeline",
+    "solve": "rearrange.pipeline",
 }
 __all__ = sorted(_EXPORTS)
 __version__ = "0.1.0"

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from ompl import base as ob
@@ -131,8 +131,10 @@ class _Layout:
         self.n_objects = len(scene.objects)
         self.planar = not hasattr(robot, "config_bounds") and robot.dof == 3 and tuple(robot.angle_dims) == (2,)
         if not self.planar and not hasattr(robot, "config_bounds"):
-            raise ValueError(f"robot {robot.type!r} is not a planar base and has no config_bounds(): "
-                             "the OMPL baselines need its joint bounds")
+            raise ValueError(
+                f"robot {robot.type!r} is not a planar base and has no config_bounds(): "
+                "the OMPL baselines need its joint bounds"
+            )
         self.angles = {self.dof + 3 * i + 2 for i in range(self.n_objects)}
         if self.planar:
             self.angles.add(2)
@@ -261,8 +263,9 @@ class _Propagation:
 
     `nodes` maps an OMPL state's values to (exact configuration, steps the action into it kept)."""
 
-    def __init__(self, scene: Scene, robot: Robot, world: Propagator, layout: _Layout, controls: _Controls,
-                 start: np.ndarray):
+    def __init__(
+        self, scene: Scene, robot: Robot, world: Propagator, layout: _Layout, controls: _Controls, start: np.ndarray
+    ):
         self.robot, self.world, self.layout, self.controls = robot, world, layout, controls
         self.target_cols = slice(robot.dof + 3 * scene.target_index, robot.dof + 3 * scene.target_index + 2)
         self.goal_center = np.array(scene.goal.center, float)
@@ -270,9 +273,18 @@ class _Propagation:
         self.nodes: dict[tuple[float, ...], tuple[np.ndarray, int]] = {layout.values(start): (start, 0)}
         self.best = self.goal_distance(start)
         self.stats = {
-            "iterations": 0, "candidates": 0, "random_candidates": 0, "primitive_candidates": 0,
-            "discarded_candidates": 0, "truncated_candidates": 0, "physics_steps": 0, "physics_time": 0.0,
-            "physics_thread_time": 0.0, "invalid_reasons": {}, "failed_extensions": 0, "propagate_time": 0.0,
+            "iterations": 0,
+            "candidates": 0,
+            "random_candidates": 0,
+            "primitive_candidates": 0,
+            "discarded_candidates": 0,
+            "truncated_candidates": 0,
+            "physics_steps": 0,
+            "physics_time": 0.0,
+            "physics_thread_time": 0.0,
+            "invalid_reasons": {},
+            "failed_extensions": 0,
+            "propagate_time": 0.0,
         }
 
     def goal_distance(self, config: np.ndarray) -> float:
@@ -396,9 +408,11 @@ def plan_baseline(
             if progress is not None and elapsed - last_report[0] >= 0.25:
                 last_report[0] = elapsed
                 progress(Progress(elapsed, stats["candidates"], len(prop.nodes), prop.best))
-            return (elapsed >= options.time_limit
-                    or (options.max_iterations is not None and stats["candidates"] >= options.max_iterations)
-                    or (should_stop is not None and should_stop()))
+            return (
+                elapsed >= options.time_limit
+                or (options.max_iterations is not None and stats["candidates"] >= options.max_iterations)
+                or (should_stop is not None and should_stop())
+            )
 
         status = ss.solve(ob.PlannerTerminationCondition(terminate))
     finally:

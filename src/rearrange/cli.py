@@ -72,22 +72,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
     p.add_argument("--p-rand", type=_probability, help="probability of a random action per candidate")
     p.add_argument("--k", type=_count("--k", 1), help=f"candidates per extension (default {PlannerOptions.k})")
-    p.add_argument("--goal-bias", type=float,
-                   help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})")
+    p.add_argument(
+        "--goal-bias",
+        type=float,
+        help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})",
+    )
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
-    p.add_argument("--preset", choices=list(PRESETS),
-                   help="start from named option values: 'paper' is the paper's Algorithm 3 as written "
-                        "(goal test at the chosen candidate's end, keep the nearest, no goal bias)")
-    p.add_argument("--goal-test", choices=GOAL_TESTS,
-                   help="goal test along all k candidates (default), only along the chosen one, or only at "
-                        "the chosen one's end (the paper)")
-    p.add_argument("--keep", choices=KEEP,
-                   help="candidates that join the tree: every valid one (default) or only the one nearest x_rand "
-                        "(the paper)")
+    p.add_argument(
+        "--preset",
+        choices=list(PRESETS),
+        help="start from named option values: 'paper' is the paper's Algorithm 3 as written "
+        "(goal test at the chosen candidate's end, keep the nearest, no goal bias)",
+    )
+    p.add_argument(
+        "--goal-test",
+        choices=GOAL_TESTS,
+        help="goal test along all k candidates (default), only along the chosen one, or only at "
+        "the chosen one's end (the paper)",
+    )
+    p.add_argument(
+        "--keep",
+        choices=KEEP,
+        help="candidates that join the tree: every valid one (default) or only the one nearest x_rand (the paper)",
+    )
     p.add_argument("--seed", type=_count("--seed", 0), default=0)
-    p.add_argument("--threads", type=_count("--threads", 1),
-                   help="roll-out threads (default 2); the plan does not depend on it, only its speed")
+    p.add_argument(
+        "--threads",
+        type=_count("--threads", 1),
+        help="roll-out threads (default 2); the plan does not depend on it, only its speed",
+    )
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
@@ -98,8 +112,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
     p.add_argument("out")
-    p.add_argument("--3d", dest="three_d", action="store_true",
-                   help="frames from MuJoCo's renderer instead of the top-down drawing (needs EGL or OSMesa)")
+    p.add_argument(
+        "--3d",
+        dest="three_d",
+        action="store_true",
+        help="frames from MuJoCo's renderer instead of the top-down drawing (needs EGL or OSMesa)",
+    )
 
     p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
     p.add_argument("scene")
@@ -112,8 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmark planners on scenes into an SQLite database (Planner Arena schema)")
     p.add_argument("--scenes", required=True, help="comma-separated scene names, TOML paths or globs")
-    p.add_argument("--planners", default="hybrid,object-centric,robot-centric",
-                   help="comma-separated planner specs name[:key=value,...] (default: the paper's three)")
+    p.add_argument(
+        "--planners",
+        default="hybrid,object-centric,robot-centric",
+        help="comma-separated planner specs name[:key=value,...] (default: the paper's three)",
+    )
     _bench_arguments(p, trials=50)
     p.add_argument("--db", required=True, help="results database (created if new; resumed if it holds runs)")
     p.add_argument("--experiment", help="label prefixed to the experiment names in the database")
@@ -144,19 +165,31 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
-    p.add_argument("--trials", type=_count("--trials", 1), default=trials,
-                   help=f"runs per scene and planner (default {trials})")
-    p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0,
-                   help="seconds per run (default 60)")
+    p.add_argument(
+        "--trials", type=_count("--trials", 1), default=trials, help=f"runs per scene and planner (default {trials})"
+    )
+    p.add_argument(
+        "--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds per run (default 60)"
+    )
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="base seed; each run's seed derives from it")
     p.add_argument("--workers", type=_count("--workers", 1), help="runs at a time (default: the number of CPUs)")
-    p.add_argument("--threads", type=_count("--threads", 1),
-                   help="roll-out threads per run (default: the CPUs shared out among the workers; one on Dask)")
-    p.add_argument("--executor", choices=("local", "dask"), default="local",
-                   help="local child processes, or a Dask distributed cluster")
+    p.add_argument(
+        "--threads",
+        type=_count("--threads", 1),
+        help="roll-out threads per run (default: the CPUs shared out among the workers; one on Dask)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local child processes, or a Dask distributed cluster",
+    )
     p.add_argument("--scheduler", help="with --executor dask: the scheduler address (default: a LocalCluster)")
-    p.add_argument("--grace", type=_positive_float("--grace"),
-                   help="seconds past the time limit before a run is killed (default max(10, limit/2))")
+    p.add_argument(
+        "--grace",
+        type=_positive_float("--grace"),
+        help="seconds past the time limit before a run is killed (default max(10, limit/2))",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -172,9 +205,17 @@ def main(argv: list[str] | None = None) -> int:
     from rearrange.scene import SceneError
 
     try:
-        return {"plan": cmd_plan, "replay": cmd_replay, "render": cmd_render, "scenes": cmd_scenes,
-                "check": cmd_check, "export-mjcf": cmd_export_mjcf, "bench": commands.cmd_bench, "report": commands.cmd_report,
-                "experiment": commands.cmd_experiment}[args.command](args)
+        return {
+            "plan": cmd_plan,
+            "replay": cmd_replay,
+            "render": cmd_render,
+            "scenes": cmd_scenes,
+            "check": cmd_check,
+            "export-mjcf": cmd_export_mjcf,
+            "bench": commands.cmd_bench,
+            "report": commands.cmd_report,
+            "experiment": commands.cmd_experiment,
+        }[args.command](args)
     except (SceneError, PathFormatError, BadInput, BenchError) as exc:
         print(f"rearrange {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -199,9 +240,9 @@ def _check_output(path: str | None, flag: str, suffixes: tuple[str, ...]) -> Non
 
 def cmd_plan(args) -> int:
     from rearrange.path import write_path
+    from rearrange.pipeline import solve
     from rearrange.planner import planner_options
     from rearrange.scene import load_scene
-    from rearrange.pipeline import solve
     from rearrange.world import physics_for
 
     scene = load_scene(args.scene)
@@ -220,8 +261,13 @@ def cmd_plan(args) -> int:
 
     def on_progress(p) -> None:
         if show:
-            print(f"\r  {p.elapsed:6.1f} s  iterations {p.iterations:6d}  nodes {p.nodes:6d}  "
-                  f"goal distance {p.best_distance:6.2f} m", end="", file=sys.stderr, flush=True)
+            print(
+                f"\r  {p.elapsed:6.1f} s  iterations {p.iterations:6d}  nodes {p.nodes:6d}  "
+                f"goal distance {p.best_distance:6.2f} m",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def on_sigint(signum, frame) -> None:  # finish the current extension, then stop and write what we have
         interrupted.append(True)
@@ -243,9 +289,11 @@ def cmd_plan(args) -> int:
         write_path(doc, args.out)
     st = doc["stats"]
     verdict = "solved" if solution.solved else ("interrupted" if interrupted else "not solved")
-    print(f"{scene.name}: {verdict} by {options.name} in {st['plan_time']:.2f} s "
-          f"({st['iterations']} iterations, {st['nodes']} nodes, {len(doc['actions'])} actions, "
-          f"{100 * st['physics_share']:.0f}% of the time in physics)")
+    print(
+        f"{scene.name}: {verdict} by {options.name} in {st['plan_time']:.2f} s "
+        f"({st['iterations']} iterations, {st['nodes']} nodes, {len(doc['actions'])} actions, "
+        f"{100 * st['physics_share']:.0f}% of the time in physics)"
+    )
     if st.get("verification"):
         print(f"{scene.name}: the found path failed verification: {st['verification']}", file=sys.stderr)
     if args.render and solution.solved:
@@ -272,7 +320,9 @@ def _scene_of(doc: dict, source: str):
         if scene.sha256 != ref["sha256"]:
             raise PathFormatError(f"{source}: scene.sha256: scene file {c} has changed since this path was planned")
         return scene
-    raise PathFormatError(f"{source}: scene.path: cannot find the scene {ref['path']!r} (nor a bundled {ref['name']!r})")
+    raise PathFormatError(
+        f"{source}: scene.path: cannot find the scene {ref['path']!r} (nor a bundled {ref['name']!r})"
+    )
 
 
 def cmd_replay(args) -> int:
@@ -283,8 +333,9 @@ def cmd_replay(args) -> int:
     doc = read_path(args.path)
     scene = _scene_of(doc, args.path)
     edges = edges_from_document(doc, scene, args.path)
-    physics = PhysicsOptions(**{k: v for k, v in doc["planner"].get("physics", {}).items()
-                                if k in PhysicsOptions.__dataclass_fields__})
+    physics = PhysicsOptions(
+        **{k: v for k, v in doc["planner"].get("physics", {}).items() if k in PhysicsOptions.__dataclass_fields__}
+    )
     robot = make_robot(scene, physics.timestep)
     result = replay(scene, start_configuration(scene, robot), edges, physics)
     if result.reached_goal:
@@ -353,7 +404,9 @@ def cmd_check(args) -> int:
     print(f"{scene.name}: ok ({scene.source})")
     print(f"  {scene.description}")
     print(f"  world {b.x[1] - b.x[0]:g} x {b.y[1] - b.y[0]:g} m; robot {scene.robot.type} at {list(scene.robot.pose)}")
-    print(f"  {len(scene.objects)} objects ({', '.join(scene.object_names()) or 'none'}), {len(scene.obstacles)} obstacles")
+    print(
+        f"  {len(scene.objects)} objects ({', '.join(scene.object_names()) or 'none'}), {len(scene.obstacles)} obstacles"
+    )
     print(f"  goal: {scene.goal.object} within {scene.goal.radius:g} m of {list(scene.goal.center)}")
     print(f"  model: {nq} configuration dims, {nu} actuators")
     return EXIT_SOLVED

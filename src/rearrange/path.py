@@ -25,8 +25,17 @@ from rearrange.robots import Action, Robot, make_robot
 from rearrange.scene import Scene
 from rearrange.world import PhysicsOptions, World, physics_for
 
-__all__ = ["PathFormatError", "Replay", "TRAJECTORY_RATE", "edges_from_document", "path_document",
-           "read_path", "replay", "write_path", "write_text"]
+__all__ = [
+    "TRAJECTORY_RATE",
+    "PathFormatError",
+    "Replay",
+    "edges_from_document",
+    "path_document",
+    "read_path",
+    "replay",
+    "write_path",
+    "write_text",
+]
 
 FORMAT = "rearrange-path/1"
 TRAJECTORY_RATE = 20.0  # Hz
@@ -110,8 +119,9 @@ def _pose_json(robot: Robot, config: np.ndarray, scene: Scene) -> tuple[list[flo
     return q, objects
 
 
-def path_document(scene: Scene, planner: dict, stats: dict, solved: bool, edges: list[Edge],
-                  result: Replay | None) -> dict:
+def path_document(
+    scene: Scene, planner: dict, stats: dict, solved: bool, edges: list[Edge], result: Replay | None
+) -> dict:
     """The JSON document of a planning run (edges and replay may be empty when unsolved)."""
     robot = make_robot(scene, result.timestep if result else physics_for(scene).timestep)
     dt = robot.timestep
@@ -124,8 +134,15 @@ def path_document(scene: Scene, planner: dict, stats: dict, solved: bool, edges:
             for a in edge.actions:
                 end_step = result.action_end_step[k]
                 q, objs = _pose_json(robot, result.configs[end_step], scene)
-                item = {"type": a.type, "params": a.params, "steps": a.steps, "duration": a.steps * dt,
-                        "edge": e, "start_time": start_step * dt, "end_state": {"robot": q, "objects": objs}}
+                item = {
+                    "type": a.type,
+                    "params": a.params,
+                    "steps": a.steps,
+                    "duration": a.steps * dt,
+                    "edge": e,
+                    "start_time": start_step * dt,
+                    "end_state": {"robot": q, "objects": objs},
+                }
                 if a.object is not None:
                     item["object"] = a.object
                 actions.append(item)
@@ -182,8 +199,14 @@ def read_path(path: str | Path) -> dict:
         raise PathFormatError(f"{name}: not valid JSON ({exc})") from None
     if not isinstance(doc, dict):
         raise PathFormatError(f"{name}: top level must be a JSON object")
-    for key, kind in (("solved", bool), ("scene", dict), ("planner", dict), ("stats", dict), ("actions", list),
-                      ("trajectory", list)):
+    for key, kind in (
+        ("solved", bool),
+        ("scene", dict),
+        ("planner", dict),
+        ("stats", dict),
+        ("actions", list),
+        ("trajectory", list),
+    ):
         if key not in doc:
             raise PathFormatError(f"{name}: {key}: missing")
         if not isinstance(doc[key], kind):
@@ -220,4 +243,3 @@ def edges_from_document(doc: dict, scene: Scene, source: str = "path") -> list[l
             edges.append([])
         edges[-1].append(Action(a["type"], dict(a["params"]), steps, a.get("object")))
     return edges
-

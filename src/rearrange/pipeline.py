@@ -8,8 +8,8 @@ state in a new World and shown to reach the goal with no invalid state.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -65,7 +65,9 @@ def solve(
     stats["random_actions"] = sum(not a.is_primitive for a in actions)
     stats["primitive_actions"] = sum(a.is_primitive for a in actions)
     stats["ends_in_primitive"] = bool(actions) and actions[-1].is_primitive
-    stats["path_duration"] = (sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps) * physics.timestep
+    stats["path_duration"] = (
+        sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps
+    ) * physics.timestep
     planner = options.to_json() | {"physics": asdict(physics)}
     document = path_document(scene, planner, stats, solved, result.edges if solved else [], checked if solved else None)
     return Solution(solved, document, result, checked)

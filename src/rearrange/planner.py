@@ -15,17 +15,33 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
 from rearrange.robots import Action, PrimitiveNoise, Robot
 from rearrange.scene import Scene
 
-__all__ = ["GOAL_TESTS", "KEEP", "PLANNERS", "PRESETS", "Edge", "MetricWeights", "PlanResult", "PlannerOptions", "Progress",
-           "Tree", "closest_candidate", "draw_candidates", "plan_with", "planner_options", "primitive_candidate",
-           "sample_configuration"]
+__all__ = [
+    "GOAL_TESTS",
+    "KEEP",
+    "PLANNERS",
+    "PRESETS",
+    "Edge",
+    "MetricWeights",
+    "PlanResult",
+    "PlannerOptions",
+    "Progress",
+    "Tree",
+    "closest_candidate",
+    "draw_candidates",
+    "plan_with",
+    "planner_options",
+    "primitive_candidate",
+    "sample_configuration",
+]
 
 GOAL_TESTS = ("all", "chosen", "end")
 KEEP = ("valid", "nearest")
@@ -232,11 +248,15 @@ def make_embedding(robot: Robot, n_objects: int, target: int, weights: MetricWei
         objects = configs[:, dof:].reshape(len(configs), n_objects, 3)
         parts = [weights.robot * robot_q[:, linear_dims]]
         if angle_dims:
-            parts += [weights.robot_heading * np.cos(robot_q[:, angle_dims]),
-                      weights.robot_heading * np.sin(robot_q[:, angle_dims])]
-        parts += [(objects[:, :, :2] * object_scale[None, :, None]).reshape(len(configs), -1),
-                  weights.object_heading * np.cos(objects[:, :, 2]),
-                  weights.object_heading * np.sin(objects[:, :, 2])]
+            parts += [
+                weights.robot_heading * np.cos(robot_q[:, angle_dims]),
+                weights.robot_heading * np.sin(robot_q[:, angle_dims]),
+            ]
+        parts += [
+            (objects[:, :, :2] * object_scale[None, :, None]).reshape(len(configs), -1),
+            weights.object_heading * np.cos(objects[:, :, 2]),
+            weights.object_heading * np.sin(objects[:, :, 2]),
+        ]
         return np.concatenate(parts, axis=1)
 
     return embed
@@ -274,9 +294,17 @@ def plan_with(
     tree.add(np.asarray(start, float), -1, ())
 
     stats = {
-        "iterations": 0, "candidates": 0, "random_candidates": 0, "primitive_candidates": 0,
-        "discarded_candidates": 0, "truncated_candidates": 0, "physics_steps": 0, "physics_time": 0.0,
-        "physics_thread_time": 0.0, "invalid_reasons": {}, "failed_extensions": 0,
+        "iterations": 0,
+        "candidates": 0,
+        "random_candidates": 0,
+        "primitive_candidates": 0,
+        "discarded_candidates": 0,
+        "truncated_candidates": 0,
+        "physics_steps": 0,
+        "physics_time": 0.0,
+        "physics_thread_time": 0.0,
+        "invalid_reasons": {},
+        "failed_extensions": 0,
     }
 
     def goal_distance(points_xy: np.ndarray) -> np.ndarray:
@@ -381,8 +409,15 @@ def plan_with(
     return PlanResult(goal_node >= 0, np.asarray(start, float), edges, stats)
 
 
-def draw_candidates(rng: np.random.Generator, robot: Robot, scene: Scene, x_near: np.ndarray, x_rand: np.ndarray,
-                    target: int, options: PlannerOptions) -> tuple[list[list[Action]], int]:
+def draw_candidates(
+    rng: np.random.Generator,
+    robot: Robot,
+    scene: Scene,
+    x_near: np.ndarray,
+    x_rand: np.ndarray,
+    target: int,
+    options: PlannerOptions,
+) -> tuple[list[list[Action]], int]:
     """The k candidates of one extension (Algorithm 3): each, with probability p_rand, one random robot
     action, else a noisy primitive sequence toward x_rand. Returns them and how many are random."""
     candidates, n_random = [], 0
@@ -403,8 +438,9 @@ def closest_candidate(embed: Callable[[np.ndarray], np.ndarray], rollouts, x_ran
     return int(ok[np.argmin(np.linalg.norm(embed(rollouts.end[ok]) - embed(x_rand[None]), axis=1))])
 
 
-def sample_configuration(rng: np.random.Generator, robot: Robot, scene: Scene, goal_bias: float,
-                         target: int) -> np.ndarray:
+def sample_configuration(
+    rng: np.random.Generator, robot: Robot, scene: Scene, goal_bias: float, target: int
+) -> np.ndarray:
     """Uniform over the bounds for the robot and each object; with probability `goal_bias` the goal's
     object is placed uniformly inside the goal disk."""
     b = scene.bounds
@@ -417,8 +453,9 @@ def sample_configuration(rng: np.random.Generator, robot: Robot, scene: Scene, g
     return np.concatenate([robot.sample_config(rng, 1)[0], objects.reshape(-1)])
 
 
-def primitive_candidate(rng, robot: Robot, scene: Scene, x_near: np.ndarray, x_rand: np.ndarray, target: int,
-                        options: PlannerOptions) -> list[Action]:
+def primitive_candidate(
+    rng, robot: Robot, scene: Scene, x_near: np.ndarray, x_rand: np.ndarray, target: int, options: PlannerOptions
+) -> list[Action]:
     """A noisy primitive sequence from x_near toward x_rand: a transit, or a push of one object."""
     dof = robot.dof
     if rng.random() < options.transit_probability or not scene.objects:

@@ -17,16 +17,16 @@ from pathlib import Path
 from typing import NoReturn
 
 __all__ = [
+    "ROBOT_TYPES",
+    "SHAPES",
     "Bounds",
     "Goal",
-    "Obstacle",
     "MovableObject",
+    "Obstacle",
     "RigidBody",
     "RobotSpec",
     "Scene",
     "SceneError",
-    "ROBOT_TYPES",
-    "SHAPES",
     "bundled_scene_names",
     "footprint_inside",
     "footprints_overlap",
@@ -165,8 +165,11 @@ def resolve_scene_path(name_or_path: str) -> Path:
     bundled = resources.files("rearrange") / "scenes" / f"{name_or_path}.toml"
     if bundled.is_file():
         return Path(str(bundled))
-    raise SceneError(name_or_path, "", "no such file and no bundled scene of that name "
-                     f"(bundled: {', '.join(bundled_scene_names())})")
+    raise SceneError(
+        name_or_path,
+        "",
+        f"no such file and no bundled scene of that name (bundled: {', '.join(bundled_scene_names())})",
+    )
 
 
 def load_scene(name_or_path: str) -> Scene:
@@ -205,8 +208,12 @@ def footprint_inside(bounds: Bounds, body: RigidBody, tol: float = TOUCH_TOLERAN
     # A rotated rectangle lies inside an axis-aligned box exactly when its bounding box does.
     hx, hy = body.half_extents()
     x, y = body.pose[0], body.pose[1]
-    return (bounds.x[0] - tol <= x - hx and x + hx <= bounds.x[1] + tol
-            and bounds.y[0] - tol <= y - hy and y + hy <= bounds.y[1] + tol)
+    return (
+        bounds.x[0] - tol <= x - hx
+        and x + hx <= bounds.x[1] + tol
+        and bounds.y[0] - tol <= y - hy
+        and y + hy <= bounds.y[1] + tol
+    )
 
 
 def footprints_overlap(a: RigidBody, b: RigidBody, tol: float = TOUCH_TOLERANCE) -> bool:
@@ -241,8 +248,9 @@ def _boxes_overlap(a: RigidBody, b: RigidBody, tol: float) -> bool:
     dx, dy = b.pose[0] - a.pose[0], b.pose[1] - a.pose[1]
     for u, v, _, _ in frames:
         for nx, ny in (u, v):
-            reach = sum(hl * abs(fu[0] * nx + fu[1] * ny) + hw * abs(fv[0] * nx + fv[1] * ny)
-                        for fu, fv, hl, hw in frames)
+            reach = sum(
+                hl * abs(fu[0] * nx + fu[1] * ny) + hw * abs(fv[0] * nx + fv[1] * ny) for fu, fv, hl, hw in frames
+            )
             if reach - abs(dx * nx + dy * ny) <= tol:
                 return False
     return True
@@ -348,8 +356,11 @@ class _Checker:
         return tuple(self.number(f"{path}[{i}]", v) for i, v in enumerate(value))
 
     def size(self, path: str, shape: str, value: object) -> tuple[float, ...]:
-        n, wanted = (2, "2 positive numbers for a box ([length, width])") if shape == "box" else \
-            (1, "1 positive number for a cylinder ([radius])")
+        n, wanted = (
+            (2, "2 positive numbers for a box ([length, width])")
+            if shape == "box"
+            else (1, "1 positive number for a cylinder ([radius])")
+        )
         if not isinstance(value, list) or len(value) != n:
             self.fail(path, f"must be {wanted}, got {_describe(value)}")
         size = tuple(self.number(f"{path}[{i}]", v) for i, v in enumerate(value))
@@ -374,10 +385,14 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
 
     bounds = _parse_bounds(check, doc["world"])
     robot = _parse_robot(check, doc["robot"])
-    objects = tuple(_parse_body(check, "objects", i, t, movable=True)
-                    for i, t in enumerate(_table_list(check, "objects", doc.get("objects", []))))
-    obstacles = tuple(_parse_body(check, "obstacles", i, t, movable=False)
-                      for i, t in enumerate(_table_list(check, "obstacles", doc.get("obstacles", []))))
+    objects = tuple(
+        _parse_body(check, "objects", i, t, movable=True)
+        for i, t in enumerate(_table_list(check, "objects", doc.get("objects", [])))
+    )
+    obstacles = tuple(
+        _parse_body(check, "obstacles", i, t, movable=False)
+        for i, t in enumerate(_table_list(check, "obstacles", doc.get("obstacles", [])))
+    )
     seen: dict[str, str] = {}  # one namespace for objects and obstacles: bodies are looked up by name
     for group, bodies in (("objects", objects), ("obstacles", obstacles)):
         for i, body in enumerate(bodies):
@@ -388,8 +403,17 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
     goal = _parse_goal(check, doc["goal"], objects, obstacles, bounds)
 
     _check_start(check, bounds, robot, objects, obstacles)
-    return Scene(name=name, description=description, bounds=bounds, robot=robot, objects=objects,
-                 obstacles=obstacles, goal=goal, tags=tags, source=source)
+    return Scene(
+        name=name,
+        description=description,
+        bounds=bounds,
+        robot=robot,
+        objects=objects,
+        obstacles=obstacles,
+        goal=goal,
+        tags=tags,
+        source=source,
+    )
 
 
 def _table_list(check: _Checker, path: str, value: object) -> list[dict]:
@@ -424,8 +448,11 @@ def _parse_robot(check: _Checker, robot: object) -> RobotSpec:
         return _parse_herb(check, robot)
     check.keys("robot", robot, _KREX_KEYS, ("type", "pose"))
     pose = check.numbers("robot.pose", robot["pose"], 3, "[x, y, yaw]")
-    dims = {key: check.number(f"robot.{key}", robot[key], positive=True)
-            for key in ("length", "width", "wheelbase", "max_steer", "max_speed") if key in robot}
+    dims = {
+        key: check.number(f"robot.{key}", robot[key], positive=True)
+        for key in ("length", "width", "wheelbase", "max_steer", "max_speed")
+        if key in robot
+    }
     if dims.get("max_steer", 0.0) >= _KREX_MAX_STEER:
         check.fail("robot.max_steer", f"must be in (0, {_KREX_MAX_STEER:g}) rad, got {dims['max_steer']!r}")
     return RobotSpec(type=kind, pose=pose, params={}, **dims)
@@ -462,8 +489,9 @@ def _parse_body(check: _Checker, group: str, index: int, table: dict, movable: b
     return MovableObject(name=name, shape=shape, size=size, pose=pose, mass=mass)
 
 
-def _parse_goal(check: _Checker, goal: object, objects: tuple[MovableObject, ...],
-                obstacles: tuple[Obstacle, ...], bounds: Bounds) -> Goal:
+def _parse_goal(
+    check: _Checker, goal: object, objects: tuple[MovableObject, ...], obstacles: tuple[Obstacle, ...], bounds: Bounds
+) -> Goal:
     check.table("goal", goal)
     check.keys("goal", goal, _GOAL_KEYS, _GOAL_KEYS)
     target = check.string("goal.object", goal["object"])
@@ -479,8 +507,13 @@ def _parse_goal(check: _Checker, goal: object, objects: tuple[MovableObject, ...
     return Goal(object=target, center=(center[0], center[1]), radius=radius)
 
 
-def _check_start(check: _Checker, bounds: Bounds, robot: RobotSpec, objects: tuple[MovableObject, ...],
-                 obstacles: tuple[Obstacle, ...]) -> None:
+def _check_start(
+    check: _Checker,
+    bounds: Bounds,
+    robot: RobotSpec,
+    objects: tuple[MovableObject, ...],
+    obstacles: tuple[Obstacle, ...],
+) -> None:
     """Every footprint inside the bounds; robot and objects clear of each other and of the obstacles.
 
     Obstacles may overlap one another (walls meeting at a corner, say). The arm (herb) has no footprint:
@@ -496,11 +529,10 @@ def _check_start(check: _Checker, bounds: Bounds, robot: RobotSpec, objects: tup
         if not footprint_inside(bounds, body):
             check.fail(f"{label}.pose", "footprint extends outside the world bounds at the start")
     for i, (label, body) in enumerate(movers):
-        for other_label, other in movers[i + 1:] + fixed:
+        for other_label, other in movers[i + 1 :] + fixed:
             if footprints_overlap(body, other):
                 kind = "object" if other_label.startswith("objects") else "obstacle"
-                check.fail(f"{label}.pose",
-                           f"footprint overlaps {kind} {other.name!r} ({other_label}) at the start")
+                check.fail(f"{label}.pose", f"footprint overlaps {kind} {other.name!r} ({other_label}) at the start")
 
 
 def _check_herb_start(check: _Checker, robot: RobotSpec) -> None:
@@ -515,7 +547,10 @@ def _check_herb_start(check: _Checker, robot: RobotSpec) -> None:
     base, table, plane = robot.params["base"], robot.params["table_height"], robot.params["plane_height"]
     height, tilt = plane_errors(robot.pose, base, table, plane)
     if abs(height) > _HERB_PLANE_TOLERANCE:
-        check.fail("robot.joints", f"the end-effector is {1000 * float(height):+.1f} mm off its plane "
-                   f"({plane:g} m above the table) at the start")
+        check.fail(
+            "robot.joints",
+            f"the end-effector is {1000 * float(height):+.1f} mm off its plane "
+            f"({plane:g} m above the table) at the start",
+        )
     if tilt > _HERB_PLANE_TOLERANCE:
         check.fail("robot.joints", f"the end-effector is tilted {float(tilt):.3f} rad from level at the start")

@@ -65,17 +65,35 @@ class StepChecks:
         # one would reject
         radius = np.hypot(sizes[:, 0], np.where(sizes[:, 2] > 0, 0.0, sizes[:, 1])) * (1 + 1e-9) + 1e-12
         # the constants the compiled loop takes after the per-batch arrays, made once
-        arguments = (self.timestep, self.dof, self.nq, self.obstacle_sensor, self.distance_sensor,
-                     self.max_penetration, np.ascontiguousarray(self.bounds, float),
-                     np.ascontiguousarray(self.footprint_columns, np.int64),
-                     np.ascontiguousarray(self.footprint_sizes, float), np.ascontiguousarray(radius, float),
-                     np.ascontiguousarray(self.joint_low, float), np.ascontiguousarray(self.joint_high, float),
-                     self.tracking_tolerance, self.band_sensor, self.band_center, self.band_tolerance)
+        arguments = (
+            self.timestep,
+            self.dof,
+            self.nq,
+            self.obstacle_sensor,
+            self.distance_sensor,
+            self.max_penetration,
+            np.ascontiguousarray(self.bounds, float),
+            np.ascontiguousarray(self.footprint_columns, np.int64),
+            np.ascontiguousarray(self.footprint_sizes, float),
+            np.ascontiguousarray(radius, float),
+            np.ascontiguousarray(self.joint_low, float),
+            np.ascontiguousarray(self.joint_high, float),
+            self.tracking_tolerance,
+            self.band_sensor,
+            self.band_center,
+            self.band_tolerance,
+        )
         object.__setattr__(self, "_arguments", arguments)
 
 
-def first_invalid_steps(checks: StepChecks, initial_time: np.ndarray, states: np.ndarray, sensors: np.ndarray,
-                        controls: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def first_invalid_steps(
+    checks: StepChecks,
+    initial_time: np.ndarray,
+    states: np.ndarray,
+    sensors: np.ndarray,
+    controls: np.ndarray,
+    ends: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """For each candidate b of a roll-out chunk, the index of its first invalid step among its first
     `ends[b]` steps (-1 if none) and the reason code there (0 if none).
 
@@ -84,15 +102,40 @@ def first_invalid_steps(checks: StepChecks, initial_time: np.ndarray, states: np
     recorded during each step; `controls` (batch, steps, nu) the controls, which begin with the robot's
     position targets.
     """
-    return _first_invalid(np.ascontiguousarray(initial_time, float), np.ascontiguousarray(states),
-                          np.ascontiguousarray(sensors), np.ascontiguousarray(controls),
-                          np.ascontiguousarray(ends, np.int64), *checks._arguments)
+    return _first_invalid(
+        np.ascontiguousarray(initial_time, float),
+        np.ascontiguousarray(states),
+        np.ascontiguousarray(sensors),
+        np.ascontiguousarray(controls),
+        np.ascontiguousarray(ends, np.int64),
+        *checks._arguments,
+    )
 
 
 @njit(cache=True, nogil=True)
-def _first_invalid(initial_time, states, sensors, controls, ends, dt, dof, nq, obstacle_sensor, distance_sensor,
-                   max_penetration, bounds, footprint_columns, footprint_sizes, radius, joint_low, joint_high,
-                   tracking_tolerance, band_sensor, band_center, band_tolerance):
+def _first_invalid(
+    initial_time,
+    states,
+    sensors,
+    controls,
+    ends,
+    dt,
+    dof,
+    nq,
+    obstacle_sensor,
+    distance_sensor,
+    max_penetration,
+    bounds,
+    footprint_columns,
+    footprint_sizes,
+    radius,
+    joint_low,
+    joint_high,
+    tracking_tolerance,
+    band_sensor,
+    band_center,
+    band_tolerance,
+):
     # One flat loop: a helper taking row views cost 4x as much per step.
     batch = states.shape[0]
     first = np.full(batch, -1, np.int64)
@@ -147,8 +190,24 @@ def _first_invalid(initial_time, states, sensors, controls, ends, dt, dof, nq, o
 def compile_checks() -> None:
     """Compile (or load from numba's disk cache) the check once per process, before any plan's clock starts:
     seconds on a first run (a line on a terminal says so), a fraction of a second from the cache."""
-    checks = StepChecks(0.01, 1, 1, 0, 1, 0.02, np.array([-1.0, 1.0, -1.0, 1.0]), np.zeros(0, np.int64),
-                        np.zeros((0, 3)), np.zeros(1) - np.inf, np.zeros(1) + np.inf, 0.05, -1, 0.0, 0.0)
+    checks = StepChecks(
+        0.01,
+        1,
+        1,
+        0,
+        1,
+        0.02,
+        np.array([-1.0, 1.0, -1.0, 1.0]),
+        np.zeros(0, np.int64),
+        np.zeros((0, 3)),
+        np.zeros(1) - np.inf,
+        np.zeros(1) + np.inf,
+        0.05,
+        -1,
+        0.0,
+        0.0,
+    )
     with compiling_notice("the validity check"):
-        first_invalid_steps(checks, np.zeros(1), np.zeros((1, 1, 3)), np.zeros((1, 1, 2)), np.zeros((1, 1, 1)),
-                            np.ones(1, np.int64))
+        first_invalid_steps(
+            checks, np.zeros(1), np.zeros((1, 1, 3)), np.zeros((1, 1, 2)), np.zeros((1, 1, 1)), np.ones(1, np.int64)
+        )

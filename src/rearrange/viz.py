@@ -21,15 +21,15 @@ import matplotlib
 
 matplotlib.use("Agg")  # never open a window; must precede the pyplot import
 
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib import animation  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Circle, Patch, Polygon, Rectangle  # noqa: E402
-import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib import animation
+from matplotlib.axes import Axes
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle
+from PIL import Image
 
-from rearrange.scene import RigidBody, Scene  # noqa: E402
+from rearrange.scene import RigidBody, Scene
 
 __all__ = [
     "ROBOT_DRAWERS",
@@ -73,20 +73,37 @@ def _box_corners(cx: float, cy: float, yaw: float, length: float, width: float) 
     return [(cx + c * dx - s * dy, cy + s * dx + c * dy) for dx, dy in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))]
 
 
-def draw_car_footprint(ax: Axes, scene: Scene, robot_pose: Sequence[float], *, edgecolor: str = ROBOT_COLOR,
-                       facecolor: str = "none", linewidth: float = 0.8, alpha: float = 1.0, zorder: float = 5,
-                       heading: bool = True) -> list:
+def draw_car_footprint(
+    ax: Axes,
+    scene: Scene,
+    robot_pose: Sequence[float],
+    *,
+    edgecolor: str = ROBOT_COLOR,
+    facecolor: str = "none",
+    linewidth: float = 0.8,
+    alpha: float = 1.0,
+    zorder: float = 5,
+    heading: bool = True,
+) -> list:
     """Draw the car (scene.robot.length x width, centred on x, y, rotated by yaw) with a heading tick."""
     x, y, yaw = float(robot_pose[0]), float(robot_pose[1]), float(robot_pose[2])
     length, width = scene.robot.length, scene.robot.width
-    body = Polygon(_box_corners(x, y, yaw, length, width), closed=True, facecolor=facecolor,
-                   edgecolor=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder)
+    body = Polygon(
+        _box_corners(x, y, yaw, length, width),
+        closed=True,
+        facecolor=facecolor,
+        edgecolor=edgecolor,
+        linewidth=linewidth,
+        alpha=alpha,
+        zorder=zorder,
+    )
     ax.add_patch(body)
     artists = [body]
     if heading:  # a short line from the centre to the front bumper shows which way the car faces
         fx, fy = x + math.cos(yaw) * length / 2, y + math.sin(yaw) * length / 2
-        (tick,) = ax.plot([x, fx], [y, fy], color=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder,
-                          solid_capstyle="butt")
+        (tick,) = ax.plot(
+            [x, fx], [y, fy], color=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder, solid_capstyle="butt"
+        )
         artists.append(tick)
     return artists
 
@@ -100,22 +117,47 @@ def _herb_frame(scene: Scene) -> dict:
     return {"base": p.get("base", (0.0, 0.0, 0.0)), "table_height": p.get("table_height", 0.74)}
 
 
-def draw_arm(ax: Axes, scene: Scene, robot_pose: Sequence[float], *, edgecolor: str = ROBOT_COLOR,
-             facecolor: str = "none", linewidth: float = 0.8, alpha: float = 1.0, zorder: float = 5) -> list:
+def draw_arm(
+    ax: Axes,
+    scene: Scene,
+    robot_pose: Sequence[float],
+    *,
+    edgecolor: str = ROBOT_COLOR,
+    facecolor: str = "none",
+    linewidth: float = 0.8,
+    alpha: float = 1.0,
+    zorder: float = 5,
+) -> list:
     """Draw HERB's arm at joints `robot_pose` projected onto the table: the polyline through base, shoulder,
     elbow, wrist and end-effector, and the paddle as a bar across the EE (`facecolor` fills the joints)."""
     from rearrange.robots.herb import PADDLE_HALF, arm_points, ee_pose
 
     frame = _herb_frame(scene)
     pts = arm_points(list(robot_pose), frame["base"], frame["table_height"])
-    (line,) = ax.plot(pts[:, 0], pts[:, 1], color=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder,
-                      marker="o", markersize=2.0 + linewidth, markerfacecolor=edgecolor if facecolor == "none"
-                      else facecolor, solid_capstyle="round")
+    (line,) = ax.plot(
+        pts[:, 0],
+        pts[:, 1],
+        color=edgecolor,
+        linewidth=linewidth,
+        alpha=alpha,
+        zorder=zorder,
+        marker="o",
+        markersize=2.0 + linewidth,
+        markerfacecolor=edgecolor if facecolor == "none" else facecolor,
+        solid_capstyle="round",
+    )
     x, y, _, yaw = ee_pose(list(robot_pose), frame["base"], frame["table_height"])
     half = PADDLE_HALF[1]
     c, s = math.cos(yaw), math.sin(yaw)
-    (paddle,) = ax.plot([x - s * half, x + s * half], [y + c * half, y - c * half], color=edgecolor,
-                        linewidth=2.2 * linewidth, alpha=alpha, zorder=zorder, solid_capstyle="butt")
+    (paddle,) = ax.plot(
+        [x - s * half, x + s * half],
+        [y + c * half, y - c * half],
+        color=edgecolor,
+        linewidth=2.2 * linewidth,
+        alpha=alpha,
+        zorder=zorder,
+        solid_capstyle="butt",
+    )
     return [line, paddle]
 
 
@@ -132,15 +174,19 @@ ROBOT_DRAWERS: dict[str, Callable[..., object]] = {"krex": draw_car_footprint, "
 
 # Robot type -> fn(scene, robot_pose) -> (x, y): the point whose path over the trajectory is drawn.
 ROBOT_PATH_POINT: dict[str, Callable[[Scene, Sequence[float]], tuple[float, float]]] = {
-    "krex": _car_path_point, "herb": _herb_path_point}
+    "krex": _car_path_point,
+    "herb": _herb_path_point,
+}
 
 
 def _lookup(table: dict, table_name: str, scene: Scene):
     try:
         return table[scene.robot.type]
     except KeyError:
-        raise ValueError(f"rearrange.viz.{table_name} has no entry for robot type {scene.robot.type!r} "
-                         f"(known: {', '.join(sorted(table))})") from None
+        raise ValueError(
+            f"rearrange.viz.{table_name} has no entry for robot type {scene.robot.type!r} "
+            f"(known: {', '.join(sorted(table))})"
+        ) from None
 
 
 # --- scene pieces -----------------------------------------------------------------------------------
@@ -164,8 +210,17 @@ def _draw_static(ax: Axes, scene: Scene) -> None:
     ax.add_patch(Circle(g.center, g.radius, facecolor=GOAL_COLOR, alpha=0.2, edgecolor="none", zorder=1.5))
     ax.add_patch(Circle(g.center, g.radius, fill=False, edgecolor=GOAL_COLOR, linewidth=1.2, zorder=1.6))
     for obj in scene.objects:
-        ax.add_patch(_body_patch(obj, obj.pose, fill=False, edgecolor=_object_color(scene, obj.name),
-                                 linewidth=1.0, linestyle=(0, (3, 2)), zorder=3))
+        ax.add_patch(
+            _body_patch(
+                obj,
+                obj.pose,
+                fill=False,
+                edgecolor=_object_color(scene, obj.name),
+                linewidth=1.0,
+                linestyle=(0, (3, 2)),
+                zorder=3,
+            )
+        )
     pad = 0.03 * max(x1 - x0, y1 - y0)
     ax.set_xlim(x0 - pad, x1 + pad)
     ax.set_ylim(y0 - pad, y1 + pad)
@@ -212,10 +267,18 @@ def _draw_robot_path(ax: Axes, scene: Scene, path: dict, upto: int | None = None
     for i in range(1, len(traj)):
         last = i == len(traj) - 1
         if last or styles[i + 1] is not styles[i]:
-            run = pts[start: i + 1]
+            run = pts[start : i + 1]
             st = styles[i]
-            ax.plot([p[0] for p in run], [p[1] for p in run], color=st["color"], linestyle=st["linestyle"],
-                    linewidth=1.8, zorder=6, solid_capstyle="round", dash_capstyle="butt")
+            ax.plot(
+                [p[0] for p in run],
+                [p[1] for p in run],
+                color=st["color"],
+                linestyle=st["linestyle"],
+                linewidth=1.8,
+                zorder=6,
+                solid_capstyle="round",
+                dash_capstyle="butt",
+            )
             start = i
 
 
@@ -225,8 +288,16 @@ def _legend(ax: Axes) -> None:
         Line2D([], [], color=PRIMITIVE_COLOR, linestyle="-", linewidth=1.8, label="object-centric primitive"),
         Patch(facecolor=(0.10, 0.60, 0.31, 0.25), edgecolor=GOAL_COLOR, label="goal"),
     ]
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=3, frameon=False,
-              fontsize=7.5, handlelength=2.6, columnspacing=1.4)
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.06),
+        ncol=3,
+        frameon=False,
+        fontsize=7.5,
+        handlelength=2.6,
+        columnspacing=1.4,
+    )
 
 
 def _title(scene: Scene, path: dict) -> str:
@@ -269,8 +340,14 @@ def draw_path(scene: Scene, path: dict, ax: Axes | None = None) -> Axes:
     idx = _even_indices(len(traj), N_FOOTPRINTS)
     for i in idx:
         ends = i in (idx[0], idx[-1])
-        drawer(ax, scene, traj[i]["robot"], edgecolor=ROBOT_COLOR if ends else "#777777",
-               linewidth=1.1 if ends else 0.7, zorder=5)
+        drawer(
+            ax,
+            scene,
+            traj[i]["robot"],
+            edgecolor=ROBOT_COLOR if ends else "#777777",
+            linewidth=1.1 if ends else 0.7,
+            zorder=5,
+        )
     if not traj:  # no trajectory: still show where the robot starts
         drawer(ax, scene, scene.robot.pose, edgecolor=ROBOT_COLOR, linewidth=1.1, zorder=5)
     _legend(ax)
@@ -327,8 +404,14 @@ class _CanvasPillowWriter(animation.PillowWriter):
     def finish(self):
         if not self.images:
             raise RuntimeError("no frames were drawn")
-        self.images[0].save(self.outfile, format="GIF", save_all=True, append_images=self.images[1:],
-                            duration=int(1000 / self.fps), loop=0)
+        self.images[0].save(
+            self.outfile,
+            format="GIF",
+            save_all=True,
+            append_images=self.images[1:],
+            duration=int(1000 / self.fps),
+            loop=0,
+        )
 
 
 def render_gif(scene: Scene, path: dict, out_path: str | os.PathLike, fps: int = 10, max_frames: int = 150) -> None:
@@ -345,9 +428,17 @@ def render_gif(scene: Scene, path: dict, out_path: str | os.PathLike, fps: int =
         _draw_static(ax, scene)
         _legend(ax)
         ax.set_title(_title(scene, path), fontsize=9)
-        clock = ax.text(0.01, 0.99, "t = 0.0 s  \u00b7  transit", transform=ax.transAxes, ha="left", va="top",
-                        fontsize=7.5, zorder=10,
-                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1.5})
+        clock = ax.text(
+            0.01,
+            0.99,
+            "t = 0.0 s  \u00b7  transit",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=7.5,
+            zorder=10,
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1.5},
+        )
         fig.canvas.draw()  # lay out once, then freeze: no layout engine means no extra draw per frame
         with matplotlib.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
             fig.set_layout_engine(None)
@@ -362,15 +453,13 @@ def render_gif(scene: Scene, path: dict, out_path: str | os.PathLike, fps: int =
             fig.canvas.restore_region(background)
             if i is None:
                 _draw_objects_at(ax, scene, {})
-                drawer(ax, scene, scene.robot.pose, edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0,
-                       zorder=7)
+                drawer(ax, scene, scene.robot.pose, edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0, zorder=7)
                 clock.set_text("no trajectory")
             else:
                 sample = traj[i]
                 _draw_robot_path(ax, scene, path, upto=i)
                 _draw_objects_at(ax, scene, dict(sample.get("objects") or {}))
-                drawer(ax, scene, sample["robot"], edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0,
-                       zorder=7)
+                drawer(ax, scene, sample["robot"], edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0, zorder=7)
                 kind = _sample_type(path, sample) or "?"
                 if kind == "push":
                     kind += f" {path['actions'][sample['action']].get('object', '')}".rstrip()
@@ -403,8 +492,14 @@ def render(scene: Scene, path: dict, out_path: str | os.PathLike) -> None:
         raise ValueError(f"{out_path}: output must end in .png or .gif")
 
 
-def render_3d(scene: Scene, path: dict, out_path: str | os.PathLike, max_frames: int = 80, fps: int = 10,
-              size: tuple[int, int] = (640, 480)) -> None:
+def render_3d(
+    scene: Scene,
+    path: dict,
+    out_path: str | os.PathLike,
+    max_frames: int = 80,
+    fps: int = 10,
+    size: tuple[int, int] = (640, 480),
+) -> None:
     """Frames from MuJoCo's own renderer: the final state as a PNG, or the whole path as a GIF.
 
     Needs an OpenGL backend (EGL or OSMesa, chosen with MUJOCO_GL); raises RuntimeError without one.
@@ -431,6 +526,9 @@ def render_3d(scene: Scene, path: dict, out_path: str | os.PathLike, max_frames:
     if suffix == ".png":
         _atomic_write(out_path, lambda tmp: frames[-1].save(tmp, format="PNG"))
     else:
-        _atomic_write(out_path, lambda tmp: frames[0].save(tmp, format="GIF", save_all=True,
-                                                           append_images=frames[1:], duration=int(1000 / fps),
-                                                           loop=0))
+        _atomic_write(
+            out_path,
+            lambda tmp: frames[0].save(
+                tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0
+            ),
+        )

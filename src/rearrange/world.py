@@ -31,7 +31,8 @@ from rearrange.robots import DEFAULT_TIMESTEP, Robot, start_configuration
 from rearrange.scene import Scene
 from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
 
-__all__ = ["physics_for", "PhysicsOptions", "Rollouts", "World", "INVALID_REASONS"]
+__all__ = ["INVALID_REASONS", "PhysicsOptions", "Rollouts", "World", "physics_for"]
+
 
 @dataclass(frozen=True)
 class PhysicsOptions:
@@ -110,10 +111,15 @@ class World:
         assert self.nq == self.robot_dof + 3 * self.n_objects, "model layout differs from the state layout"
         # One lane per roll-out thread: its own MjData and a pool-less Rollout, which steps on the calling
         # thread with the GIL released. The calling thread is the first lane; helpers run the others.
-        self._lanes = [_Lane(mujoco.MjData(self.model), mujoco.rollout.Rollout(nthread=0))
-                       for _ in range(max(1, self.options.nthread))]
-        self._helpers = (ThreadPoolExecutor(len(self._lanes) - 1, thread_name_prefix="rearrange-rollout")
-                         if len(self._lanes) > 1 else None)
+        self._lanes = [
+            _Lane(mujoco.MjData(self.model), mujoco.rollout.Rollout(nthread=0))
+            for _ in range(max(1, self.options.nthread))
+        ]
+        self._helpers = (
+            ThreadPoolExecutor(len(self._lanes) - 1, thread_name_prefix="rearrange-rollout")
+            if len(self._lanes) > 1
+            else None
+        )
         _route_mujoco_warnings()
         self._nstate = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
         self._template = np.zeros(self._nstate)
@@ -161,8 +167,10 @@ class World:
         try:
             renderer = mujoco.Renderer(self.model, height, width)
         except Exception as exc:  # no display, no EGL/OSMesa: say so rather than crash
-            raise RuntimeError(f"no OpenGL backend for MuJoCo's renderer ({type(exc).__name__}: {exc}); "
-                               "install EGL or OSMesa and set MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
+            raise RuntimeError(
+                f"no OpenGL backend for MuJoCo's renderer ({type(exc).__name__}: {exc}); "
+                "install EGL or OSMesa and set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+            ) from None
         b = self.scene.bounds
         camera = mujoco.MjvCamera()
         camera.lookat[:] = (sum(b.x) / 2, sum(b.y) / 2, self.robot.surface_height)
@@ -238,18 +246,33 @@ class World:
         thread_seconds = sum(end - begin for begin, end in spans)
         steps_simulated = sum(lane.steps for lane in lanes)
         if expired:
-            return Rollouts(np.zeros(batch, dtype=int), np.zeros(batch, dtype=int), np.zeros(batch, dtype=bool),
-                            np.array(starts), [np.empty((0, self.nq))] * batch, steps_simulated, physics_seconds,
-                            thread_seconds, expired=True)
+            return Rollouts(
+                np.zeros(batch, dtype=int),
+                np.zeros(batch, dtype=int),
+                np.zeros(batch, dtype=bool),
+                np.array(starts),
+                [np.empty((0, self.nq))] * batch,
+                steps_simulated,
+                physics_seconds,
+                thread_seconds,
+                expired=True,
+            )
         empty = _Outcome(0, 0, False, None, np.empty((0, self.nq)))
         outcomes = [o if o is not None else empty for o in outcomes]
         end = np.array(starts, copy=True)
         for i, o in enumerate(outcomes):
             if o.ok:
                 end[i] = o.end
-        return Rollouts(np.array([o.valid_steps for o in outcomes], dtype=int),
-                        np.array([o.reason for o in outcomes], dtype=int), np.array([o.ok for o in outcomes], bool),
-                        end, [o.qpos for o in outcomes], steps_simulated, physics_seconds, thread_seconds)
+        return Rollouts(
+            np.array([o.valid_steps for o in outcomes], dtype=int),
+            np.array([o.reason for o in outcomes], dtype=int),
+            np.array([o.ok for o in outcomes], bool),
+            end,
+            [o.qpos for o in outcomes],
+            steps_simulated,
+            physics_seconds,
+            thread_seconds,
+        )
 
     def _roll_out_one(self, lane: _Lane, start: np.ndarray, source, deadline: float | None) -> _Outcome | None:
         """One candidate's roll-out on one thread: chunks until its end or its first invalid step, then the
@@ -274,8 +297,9 @@ class World:
                 if n == 0:
                     break
             out_state, out_sensor = self._rollout(lane, state, ctrl)
-            first, why = first_invalid_steps(self._checks, state[:, 0], out_state, out_sensor, ctrl,
-                                             np.array([n], np.int64))
+            first, why = first_invalid_steps(
+                self._checks, state[:, 0], out_state, out_sensor, ctrl, np.array([n], np.int64)
+            )
             out = out_state[0]
             if first[0] >= 0:
                 # Truncate a little before the first invalid step, so the robot has room to stop while
@@ -301,13 +325,15 @@ class World:
         hold = self.robot.hold_control(last_valid[self._qpos_slice][: self.robot_dof])
         ctrl = np.repeat(hold[None, None, :], settle, axis=1)
         out_state, out_sensor = self._rollout(lane, last_valid[None], ctrl)
-        first, why = first_invalid_steps(self._checks, last_valid[None, 0], out_state, out_sensor, ctrl,
-                                         np.array([settle], np.int64))
+        first, why = first_invalid_steps(
+            self._checks, last_valid[None, 0], out_state, out_sensor, ctrl, np.array([settle], np.int64)
+        )
         if first[0] >= 0:  # the world did not come to rest validly: discard the candidate
             return _Outcome(valid_steps, int(why[0]), False, None, qpos)
         out = out_state[0]
-        return _Outcome(valid_steps, reason, True, out[-1, self._qpos_slice],
-                        np.concatenate([qpos, out[:, self._qpos_slice]]))
+        return _Outcome(
+            valid_steps, reason, True, out[-1, self._qpos_slice], np.concatenate([qpos, out[:, self._qpos_slice]])
+        )
 
     def _rollout(self, lane: _Lane, initial: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One roll-out on `lane`'s thread of full-physics states `initial` (batch, nstate) under per-step
@@ -318,9 +344,18 @@ class World:
         sensordata = np.empty((batch, steps, self.model.nsensordata))
         t0 = time.perf_counter()
         # shapes are right by construction, so skip the wrapper's checks (a tenth of a millisecond a call)
-        lane.pool.rollout([self.model] * batch, [lane.data], np.ascontiguousarray(initial), ctrl, skip_checks=True,
-                          nstep=steps, control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
-                          initial_warmstart=np.zeros((batch, self.model.nv)), state=state, sensordata=sensordata)
+        lane.pool.rollout(
+            [self.model] * batch,
+            [lane.data],
+            np.ascontiguousarray(initial),
+            ctrl,
+            skip_checks=True,
+            nstep=steps,
+            control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+            initial_warmstart=np.zeros((batch, self.model.nv)),
+            state=state,
+            sensordata=sensordata,
+        )
         lane.spans.append((t0, time.perf_counter()))
         lane.steps += batch * steps
         return state, sensordata
@@ -341,14 +376,22 @@ class World:
             band_center, band_tolerance = band.center, band.tolerance
         b = self.scene.bounds
         return StepChecks(
-            timestep=self.options.timestep, dof=self.robot_dof, nq=self.nq,
+            timestep=self.options.timestep,
+            dof=self.robot_dof,
+            nq=self.nq,
             obstacle_sensor=int(self.model.sensor("robot_obstacle").adr[0]),
             distance_sensor=int(self.model.sensor("min_distance").adr[0]),
-            max_penetration=self.options.max_penetration, bounds=np.array([b.x[0], b.x[1], b.y[0], b.y[1]], float),
-            footprint_columns=np.array(columns, np.int64), footprint_sizes=np.array(sizes, float).reshape(-1, 3),
-            joint_low=np.asarray(limits.joint_low, float), joint_high=np.asarray(limits.joint_high, float),
-            tracking_tolerance=self.robot.tracking_tolerance, band_sensor=band_sensor,
-            band_center=float(band_center), band_tolerance=float(band_tolerance))
+            max_penetration=self.options.max_penetration,
+            bounds=np.array([b.x[0], b.x[1], b.y[0], b.y[1]], float),
+            footprint_columns=np.array(columns, np.int64),
+            footprint_sizes=np.array(sizes, float).reshape(-1, 3),
+            joint_low=np.asarray(limits.joint_low, float),
+            joint_high=np.asarray(limits.joint_high, float),
+            tracking_tolerance=self.robot.tracking_tolerance,
+            band_sensor=band_sensor,
+            band_center=float(band_center),
+            band_tolerance=float(band_tolerance),
+        )
 
 
 @dataclass
@@ -414,6 +457,7 @@ def _route_mujoco_warnings() -> None:
 
 # -- model building ----------------------------------------------------------------------------------
 
+
 def _geom(shape: str, size: tuple[float, ...], half_height: float, **attrs: str) -> str:
     extra = " ".join(f'{k}="{v}"' for k, v in attrs.items())
     if shape == "cylinder":
@@ -437,8 +481,16 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     # All static obstacles are geoms of one jointless body, so one contact sensor between the robot's
     # subtree and that body reports any robot-obstacle contact inside the batched roll-out.
     obstacles = "\n".join(
-        "      " + _geom(o.shape, o.size, hh, name=f"obstacle_{i}", pos=f"{o.pose[0]!r} {o.pose[1]!r} {z0 + hh!r}",
-                         euler=f"0 0 {o.pose[2]!r}", rgba="0.1 0.1 0.1 1")
+        "      "
+        + _geom(
+            o.shape,
+            o.size,
+            hh,
+            name=f"obstacle_{i}",
+            pos=f"{o.pose[0]!r} {o.pose[1]!r} {z0 + hh!r}",
+            euler=f"0 0 {o.pose[2]!r}",
+            rgba="0.1 0.1 0.1 1",
+        )
         for i, o in enumerate(scene.obstacles)
     )
     objects = []
@@ -452,7 +504,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
             f'      <joint name="object_{i}_y" type="slide" axis="0 1 0" damping="{damp!r}" frictionloss="{loss!r}"/>\n'
             f'      <joint name="object_{i}_yaw" type="hinge" axis="0 0 1" damping="{2.0 * o.mass!r}" '
             f'frictionloss="{1.0 * o.mass!r}"/>\n'
-            f'      {_geom(o.shape, o.size, hh, name=f"object_{i}", mass=repr(o.mass), rgba="0.2 0.6 0.9 1")}\n'
+            f"      {_geom(o.shape, o.size, hh, name=f'object_{i}', mass=repr(o.mass), rgba='0.2 0.6 0.9 1')}\n"
             f"    </body>"
         )
     return f"""<mujoco model="{scene.name}">

@@ -45,10 +45,16 @@ class BenchmarkSummary:
 
     def line(self) -> str:
         c = self.statuses
-        parts = [f"{c['EXACT_SOLUTION']} solved", f"{c['TIMEOUT'] - self.killed} unsolved", f"{self.killed} killed",
-                 f"{c['CRASH']} crashed"] + ([f"{c['ABORT']} failed verification"] if c["ABORT"] else [])
-        return (f"{self.total} runs: {self.stored_before} already stored, {self.ran} run now "
-                f"({', '.join(parts)}) in {self.elapsed:.1f} s")
+        parts = [
+            f"{c['EXACT_SOLUTION']} solved",
+            f"{c['TIMEOUT'] - self.killed} unsolved",
+            f"{self.killed} killed",
+            f"{c['CRASH']} crashed",
+        ] + ([f"{c['ABORT']} failed verification"] if c["ABORT"] else [])
+        return (
+            f"{self.total} runs: {self.stored_before} already stored, {self.ran} run now "
+            f"({', '.join(parts)}) in {self.elapsed:.1f} s"
+        )
 
 
 def experiment_name(scene_name: str, label: str | None) -> str:
@@ -62,20 +68,36 @@ def plan_runs(request: BenchmarkRequest) -> list[RunSpec]:
     for trial in range(request.trials):
         for scene in request.scenes:
             for planner in request.planners:
-                runs.append(RunSpec(scene, experiment_name(scene.name, request.label), planner, trial,
-                                    run_seed(request.seed, scene.name, planner.name, trial), request.time_limit,
-                                    request.physics_threads))
+                runs.append(
+                    RunSpec(
+                        scene,
+                        experiment_name(scene.name, request.label),
+                        planner,
+                        trial,
+                        run_seed(request.seed, scene.name, planner.name, trial),
+                        request.time_limit,
+                        request.physics_threads,
+                    )
+                )
     return runs
 
 
 def _setup(scene: Scene, request: BenchmarkRequest) -> dict:
-    return {"scene": scene.name, "label": request.label, "tags": list(scene.tags),
-            "group": scene_group(scene.name, scene.tags), "source": scene.source, "sha256": scene.sha256,
-            "description": scene.description, "run_seeds": "sha256(base seed, scene, planner spec, trial)"}
+    return {
+        "scene": scene.name,
+        "label": request.label,
+        "tags": list(scene.tags),
+        "group": scene_group(scene.name, scene.tags),
+        "source": scene.source,
+        "sha256": scene.sha256,
+        "description": scene.description,
+        "run_seeds": "sha256(base seed, scene, planner spec, trial)",
+    }
 
 
-def run_benchmark(request: BenchmarkRequest, db: str | Path, executor, display: Display | None = None,
-                  store: Store | None = None) -> BenchmarkSummary:
+def run_benchmark(
+    request: BenchmarkRequest, db: str | Path, executor, display: Display | None = None, store: Store | None = None
+) -> BenchmarkSummary:
     """Run what is not yet stored in `db` with `executor` (see `rearrange.bench.runner`), storing each run
     as it finishes. `store`, if given, is an already open `Store` of `db` (left open)."""
     display = display or Display(quiet=True)
@@ -83,9 +105,16 @@ def run_benchmark(request: BenchmarkRequest, db: str | Path, executor, display: 
     store = store or Store.open(db)
     t0 = time.monotonic()
     try:
-        experiments = {s.name: store.experiment(experiment_name(s.name, request.label), request.time_limit,
-                                                request.seed, request.trials, _setup(s, request))
-                       for s in request.scenes}
+        experiments = {
+            s.name: store.experiment(
+                experiment_name(s.name, request.label),
+                request.time_limit,
+                request.seed,
+                request.trials,
+                _setup(s, request),
+            )
+            for s in request.scenes
+        }
         planners = {p.name: store.planner(p.name, p.settings()) for p in request.planners}
         stored = store.stored_runs()
 

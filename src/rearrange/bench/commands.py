@@ -65,8 +65,15 @@ def cmd_bench(args) -> int:
 
     planners = parse_planner_specs(args.planners)
     scenes = resolve_scenes(args.scenes.split(","))
-    request = BenchmarkRequest(tuple(scenes), tuple(planners), args.trials, args.time_limit, args.seed,
-                               _label(args.experiment), _physics_threads(args))
+    request = BenchmarkRequest(
+        tuple(scenes),
+        tuple(planners),
+        args.trials,
+        args.time_limit,
+        args.seed,
+        _label(args.experiment),
+        _physics_threads(args),
+    )
     Store.check(args.db)  # a refused database costs no cluster start-up
     with _executor(args) as executor, Store.open(args.db) as store:
         summary = run_benchmark(request, args.db, executor, Display(quiet=args.quiet), store=store)
@@ -102,8 +109,18 @@ def cmd_experiment(args) -> int:
         scenes = resolve_scenes(args.scenes)
         Store.check(args.db)  # refuse a foreign database before running anything
         with _executor(args) as executor:
-            written = experiments.p_rand_success(scenes, values, args.trials, args.time_limit, args.db, args.out,
-                                                 executor, args.seed, _label(args.experiment) or "p-rand",
-                                                 Display(quiet=args.quiet), _physics_threads(args))
+            written = experiments.p_rand_success(
+                scenes,
+                values,
+                args.trials,
+                args.time_limit,
+                args.db,
+                args.out,
+                executor,
+                args.seed,
+                _label(args.experiment) or "p-rand",
+                Display(quiet=args.quiet),
+                _physics_threads(args),
+            )
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0

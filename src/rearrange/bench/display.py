@@ -39,8 +39,9 @@ class Display:
         self.total, self.stored = total, stored
         self.t0 = self._last = time.monotonic()
         if not self.quiet and not self.live:
-            print(f"bench: {total} runs, {stored} already stored, {total - stored} to run", file=self.stream,
-                  flush=True)
+            print(
+                f"bench: {total} runs, {stored} already stored, {total - stored} to run", file=self.stream, flush=True
+            )
 
     def done(self, outcome: dict) -> None:
         """One run finished."""
@@ -55,12 +56,17 @@ class Display:
         finished = self.stored + self.new
         remaining = self.total - finished
         elapsed = time.monotonic() - self.t0
-        eta = f"ETA {_duration(elapsed / self.new * remaining)}" if self.new and remaining else (
-            "done" if not remaining else "ETA ?")
+        eta = (
+            f"ETA {_duration(elapsed / self.new * remaining)}"
+            if self.new and remaining
+            else ("done" if not remaining else "ETA ?")
+        )
         c = self.counts
         failed = f" | failed verification {c['ABORT']}" if c["ABORT"] else ""
-        return (f"{finished}/{self.total} runs | solved {c['EXACT_SOLUTION']} | unsolved {c['TIMEOUT'] - c['killed']}"
-                f" | killed {c['killed']} | crashed {c['CRASH']}{failed} | {_duration(elapsed)} | {eta}")
+        return (
+            f"{finished}/{self.total} runs | solved {c['EXACT_SOLUTION']} | unsolved {c['TIMEOUT'] - c['killed']}"
+            f" | killed {c['killed']} | crashed {c['CRASH']}{failed} | {_duration(elapsed)} | {eta}"
+        )
 
     def tick(self) -> None:
         """Refresh the display if it is due."""

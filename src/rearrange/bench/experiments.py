@@ -20,8 +20,8 @@ from __future__ import annotations
 import csv
 import io
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -29,8 +29,16 @@ from rearrange.bench.atomic import atomic_write_text, save_figure
 from rearrange.bench.benchmark import BenchmarkRequest, experiment_name, run_benchmark
 from rearrange.bench.spec import BenchError, PlannerSpec
 from rearrange.bench.store import Store
-from rearrange.planner import (Tree, closest_candidate, draw_candidates, make_embedding, planner_options,
-                               primitive_candidate, sample_configuration, truncate)
+from rearrange.planner import (
+    Tree,
+    closest_candidate,
+    draw_candidates,
+    make_embedding,
+    planner_options,
+    primitive_candidate,
+    sample_configuration,
+    truncate,
+)
 from rearrange.robots import make_robot
 from rearrange.scene import Scene
 from rearrange.world import World, physics_for
@@ -59,8 +67,15 @@ def _rollout(world: World, robot, x_near: np.ndarray, candidates: list):
     return world.simulate(x_near[None], controls)
 
 
-def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: int, seed: int, out: str | Path,
-                       log: Callable[[str], None] | None = None) -> list[Path]:
+def extension_distance(
+    scene: Scene,
+    ks: Sequence[int],
+    pairs: int,
+    tree_size: int,
+    seed: int,
+    out: str | Path,
+    log: Callable[[str], None] | None = None,
+) -> list[Path]:
     """Run the Fig. 4 study (see the module doc) and write `extension_distance.csv` (mean and standard
     error per k and action kind), `extension_distance_pairs.csv` (every pair) and `extension_distance.png`.
     `tree_size` 1 measures from the start state alone."""
@@ -110,12 +125,18 @@ def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: i
             d[~np.asarray(rolled.ok, bool)] = np.inf
             stay = float(np.linalg.norm(embed(x_near[None]) - goal))
             for k in ks:
-                best_r, best_p = float(d[:k].min()), float(d[kmax:kmax + k].min())
-                rows_pairs.append({"pair": pair, "k": k, "x_near": stay,
-                                   "random": best_r if math.isfinite(best_r) else stay,
-                                   "primitive": best_p if math.isfinite(best_p) else stay,
-                                   "random_failed": int(not math.isfinite(best_r)),
-                                   "primitive_failed": int(not math.isfinite(best_p))})
+                best_r, best_p = float(d[:k].min()), float(d[kmax : kmax + k].min())
+                rows_pairs.append(
+                    {
+                        "pair": pair,
+                        "k": k,
+                        "x_near": stay,
+                        "random": best_r if math.isfinite(best_r) else stay,
+                        "primitive": best_p if math.isfinite(best_p) else stay,
+                        "random_failed": int(not math.isfinite(best_r)),
+                        "primitive_failed": int(not math.isfinite(best_p)),
+                    }
+                )
             if (pair + 1) % 25 == 0:
                 log(f"pairs: {pair + 1}/{pairs}")
 
@@ -125,10 +146,18 @@ def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: i
         for k in ks:
             values = np.array([r[kind] for r in rows_pairs if r["k"] == k])
             n = len(values)
-            summary.append({"k": k, "action": kind, "mean_distance": float(values.mean()) if n else float("nan"),
-                            "std_error": float(values.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan"),
-                            "pairs": n, "failed": sum(r[f"{kind}_failed"] for r in rows_pairs if r["k"] == k),
-                            "x_near_distance": baseline, "tree_size": tree.size})
+            summary.append(
+                {
+                    "k": k,
+                    "action": kind,
+                    "mean_distance": float(values.mean()) if n else float("nan"),
+                    "std_error": float(values.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan"),
+                    "pairs": n,
+                    "failed": sum(r[f"{kind}_failed"] for r in rows_pairs if r["k"] == k),
+                    "x_near_distance": baseline,
+                    "tree_size": tree.size,
+                }
+            )
     paths = [out / "extension_distance.csv", out / "extension_distance_pairs.csv", out / "extension_distance.png"]
     atomic_write_text(paths[0], _csv(summary))
     atomic_write_text(paths[1], _csv(rows_pairs) if rows_pairs else "pair,k,x_near,random,primitive\n")
@@ -139,9 +168,14 @@ def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: i
     ax = fig.add_subplot()
     for kind, label in (("random", "random actions (robot-centric)"), ("primitive", "primitives (object-centric)")):
         rows = [r for r in summary if r["action"] == kind]
-        ax.errorbar([r["k"] for r in rows], [r["mean_distance"] for r in rows],
-                    yerr=[0.0 if math.isnan(r["std_error"]) else r["std_error"] for r in rows],
-                    marker="o", capsize=3, label=label)
+        ax.errorbar(
+            [r["k"] for r in rows],
+            [r["mean_distance"] for r in rows],
+            yerr=[0.0 if math.isnan(r["std_error"]) else r["std_error"] for r in rows],
+            marker="o",
+            capsize=3,
+            label=label,
+        )
     ax.axhline(baseline, color="0.5", linestyle="--", linewidth=1, label="x_near (no extension)")
     ax.set_xlabel("k (candidates per extension)")
     ax.set_ylabel("distance to x_rand (planner metric)")
@@ -153,9 +187,19 @@ def extension_distance(scene: Scene, ks: Sequence[int], pairs: int, tree_size: i
     return paths
 
 
-def p_rand_success(scenes: Sequence[Scene], values: Sequence[float], trials: int, time_limit: float, db: str | Path,
-                   out: str | Path, executor, seed: int = 0, label: str = "p-rand", display=None,
-                   physics_threads: int = 1) -> list[Path]:
+def p_rand_success(
+    scenes: Sequence[Scene],
+    values: Sequence[float],
+    trials: int,
+    time_limit: float,
+    db: str | Path,
+    out: str | Path,
+    executor,
+    seed: int = 0,
+    label: str = "p-rand",
+    display=None,
+    physics_threads: int = 1,
+) -> list[Path]:
     """Benchmark `hybrid:p_rand=V` for each value (resuming what `db` holds), then write `p_rand.csv`
     (success rate at the time limit per scene and value) and `p_rand.png` (one curve per scene)."""
     values = sorted(set(float(v) for v in values))
@@ -173,11 +217,26 @@ def p_rand_success(scenes: Sequence[Scene], values: Sequence[float], trials: int
     rows = []
     for experiment, scene_name in names.items():
         for spec_name, v in by_spec.items():
-            rs = [r for r in runs if r["experiment"] == experiment and r["planner"] == spec_name
-                  and r["timelimit"] == float(time_limit) and r["experiment_seed"] == str(seed) and r["trial"] < trials]
+            rs = [
+                r
+                for r in runs
+                if r["experiment"] == experiment
+                and r["planner"] == spec_name
+                and r["timelimit"] == float(time_limit)
+                and r["experiment_seed"] == str(seed)
+                and r["trial"] < trials
+            ]
             solved = sum(1 for r in rs if r["solved"])
-            rows.append({"scene": scene_name, "p_rand": v, "runs": len(rs), "solved": solved,
-                         "success_rate": solved / len(rs) if rs else float("nan"), "time_limit": time_limit})
+            rows.append(
+                {
+                    "scene": scene_name,
+                    "p_rand": v,
+                    "runs": len(rs),
+                    "solved": solved,
+                    "success_rate": solved / len(rs) if rs else float("nan"),
+                    "time_limit": time_limit,
+                }
+            )
     paths = [out / "p_rand.csv", out / "p_rand.png"]
     atomic_write_text(paths[0], _csv(rows))
 

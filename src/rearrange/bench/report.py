@@ -53,8 +53,9 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "group"
 
 
-def _success_figure(group: str, planners: list[str], by_planner: dict[str, list[dict]], limit: float,
-                    scenes: list[str]):
+def _success_figure(
+    group: str, planners: list[str], by_planner: dict[str, list[dict]], limit: float, scenes: list[str]
+):
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6.4, 4.2), layout="constrained")
@@ -83,9 +84,17 @@ def _path_rows(planners: list[str], runs: list[dict]) -> list[list]:
         n_random = sum(r["random_actions"] or 0 for r in solved)
         n_primitive = sum(r["primitive_actions"] or 0 for r in solved)
         total = n_random + n_primitive
-        rows.append([planner, len(solved), _pct(ends, len(solved)), n_random, n_primitive,
-                     f"{100 * n_primitive / total:.1f}%" if total else "n/a",
-                     f"{total / len(solved):.1f}" if solved else "n/a"])
+        rows.append(
+            [
+                planner,
+                len(solved),
+                _pct(ends, len(solved)),
+                n_random,
+                n_primitive,
+                f"{100 * n_primitive / total:.1f}%" if total else "n/a",
+                f"{total / len(solved):.1f}" if solved else "n/a",
+            ]
+        )
     return rows
 
 
@@ -104,15 +113,21 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
     planners_all = _ordered([r["planner"] for r in runs], planner_order)
     groups = _ordered([r["group"] for r in runs], GROUP_ORDER)
     written: list[Path] = []
-    md = [f"# Benchmark report: {Path(db).name}", "",
-          f"{len(runs)} runs of {len(planners_all)} planners on {len({r['experiment'] for r in runs})} experiments"
-          + (f" (label {label!r})" if label else "") + f"; generated {datetime.datetime.now():%Y-%m-%d %H:%M}.", "",
-          "Plan time is the planner's time to its first solution; a run counts as solved only if the path was "
-          "verified by replay in a fresh world. **Censoring:** runs that did not solve (no path within the time "
-          "limit, crashed, killed after the limit plus grace, or failed verification) count with the time limit "
-          "as their plan time in the ANOVA and Tukey HSD tests, and solved runs with their plan time clipped to "
-          "the limit. The tests compare mean censored plan time between planners (one-way ANOVA, "
-          "`scipy.stats.f_oneway`; Tukey HSD post-hoc, `scipy.stats.tukey_hsd`).", ""]
+    md = [
+        f"# Benchmark report: {Path(db).name}",
+        "",
+        f"{len(runs)} runs of {len(planners_all)} planners on {len({r['experiment'] for r in runs})} experiments"
+        + (f" (label {label!r})" if label else "")
+        + f"; generated {datetime.datetime.now():%Y-%m-%d %H:%M}.",
+        "",
+        "Plan time is the planner's time to its first solution; a run counts as solved only if the path was "
+        "verified by replay in a fresh world. **Censoring:** runs that did not solve (no path within the time "
+        "limit, crashed, killed after the limit plus grace, or failed verification) count with the time limit "
+        "as their plan time in the ANOVA and Tukey HSD tests, and solved runs with their plan time clipped to "
+        "the limit. The tests compare mean censored plan time between planners (one-way ANOVA, "
+        "`scipy.stats.f_oneway`; Tukey HSD post-hoc, `scipy.stats.tukey_hsd`).",
+        "",
+    ]
 
     for group in groups:
         g_runs = [r for r in runs if r["group"] == group]
@@ -124,42 +139,87 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
         save_figure(_success_figure(group, planners, by_planner, limit, scenes), png)
         written.append(png)
 
-        md += [f"## {group.capitalize()} scenes", "", f"Scenes: {', '.join(scenes)}; time limit {limit:g} s.", "",
-               f"![Success rate vs plan time, {group} scenes]({png.name})", ""]
+        md += [
+            f"## {group.capitalize()} scenes",
+            "",
+            f"Scenes: {', '.join(scenes)}; time limit {limit:g} s.",
+            "",
+            f"![Success rate vs plan time, {group} scenes]({png.name})",
+            "",
+        ]
         rows = []
         censored = {}
         for p in planners:
             rs = by_planner[p]
             solved = [r for r in rs if r["solved"]]
             censored[p] = [censored_time(r["time"], r["solved"], r["timelimit"]) for r in rs]
-            rows.append([p, len(rs), _pct(len(solved), len(rs)),
-                         _seconds(_median(censored_time(r["time"], True, r["timelimit"]) for r in solved)),
-                         _seconds(statistics.fmean(censored[p])), _seconds(_median(censored[p]))])
-        md += [_table(["planner", "runs", "success", "median time (solved)", "mean time (censored)",
-                       "median time (censored)"], rows), ""]
+            rows.append(
+                [
+                    p,
+                    len(rs),
+                    _pct(len(solved), len(rs)),
+                    _seconds(_median(censored_time(r["time"], True, r["timelimit"]) for r in solved)),
+                    _seconds(statistics.fmean(censored[p])),
+                    _seconds(_median(censored[p])),
+                ]
+            )
+        md += [
+            _table(
+                [
+                    "planner",
+                    "runs",
+                    "success",
+                    "median time (solved)",
+                    "mean time (censored)",
+                    "median time (censored)",
+                ],
+                rows,
+            ),
+            "",
+        ]
         cmp = compare_times(censored)
         if cmp.f is not None:
-            md += [f"One-way ANOVA on censored plan time: F = {cmp.f:.3f}, p {_p_clause(cmp.p)} "
-                   f"({', '.join(f'{p} n={n}' for p, n in zip(cmp.planners, cmp.n))}).", "",
-                   "Tukey HSD post-hoc:", "",
-                   _table(["planner A", "planner B", "mean A - mean B", "p"],
-                          [[a, b, _seconds(cmp.mean_differences[(a, b)]), format_p(pv)]
-                           for (a, b), pv in cmp.pairs.items()]), ""]
+            md += [
+                f"One-way ANOVA on censored plan time: F = {cmp.f:.3f}, p {_p_clause(cmp.p)} "
+                f"({', '.join(f'{p} n={n}' for p, n in zip(cmp.planners, cmp.n))}).",
+                "",
+                "Tukey HSD post-hoc:",
+                "",
+                _table(
+                    ["planner A", "planner B", "mean A - mean B", "p"],
+                    [[a, b, _seconds(cmp.mean_differences[(a, b)]), format_p(pv)] for (a, b), pv in cmp.pairs.items()],
+                ),
+                "",
+            ]
         if cmp.note:
             md += [f"Statistics: {cmp.note}.", ""]
 
-    md += ["## Paths that end in an object-centric primitive", "",
-           "Of the solved (verified) paths, how many end in a primitive (transit or push) rather than a random "
-           "action, and the actions they consist of. The paper reports 89.2% (207/232) for KRex's hybrid planner and 80.3% (155/193) for HERB's.",
-           ""]
-    headers = ["planner", "solved paths", "end in a primitive", "random actions", "primitive actions",
-               "primitive share", "actions per path"]
+    md += [
+        "## Paths that end in an object-centric primitive",
+        "",
+        "Of the solved (verified) paths, how many end in a primitive (transit or push) rather than a random "
+        "action, and the actions they consist of. The paper reports 89.2% (207/232) for KRex's hybrid planner and 80.3% (155/193) for HERB's.",
+        "",
+    ]
+    headers = [
+        "planner",
+        "solved paths",
+        "end in a primitive",
+        "random actions",
+        "primitive actions",
+        "primitive share",
+        "actions per path",
+    ]
     md += ["All scenes:", "", _table(headers, _path_rows(planners_all, runs)), ""]
     if len(groups) > 1:
         for group in groups:
             g_runs = [r for r in runs if r["group"] == group]
-            md += [f"{group.capitalize()} scenes:", "",
-                   _table(headers, _path_rows(_ordered([r["planner"] for r in g_runs], planner_order), g_runs)), ""]
+            md += [
+                f"{group.capitalize()} scenes:",
+                "",
+                _table(headers, _path_rows(_ordered([r["planner"] for r in g_runs], planner_order), g_runs)),
+                "",
+            ]
 
     md += ["## Per scene", ""]
     rows = []
@@ -169,17 +229,45 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
             rs = [r for r in e_runs if r["planner"] == p]
             solved = [r for r in rs if r["solved"]]
             st = Counter(r["status_name"] for r in rs)
-            rows.append([experiment, p, len(rs), _pct(len(solved), len(rs)),
-                         _seconds(_median(censored_time(r["time"], True, r["timelimit"]) for r in solved)),
-                         _seconds(_median(censored_time(r["time"], r["solved"], r["timelimit"]) for r in rs)),
-                         st["CRASH"], sum(1 for r in rs if r["killed"]), st["ABORT"]])
-    md += [_table(["scene", "planner", "runs", "success", "median time (solved)", "median time (censored)",
-                   "crashed", "killed", "failed verification"], rows), ""]
+            rows.append(
+                [
+                    experiment,
+                    p,
+                    len(rs),
+                    _pct(len(solved), len(rs)),
+                    _seconds(_median(censored_time(r["time"], True, r["timelimit"]) for r in solved)),
+                    _seconds(_median(censored_time(r["time"], r["solved"], r["timelimit"]) for r in rs)),
+                    st["CRASH"],
+                    sum(1 for r in rs if r["killed"]),
+                    st["ABORT"],
+                ]
+            )
+    md += [
+        _table(
+            [
+                "scene",
+                "planner",
+                "runs",
+                "success",
+                "median time (solved)",
+                "median time (censored)",
+                "crashed",
+                "killed",
+                "failed verification",
+            ],
+            rows,
+        ),
+        "",
+    ]
 
     bad = [r for r in runs if r["status_name"] in ("CRASH", "ABORT") or r["killed"]]
     if bad:
-        md += ["## Runs that crashed, were killed or failed verification", "",
-               "Each can be repeated alone with the command shown.", ""]
+        md += [
+            "## Runs that crashed, were killed or failed verification",
+            "",
+            "Each can be repeated alone with the command shown.",
+            "",
+        ]
         rows = []
         for r in bad[:50]:
             command = reproduce_command(r["setup"].get("source", r["scene"]), r["planner"], r["seed"], r["timelimit"])
@@ -196,6 +284,6 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
 
 
 def _p_clause(p: float | None) -> str:
-    """"= 0.0123" or "< 0.0001" (so a sentence never reads "p = < 0.0001")."""
+    """ "= 0.0123" or "< 0.0001" (so a sentence never reads "p = < 0.0001")."""
     text = format_p(p)
     return text if text.startswith("<") else f"= {text}"

@@ -26,7 +26,7 @@ import sys
 import tempfile
 import time
 from collections import deque
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from rearrange.bench.spec import BenchError, RunSpec
 from rearrange.bench.store import Status
@@ -43,8 +43,17 @@ def default_grace(time_limit: float) -> float:
 
 
 def _outcome(status: Status, wall_time: float, **extra) -> dict:
-    out = {"status": status, "solved": False, "claimed": None, "stats": None, "progress": [], "memory": None,
-           "wall_time": wall_time, "killed": False, "note": None}
+    out = {
+        "status": status,
+        "solved": False,
+        "claimed": None,
+        "stats": None,
+        "progress": [],
+        "memory": None,
+        "wall_time": wall_time,
+        "killed": False,
+        "note": None,
+    }
     out.update(extra)
     return out
 
@@ -74,7 +83,11 @@ class _Child:
         try:
             self.proc = subprocess.Popen(
                 [sys.executable, "-m", "rearrange.bench.worker", str(write_fd), str(os.getpid())],
-                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._stderr, pass_fds=(write_fd,))
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                stderr=self._stderr,
+                pass_fds=(write_fd,),
+            )
         except BaseException:
             os.close(read_fd)
             self._stderr.close()
@@ -135,8 +148,16 @@ class _Child:
             status, note = Status.ABORT, f"path failed verification: {payload['stats'].get('verification')}"
         else:
             status, note = Status.TIMEOUT, None
-        return _outcome(status, wall, solved=payload["solved"], claimed=payload["claimed"], stats=payload["stats"],
-                        progress=payload["progress"], memory=payload["memory"], note=note)
+        return _outcome(
+            status,
+            wall,
+            solved=payload["solved"],
+            claimed=payload["claimed"],
+            stats=payload["stats"],
+            progress=payload["progress"],
+            memory=payload["memory"],
+            note=note,
+        )
 
     def _crashed(self, why: str | None) -> dict:
         wall = time.monotonic() - self.started
@@ -225,8 +246,9 @@ def _import_distributed():
     try:
         import distributed
     except ImportError:
-        raise BenchError("--executor dask needs the optional dependency dask[distributed] "
-                         "(pip install 'rearrange[dask]')") from None
+        raise BenchError(
+            "--executor dask needs the optional dependency dask[distributed] (pip install 'rearrange[dask]')"
+        ) from None
     return distributed
 
 
@@ -253,8 +275,9 @@ class DaskExecutor:
             except (OSError, TimeoutError, ValueError) as exc:
                 raise BenchError(f"--scheduler {self.scheduler}: cannot connect ({exc})") from None
         else:
-            self._cluster = distributed.LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                                     host="127.0.0.1", dashboard_address=None)
+            self._cluster = distributed.LocalCluster(
+                n_workers=self.workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+            )
             self._client = distributed.Client(self._cluster)
         return self
 
@@ -284,14 +307,18 @@ class DaskExecutor:
             waiting = set(futures)
             started = {f: time.monotonic() for f in futures}
             while waiting:
-                done, waiting = concurrent.futures.wait(waiting, timeout=1.0,
-                                                        return_when=concurrent.futures.FIRST_COMPLETED)
+                done, waiting = concurrent.futures.wait(
+                    waiting, timeout=1.0, return_when=concurrent.futures.FIRST_COMPLETED
+                )
                 for future in done:
                     try:
                         outcome = future.result()
                     except Exception as exc:
-                        outcome = _outcome(Status.CRASH, time.monotonic() - started[future],
-                                           note=f"dask task failed: {type(exc).__name__}: {exc}")
+                        outcome = _outcome(
+                            Status.CRASH,
+                            time.monotonic() - started[future],
+                            note=f"dask task failed: {type(exc).__name__}: {exc}",
+                        )
                     on_done(futures[future], outcome)
                 if on_tick is not None:
                     on_tick()
@@ -301,8 +328,7 @@ class DaskExecutor:
                 self.close()
 
 
-def make_executor(kind: str, workers: int | None = None, scheduler: str | None = None,
-                  grace: float | None = None):
+def make_executor(kind: str, workers: int | None = None, scheduler: str | None = None, grace: float | None = None):
     """The executor for `--executor` local or dask (`workers` defaults to the number of CPUs)."""
     workers = workers or os.cpu_count() or 1
     if kind == "local":

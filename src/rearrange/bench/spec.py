@@ -22,8 +22,18 @@ from fnmatch import fnmatch
 from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions, planner_options
 from rearrange.scene import Scene, bundled_scene_names, load_scene
 
-__all__ = ["BenchError", "PLANNER_KEYS", "PlannerSpec", "RunSpec", "parse_planner_spec", "parse_planner_specs",
-           "reproduce_command", "resolve_scenes", "run_seed", "scene_group"]
+__all__ = [
+    "PLANNER_KEYS",
+    "BenchError",
+    "PlannerSpec",
+    "RunSpec",
+    "parse_planner_spec",
+    "parse_planner_specs",
+    "reproduce_command",
+    "resolve_scenes",
+    "run_seed",
+    "scene_group",
+]
 
 
 class BenchError(ValueError):
@@ -173,8 +183,9 @@ def resolve_scenes(items: list[str]) -> list[Scene]:
             scene = load_scene(match)
             seen = scenes.get(scene.name)
             if seen is not None and seen.sha256 != scene.sha256:
-                raise BenchError(f"--scenes: two different scenes are named {scene.name!r} "
-                                 f"({seen.source} and {scene.source})")
+                raise BenchError(
+                    f"--scenes: two different scenes are named {scene.name!r} ({seen.source} and {scene.source})"
+                )
             scenes.setdefault(scene.name, scene)
     if not scenes:
         raise BenchError("--scenes: no scenes given")
@@ -182,7 +193,7 @@ def resolve_scenes(items: list[str]) -> list[Scene]:
 
 
 def scene_group(scene_name: str, tags: tuple[str, ...] | list[str]) -> str:
-    """"difficult" or "easy" from the scene's tags (else its name), otherwise "all"."""
+    """ "difficult" or "easy" from the scene's tags (else its name), otherwise "all"."""
     tags = {t.lower() for t in tags}
     for source in (tags, {scene_name.lower()}):
         if any(t in ("difficult", "hard") or "difficult" in t for t in source):
@@ -214,14 +225,29 @@ class RunSpec:
 def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: float) -> str:
     """The `rearrange plan` command that repeats one run (keys `plan` has no flag for become a comment)."""
     spec = parse_planner_spec(planner)
-    flags = {"p_rand": "--p-rand", "k": "--k", "goal_bias": "--goal-bias", "max_iterations": "--max-iterations",
-             "goal_test": "--goal-test", "keep": "--keep", "preset": "--preset"}
-    parts = ["rearrange", "plan", shlex.quote(scene_source), "--planner", spec.base, "--seed", str(seed),
-             "--time-limit", _number_text(float(time_limit))]
+    flags = {
+        "p_rand": "--p-rand",
+        "k": "--k",
+        "goal_bias": "--goal-bias",
+        "max_iterations": "--max-iterations",
+        "goal_test": "--goal-test",
+        "keep": "--keep",
+        "preset": "--preset",
+    }
+    parts = [
+        "rearrange",
+        "plan",
+        shlex.quote(scene_source),
+        "--planner",
+        spec.base,
+        "--seed",
+        str(seed),
+        "--time-limit",
+        _number_text(float(time_limit)),
+    ]
     for key, value in spec.overrides:
         if key in flags:
             parts += [flags[key], _number_text(value)]
         else:
             parts.append(f"# {key}={_number_text(value)} has no `plan` flag")
     return " ".join(parts)
-

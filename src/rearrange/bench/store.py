@@ -37,8 +37,17 @@ from pathlib import Path
 
 from rearrange.bench.spec import BenchError
 
-__all__ = ["EXPERIMENT_COLUMNS", "PLANNER_CONFIG_COLUMNS", "ENUM_COLUMNS", "PROGRESS_PROPERTIES",
-           "RUN_PROPERTIES", "SCHEMA_VERSION", "STATUS_DESCRIPTIONS", "Status", "Store"]
+__all__ = [
+    "ENUM_COLUMNS",
+    "EXPERIMENT_COLUMNS",
+    "PLANNER_CONFIG_COLUMNS",
+    "PROGRESS_PROPERTIES",
+    "RUN_PROPERTIES",
+    "SCHEMA_VERSION",
+    "STATUS_DESCRIPTIONS",
+    "Status",
+    "Store",
+]
 
 SCHEMA_VERSION = "1"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -73,13 +82,24 @@ STATUS_DESCRIPTIONS = {
 }
 
 EXPERIMENT_COLUMNS = (
-    ("id", "INTEGER PRIMARY KEY AUTOINCREMENT"), ("name", "VARCHAR(512)"), ("totaltime", "REAL"),
-    ("timelimit", "REAL"), ("memorylimit", "REAL"), ("runcount", "INTEGER"), ("version", "VARCHAR(128)"),
-    ("hostname", "VARCHAR(1024)"), ("cpuinfo", "TEXT"), ("date", "DATETIME"), ("seed", "VARCHAR(24)"),
+    ("id", "INTEGER PRIMARY KEY AUTOINCREMENT"),
+    ("name", "VARCHAR(512)"),
+    ("totaltime", "REAL"),
+    ("timelimit", "REAL"),
+    ("memorylimit", "REAL"),
+    ("runcount", "INTEGER"),
+    ("version", "VARCHAR(128)"),
+    ("hostname", "VARCHAR(1024)"),
+    ("cpuinfo", "TEXT"),
+    ("date", "DATETIME"),
+    ("seed", "VARCHAR(24)"),
     ("setup", "TEXT"),
 )
-PLANNER_CONFIG_COLUMNS = (("id", "INTEGER PRIMARY KEY AUTOINCREMENT"), ("name", "VARCHAR(512) NOT NULL"),
-                          ("settings", "TEXT"))
+PLANNER_CONFIG_COLUMNS = (
+    ("id", "INTEGER PRIMARY KEY AUTOINCREMENT"),
+    ("name", "VARCHAR(512) NOT NULL"),
+    ("settings", "TEXT"),
+)
 ENUM_COLUMNS = (("name", "VARCHAR(512)"), ("value", "INTEGER"), ("description", "TEXT"))
 
 # Run properties after (id, experimentid, plannerid). OMPL's names where the meaning is OMPL's: time is
@@ -142,8 +162,9 @@ def _inspect(path: Path, create: bool) -> bool:
         raise BenchError(f"{path}: is a directory, not a database file")
     if not path.exists() or path.stat().st_size == 0:
         if not create:
-            raise BenchError(f"{path}: no such database" if not path.exists()
-                             else f"{path}: empty file, no benchmark data")
+            raise BenchError(
+                f"{path}: no such database" if not path.exists() else f"{path}: empty file, no benchmark data"
+            )
         if not path.parent.is_dir():
             raise BenchError(f"{path}: folder {path.parent} does not exist")
         return False
@@ -174,8 +195,10 @@ def _inspect(path: Path, create: bool) -> bool:
         return True
     if tables:
         shown = ", ".join(sorted(tables)[:5]) + (", ..." if len(tables) > 5 else "")
-        raise BenchError(f"{path}: an SQLite database with other tables ({shown}), not a rearrange benchmark "
-                         "database; refusing to modify it")
+        raise BenchError(
+            f"{path}: an SQLite database with other tables ({shown}), not a rearrange benchmark "
+            "database; refusing to modify it"
+        )
     if not create:
         raise BenchError(f"{path}: an empty SQLite database, no benchmark data")
     return False
@@ -217,8 +240,9 @@ class Store:
         ours = _inspect(path, create=not readonly)
         try:
             if readonly:
-                conn = sqlite3.connect(f"file:{urllib.parse.quote(str(path.resolve()))}?mode=ro", uri=True,
-                                       isolation_level=None)
+                conn = sqlite3.connect(
+                    f"file:{urllib.parse.quote(str(path.resolve()))}?mode=ro", uri=True, isolation_level=None
+                )
             else:
                 conn = sqlite3.connect(path, timeout=30, isolation_level=None)
                 conn.execute("PRAGMA journal_mode = WAL")
@@ -251,13 +275,18 @@ class Store:
                     self.conn.execute(statement)
             self._add_missing_columns("runs", RUN_PROPERTIES)
             self._add_missing_columns("progress", PROGRESS_PROPERTIES)
-            self.conn.executemany("INSERT OR IGNORE INTO enums (name, value, description) VALUES ('status', ?, ?)",
-                                  [(int(s), d) for s, d in STATUS_DESCRIPTIONS.items()])
-            self.conn.execute("INSERT OR IGNORE INTO rearrange_meta (key, value) VALUES ('schema', ?)",
-                              (SCHEMA_VERSION,))
+            self.conn.executemany(
+                "INSERT OR IGNORE INTO enums (name, value, description) VALUES ('status', ?, ?)",
+                [(int(s), d) for s, d in STATUS_DESCRIPTIONS.items()],
+            )
+            self.conn.execute(
+                "INSERT OR IGNORE INTO rearrange_meta (key, value) VALUES ('schema', ?)", (SCHEMA_VERSION,)
+            )
             if new:
-                self.conn.execute("INSERT OR REPLACE INTO rearrange_meta (key, value) VALUES ('created_by', ?)",
-                                  (f"rearrange {__version__}",))
+                self.conn.execute(
+                    "INSERT OR REPLACE INTO rearrange_meta (key, value) VALUES ('created_by', ?)",
+                    (f"rearrange {__version__}",),
+                )
             self.conn.execute("COMMIT")
         except BaseException:
             self.conn.execute("ROLLBACK")
@@ -293,31 +322,45 @@ class Store:
 
         row = self.conn.execute(
             "SELECT id, runcount, setup FROM experiments WHERE name = ? AND timelimit = ? AND seed = ?",
-            (name, float(timelimit), str(seed))).fetchone()
+            (name, float(timelimit), str(seed)),
+        ).fetchone()
         if row is not None:
             try:
                 stored = json.loads(row["setup"] or "{}").get("sha256")
             except (json.JSONDecodeError, AttributeError):
                 stored = None
             if stored and setup.get("sha256") and stored != setup["sha256"]:
-                raise BenchError(f"{self.path}: experiment {name!r}: the scene file has changed since its runs were "
-                                 "stored (sha256 differs); use another --experiment label or database")
+                raise BenchError(
+                    f"{self.path}: experiment {name!r}: the scene file has changed since its runs were "
+                    "stored (sha256 differs); use another --experiment label or database"
+                )
             if runcount > (row["runcount"] or 0):
                 self.conn.execute("UPDATE experiments SET runcount = ? WHERE id = ?", (runcount, row["id"]))
             return int(row["id"])
         cur = self.conn.execute(
             "INSERT INTO experiments (name, totaltime, timelimit, memorylimit, runcount, version, hostname, cpuinfo,"
             " date, seed, setup) VALUES (?, 0.0, ?, 0.0, ?, ?, ?, ?, ?, ?, ?)",
-            (name, float(timelimit), runcount, f"rearrange {__version__}", socket.gethostname(), _cpuinfo(),
-             datetime.datetime.now().isoformat(timespec="seconds"), str(seed), json.dumps(setup, sort_keys=True)))
+            (
+                name,
+                float(timelimit),
+                runcount,
+                f"rearrange {__version__}",
+                socket.gethostname(),
+                _cpuinfo(),
+                datetime.datetime.now().isoformat(timespec="seconds"),
+                str(seed),
+                json.dumps(setup, sort_keys=True),
+            ),
+        )
         return int(cur.lastrowid)
 
     def planner(self, name: str, settings: dict) -> int:
         """The id of the plannerConfigs row with this name and settings, created if new."""
         text = json.dumps(settings, sort_keys=True)
         with self._exclusive():
-            row = self.conn.execute("SELECT id FROM plannerConfigs WHERE name = ? AND settings = ?",
-                                    (name, text)).fetchone()
+            row = self.conn.execute(
+                "SELECT id FROM plannerConfigs WHERE name = ? AND settings = ?", (name, text)
+            ).fetchone()
             if row is not None:
                 return int(row["id"])
             cur = self.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text))
@@ -327,8 +370,9 @@ class Store:
         """(experimentid, plannerid, trial, seed) of every stored run."""
         return {tuple(r) for r in self.conn.execute("SELECT experimentid, plannerid, trial, seed FROM runs")}
 
-    def add_run(self, experiment_id: int, planner_id: int, scene: str, trial: int, seed: int,
-                outcome: dict) -> int | None:
+    def add_run(
+        self, experiment_id: int, planner_id: int, scene: str, trial: int, seed: int, outcome: dict
+    ) -> int | None:
         """Store one run's outcome (from the runner) with its progress samples and note, in one committed
         transaction; returns the run id, or None if that run was already stored."""
         stats = outcome.get("stats") or {}
@@ -368,7 +412,8 @@ class Store:
         try:
             cur = self.conn.execute(
                 f"INSERT OR IGNORE INTO runs ({', '.join(names)}) VALUES ({', '.join('?' * len(names))})",
-                (experiment_id, planner_id, *row.values()))
+                (experiment_id, planner_id, *row.values()),
+            )
             if cur.rowcount == 0:
                 self.conn.execute("ROLLBACK")
                 return None
@@ -376,11 +421,14 @@ class Store:
             self.conn.executemany(
                 "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations)"
                 " VALUES (?, ?, ?, ?, ?)",
-                [(run_id, t, d, n, i) for t, d, n, i in outcome.get("progress") or []])
+                [(run_id, t, d, n, i) for t, d, n, i in outcome.get("progress") or []],
+            )
             if outcome.get("note"):
                 self.conn.execute("INSERT INTO run_notes (runid, note) VALUES (?, ?)", (run_id, outcome["note"]))
-            self.conn.execute("UPDATE experiments SET totaltime = totaltime + ? WHERE id = ?",
-                              (float(outcome.get("wall_time") or 0.0), experiment_id))
+            self.conn.execute(
+                "UPDATE experiments SET totaltime = totaltime + ? WHERE id = ?",
+                (float(outcome.get("wall_time") or 0.0), experiment_id),
+            )
             self.conn.execute("COMMIT")
         except BaseException:
             self.conn.execute("ROLLBACK")
@@ -398,7 +446,8 @@ class Store:
                 " run_notes.note AS note"
                 " FROM runs JOIN experiments ON runs.experimentid = experiments.id"
                 " JOIN plannerConfigs ON runs.plannerid = plannerConfigs.id"
-                " LEFT JOIN run_notes ON run_notes.runid = runs.id ORDER BY runs.id").fetchall()
+                " LEFT JOIN run_notes ON run_notes.runid = runs.id ORDER BY runs.id"
+            ).fetchall()
         except sqlite3.DatabaseError as exc:
             raise BenchError(f"{self.path}: cannot read the runs ({exc})") from None
         out = []

@@ -80,7 +80,7 @@ def write_message(fd: int, obj) -> None:
     data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
     view = memoryview(_HEADER.pack(len(data)) + data)
     while view:
-        view = view[os.write(fd, view):]
+        view = view[os.write(fd, view) :]
 
 
 def read_message(buffer: bytes):
@@ -90,7 +90,7 @@ def read_message(buffer: bytes):
     (n,) = _HEADER.unpack_from(buffer)
     if len(buffer) < _HEADER.size + n:
         return None
-    return pickle.loads(buffer[_HEADER.size:_HEADER.size + n])
+    return pickle.loads(buffer[_HEADER.size : _HEADER.size + n])
 
 
 def _exit_with_parent(parent: int) -> None:

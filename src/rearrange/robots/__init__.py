@@ -6,15 +6,29 @@ action turns into open-loop per-step controls from a start configuration, and it
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
 
 from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
 
-__all__ = ["DEFAULT_TIMESTEP", "Action", "PushGeometry", "push_geometry", "PrimitiveNoise", "Robot", "RobotLimits", "SensorBand", "make_robot", "params_have", "start_configuration", "support_distance", "ROBOT_TYPES"]
+__all__ = [
+    "DEFAULT_TIMESTEP",
+    "ROBOT_TYPES",
+    "Action",
+    "PrimitiveNoise",
+    "PushGeometry",
+    "Robot",
+    "RobotLimits",
+    "SensorBand",
+    "make_robot",
+    "params_have",
+    "push_geometry",
+    "start_configuration",
+    "support_distance",
+]
 
 
 @dataclass(frozen=True)
@@ -95,10 +109,18 @@ class Robot(Protocol):
     def hold_control(self, config: np.ndarray) -> np.ndarray: ...
     def limits(self) -> RobotLimits: ...
     def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]: ...
-    def transit(self, rng: np.random.Generator, start: np.ndarray, target: np.ndarray,
-                noise: PrimitiveNoise | None) -> list[Action]: ...
-    def push(self, rng: np.random.Generator, start: np.ndarray, object_index: int, object_pose: np.ndarray,
-             target_xy: np.ndarray, noise: PrimitiveNoise | None) -> list[Action]: ...
+    def transit(
+        self, rng: np.random.Generator, start: np.ndarray, target: np.ndarray, noise: PrimitiveNoise | None
+    ) -> list[Action]: ...
+    def push(
+        self,
+        rng: np.random.Generator,
+        start: np.ndarray,
+        object_index: int,
+        object_pose: np.ndarray,
+        target_xy: np.ndarray,
+        noise: PrimitiveNoise | None,
+    ) -> list[Action]: ...
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray: ...
     # Optional: `lazy_controls(actions, start)`, the same rows made only as far as a roll-out asks for them
     # (an object with `steps` and `segment(begin, end)`, see `World.simulate`); the planner uses it if present.
@@ -122,13 +144,22 @@ class PushGeometry:
 
     def push_action(self, steps: int, object_name: str) -> Action:
         """The straight-line part of the push as an Action (its controls are the robot's business)."""
-        params = {"start": [float(b) for b in self.behind], "distance": float(self.drive),
-                  "target": [float(t) for t in self.target]}
+        params = {
+            "start": [float(b) for b in self.behind],
+            "distance": float(self.drive),
+            "target": [float(t) for t in self.target],
+        }
         return Action("push", params, steps, object=object_name)
 
 
-def push_geometry(rng: np.random.Generator, body: RigidBody, object_pose: np.ndarray, target_xy: np.ndarray,
-                  noise: PrimitiveNoise | None, pusher_reach: float) -> PushGeometry | None:
+def push_geometry(
+    rng: np.random.Generator,
+    body: RigidBody,
+    object_pose: np.ndarray,
+    target_xy: np.ndarray,
+    noise: PrimitiveNoise | None,
+    pusher_reach: float,
+) -> PushGeometry | None:
     """The push primitive's geometry, shared by every robot: the pose "behind" the object on the ray from
     the object through its (noisy) target, facing along the ray, with a noisy standoff and push distance.
     `pusher_reach` is how far the pusher's front is ahead of its reference point. None if the object is
@@ -194,4 +225,3 @@ def make_robot(scene: Scene, timestep: float) -> Robot:
 
         return Herb(scene, timestep)
     raise ValueError(f"unknown robot type {scene.robot.type!r} (known: {', '.join(ROBOT_TYPES)})")
-

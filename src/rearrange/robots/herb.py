@@ -37,13 +37,31 @@ import math
 
 import numpy as np
 
-from rearrange.robots import Action, PrimitiveNoise, RobotLimits, SensorBand, finite_number, params_have, push_geometry
-from rearrange.robots import wam_ik
+from rearrange.robots import (
+    Action,
+    PrimitiveNoise,
+    RobotLimits,
+    SensorBand,
+    finite_number,
+    params_have,
+    push_geometry,
+    wam_ik,
+)
 from rearrange.scene import Scene
 
 __all__ = [
-    "Herb", "JOINTS", "JOINT_LIMITS", "VELOCITY_LIMITS", "DEFAULT_TABLE_HEIGHT", "DEFAULT_PLANE_HEIGHT",
-    "SHOULDER_HEIGHT", "arm_points", "ee_pose", "forward_kinematics", "level_joints", "plane_errors",
+    "DEFAULT_PLANE_HEIGHT",
+    "DEFAULT_TABLE_HEIGHT",
+    "JOINTS",
+    "JOINT_LIMITS",
+    "SHOULDER_HEIGHT",
+    "VELOCITY_LIMITS",
+    "Herb",
+    "arm_points",
+    "ee_pose",
+    "forward_kinematics",
+    "level_joints",
+    "plane_errors",
 ]
 
 # Joint frames of the WAM (origin xyz and rpy relative to the previous link frame), as in the HERB URDF.
@@ -56,8 +74,7 @@ JOINTS = (
     ((0.0, 0.0, 0.3), (-math.pi / 2, 0.0, 0.0)),
     ((0.0, 0.0, 0.0), (math.pi / 2, 0.0, 0.0)),
 )
-JOINT_LIMITS = np.array([[-2.6, 2.6], [-2.0, 2.0], [-2.8, 2.8], [-0.9, 3.1], [-4.76, 1.24], [-1.6, 1.6],
-                         [-3.0, 3.0]])
+JOINT_LIMITS = np.array([[-2.6, 2.6], [-2.0, 2.0], [-2.8, 2.8], [-0.9, 3.1], [-4.76, 1.24], [-1.6, 1.6], [-3.0, 3.0]])
 VELOCITY_LIMITS = np.array([0.75, 0.75, 2.0, 2.0, 2.5, 2.5, 2.5])  # rad/s
 LINK_MASSES = (9.971, 10.768, 3.875, 1.802, 2.400, 0.124, 0.418, 0.069)  # base, link1 .. link7 (kg)
 TOOL_OFFSET = 0.06  # m, tool frame beyond j7 along its z
@@ -93,12 +110,17 @@ _HALF_RANGE = (JOINT_LIMITS[:, 1] - JOINT_LIMITS[:, 0]) / 2
 
 # -- kinematics (compiled in wam_ik; these wrappers take any leading dimensions) ---------------------
 
+
 def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     """URDF roll-pitch-yaw: R = Rz(y) Ry(p) Rx(r)."""
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def _base_frame(base: tuple[float, float, float], table_height: float) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +140,12 @@ def forward_kinematics(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float 
     q = np.asarray(q, float)
     lead = q.shape[:-1]
     origins, axes, tool, R = _arm(base, table_height, 0.0).frames(q.reshape(-1, 7))
-    return origins.reshape(lead + (7, 3)), axes.reshape(lead + (7, 3)), tool.reshape(lead + (3,)), R.reshape(lead + (3, 3))
+    return (
+        origins.reshape(lead + (7, 3)),
+        axes.reshape(lead + (7, 3)),
+        tool.reshape(lead + (3,)),
+        R.reshape(lead + (3, 3)),
+    )
 
 
 def _heading(R: np.ndarray) -> np.ndarray:
@@ -134,16 +161,26 @@ def ee_pose(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_T
     return np.concatenate([p, _heading(R)[..., None]], axis=-1)
 
 
-def plane_errors(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT,
-                 plane_height: float = DEFAULT_PLANE_HEIGHT) -> tuple[np.ndarray, np.ndarray]:
+def plane_errors(
+    q: np.ndarray,
+    base=(0.0, 0.0, 0.0),
+    table_height: float = DEFAULT_TABLE_HEIGHT,
+    plane_height: float = DEFAULT_PLANE_HEIGHT,
+) -> tuple[np.ndarray, np.ndarray]:
     """How far configurations `q` (..., 7) put the EE off its plane: (height error in m, tilt in rad)."""
     _, _, p, R = forward_kinematics(q, base, table_height)
     height = p[..., 2] - (table_height + plane_height)
     # tilt: the angle between the EE's orientation and the level one at the same heading
     yaw = _heading(R)
     c, s = np.cos(yaw), np.sin(yaw)
-    level = np.stack([np.stack([np.zeros_like(c), -s, c], -1), np.stack([np.zeros_like(c), c, s], -1),
-                      np.stack([-np.ones_like(c), np.zeros_like(c), np.zeros_like(c)], -1)], axis=-2)
+    level = np.stack(
+        [
+            np.stack([np.zeros_like(c), -s, c], -1),
+            np.stack([np.zeros_like(c), c, s], -1),
+            np.stack([-np.ones_like(c), np.zeros_like(c), np.zeros_like(c)], -1),
+        ],
+        axis=-2,
+    )
     cos_angle = (np.einsum("...ij,...ij->...", level, R) - 1.0) / 2.0
     return height, np.arccos(np.clip(cos_angle, -1.0, 1.0))
 
@@ -154,12 +191,19 @@ def arm_points(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAUL
     origins, _, tool_p, _ = forward_kinematics(q, base, table_height)
     _, p0 = _base_frame(base, table_height)
     base_p = np.broadcast_to(p0, tool_p.shape)
-    return np.stack([base_p, origins[..., 0, :], origins[..., 3, :], origins[..., 4, :], origins[..., 5, :],
-                     tool_p], axis=-2)
+    return np.stack(
+        [base_p, origins[..., 0, :], origins[..., 3, :], origins[..., 4, :], origins[..., 5, :], tool_p], axis=-2
+    )
 
 
-def level_joints(ee: tuple[float, float, float], base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT,
-                 plane_height: float = DEFAULT_PLANE_HEIGHT, seed=None, tries: int = 40) -> np.ndarray | None:
+def level_joints(
+    ee: tuple[float, float, float],
+    base=(0.0, 0.0, 0.0),
+    table_height: float = DEFAULT_TABLE_HEIGHT,
+    plane_height: float = DEFAULT_PLANE_HEIGHT,
+    seed=None,
+    tries: int = 40,
+) -> np.ndarray | None:
     """Joints within the limits that put the EE level at planar pose `ee` (x, y, yaw) on its plane, or None.
 
     Damped least squares from `seed` (default: a forward-reaching elbow-up posture), then random restarts.
@@ -183,8 +227,14 @@ def level_joints(ee: tuple[float, float, float], base=(0.0, 0.0, 0.0), table_hei
         p, R, _ = kin.jacobian(q)
         height, tilt = plane_errors(q, base, table_height, plane_height)
         yaw_err = abs(_wrap(float(_heading(R)) - target[2]))
-        if (abs(height) < 1e-6 and tilt < 1e-6 and yaw_err < 1e-6 and np.hypot(*(p[:2] - target[:2])) < 1e-6
-                and np.all(q >= JOINT_LIMITS[:, 0]) and np.all(q <= JOINT_LIMITS[:, 1])):
+        if (
+            abs(height) < 1e-6
+            and tilt < 1e-6
+            and yaw_err < 1e-6
+            and np.hypot(*(p[:2] - target[:2])) < 1e-6
+            and np.all(q >= JOINT_LIMITS[:, 0])
+            and np.all(q <= JOINT_LIMITS[:, 1])
+        ):
             return q
     return None
 
@@ -194,8 +244,9 @@ def _arm(base, table_height: float, plane_height: float) -> wam_ik.Arm:
     are rolls about x only)."""
     assert all(pitch == yaw == 0.0 for _, (_, pitch, yaw) in JOINTS)
     R0, p0 = _base_frame(base, table_height)
-    return wam_ik.Arm(R0, p0, [xyz for xyz, _ in JOINTS], [rpy[0] for _, rpy in JOINTS], TOOL_OFFSET,
-                      table_height + plane_height)
+    return wam_ik.Arm(
+        R0, p0, [xyz for xyz, _ in JOINTS], [rpy[0] for _, rpy in JOINTS], TOOL_OFFSET, table_height + plane_height
+    )
 
 
 def _wrap(angle: float) -> float:
@@ -203,6 +254,7 @@ def _wrap(angle: float) -> float:
 
 
 # -- the robot ---------------------------------------------------------------------------------------------
+
 
 class Herb:
     """HERB's arm beside a table. Controls per step: 7 joint position targets, then 7 joint velocity targets."""
@@ -243,8 +295,11 @@ class Herb:
         plane: the plan keeps it there to a fraction of a millimetre, so far off means the arm is blocked, e.g.
         pressing an object onto the table from above. The arm stands beside the table: it has no footprint
         in the bounds (its contacts are checked by the world)."""
-        return RobotLimits(JOINT_LIMITS[:, 0].copy(), JOINT_LIMITS[:, 1].copy(),
-                           band=SensorBand("tool_position", 2, self.kin.plane_z, JAM_TOLERANCE))
+        return RobotLimits(
+            JOINT_LIMITS[:, 0].copy(),
+            JOINT_LIMITS[:, 1].copy(),
+            band=SensorBand("tool_position", 2, self.kin.plane_z, JAM_TOLERANCE),
+        )
 
     def ee_pose(self, q: np.ndarray) -> np.ndarray:
         """(x, y, z, yaw) of the EE for joints `q` (..., 7)."""
@@ -269,26 +324,37 @@ class Herb:
         links = [
             [f'<geom type="box" size="0.144 0.177 0.144" pos="0 0 -0.046" mass="{m[1]!r}" {arm}/>'],
             [f'<geom type="box" size="0.066 0.088 0.0625" pos="0 -0.022 0" mass="{m[2]!r}" {arm}/>'],
-            [f'<geom type="cylinder" size="0.023 0.124" pos="0 0 0.245" mass="{0.25 * m[3]!r}" {arm}/>',
-             f'<geom type="box" size="0.076 0.0505 0.0505" pos="0.027 0 0.52" euler="0 -0.78 0" '
-             f'mass="{0.75 * m[3]!r}" {arm}/>'],
-            [f'<geom type="box" size="0.046 0.1305 0.058" pos="-0.045 -0.15 0" mass="{0.97 * m[4]!r}" {arm}/>',
-             f'<geom type="cylinder" size="0.0275 0.0165" mass="{0.03 * m[4]!r}" {arm}/>'],
+            [
+                f'<geom type="cylinder" size="0.023 0.124" pos="0 0 0.245" mass="{0.25 * m[3]!r}" {arm}/>',
+                f'<geom type="box" size="0.076 0.0505 0.0505" pos="0.027 0 0.52" euler="0 -0.78 0" '
+                f'mass="{0.75 * m[3]!r}" {arm}/>',
+            ],
+            [
+                f'<geom type="box" size="0.046 0.1305 0.058" pos="-0.045 -0.15 0" mass="{0.97 * m[4]!r}" {arm}/>',
+                f'<geom type="cylinder" size="0.0275 0.0165" mass="{0.03 * m[4]!r}" {arm}/>',
+            ],
             [f'<geom type="cylinder" size="0.022 0.013" pos="0 0 0.298" mass="{m[5]!r}" {arm}/>'],
-            [f'<geom type="cylinder" size="0.023 0.0215" mass="{0.9 * m[6]!r}" {arm}/>',
-             f'<geom type="cylinder" size="0.01 0.015" mass="{0.1 * m[6]!r}" {arm}/>'],
-            [f'<geom type="cylinder" size="0.023 0.0075" pos="0 0 0.063" mass="{m[7]!r}" {arm}/>',
-             f'<geom name="paddle" type="box" size="{PADDLE_HALF[0]!r} {PADDLE_HALF[1]!r} {PADDLE_HALF[2]!r}" '
-             f'pos="0 0 {TOOL_OFFSET + PADDLE_HALF[2]!r}" mass="{PADDLE_MASS!r}" {hand}/>',
-             f'<site name="tool" pos="0 0 {TOOL_OFFSET!r}" size="0.005"/>'],
+            [
+                f'<geom type="cylinder" size="0.023 0.0215" mass="{0.9 * m[6]!r}" {arm}/>',
+                f'<geom type="cylinder" size="0.01 0.015" mass="{0.1 * m[6]!r}" {arm}/>',
+            ],
+            [
+                f'<geom type="cylinder" size="0.023 0.0075" pos="0 0 0.063" mass="{m[7]!r}" {arm}/>',
+                f'<geom name="paddle" type="box" size="{PADDLE_HALF[0]!r} {PADDLE_HALF[1]!r} {PADDLE_HALF[2]!r}" '
+                f'pos="0 0 {TOOL_OFFSET + PADDLE_HALF[2]!r}" mass="{PADDLE_MASS!r}" {hand}/>',
+                f'<site name="tool" pos="0 0 {TOOL_OFFSET!r}" size="0.005"/>',
+            ],
         ]
-        lines = [f'    <body name="robot" pos="{_xyz(p0)}" quat="{_quat(R0)}">',
-                 f'      <geom name="base" type="box" size="0.186 0.146 0.084" pos="0.18 0.141 0.081" '
-                 f'mass="{m[0]!r}" {arm}/>']
+        lines = [
+            f'    <body name="robot" pos="{_xyz(p0)}" quat="{_quat(R0)}">',
+            f'      <geom name="base" type="box" size="0.186 0.146 0.084" pos="0.18 0.141 0.081" '
+            f'mass="{m[0]!r}" {arm}/>',
+        ]
         indent = "      "
         for i, ((xyz, rpy), geoms) in enumerate(zip(JOINTS, links), start=1):
-            lines.append(f'{indent}<body name="link{i}" pos="{_xyz(xyz)}" quat="{_quat(_rpy_matrix(*rpy))}" '
-                         f'gravcomp="1">')
+            lines.append(
+                f'{indent}<body name="link{i}" pos="{_xyz(xyz)}" quat="{_quat(_rpy_matrix(*rpy))}" gravcomp="1">'
+            )
             lines.append(f'{indent}  <joint name="robot_j{i}" type="hinge" axis="0 0 1"/>')
             lines += [f"{indent}  {g}" for g in geoms]
             indent += "  "
@@ -307,9 +373,11 @@ class Herb:
         """The table: a box under the world bounds up to the table top. Only the arm collides with it."""
         b = self.bounds
         hx, hy, hz = (b.x[1] - b.x[0]) / 2, (b.y[1] - b.y[0]) / 2, self.table_height / 2
-        return (f'      <geom name="table" type="box" size="{hx!r} {hy!r} {hz!r}" '
-                f'pos="{(b.x[0] + b.x[1]) / 2!r} {(b.y[0] + b.y[1]) / 2!r} {hz!r}" contype="0" conaffinity="2" '
-                f'rgba="0.55 0.4 0.25 1"/>')
+        return (
+            f'      <geom name="table" type="box" size="{hx!r} {hy!r} {hz!r}" '
+            f'pos="{(b.x[0] + b.x[1]) / 2!r} {(b.y[0] + b.y[1]) / 2!r} {hz!r}" contype="0" conaffinity="2" '
+            f'rgba="0.55 0.4 0.25 1"/>'
+        )
 
     def mjcf_sensors(self, scene: Scene) -> str:
         """The tool frame's world position, for the plane check of `limits`."""
@@ -326,8 +394,14 @@ class Herb:
         qdot = rng.uniform(-VELOCITY_LIMITS, VELOCITY_LIMITS, (n, 7))
         duration = rng.uniform(*RANDOM_DURATION, n)
         steps = np.maximum(1, np.round(duration / self.timestep)).astype(int)
-        return [Action("random", {"qdot": [float(v) for v in qdot[i]], "duration": float(steps[i] * self.timestep)},
-                       int(steps[i])) for i in range(n)]
+        return [
+            Action(
+                "random",
+                {"qdot": [float(v) for v in qdot[i]], "duration": float(steps[i] * self.timestep)},
+                int(steps[i]),
+            )
+            for i in range(n)
+        ]
 
     def random_action_bounds(self) -> tuple[dict[str, tuple[np.ndarray, np.ndarray]], tuple[float, float]]:
         """The box `random_actions` samples uniformly (per-joint velocity bounds) and the duration range in
@@ -378,7 +452,10 @@ class Herb:
         action's `duration`, where its speed ramps down to zero, is optional)."""
         if action_type == "random" and "duration" in params and not finite_number(params["duration"]):
             return False
-        return params_have(params, {"random": {"qdot": 7}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}.get(action_type))
+        return params_have(
+            params,
+            {"random": {"qdot": 7}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}.get(action_type),
+        )
 
     # -- trajectories --------------------------------------------------------------------------------
     def plan(self, action: Action, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -386,8 +463,12 @@ class Herb:
         `action.steps` rows where the plan fails (joint limit, velocity limit, off the plane or line)."""
         if action.type == "random":
             duration = action.params.get("duration")
-            nodes, rates = self._random_nodes(start, np.array(action.params["qdot"], float), action.steps,
-                                              None if duration is None else float(duration))
+            nodes, rates = self._random_nodes(
+                start,
+                np.array(action.params["qdot"], float),
+                action.steps,
+                None if duration is None else float(duration),
+            )
         elif action.type == "transit":
             begin = self.ee_pose(start)[[0, 1, 3]]
             goal = np.array(action.params["target"], float)
@@ -418,8 +499,9 @@ class Herb:
     def _nodes_needed(self, steps: int) -> int:
         return (steps - 1) // CONTROL_EVERY + 2 if steps > 0 else 0  # the last row's time needs the node after
 
-    def _random_nodes(self, q: np.ndarray, u: np.ndarray, steps: int,
-                      duration: float | None) -> tuple[np.ndarray, np.ndarray]:
+    def _random_nodes(
+        self, q: np.ndarray, u: np.ndarray, steps: int, duration: float | None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Control nodes of a random action: the joint velocity `u` projected onto the null space of the
         out-of-plane Jacobian rows and scaled into `RANDOM_SPEED_SHARE` of the limits. Each node after the
         first is first predicted (Euler) and then projected back onto the plane by one Gauss-Newton step (the
@@ -427,13 +509,25 @@ class Herb:
         is known, down to zero at its end (the profile depends on the params only, so a truncated action is a
         prefix). Compiled: `wam_ik.random_nodes`."""
         nodes, rates, count = wam_ik.random_nodes(
-            np.array(q, float), np.ascontiguousarray(u, float), self._nodes_needed(steps),
-            math.nan if duration is None else duration, self._h, RAMP_TIME, RANDOM_SPEED_SHARE, PLANE_TOLERANCE,
-            TILT_TOLERANCE, self._lo, self._hi, VELOCITY_LIMITS, *self.kin.chain)
+            np.array(q, float),
+            np.ascontiguousarray(u, float),
+            self._nodes_needed(steps),
+            math.nan if duration is None else duration,
+            self._h,
+            RAMP_TIME,
+            RANDOM_SPEED_SHARE,
+            PLANE_TOLERANCE,
+            TILT_TOLERANCE,
+            self._lo,
+            self._hi,
+            VELOCITY_LIMITS,
+            *self.kin.chain,
+        )
         return nodes[:count], rates[:count]
 
-    def _line_nodes(self, q: np.ndarray, begin: np.ndarray, goal: np.ndarray, cruise: float,
-                    steps: int) -> tuple[np.ndarray, np.ndarray]:
+    def _line_nodes(
+        self, q: np.ndarray, begin: np.ndarray, goal: np.ndarray, cruise: float, steps: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Control nodes of a straight EE line from planar pose `begin` to `goal`, by resolved-rate damped
         least squares with joint centering in the null space. The reference moves with a trapezoidal speed
         profile: `cruise` s at full speed, ramps of `RAMP_TIME` up and down (a sudden stop kicks a pushed
@@ -441,9 +535,25 @@ class Herb:
         by one DLS step. Compiled: `wam_ik.line_nodes`."""
         delta = np.array([goal[0] - begin[0], goal[1] - begin[1], _wrap(float(goal[2] - begin[2]))])
         nodes, rates, count = wam_ik.line_nodes(
-            np.array(q, float), np.ascontiguousarray(begin, float), delta, float(cruise), self._nodes_needed(steps),
-            self._h, RAMP_TIME, DLS_DAMPING, CENTERING_GAIN, _MID, _HALF_RANGE, PLANE_TOLERANCE, TILT_TOLERANCE,
-            LINE_TOLERANCE, self._lo, self._hi, VELOCITY_LIMITS, *self.kin.chain)
+            np.array(q, float),
+            np.ascontiguousarray(begin, float),
+            delta,
+            float(cruise),
+            self._nodes_needed(steps),
+            self._h,
+            RAMP_TIME,
+            DLS_DAMPING,
+            CENTERING_GAIN,
+            _MID,
+            _HALF_RANGE,
+            PLANE_TOLERANCE,
+            TILT_TOLERANCE,
+            LINE_TOLERANCE,
+            self._lo,
+            self._hi,
+            VELOCITY_LIMITS,
+            *self.kin.chain,
+        )
         return nodes[:count], rates[:count]
 
     def _interpolate(self, nodes: np.ndarray, rates: np.ndarray, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -454,8 +564,9 @@ class Herb:
         the step would make the arm run one step ahead of its plan). Rows reach as far as the nodes do, and
         stop before the first one whose velocity would exceed a limit.
         """
-        return wam_ik.hermite(np.ascontiguousarray(nodes), np.ascontiguousarray(rates), steps, CONTROL_EVERY, self._h,
-                              VELOCITY_LIMITS)
+        return wam_ik.hermite(
+            np.ascontiguousarray(nodes), np.ascontiguousarray(rates), steps, CONTROL_EVERY, self._h, VELOCITY_LIMITS
+        )
 
 
 class ArmControls:

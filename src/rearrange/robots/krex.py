@@ -109,9 +109,7 @@ class KRex:
         steer = rng.uniform(*box["steer"], n)
         duration = rng.uniform(*durations, n)
         steps = np.maximum(1, np.round(duration / self.timestep)).astype(int)
-        return [
-            Action("random", {"v": float(v[i]), "steer": float(steer[i])}, int(steps[i])) for i in range(n)
-        ]
+        return [Action("random", {"v": float(v[i]), "steer": float(steer[i])}, int(steps[i])) for i in range(n)]
 
     def random_action_bounds(self) -> tuple[dict[str, tuple[float, float]], tuple[float, float]]:
         """The box `random_actions` samples uniformly: (low, high) per parameter, and the duration range in
@@ -165,7 +163,12 @@ class KRex:
 
     def params_valid(self, action_type: str, params: dict) -> bool:
         """Whether `params` (from a path file) carry what `controls` needs for this action type."""
-        return params_have(params, {"random": {"v": 0, "steer": 0}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}.get(action_type))
+        return params_have(
+            params,
+            {"random": {"v": 0, "steer": 0}, "transit": {"target": 3}, "push": {"start": 3, "distance": 0}}.get(
+                action_type
+            ),
+        )
 
     # -- trajectories --------------------------------------------------------------------------------
     def _arc(self, pose: np.ndarray, v: float, steer: float, begin: int, end: int) -> np.ndarray:
@@ -175,8 +178,9 @@ class KRex:
 
     def _straight(self, pose: np.ndarray, distance: float, begin: int, end: int) -> np.ndarray:
         """Rows [begin, end) of driving `distance` straight ahead from `pose` at full speed, then standing."""
-        return straight_rows(float(pose[0]), float(pose[1]), float(pose[2]), distance, self.speed, self.timestep,
-                             begin, end)
+        return straight_rows(
+            float(pose[0]), float(pose[1]), float(pose[2]), distance, self.speed, self.timestep, begin, end
+        )
 
     def _states(self, start: np.ndarray, goal: np.ndarray) -> tuple:
         """This thread's three OMPL states, the first two set to `start` and `goal`."""
@@ -290,11 +294,21 @@ class _DubinsTrack:
         last = min(min(end + 1, self._planned) * car.timestep * car.speed, self._length)
         need = min(self._count, int(np.searchsorted(self._arc, last)) + 2)
         if need > self._sampled:
-            self._samples[self._sampled : need] = car._dubins_samples(self._start, self._goal, self._sampled, need,
-                                                                      self._count)
+            self._samples[self._sampled : need] = car._dubins_samples(
+                self._start, self._goal, self._sampled, need, self._count
+            )
             self._sampled = need
-        return transit_rows(self._arc, self._samples[: self._sampled], float(self._start[2]), self._length, car.speed,
-                            car.timestep, self._planned, begin, end)
+        return transit_rows(
+            self._arc,
+            self._samples[: self._sampled],
+            float(self._start[2]),
+            self._length,
+            car.speed,
+            car.timestep,
+            self._planned,
+            begin,
+            end,
+        )
 
 
 def _wrap(angle: float) -> float:

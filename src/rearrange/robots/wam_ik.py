@@ -17,7 +17,17 @@ from numba import njit
 
 from rearrange.compiling import compiling_notice
 
-__all__ = ["Arm", "compile_loops", "frames", "frames_many", "hermite", "jacobian", "line_nodes", "pose_error", "random_nodes"]
+__all__ = [
+    "Arm",
+    "compile_loops",
+    "frames",
+    "frames_many",
+    "hermite",
+    "jacobian",
+    "line_nodes",
+    "pose_error",
+    "random_nodes",
+]
 
 
 class Arm:
@@ -41,7 +51,9 @@ class Arm:
     def frames(self, qs: np.ndarray):
         """Joint origins (n, 7, 3), z axes (n, 7, 3), tool positions (n, 3) and rotations (n, 3, 3) of joints
         qs (n, 7)."""
-        return frames_many(np.ascontiguousarray(qs, float), self.R0, self.p0, self.offsets, self.rolls, self.tool_offset)
+        return frames_many(
+            np.ascontiguousarray(qs, float), self.R0, self.p0, self.offsets, self.rolls, self.tool_offset
+        )
 
     def pose_error(self, p: np.ndarray, R: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Desired minus current (x, y, z, rotation vector) toward the level EE at planar pose `target`."""
@@ -147,8 +159,26 @@ def _interval_within(previous, q, h, vlim):
 
 
 @njit(cache=True, nogil=True)
-def random_nodes(q0, u, n_nodes, duration, h, ramp_time, speed_share, plane_tol, tilt_tol, lo, hi, vlim,
-                 R0, p0, offsets, rolls, tool_offset, plane_z):
+def random_nodes(
+    q0,
+    u,
+    n_nodes,
+    duration,
+    h,
+    ramp_time,
+    speed_share,
+    plane_tol,
+    tilt_tol,
+    lo,
+    hi,
+    vlim,
+    R0,
+    p0,
+    offsets,
+    rolls,
+    tool_offset,
+    plane_z,
+):
     """Nodes and rates (n_nodes, 7) of a random action and how many are valid (duration NaN: no ramp down)."""
     nodes = np.zeros((n_nodes, 7))
     rates = np.zeros((n_nodes, 7))
@@ -206,8 +236,31 @@ def _progress(t, cruise, ramp, end):
 
 
 @njit(cache=True, nogil=True)
-def line_nodes(q0, begin, delta, cruise, n_nodes, h, ramp_time, damping, centering_gain, mid, half_range,
-               plane_tol, tilt_tol, line_tol, lo, hi, vlim, R0, p0, offsets, rolls, tool_offset, plane_z):
+def line_nodes(
+    q0,
+    begin,
+    delta,
+    cruise,
+    n_nodes,
+    h,
+    ramp_time,
+    damping,
+    centering_gain,
+    mid,
+    half_range,
+    plane_tol,
+    tilt_tol,
+    line_tol,
+    lo,
+    hi,
+    vlim,
+    R0,
+    p0,
+    offsets,
+    rolls,
+    tool_offset,
+    plane_z,
+):
     """Nodes and rates (n_nodes, 7) of a straight EE line from planar pose `begin` by `delta` (x, y, yaw)
     and how many are valid."""
     nodes = np.zeros((n_nodes, 7))
@@ -260,9 +313,15 @@ def hermite(nodes, rates, steps, every, h, vlim):
         t2, t3 = tau * tau, tau * tau * tau
         for i in range(7):
             q0, q1, v0, v1 = nodes[k, i], nodes[k + 1, i], rates[k, i], rates[k + 1, i]
-            pos[j, i] = (2 * t3 - 3 * t2 + 1) * q0 + (t3 - 2 * t2 + tau) * h * v0 + (-2 * t3 + 3 * t2) * q1 + (t3 - t2) * h * v1
-            vel[j, i] = ((6 * t2 - 6 * tau) * q0 + (3 * t2 - 4 * tau + 1) * h * v0 + (-6 * t2 + 6 * tau) * q1
-                         + (3 * t2 - 2 * tau) * h * v1) / h
+            pos[j, i] = (
+                (2 * t3 - 3 * t2 + 1) * q0 + (t3 - 2 * t2 + tau) * h * v0 + (-2 * t3 + 3 * t2) * q1 + (t3 - t2) * h * v1
+            )
+            vel[j, i] = (
+                (6 * t2 - 6 * tau) * q0
+                + (3 * t2 - 4 * tau + 1) * h * v0
+                + (-6 * t2 + 6 * tau) * q1
+                + (3 * t2 - 2 * tau) * h * v1
+            ) / h
             if abs(vel[j, i]) > vlim[i]:  # the spline between two nodes would exceed a velocity limit
                 return pos[:j], vel[:j]
     return pos, vel
@@ -289,9 +348,34 @@ def compile_loops() -> None:
 def _call_every_loop() -> None:
     R0, p0, offsets, rolls, limits = np.eye(3), np.zeros(3), np.zeros((7, 3)), np.zeros(7), np.ones(7)
     q = np.zeros(7)
-    random_nodes(q, q, 2, math.nan, 0.1, 0.2, 0.9, 0.01, 0.05, -limits, limits, limits, R0, p0, offsets, rolls, 0.06, 0.0)
-    line_nodes(q, np.zeros(3), np.zeros(3), 1.0, 2, 0.1, 0.2, 0.01, 0.3, q, limits, 0.01, 0.05, 0.01, -limits, limits,
-               limits, R0, p0, offsets, rolls, 0.06, 0.0)
+    random_nodes(
+        q, q, 2, math.nan, 0.1, 0.2, 0.9, 0.01, 0.05, -limits, limits, limits, R0, p0, offsets, rolls, 0.06, 0.0
+    )
+    line_nodes(
+        q,
+        np.zeros(3),
+        np.zeros(3),
+        1.0,
+        2,
+        0.1,
+        0.2,
+        0.01,
+        0.3,
+        q,
+        limits,
+        0.01,
+        0.05,
+        0.01,
+        -limits,
+        limits,
+        limits,
+        R0,
+        p0,
+        offsets,
+        rolls,
+        0.06,
+        0.0,
+    )
     pose_error(p0, R0, np.zeros(3), 0.0)
     frames_many(np.zeros((1, 7)), R0, p0, offsets, rolls, 0.06)
     hermite(np.zeros((2, 7)), np.zeros((2, 7)), 1, 20, 0.1, limits)
