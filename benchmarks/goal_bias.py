@@ -47,8 +47,8 @@ def main() -> None:
                 solution = solve(scene, options, physics)
                 stats = solution.result.stats
                 solved += solution.solved
-                steps.append(stats["physics_steps"] / 1e3)
-                extensions.append(stats["iterations"])
+                steps.append(stats.physics_steps / 1e3)
+                extensions.append(stats.iterations)
             print(
                 f"{scene.name:18s} {bias:5.2f} {solved:>4d}/{args.seeds:<2d} {np.median(steps):7.0f} "
                 f"{np.mean(steps):7.0f} {np.percentile(steps, 90):7.0f} {np.mean(extensions):9.1f}",

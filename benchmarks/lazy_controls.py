@@ -41,7 +41,7 @@ def own_time_per_extension(scene, seed: int, iterations: int, lazy: bool) -> tup
     with World(scene, robot, physics) as world:
         result = plan_with(unreachable, robot if lazy else WholeControls(robot), world, world.start_config(), options)
     st = result.stats
-    return (st["plan_time"] - st["physics_time"]) / st["iterations"] * 1e3, st["physics_steps"] / st["candidates"]
+    return (st.plan_time - st.physics_time) / st.iterations * 1e3, st.physics_steps / st.candidates
 
 
 def main() -> None:

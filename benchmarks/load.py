@@ -17,7 +17,8 @@ from dataclasses import replace
 
 from rearrange.pipeline import solve
 from rearrange.planner import planner_options
-from rearrange.scene import Bounds, Goal, MovableObject, RobotSpec, Scene
+from rearrange.robots.krex import KRexSpec
+from rearrange.scene import Bounds, Goal, MovableObject, Scene
 
 
 def crowded_scene(n_objects: int = 20) -> Scene:
@@ -31,7 +32,7 @@ def crowded_scene(n_objects: int = 20) -> Scene:
         "load-20",
         "20 objects",
         Bounds((0.0, 15.0), (0.0, 10.0)),
-        RobotSpec("krex", (1.5, 5.0, 0.0)),
+        KRexSpec(pose=(1.5, 5.0, 0.0)),
         tuple(objects),
         (),
         Goal("o0", (13.5, 8.5), 0.5),

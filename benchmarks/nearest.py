@@ -16,8 +16,9 @@ import time
 import numpy as np
 
 from rearrange import load_scene
-from rearrange.planner import PlannerOptions, Tree, make_embedding, sample_configuration
+from rearrange.planner import PlannerOptions, Tree, sample_configuration
 from rearrange.robots import make_robot, start_configuration
+from rearrange.tree import make_embedding
 from rearrange.world import physics_for
 
 

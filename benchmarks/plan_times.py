@@ -40,6 +40,7 @@ def run(args) -> None:
         plan_with(scene, robot, world, start, planner_options("hybrid", seed=0, max_iterations=3))  # warm-up
         for seed in args.seeds:
             st = plan_with(scene, robot, world, start, planner_options("hybrid", seed=seed, time_limit=60.0)).stats
+            st = st.to_json() if hasattr(st, "to_json") else st  # a dict at commits before PlanStats
             threads = st.get("physics_thread_time")  # absent before the roll-out threads took whole candidates
             print(
                 json.dumps(

@@ -40,13 +40,13 @@ def planner_rates(scene, iterations: int, seed: int) -> dict:
         result = plan_with(unreachable, robot, world, start, options)
     st = result.stats
     return {
-        "extensions/s": st["iterations"] / st["plan_time"],
-        "candidates/s": st["candidates"] / st["plan_time"],
-        "physics steps/s of plan time": st["physics_steps"] / st["plan_time"],
-        "share in MuJoCo": st["physics_time"] / st["plan_time"],
-        "roll-out threads' share in MuJoCo": st["physics_thread_time"] / (physics.nthread * st["plan_time"]),
-        "planner's own time per extension (ms)": (st["plan_time"] - st["physics_time"]) / st["iterations"] * 1e3,
-        "raw roll-out steps/s (in the planner)": st["physics_steps"] / st["physics_time"],
+        "extensions/s": st.iterations / st.plan_time,
+        "candidates/s": st.candidates / st.plan_time,
+        "physics steps/s of plan time": st.physics_steps / st.plan_time,
+        "share in MuJoCo": st.physics_time / st.plan_time,
+        "roll-out threads' share in MuJoCo": st.physics_thread_time / (physics.nthread * st.plan_time),
+        "planner's own time per extension (ms)": (st.plan_time - st.physics_time) / st.iterations * 1e3,
+        "raw roll-out steps/s (in the planner)": st.physics_steps / st.physics_time,
     }
 
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from rearrange.scene import Bounds, Goal, MovableObject, Obstacle, RobotSpec, Scene
+from rearrange.robots.krex import KRexSpec
+from rearrange.scene import Bounds, Goal, MovableObject, Obstacle, Scene
 
 
 def krex_scene(
@@ -17,7 +18,7 @@ def krex_scene(
         name,
         "",
         Bounds((0.0, 15.0), (0.0, 10.0)),
-        RobotSpec("krex", tuple(robot)),
+        KRexSpec(pose=tuple(robot)),
         tuple(objects),
         tuple(obstacles),
         Goal(goal[0], tuple(goal[1]), goal[2]),

@@ -145,6 +145,7 @@ def test_vector_parameters_and_missing_hooks():
         type="arm",
         dof=7,
         angle_dims=(),
+        planar_base=False,
         timestep=0.005,
         random_action_bounds=lambda: ({"qdot": ([-1.0] * 7, [1.0] * 7)}, (0.5, 5.0)),
     )
@@ -194,4 +195,4 @@ def test_a_candidate_that_ends_where_it_started_leaves_the_path_untouched(name):
     for edge in result.edges:
         (action,) = edge.actions
         assert action.params["v"] > 0 and action.steps > 1
-    assert result.stats["discarded_candidates"] > 0  # the backward candidates, which went nowhere
+    assert result.stats.discarded_candidates > 0  # the backward candidates, which went nowhere

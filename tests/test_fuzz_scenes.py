@@ -15,8 +15,9 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from rearrange.cli import main
+from rearrange.loader import parse_scene
 from rearrange.robots import make_robot
-from rearrange.scene import SceneError, parse_scene
+from rearrange.scene import SceneError
 from rearrange.world import World, physics_for
 
 BASE = {

@@ -12,11 +12,12 @@ import mujoco
 import numpy as np
 import pytest
 
+from rearrange.loader import load_scene, parse_scene
 from rearrange.path import replay
 from rearrange.pipeline import solve
 from rearrange.planner import planner_options
 from rearrange.robots import Action, herb, make_robot
-from rearrange.scene import SceneError, load_scene, parse_scene
+from rearrange.scene import SceneError
 from rearrange.world import PhysicsOptions, World
 
 DT = 0.005
@@ -119,14 +120,12 @@ def test_mjcf_model_matches_the_kinematics():
 
 def test_level_joints_solves_the_start_pose_of_the_bundled_scene():
     scene = load_scene("herb-easy-1")
-    p = scene.robot.params
-    q = herb.level_joints(
-        (0.25, -0.15, math.pi / 2), p["base"], p["table_height"], p["plane_height"], seed=scene.robot.pose
-    )
+    spec = scene.robot
+    q = herb.level_joints((0.25, -0.15, math.pi / 2), spec.base, spec.table_height, spec.plane_height, seed=spec.joints)
     assert q is not None
-    x, y, z, yaw = herb.ee_pose(q, p["base"], p["table_height"])
-    assert (x, y, z, yaw) == pytest.approx((0.25, -0.15, p["table_height"] + p["plane_height"], math.pi / 2))
-    assert np.abs(q - np.array(scene.robot.pose)).max() < 1e-3  # the scene's joints are these, rounded
+    x, y, z, yaw = herb.ee_pose(q, spec.base, spec.table_height)
+    assert (x, y, z, yaw) == pytest.approx((0.25, -0.15, 0.74 + 0.07, math.pi / 2))
+    assert np.abs(q - np.array(spec.joints)).max() < 1e-3  # the scene's joints are these, rounded
 
 
 # -- controls ----------------------------------------------------------------------------------------
@@ -353,12 +352,12 @@ def test_the_arm_touching_an_obstacle_is_invalid():
 def test_herb_scene_keys_are_read_with_defaults():
     scene = load_scene("herb-easy-1")
     assert scene.robot.type == "herb"
-    assert len(scene.robot.pose) == 7
-    assert scene.robot.params == {"base": (-0.4, -0.14, 0.0), "table_height": 0.74, "plane_height": 0.07}
+    assert len(scene.robot.joints) == 7
+    assert (scene.robot.base, scene.robot.table_height, scene.robot.plane_height) == ((-0.4, -0.14, 0.0), 0.74, 0.07)
     doc = easy_doc()
     del doc["robot"]["table_height"], doc["robot"]["plane_height"]
-    params = parse_scene(doc).robot.params
-    assert (params["table_height"], params["plane_height"]) == (herb.DEFAULT_TABLE_HEIGHT, herb.DEFAULT_PLANE_HEIGHT)
+    spec = parse_scene(doc).robot
+    assert (spec.table_height, spec.plane_height) == (0.74, 0.07)
 
 
 @pytest.mark.parametrize(
@@ -392,7 +391,7 @@ def test_herb_scene_needs_joints_and_accepts_a_start_within_5_mm_of_the_plane():
     del doc["robot"]["joints"]
     with pytest.raises(SceneError, match=r"robot\.joints: missing required key"):
         parse_scene(doc, source="herb-test.toml")
-    assert scene_from(easy_doc(), plane_height=0.074).robot.params["plane_height"] == 0.074
+    assert scene_from(easy_doc(), plane_height=0.074).robot.plane_height == 0.074
 
 
 def test_herb_objects_and_goal_are_still_checked():

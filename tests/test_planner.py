@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from conftest import krex_scene, sealing_walls, wall
+from rearrange.loader import load_scene
 from rearrange.path import replay
 from rearrange.pipeline import solve
-from rearrange.planner import PlannerOptions, Tree, make_embedding, planner_options, sample_configuration, truncate
+from rearrange.planner import PlannerOptions, Tree, planner_options, sample_configuration, truncate
 from rearrange.robots import Action, make_robot, start_configuration
-from rearrange.scene import load_scene
+from rearrange.tree import make_embedding
 
 
 def test_hybrid_solves_krex_easy_1_and_the_path_replays_to_the_goal():
@@ -49,7 +50,7 @@ def test_same_seed_same_path_bit_for_bit_and_other_seed_differs():
 
     a, b, c = (r.document for r in runs)
     assert a["actions"] == b["actions"] and a["trajectory"] == b["trajectory"] and strip(a) == strip(b)
-    assert runs[0].result.stats["nodes"] == runs[1].result.stats["nodes"]
+    assert runs[0].stats.nodes == runs[1].stats.nodes
     assert (a["actions"], strip(a)) != (c["actions"], strip(c))
 
 

@@ -11,20 +11,18 @@ import tomllib
 
 import pytest
 
+from rearrange.loader import load_scene, parse_scene
+from rearrange.robots.krex import KRexSpec
 from rearrange.scene import (
     Bounds,
     MovableObject,
     Obstacle,
     RigidBody,
-    RobotSpec,
     SceneError,
     bundled_scene_names,
     footprint_inside,
     footprints_overlap,
-    load_scene,
-    parse_scene,
     resolve_scene_path,
-    robot_footprint,
 )
 
 BASE = """\
@@ -139,10 +137,9 @@ def test_valid_scene_loads_with_the_right_values(tmp_path):
     assert scene.description == "Box in open floor; push it to the goal."
     assert scene.tags == ("easy",)
     assert scene.bounds == Bounds(x=(0.0, 15.0), y=(0.0, 10.0))
-    assert scene.robot == RobotSpec(type="krex", pose=(2.0, 5.0, 0.0))
+    assert scene.robot == KRexSpec(pose=(2.0, 5.0, 0.0))
     assert (scene.robot.length, scene.robot.width, scene.robot.wheelbase) == (1.2, 0.8, 0.8)
     assert (scene.robot.max_steer, scene.robot.max_speed) == (0.6, 0.5)
-    assert scene.robot.params == {}
     assert scene.objects == (MovableObject(name="box", shape="box", size=(0.5, 0.5), pose=(6.0, 5.0, 0.0), mass=10.0),)
     assert scene.obstacles == (Obstacle(name="wall", shape="box", size=(0.3, 4.0), pose=(9.0, 5.0, 0.0)),)
     assert (scene.goal.object, scene.goal.center, scene.goal.radius) == ("box", (12.0, 5.0), 0.5)
@@ -550,7 +547,7 @@ def test_footprint_inside_and_robot_footprint():
     assert footprint_inside(bounds, disk(9.7, 4.7))
     assert not footprint_inside(bounds, disk(9.8, 2.0))
 
-    car = robot_footprint(RobotSpec(type="krex", pose=(1.0, 2.0, 0.5), length=1.5, width=0.7))
+    car = KRexSpec(pose=(1.0, 2.0, 0.5), length=1.5, width=0.7).footprint()
     assert (car.shape, car.size, car.pose) == ("box", (1.5, 0.7), (1.0, 2.0, 0.5))
 
 

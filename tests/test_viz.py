@@ -9,7 +9,8 @@ import pytest
 from PIL import Image
 
 from rearrange import viz
-from rearrange.scene import Bounds, Goal, MovableObject, Obstacle, RobotSpec, Scene
+from rearrange.robots.krex import KRexSpec
+from rearrange.scene import Bounds, Goal, MovableObject, Obstacle, Scene
 
 
 def make_scene() -> Scene:
@@ -17,7 +18,7 @@ def make_scene() -> Scene:
         name="viz-test",
         description="two objects, two obstacles",
         bounds=Bounds(x=(0.0, 6.0), y=(0.0, 4.0)),
-        robot=RobotSpec(type="krex", pose=(0.8, 1.0, 0.0)),
+        robot=KRexSpec(pose=(0.8, 1.0, 0.0)),
         objects=(
             MovableObject(name="box", shape="box", size=(0.5, 0.4), pose=(3.2, 1.0, 0.0), mass=5.0),
             MovableObject(name="can", shape="cylinder", size=(0.2,), pose=(1.5, 3.0, 0.0), mass=2.0),
@@ -115,11 +116,13 @@ def test_bad_suffix_raises_and_writes_nothing(tmp_path, name):
 
 
 def test_failure_mid_render_leaves_no_file(tmp_path, monkeypatch):
-    def broken_drawer(ax, scene, robot_pose, **style):
-        raise RuntimeError("drawer failed")
+    from rearrange.robots.krex import KRex
 
-    monkeypatch.setitem(viz.ROBOT_DRAWERS, "krex", broken_drawer)
-    with pytest.raises(RuntimeError, match="drawer failed"):
+    def broken_outline(self, config):
+        raise RuntimeError("outline failed")
+
+    monkeypatch.setattr(KRex, "outline", broken_outline)
+    with pytest.raises(RuntimeError, match="outline failed"):
         viz.render(make_scene(), make_path(), tmp_path / "plan.gif")
     assert list(tmp_path.iterdir()) == []
 
@@ -129,23 +132,26 @@ def test_unknown_robot_type_is_a_clear_error(tmp_path):
 
     scene = make_scene()
     scene = replace(scene, robot=replace(scene.robot, type="pr2"))
-    with pytest.raises(ValueError, match=r"ROBOT_DRAWERS.*'pr2'"):
+    with pytest.raises(ValueError, match=r"unknown robot type 'pr2'"):
         viz.render(scene, make_path(), tmp_path / "plan.png")
     assert list(tmp_path.iterdir()) == []
 
 
-def test_drawers_and_path_points_are_pluggable(tmp_path, monkeypatch):
+def test_the_robot_draws_its_own_outline_and_traced_point(monkeypatch):
+    from rearrange.robots import Outline
+    from rearrange.robots.krex import KRex
+
     calls = []
 
-    def dot_drawer(ax, scene, robot_pose, **style):
-        calls.append(tuple(robot_pose[:2]))
-        ax.plot([robot_pose[0]], [robot_pose[1]], "ko")
+    def dot(self, config):
+        calls.append(tuple(config[:2]))
+        return Outline(polylines=(np.array([[config[0], config[1]], [config[0] + 0.01, config[1]]]),))
 
-    monkeypatch.setitem(viz.ROBOT_DRAWERS, "krex", dot_drawer)
-    monkeypatch.setitem(viz.ROBOT_PATH_POINT, "krex", lambda scene, robot: (robot[0], robot[1] + 0.1))
+    monkeypatch.setattr(KRex, "outline", dot)
+    monkeypatch.setattr(KRex, "trace_point", lambda self, config: (config[0], config[1] + 0.1))
     ax = viz.draw_path(make_scene(), make_path())
     assert calls[0] == (0.8, 1.0) and calls[-1] == pytest.approx((3.8, 1.0))  # start and end included
     assert 3 <= len(calls) <= viz.N_FOOTPRINTS
     first_line = next(line for line in ax.lines if line.get_color() == viz.RANDOM_COLOR)
-    assert first_line.get_ydata()[0] == pytest.approx(1.1)  # the hook's point, not the raw pose
+    assert first_line.get_ydata()[0] == pytest.approx(1.1)  # the robot's traced point, not the raw pose
     viz.plt.close(ax.figure)

@@ -13,7 +13,7 @@ _EXPORTS = {
     "planner_options": "rearrange.planner",
     "Scene": "rearrange.scene",
     "SceneError": "rearrange.scene",
-    "load_scene": "rearrange.scene",
+    "load_scene": "rearrange.loader",
     "Solution": "rearrange.pipeline",
     "solve": "rearrange.pipeline",
 }

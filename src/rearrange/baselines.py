@@ -57,9 +57,10 @@ from ompl import base as ob
 from ompl import control as oc
 from ompl import util as ou
 
-from rearrange.planner import Edge, PlannerOptions, PlanResult, Progress, Propagator, sample_configuration
+from rearrange.planner import Edge, PlannerOptions, PlanResult, PlanStats, Progress, Propagator, sample_configuration
 from rearrange.robots import Action, Robot
 from rearrange.scene import Scene
+from rearrange.state import StateLayout
 
 __all__ = ["BASELINES", "control_ranges", "ompl_seed", "plan_baseline"]
 
@@ -129,13 +130,14 @@ class _Layout:
     def __init__(self, scene: Scene, robot: Robot):
         self.dof = robot.dof
         self.n_objects = len(scene.objects)
-        self.planar = not hasattr(robot, "config_bounds") and robot.dof == 3 and tuple(robot.angle_dims) == (2,)
+        self.state = StateLayout(robot.dof, self.n_objects)
+        self.planar = bool(robot.planar_base)
         if not self.planar and not hasattr(robot, "config_bounds"):
             raise ValueError(
                 f"robot {robot.type!r} is not a planar base and has no config_bounds(): "
                 "the OMPL baselines need its joint bounds"
             )
-        self.angles = {self.dof + 3 * i + 2 for i in range(self.n_objects)}
+        self.angles = {self.state.yaw_column(i) for i in range(self.n_objects)}
         if self.planar:
             self.angles.add(2)
 
@@ -164,7 +166,7 @@ class _Layout:
             for j in range(self.dof):
                 robot[j] = values[j]
         for i in range(self.n_objects):
-            s, k = state[1 + i], self.dof + 3 * i
+            s, k = state[1 + i], self.state.object_columns(i).start
             s.setXY(values[k], values[k + 1])
             s.setYaw(values[k + 2])
 
@@ -267,25 +269,12 @@ class _Propagation:
         self, scene: Scene, robot: Robot, world: Propagator, layout: _Layout, controls: _Controls, start: np.ndarray
     ):
         self.robot, self.world, self.layout, self.controls = robot, world, layout, controls
-        self.target_cols = slice(robot.dof + 3 * scene.target_index, robot.dof + 3 * scene.target_index + 2)
+        self.target_cols = layout.state.xy_columns(scene.target_index)
         self.goal_center = np.array(scene.goal.center, float)
         self.goal_radius = scene.goal.radius
         self.nodes: dict[tuple[float, ...], tuple[np.ndarray, int]] = {layout.values(start): (start, 0)}
         self.best = self.goal_distance(start)
-        self.stats = {
-            "iterations": 0,
-            "candidates": 0,
-            "random_candidates": 0,
-            "primitive_candidates": 0,
-            "discarded_candidates": 0,
-            "truncated_candidates": 0,
-            "physics_steps": 0,
-            "physics_time": 0.0,
-            "physics_thread_time": 0.0,
-            "invalid_reasons": {},
-            "failed_extensions": 0,
-            "propagate_time": 0.0,
-        }
+        self.stats = PlanStats(propagate_time=0.0)
 
     def goal_distance(self, config: np.ndarray) -> float:
         x, y = config[self.target_cols]
@@ -296,32 +285,31 @@ class _Propagation:
         st = self.stats
         config, _ = self.nodes[self.layout.read(start)]
         action = self.controls.action(control)
-        per_step = self.robot.controls([action], config[: self.robot.dof])
+        per_step = self.robot.controls([action], self.layout.state.robot(config))
         out = self.world.simulate(config[None], [per_step])
-        st["candidates"] += 1
-        st["random_candidates"] += 1
-        st["physics_steps"] += out.steps_simulated
-        st["physics_time"] += out.physics_seconds
-        st["physics_thread_time"] += out.thread_seconds
+        st.candidates += 1
+        st.random_candidates += 1
+        st.physics_steps += out.steps_simulated
+        st.physics_time += out.physics_seconds
+        st.physics_thread_time += out.thread_seconds
         if out.reason[0] > 0:
-            name = self.world.reason_names[int(out.reason[0])]
-            st["invalid_reasons"][name] = st["invalid_reasons"].get(name, 0) + 1
+            st.count_invalid(self.world.reason_names[int(out.reason[0])])
         end = out.end[0].copy()
         values = self.layout.values(end)
         # A candidate that ends on a state the tree already holds adds nothing, and its entry would replace
         # that state's own (the steps of the action into it): e.g. an arm whose random action ramps up from
         # rest and is cut after its first step settles exactly where it started.
         if not out.ok[0] or values in self.nodes:
-            st["discarded_candidates"] += 1
-            st["failed_extensions"] += 1
+            st.discarded_candidates += 1
+            st.failed_extensions += 1
             self.layout.invalidate(result)
         else:
             if out.valid_steps[0] < action.steps:
-                st["truncated_candidates"] += 1
+                st.truncated_candidates += 1
             self.layout.write(result, values)
             self.nodes[values] = (end, int(out.valid_steps[0]))
             self.best = min(self.best, self.goal_distance(end))
-        st["propagate_time"] += time.perf_counter() - t0
+        st.propagate_time = (st.propagate_time or 0.0) + time.perf_counter() - t0
 
     def valid(self, state) -> bool:
         """Only the start and states our propagator produced are valid (a discarded one holds NaN)."""
@@ -347,19 +335,19 @@ def plan_baseline(
     controls = _Controls(robot)
     prop = _Propagation(scene, robot, world, layout, controls, start)
     stats = prop.stats
-    stats["ompl_planner"] = BASELINES[options.name]
+    stats.ompl_planner = BASELINES[options.name]
 
     def finish(solved: bool, edges: list[Edge], nodes: int) -> PlanResult:
-        stats["iterations"] = stats["candidates"]
-        stats["nodes"] = nodes
-        stats["best_distance"] = 0.0 if solved else prop.best
-        stats["plan_time"] = time.perf_counter() - t_start
+        stats.iterations = stats.candidates
+        stats.nodes = nodes
+        stats.best_distance = 0.0 if solved else prop.best
+        stats.plan_time = time.perf_counter() - t_start
         if progress is not None:
-            progress(Progress(stats["plan_time"], stats["iterations"], nodes, stats["best_distance"]))
+            progress(Progress(stats.plan_time, stats.iterations, nodes, stats.best_distance))
         return PlanResult(solved, start, edges, stats)
 
     if prop.best == 0.0:  # the start is already a goal state
-        stats["ompl_status"] = "Exact solution"
+        stats.ompl_status = "Exact solution"
         return finish(True, [], 1)
 
     level = ou.getLogLevel()
@@ -407,10 +395,10 @@ def plan_baseline(
             elapsed = time.perf_counter() - t_start
             if progress is not None and elapsed - last_report[0] >= 0.25:
                 last_report[0] = elapsed
-                progress(Progress(elapsed, stats["candidates"], len(prop.nodes), prop.best))
+                progress(Progress(elapsed, stats.candidates, len(prop.nodes), prop.best))
             return (
                 elapsed >= options.time_limit
-                or (options.max_iterations is not None and stats["candidates"] >= options.max_iterations)
+                or (options.max_iterations is not None and stats.candidates >= options.max_iterations)
                 or (should_stop is not None and should_stop())
             )
 
@@ -418,7 +406,7 @@ def plan_baseline(
     finally:
         ou.setLogLevel(level)
 
-    stats["ompl_status"] = status.asString()
+    stats.ompl_status = status.asString()
     data = ob.PlannerData(si)
     ss.getPlannerData(data)
     nodes = data.numVertices()

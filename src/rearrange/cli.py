@@ -33,23 +33,27 @@ def _positive_float(flag: str):
     return parse
 
 
-def _probability(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--p-rand: must be a number in [0, 1], got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"--p-rand: must be a number in [0, 1], got {text!r}")
-    return value
+def _number(flag: str):
+    """A float; its range is the planner options' to check (`rearrange.options`)."""
+
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}: must be a number, got {text!r}") from None
+
+    return parse
 
 
-def _count(flag: str, minimum: int):
+def _count(flag: str, minimum: int | None):
+    """A whole number of at least `minimum` (None: any, left for the planner options to check)."""
+
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{flag}: must be a whole number, got {text!r}") from None
-        if value < minimum:
+        if minimum is not None and value < minimum:
             raise argparse.ArgumentTypeError(f"{flag}: must be at least {minimum}, got {text!r}")
         return value
 
@@ -70,11 +74,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan a scene (a TOML file or a bundled scene name)")
     p.add_argument("scene")
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
-    p.add_argument("--p-rand", type=_probability, help="probability of a random action per candidate")
-    p.add_argument("--k", type=_count("--k", 1), help=f"candidates per extension (default {PlannerOptions.k})")
+    p.add_argument("--p-rand", type=_number("--p-rand"), help="probability of a random action per candidate")
+    p.add_argument("--k", type=_count("--k", None), help=f"candidates per extension (default {PlannerOptions.k})")
     p.add_argument(
         "--goal-bias",
-        type=float,
+        type=_number("--goal-bias"),
         help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})",
     )
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
@@ -201,6 +205,7 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco loads
     from rearrange.bench import commands
     from rearrange.bench.spec import BenchError
+    from rearrange.options import OptionsError
     from rearrange.path import PathFormatError
     from rearrange.scene import SceneError
 
@@ -218,6 +223,9 @@ def main(argv: list[str] | None = None) -> int:
         }[args.command](args)
     except (SceneError, PathFormatError, BadInput, BenchError) as exc:
         print(f"rearrange {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OptionsError as exc:  # a planner option out of range: name the flag that set it
+        print(f"rearrange {args.command}: --{exc.field.replace('_', '-')}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"rearrange {args.command}: interrupted", file=sys.stderr)
@@ -239,17 +247,15 @@ def _check_output(path: str | None, flag: str, suffixes: tuple[str, ...]) -> Non
 
 
 def cmd_plan(args) -> int:
+    from rearrange.loader import load_scene
     from rearrange.path import write_path
     from rearrange.pipeline import solve
     from rearrange.planner import planner_options
-    from rearrange.scene import load_scene
     from rearrange.world import physics_for
 
     scene = load_scene(args.scene)
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
-    if args.goal_bias is not None and not 0.0 <= args.goal_bias <= 1.0:
-        raise BadInput(f"--goal-bias: must be in [0, 1], got {args.goal_bias}")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
     for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test", "keep", "preset"):
         if getattr(args, key) is not None:
@@ -283,23 +289,24 @@ def cmd_plan(args) -> int:
         if show:
             print(file=sys.stderr)
     doc = solution.document
+    st = solution.stats
     if interrupted:
-        doc["stats"]["interrupted"] = True
+        st.interrupted = True
+        doc["stats"] = st.to_json()
     if args.out:
         write_path(doc, args.out)
-    st = doc["stats"]
     verdict = "solved" if solution.solved else ("interrupted" if interrupted else "not solved")
     print(
-        f"{scene.name}: {verdict} by {options.name} in {st['plan_time']:.2f} s "
-        f"({st['iterations']} iterations, {st['nodes']} nodes, {len(doc['actions'])} actions, "
-        f"{100 * st['physics_share']:.0f}% of the time in physics)"
+        f"{scene.name}: {verdict} by {options.name} in {st.plan_time:.2f} s "
+        f"({st.iterations} iterations, {st.nodes} nodes, {len(doc['actions'])} actions, "
+        f"{100 * (st.physics_share or 0.0):.0f}% of the time in physics)"
     )
-    if st.get("verification"):
-        print(f"{scene.name}: the found path failed verification: {st['verification']}", file=sys.stderr)
+    if st.verification:
+        print(f"{scene.name}: the found path failed verification: {st.verification}", file=sys.stderr)
     if args.render and solution.solved:
         from rearrange.viz import render
 
-        render(scene, doc, args.render)
+        render(scene, doc, args.render, solution.robot)
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_SOLVED if solution.solved else EXIT_UNSOLVED
@@ -307,8 +314,8 @@ def cmd_plan(args) -> int:
 
 def _scene_of(doc: dict, source: str):
     """Load the scene a path file was planned on and check it is the same file (sha256)."""
+    from rearrange.loader import load_scene
     from rearrange.path import PathFormatError
-    from rearrange.scene import load_scene
 
     ref = doc["scene"]
     candidates = [ref["path"], ref["name"]]
@@ -337,7 +344,7 @@ def cmd_replay(args) -> int:
         **{k: v for k, v in doc["planner"].get("physics", {}).items() if k in PhysicsOptions.__dataclass_fields__}
     )
     robot = make_robot(scene, physics.timestep)
-    result = replay(scene, start_configuration(scene, robot), edges, physics)
+    result = replay(scene, start_configuration(scene, robot), edges, physics, robot)
     if result.reached_goal:
         print(f"{args.path}: replayed {len(edges)} edges ({len(result.configs) - 1} steps): reaches the goal")
         return EXIT_SOLVED
@@ -347,12 +354,14 @@ def cmd_replay(args) -> int:
 
 def cmd_render(args) -> int:
     from rearrange.path import edges_from_document, read_path
+    from rearrange.robots import make_robot
     from rearrange.viz import render
 
     _check_output(args.out, "render", (".png", ".gif"))
     doc = read_path(args.path)
     scene = _scene_of(doc, args.path)
-    edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
+    robot = make_robot(scene)
+    edges_from_document(doc, scene, args.path, robot)  # reject actions that do not fit the scene
     if args.three_d:
         from rearrange.viz import render_3d
 
@@ -362,15 +371,15 @@ def cmd_render(args) -> int:
             print(f"rearrange render: --3d: {exc}", file=sys.stderr)
             return EXIT_UNSOLVED
     else:
-        render(scene, doc, args.out)
+        render(scene, doc, args.out, robot)
     print(f"wrote {args.out}")
     return EXIT_SOLVED
 
 
 def cmd_export_mjcf(args) -> int:
+    from rearrange.loader import load_scene
     from rearrange.path import write_text
     from rearrange.robots import make_robot
-    from rearrange.scene import load_scene
     from rearrange.world import World, physics_for
 
     scene = load_scene(args.scene)
@@ -383,7 +392,8 @@ def cmd_export_mjcf(args) -> int:
 
 
 def cmd_scenes(args) -> int:
-    from rearrange.scene import bundled_scene_names, load_scene
+    from rearrange.loader import load_scene
+    from rearrange.scene import bundled_scene_names
 
     for name in bundled_scene_names():
         scene = load_scene(name)
@@ -392,8 +402,8 @@ def cmd_scenes(args) -> int:
 
 
 def cmd_check(args) -> int:
+    from rearrange.loader import load_scene
     from rearrange.robots import make_robot
-    from rearrange.scene import load_scene
     from rearrange.world import World, physics_for
 
     scene = load_scene(args.scene)
@@ -403,7 +413,7 @@ def cmd_check(args) -> int:
     b = scene.bounds
     print(f"{scene.name}: ok ({scene.source})")
     print(f"  {scene.description}")
-    print(f"  world {b.x[1] - b.x[0]:g} x {b.y[1] - b.y[0]:g} m; robot {scene.robot.type} at {list(scene.robot.pose)}")
+    print(f"  world {b.x[1] - b.x[0]:g} x {b.y[1] - b.y[0]:g} m; robot {scene.robot.type}: {scene.robot.summary()}")
     print(
         f"  {len(scene.objects)} objects ({', '.join(scene.object_names()) or 'none'}), {len(scene.obstacles)} obstacles"
     )

@@ -23,6 +23,7 @@ import numpy as np
 from rearrange.planner import Edge
 from rearrange.robots import Action, Robot, make_robot
 from rearrange.scene import Scene
+from rearrange.state import StateLayout
 from rearrange.world import PhysicsOptions, World, physics_for
 
 __all__ = [
@@ -59,10 +60,17 @@ class Replay:
     timestep: float
 
 
-def replay(scene: Scene, start: np.ndarray, edges: list[list[Action]], physics: PhysicsOptions | None = None) -> Replay:
-    """Re-simulate `edges` from `start` in a fresh World; valid only if no step is invalid."""
+def replay(
+    scene: Scene,
+    start: np.ndarray,
+    edges: list[list[Action]],
+    physics: PhysicsOptions | None = None,
+    robot: Robot | None = None,
+) -> Replay:
+    """Re-simulate `edges` from `start` in a fresh World (with `robot`, or one built for the scene); valid
+    only if no step is invalid."""
     physics = physics or physics_for(scene)
-    robot = make_robot(scene, physics.timestep)
+    robot = robot or make_robot(scene, physics.timestep)
     configs = [np.asarray(start, float)[None]]
     owner = [np.array([0])]
     ends: list[int] = []
@@ -71,9 +79,10 @@ def replay(scene: Scene, start: np.ndarray, edges: list[list[Action]], physics: 
     problem = ""
     action_index = 0
     steps_so_far = 0
+    layout = StateLayout(robot.dof, len(scene.objects))
     with World(scene, robot, physics) as world:
         for e, actions in enumerate(edges):
-            controls = robot.controls(list(actions), current[: robot.dof])
+            controls = robot.controls(list(actions), layout.robot(current))
             out = world.simulate(current[None], [controls])
             if not out.ok[0] or out.valid_steps[0] < len(controls):
                 step = int(out.valid_steps[0])
@@ -95,8 +104,7 @@ def replay(scene: Scene, start: np.ndarray, edges: list[list[Action]], physics: 
             current = out.end[0]
             edge_ends.append(current.copy())
     all_configs = np.concatenate(configs)
-    target = scene.target_index
-    goal_xy = all_configs[-1, robot.dof + 3 * target : robot.dof + 3 * target + 2]
+    goal_xy = layout.object_xy(all_configs[-1], scene.target_index)
     valid = not problem
     reached = valid and bool(math.dist(goal_xy, scene.goal.center) <= scene.goal.radius)
     if valid and not reached:
@@ -109,21 +117,29 @@ def _wrap(a: float) -> float:
 
 
 def _pose_json(robot: Robot, config: np.ndarray, scene: Scene) -> tuple[list[float], dict[str, list[float]]]:
-    q = [float(v) for v in config[: robot.dof]]
+    layout = StateLayout(robot.dof, len(scene.objects))
+    q = [float(v) for v in layout.robot(config)]
     for d in robot.angle_dims:
         q[d] = _wrap(q[d])
     objects = {}
     for i, o in enumerate(scene.objects):
-        x, y, yaw = config[robot.dof + 3 * i : robot.dof + 3 * i + 3]
+        x, y, yaw = layout.object_pose(config, i)
         objects[o.name] = [float(x), float(y), _wrap(float(yaw))]
     return q, objects
 
 
 def path_document(
-    scene: Scene, planner: dict, stats: dict, solved: bool, edges: list[Edge], result: Replay | None
+    scene: Scene,
+    planner: dict,
+    stats: dict,
+    solved: bool,
+    edges: list[Edge],
+    result: Replay | None,
+    robot: Robot | None = None,
 ) -> dict:
-    """The JSON document of a planning run (edges and replay may be empty when unsolved)."""
-    robot = make_robot(scene, result.timestep if result else physics_for(scene).timestep)
+    """The JSON document of a planning run (edges and replay may be empty when unsolved); `robot` is the
+    scene's robot (built if not given)."""
+    robot = robot or make_robot(scene, result.timestep if result else physics_for(scene).timestep)
     dt = robot.timestep
     actions = []
     trajectory = []
@@ -217,10 +233,12 @@ def read_path(path: str | Path) -> dict:
     return doc
 
 
-def edges_from_document(doc: dict, scene: Scene, source: str = "path") -> list[list[Action]]:
-    """The edges (action sequences) of a path document, checked against `scene`."""
+def edges_from_document(
+    doc: dict, scene: Scene, source: str = "path", robot: Robot | None = None
+) -> list[list[Action]]:
+    """The edges (action sequences) of a path document, checked against `scene` and its robot."""
     names = set(scene.object_names())
-    robot = make_robot(scene, physics_for(scene).timestep)
+    robot = robot or make_robot(scene, physics_for(scene).timestep)
     edges: list[list[Action]] = []
     for i, a in enumerate(doc["actions"]):
         where = f"{source}: actions[{i}]"

@@ -15,8 +15,8 @@ import numpy as np
 
 from rearrange.baselines import plan_baseline
 from rearrange.path import Replay, path_document, replay
-from rearrange.planner import PlannerOptions, PlanResult, Progress, plan_with
-from rearrange.robots import make_robot
+from rearrange.planner import PlannerOptions, PlanResult, PlanStats, Progress, plan_with
+from rearrange.robots import Robot, make_robot
 from rearrange.scene import Scene
 from rearrange.world import PhysicsOptions, World, physics_for
 
@@ -31,6 +31,12 @@ class Solution:
     document: dict
     result: PlanResult
     replay: Replay | None
+    robot: Robot | None = None  # the scene's robot, for drawings
+
+    @property
+    def stats(self) -> PlanStats:
+        """The run's statistics (the document's `stats` object, typed)."""
+        return self.result.stats
 
 
 def solve(
@@ -40,34 +46,41 @@ def solve(
     progress: Callable[[Progress], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
 ) -> Solution:
-    """Plan `scene` with `options`, verify a found path by replay, and build the path document."""
+    """Plan `scene` with `options`, verify a found path by replay in a fresh world, and build the path
+    document. One robot serves the planning world, the verification and the document."""
     physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
         start = world.start_config()
         planner = plan_baseline if options.name.startswith("ompl-") else plan_with
         result = planner(scene, robot, world, start, options, progress, should_stop)
-    stats = dict(result.stats)
-    stats["physics_share"] = stats["physics_time"] / stats["plan_time"] if stats["plan_time"] > 0 else 0.0
+    stats = result.stats
+    stats.physics_share = stats.physics_time / stats.plan_time if stats.plan_time > 0 else 0.0
     checked = None
     solved = False
     if result.solved:
         t0 = time.perf_counter()
-        checked = replay(scene, start, [list(e.actions) for e in result.edges], physics)
-        stats["verify_time"] = time.perf_counter() - t0
+        checked = replay(scene, start, [list(e.actions) for e in result.edges], physics, robot)
+        stats.verify_time = time.perf_counter() - t0
         solved = checked.reached_goal
         if checked.valid and checked.edge_ends:
             planned = np.stack([e.config for e in result.edges])
-            stats["replay_error"] = float(np.abs(np.stack(checked.edge_ends) - planned).max())
+            stats.replay_error = float(np.abs(np.stack(checked.edge_ends) - planned).max())
         if not solved:
-            stats["verification"] = checked.problem
+            stats.verification = checked.problem
     actions = [a for e in result.edges for a in e.actions]
-    stats["random_actions"] = sum(not a.is_primitive for a in actions)
-    stats["primitive_actions"] = sum(a.is_primitive for a in actions)
-    stats["ends_in_primitive"] = bool(actions) and actions[-1].is_primitive
-    stats["path_duration"] = (
-        sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps
-    ) * physics.timestep
-    planner = options.to_json() | {"physics": asdict(physics)}
-    document = path_document(scene, planner, stats, solved, result.edges if solved else [], checked if solved else None)
-    return Solution(solved, document, result, checked)
+    stats.random_actions = sum(not a.is_primitive for a in actions)
+    stats.primitive_actions = sum(a.is_primitive for a in actions)
+    stats.ends_in_primitive = bool(actions) and actions[-1].is_primitive
+    stats.path_duration = (sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps) * physics.timestep
+    planner_doc = options.to_json() | {"physics": asdict(physics)}
+    document = path_document(
+        scene,
+        planner_doc,
+        stats.to_json(),
+        solved,
+        result.edges if solved else [],
+        checked if solved else None,
+        robot,
+    )
+    return Solution(solved, document, result, checked, robot)

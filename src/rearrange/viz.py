@@ -4,14 +4,13 @@
 writes it to a .png (`render_png`) or an animated .gif (`render_gif`). Output files are written to a
 temporary file beside the target and renamed at the end, so a failure never leaves a half-written file.
 
-Robots are pluggable: `ROBOT_DRAWERS[type](ax, scene, robot_pose, **style)` draws the robot at one
-trajectory "robot" entry, and `ROBOT_PATH_POINT[type](scene, robot_pose)` turns that entry into the 2-D
-point whose path is traced. A new robot type registers one function in each dict.
+Robots draw themselves: each robot module gives its `outline(config)` seen from above (polygons, polylines
+and bars, `rearrange.robots.Outline`) and the `trace_point(config)` whose path is traced, so this module
+knows no robot type.
 """
 
 from __future__ import annotations
 
-import math
 import os
 import secrets
 from collections.abc import Callable, Sequence
@@ -29,14 +28,12 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 from PIL import Image
 
+from rearrange.robots import Robot, box_corners, make_robot
 from rearrange.scene import RigidBody, Scene
 
 __all__ = [
-    "ROBOT_DRAWERS",
-    "ROBOT_PATH_POINT",
-    "draw_arm",
-    "draw_car_footprint",
     "draw_path",
+    "draw_robot",
     "render",
     "render_gif",
     "render_png",
@@ -67,126 +64,67 @@ _UNKNOWN_STYLE = {"color": UNKNOWN_COLOR, "linestyle": "-"}
 
 
 def _box_corners(cx: float, cy: float, yaw: float, length: float, width: float) -> list[tuple[float, float]]:
-    """Corners of a length x width rectangle centred at (cx, cy), its length along `yaw`."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    hl, hw = length / 2, width / 2
-    return [(cx + c * dx - s * dy, cy + s * dx + c * dy) for dx, dy in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))]
+    return box_corners(cx, cy, yaw, length, width)
 
 
-def draw_car_footprint(
+def draw_robot(
     ax: Axes,
-    scene: Scene,
-    robot_pose: Sequence[float],
+    robot: Robot,
+    config: Sequence[float],
     *,
     edgecolor: str = ROBOT_COLOR,
     facecolor: str = "none",
     linewidth: float = 0.8,
     alpha: float = 1.0,
     zorder: float = 5,
-    heading: bool = True,
 ) -> list:
-    """Draw the car (scene.robot.length x width, centred on x, y, rotated by yaw) with a heading tick."""
-    x, y, yaw = float(robot_pose[0]), float(robot_pose[1]), float(robot_pose[2])
-    length, width = scene.robot.length, scene.robot.width
-    body = Polygon(
-        _box_corners(x, y, yaw, length, width),
-        closed=True,
-        facecolor=facecolor,
-        edgecolor=edgecolor,
-        linewidth=linewidth,
-        alpha=alpha,
-        zorder=zorder,
-    )
-    ax.add_patch(body)
-    artists = [body]
-    if heading:  # a short line from the centre to the front bumper shows which way the car faces
-        fx, fy = x + math.cos(yaw) * length / 2, y + math.sin(yaw) * length / 2
-        (tick,) = ax.plot(
-            [x, fx], [y, fy], color=edgecolor, linewidth=linewidth, alpha=alpha, zorder=zorder, solid_capstyle="butt"
+    """Draw the robot's outline at `config` (a trajectory "robot" entry, or a whole configuration); a
+    `facecolor` fills its body and marks its joints."""
+    outline = robot.outline(np.asarray(config, float))
+    artists: list = []
+    for corners in outline.polygons:
+        body = Polygon(
+            corners,
+            closed=True,
+            facecolor=facecolor,
+            edgecolor=edgecolor,
+            linewidth=linewidth,
+            alpha=alpha,
+            zorder=zorder,
         )
-        artists.append(tick)
+        ax.add_patch(body)
+        artists.append(body)
+    for points in outline.polylines:
+        marker = {}
+        if outline.joints:
+            marker = {
+                "marker": "o",
+                "markersize": 2.0 + linewidth,
+                "markerfacecolor": edgecolor if facecolor == "none" else facecolor,
+            }
+        (line,) = ax.plot(
+            points[:, 0],
+            points[:, 1],
+            color=edgecolor,
+            linewidth=linewidth,
+            alpha=alpha,
+            zorder=zorder,
+            solid_capstyle="round" if outline.joints else "butt",
+            **marker,
+        )
+        artists.append(line)
+    for bar in outline.bars:
+        (line,) = ax.plot(
+            bar[:, 0],
+            bar[:, 1],
+            color=edgecolor,
+            linewidth=2.2 * linewidth,
+            alpha=alpha,
+            zorder=zorder,
+            solid_capstyle="butt",
+        )
+        artists.append(line)
     return artists
-
-
-def _car_path_point(scene: Scene, robot_pose: Sequence[float]) -> tuple[float, float]:
-    return float(robot_pose[0]), float(robot_pose[1])
-
-
-def _herb_frame(scene: Scene) -> dict:
-    p = scene.robot.params
-    return {"base": p.get("base", (0.0, 0.0, 0.0)), "table_height": p.get("table_height", 0.74)}
-
-
-def draw_arm(
-    ax: Axes,
-    scene: Scene,
-    robot_pose: Sequence[float],
-    *,
-    edgecolor: str = ROBOT_COLOR,
-    facecolor: str = "none",
-    linewidth: float = 0.8,
-    alpha: float = 1.0,
-    zorder: float = 5,
-) -> list:
-    """Draw HERB's arm at joints `robot_pose` projected onto the table: the polyline through base, shoulder,
-    elbow, wrist and end-effector, and the paddle as a bar across the EE (`facecolor` fills the joints)."""
-    from rearrange.robots.herb import PADDLE_HALF, arm_points, ee_pose
-
-    frame = _herb_frame(scene)
-    pts = arm_points(list(robot_pose), frame["base"], frame["table_height"])
-    (line,) = ax.plot(
-        pts[:, 0],
-        pts[:, 1],
-        color=edgecolor,
-        linewidth=linewidth,
-        alpha=alpha,
-        zorder=zorder,
-        marker="o",
-        markersize=2.0 + linewidth,
-        markerfacecolor=edgecolor if facecolor == "none" else facecolor,
-        solid_capstyle="round",
-    )
-    x, y, _, yaw = ee_pose(list(robot_pose), frame["base"], frame["table_height"])
-    half = PADDLE_HALF[1]
-    c, s = math.cos(yaw), math.sin(yaw)
-    (paddle,) = ax.plot(
-        [x - s * half, x + s * half],
-        [y + c * half, y - c * half],
-        color=edgecolor,
-        linewidth=2.2 * linewidth,
-        alpha=alpha,
-        zorder=zorder,
-        solid_capstyle="butt",
-    )
-    return [line, paddle]
-
-
-def _herb_path_point(scene: Scene, robot_pose: Sequence[float]) -> tuple[float, float]:
-    from rearrange.robots.herb import ee_pose
-
-    frame = _herb_frame(scene)
-    x, y, _, _ = ee_pose(list(robot_pose), frame["base"], frame["table_height"])
-    return float(x), float(y)
-
-
-# Robot type -> fn(ax, scene, robot_pose, **style) drawing the robot at one trajectory "robot" entry.
-ROBOT_DRAWERS: dict[str, Callable[..., object]] = {"krex": draw_car_footprint, "herb": draw_arm}
-
-# Robot type -> fn(scene, robot_pose) -> (x, y): the point whose path over the trajectory is drawn.
-ROBOT_PATH_POINT: dict[str, Callable[[Scene, Sequence[float]], tuple[float, float]]] = {
-    "krex": _car_path_point,
-    "herb": _herb_path_point,
-}
-
-
-def _lookup(table: dict, table_name: str, scene: Scene):
-    try:
-        return table[scene.robot.type]
-    except KeyError:
-        raise ValueError(
-            f"rearrange.viz.{table_name} has no entry for robot type {scene.robot.type!r} "
-            f"(known: {', '.join(sorted(table))})"
-        ) from None
 
 
 # --- scene pieces -----------------------------------------------------------------------------------
@@ -249,7 +187,7 @@ def _sample_type(path: dict, sample: dict) -> str | None:
     return None
 
 
-def _draw_robot_path(ax: Axes, scene: Scene, path: dict, upto: int | None = None) -> None:
+def _draw_robot_path(ax: Axes, robot: Robot, path: dict, upto: int | None = None) -> None:
     """The robot's path over samples [0, upto], segment by segment coloured by action type.
 
     Each segment takes the action of the sample it ends at; consecutive segments of one style are drawn
@@ -260,8 +198,7 @@ def _draw_robot_path(ax: Axes, scene: Scene, path: dict, upto: int | None = None
         traj = traj[: upto + 1]
     if len(traj) < 2:
         return
-    point = _lookup(ROBOT_PATH_POINT, "ROBOT_PATH_POINT", scene)
-    pts = [point(scene, s["robot"]) for s in traj]
+    pts = [robot.trace_point(np.asarray(s["robot"], float)) for s in traj]
     styles = [_STYLE_BY_TYPE.get(_sample_type(path, s), _UNKNOWN_STYLE) for s in traj]
     start = 0  # index of the first point of the current run
     for i in range(1, len(traj)):
@@ -323,33 +260,33 @@ def _even_indices(n: int, k: int) -> list[int]:
 # --- public API -------------------------------------------------------------------------------------
 
 
-def draw_path(scene: Scene, path: dict, ax: Axes | None = None) -> Axes:
+def draw_path(scene: Scene, path: dict, ax: Axes | None = None, robot: Robot | None = None) -> Axes:
     """Draw the scene and the planned path top-down onto `ax` (a new figure if None); return the axes.
 
     Shows the bounds, obstacles (black), the goal disk, each movable object at its start pose (dashed
     outline) and end pose (filled; the goal's object green), the robot's path coloured by action type
     and the robot at a few evenly spaced instants, plus a legend and a title.
     """
+    robot = robot or make_robot(scene)
     if ax is None:
         _, ax = plt.subplots(figsize=_figsize(scene), layout="constrained")
-    drawer = _lookup(ROBOT_DRAWERS, "ROBOT_DRAWERS", scene)
     _draw_static(ax, scene)
     traj = path.get("trajectory") or []
     _draw_objects_at(ax, scene, dict(traj[-1].get("objects") or {}) if traj else {})
-    _draw_robot_path(ax, scene, path)
+    _draw_robot_path(ax, robot, path)
     idx = _even_indices(len(traj), N_FOOTPRINTS)
     for i in idx:
         ends = i in (idx[0], idx[-1])
-        drawer(
+        draw_robot(
             ax,
-            scene,
+            robot,
             traj[i]["robot"],
             edgecolor=ROBOT_COLOR if ends else "#777777",
             linewidth=1.1 if ends else 0.7,
             zorder=5,
         )
     if not traj:  # no trajectory: still show where the robot starts
-        drawer(ax, scene, scene.robot.pose, edgecolor=ROBOT_COLOR, linewidth=1.1, zorder=5)
+        draw_robot(ax, robot, robot.start_config(scene), edgecolor=ROBOT_COLOR, linewidth=1.1, zorder=5)
     _legend(ax)
     ax.set_title(_title(scene, path), fontsize=9)
     return ax
@@ -374,11 +311,11 @@ def _atomic_write(out_path: str | os.PathLike, write: Callable[[str], None]) -> 
         raise
 
 
-def render_png(scene: Scene, path: dict, out_path: str | os.PathLike) -> None:
+def render_png(scene: Scene, path: dict, out_path: str | os.PathLike, robot: Robot | None = None) -> None:
     """Write the `draw_path` picture as a PNG (dpi 120)."""
     fig, ax = plt.subplots(figsize=_figsize(scene), layout="constrained")
     try:
-        draw_path(scene, path, ax=ax)
+        draw_path(scene, path, ax=ax, robot=robot)
         _atomic_write(out_path, lambda tmp: fig.savefig(tmp, format="png", dpi=PNG_DPI))
     finally:
         plt.close(fig)
@@ -414,13 +351,19 @@ class _CanvasPillowWriter(animation.PillowWriter):
         )
 
 
-def render_gif(scene: Scene, path: dict, out_path: str | os.PathLike, fps: int = 10, max_frames: int = 150) -> None:
+def render_gif(
+    scene: Scene,
+    path: dict,
+    out_path: str | os.PathLike,
+    fps: int = 10,
+    max_frames: int = 150,
+    robot: Robot | None = None,
+) -> None:
     """Write an animated GIF: the static scene, the path so far, and the robot and objects at each frame's time.
 
     The trajectory is subsampled evenly to at most `max_frames` frames (first and last kept).
     """
-    drawer = _lookup(ROBOT_DRAWERS, "ROBOT_DRAWERS", scene)
-    _lookup(ROBOT_PATH_POINT, "ROBOT_PATH_POINT", scene)
+    robot = robot or make_robot(scene)
     traj = path.get("trajectory") or []
     frames = _even_indices(len(traj), max_frames) or [None]  # None: no trajectory, show the start
     fig, ax = plt.subplots(figsize=_figsize(scene, width=5.0), dpi=GIF_DPI, layout="constrained")
@@ -453,13 +396,16 @@ def render_gif(scene: Scene, path: dict, out_path: str | os.PathLike, fps: int =
             fig.canvas.restore_region(background)
             if i is None:
                 _draw_objects_at(ax, scene, {})
-                drawer(ax, scene, scene.robot.pose, edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0, zorder=7)
+                start = robot.start_config(scene)
+                draw_robot(ax, robot, start, edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0, zorder=7)
                 clock.set_text("no trajectory")
             else:
                 sample = traj[i]
-                _draw_robot_path(ax, scene, path, upto=i)
+                _draw_robot_path(ax, robot, path, upto=i)
                 _draw_objects_at(ax, scene, dict(sample.get("objects") or {}))
-                drawer(ax, scene, sample["robot"], edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0, zorder=7)
+                draw_robot(
+                    ax, robot, sample["robot"], edgecolor=ROBOT_COLOR, facecolor="#f4a582", linewidth=1.0, zorder=7
+                )
                 kind = _sample_type(path, sample) or "?"
                 if kind == "push":
                     kind += f" {path['actions'][sample['action']].get('object', '')}".rstrip()
@@ -481,13 +427,14 @@ def render_gif(scene: Scene, path: dict, out_path: str | os.PathLike, fps: int =
         plt.close(fig)
 
 
-def render(scene: Scene, path: dict, out_path: str | os.PathLike) -> None:
-    """Write the picture (.png) or animation (.gif) of `path`, chosen by out_path's suffix."""
+def render(scene: Scene, path: dict, out_path: str | os.PathLike, robot: Robot | None = None) -> None:
+    """Write the picture (.png) or animation (.gif) of `path`, chosen by out_path's suffix (with the
+    scene's `robot`, built if not given)."""
     suffix = Path(out_path).suffix.lower()
     if suffix == ".png":
-        render_png(scene, path, out_path)
+        render_png(scene, path, out_path, robot)
     elif suffix == ".gif":
-        render_gif(scene, path, out_path)
+        render_gif(scene, path, out_path, robot=robot)
     else:
         raise ValueError(f"{out_path}: output must end in .png or .gif")
 
@@ -504,7 +451,6 @@ def render_3d(
 
     Needs an OpenGL backend (EGL or OSMesa, chosen with MUJOCO_GL); raises RuntimeError without one.
     """
-    from rearrange.robots import make_robot
     from rearrange.world import World, physics_for
 
     suffix = Path(out_path).suffix.lower()

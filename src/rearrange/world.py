@@ -27,8 +27,9 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from rearrange.robots import DEFAULT_TIMESTEP, Robot, start_configuration
+from rearrange.robots import Robot, default_timestep, start_configuration
 from rearrange.scene import Scene
+from rearrange.state import StateLayout
 from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
 
 __all__ = ["INVALID_REASONS", "PhysicsOptions", "Rollouts", "World", "physics_for"]
@@ -64,7 +65,7 @@ class PhysicsOptions:
 
 def physics_for(scene: Scene) -> PhysicsOptions:
     """Default physics settings for the scene's robot (its measured time step)."""
-    return PhysicsOptions(timestep=DEFAULT_TIMESTEP.get(scene.robot.type, PhysicsOptions.timestep))
+    return PhysicsOptions(timestep=default_timestep(scene.robot.type))
 
 
 @dataclass
@@ -108,7 +109,8 @@ class World:
         self.nu = self.model.nu
         self.n_objects = len(scene.objects)
         self.robot_dof = robot.dof
-        assert self.nq == self.robot_dof + 3 * self.n_objects, "model layout differs from the state layout"
+        self.layout = StateLayout(robot.dof, self.n_objects)
+        assert self.nq == self.layout.size, "model layout differs from the state layout"
         # One lane per roll-out thread: its own MjData and a pool-less Rollout, which steps on the calling
         # thread with the GIL released. The calling thread is the first lane; helpers run the others.
         self._lanes = [
@@ -153,7 +155,7 @@ class World:
 
     def object_poses(self, config: np.ndarray) -> np.ndarray:
         """View of the objects' (x, y, yaw) rows of one or many configurations."""
-        return config[..., self.robot_dof :].reshape(*config.shape[:-1], self.n_objects, 3)
+        return self.layout.objects(config)
 
     def _full_states(self, configs: np.ndarray) -> np.ndarray:
         """Full-physics states at rest at time 0 in the given configurations."""
@@ -364,11 +366,11 @@ class World:
         """The validity check's constants for this model: sensor addresses, bounds, every footprint that must
         stay inside the bounds (each object's, and the robot's if it has one) and the robot's limits."""
         limits = self.robot.limits()
-        columns = [self.robot_dof + 3 * i for i in range(self.n_objects)]
+        columns = [self.layout.object_columns(i).start for i in range(self.n_objects)]
         sizes = [(*o.half_extents(0.0), float(o.shape == "cylinder")) for o in self.scene.objects]
         if limits.footprint is not None:
             columns.append(0)
-            sizes.append((limits.footprint[0], limits.footprint[1], 0.0))
+            sizes.append((limits.footprint[0], limits.footprint[1], float(limits.footprint_round)))
         band_sensor, band_center, band_tolerance = -1, 0.0, 0.0
         if limits.band is not None:
             band = limits.band

@@ -93,7 +93,7 @@ def cmd_report(args) -> int:
 def cmd_experiment(args) -> int:
     """`rearrange experiment extension-distance | p-rand`."""
     from rearrange.bench import experiments
-    from rearrange.scene import load_scene
+    from rearrange.loader import load_scene
 
     if args.study == "extension-distance":
         ks = parse_list(args.k, "--k", int, lambda k: k >= 1)

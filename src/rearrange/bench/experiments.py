@@ -29,16 +29,7 @@ from rearrange.bench.atomic import atomic_write_text, save_figure
 from rearrange.bench.benchmark import BenchmarkRequest, experiment_name, run_benchmark
 from rearrange.bench.spec import BenchError, PlannerSpec
 from rearrange.bench.store import Store
-from rearrange.planner import (
-    Tree,
-    closest_candidate,
-    draw_candidates,
-    make_embedding,
-    planner_options,
-    primitive_candidate,
-    sample_configuration,
-    truncate,
-)
+from rearrange.planner import Search, extend, planner_options, primitive_candidate, sample_configuration
 from rearrange.robots import make_robot
 from rearrange.scene import Scene
 from rearrange.world import World, physics_for
@@ -62,11 +53,6 @@ def _out_dir(out: str | Path) -> Path:
     return out
 
 
-def _rollout(world: World, robot, x_near: np.ndarray, candidates: list):
-    controls = [robot.controls(c, x_near[: robot.dof]) for c in candidates]
-    return world.simulate(x_near[None], controls)
-
-
 def extension_distance(
     scene: Scene,
     ks: Sequence[int],
@@ -84,33 +70,23 @@ def extension_distance(
         raise BenchError("--k: needs whole numbers >= 1")
     out = _out_dir(out)
     log = log or (lambda _: None)
-    # goal bias 0.1, the planner's default when EXPERIMENTS.md measured this study: its samples stay the same
-    # when the planner's default moves (0.3 since 09d2ce6)
-    options = planner_options("hybrid", seed=seed, goal_bias=0.1)
+    # The tree grows by the paper's rule (the candidate nearest x_rand joins it, no goal test), with goal bias
+    # 0.1, the protocol EXPERIMENTS.md measured: its samples stay the same when the planner's defaults move.
+    options = planner_options("hybrid", seed=seed, goal_bias=0.1, keep="nearest", goal_test="end")
     rng = np.random.default_rng(seed)
     physics = physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     target = scene.target_index
-    embed = make_embedding(robot, len(scene.objects), target, options.weights)
     kmax = ks[-1]
     rows_pairs: list[dict] = []
     with World(scene, robot, physics) as world:
-        start = world.start_config()
-        tree = Tree(embed, len(start))
-        tree.add(np.asarray(start, float), -1, ())
+        search = Search(scene, robot, world, options)
+        embed = search.embed
+        tree = search.new_tree(world.start_config())
         attempts = 0
         while tree.size < tree_size and attempts < 50 * tree_size:
             attempts += 1
-            x_rand = sample_configuration(rng, robot, scene, options.goal_bias, target)
-            near = tree.nearest(x_rand)
-            x_near = tree.configs[near].copy()
-            candidates, _ = draw_candidates(rng, robot, scene, x_near, x_rand, target, options)
-            rolled = _rollout(world, robot, x_near, candidates)
-            best = closest_candidate(embed, rolled, x_rand)
-            if best is None:
-                continue
-            tree.add(rolled.end[best], near, truncate(candidates[best], int(rolled.valid_steps[best])))
-            if tree.size % 50 == 0:
+            if extend(search, tree, rng).added and tree.size % 50 == 0:
                 log(f"tree: {tree.size}/{tree_size} nodes")
         log(f"tree: {tree.size} nodes after {attempts} extensions; measuring {pairs} pairs")
 
@@ -119,7 +95,7 @@ def extension_distance(
             x_near = tree.configs[tree.nearest(x_rand)].copy()
             random_c = [robot.random_actions(rng, 1) for _ in range(kmax)]
             primitive_c = [primitive_candidate(rng, robot, scene, x_near, x_rand, target, options) for _ in range(kmax)]
-            rolled = _rollout(world, robot, x_near, random_c + primitive_c)
+            rolled = search.roll_out(x_near, random_c + primitive_c)
             goal = embed(x_rand[None])
             d = np.linalg.norm(embed(rolled.end) - goal, axis=1)
             d[~np.asarray(rolled.ok, bool)] = np.inf

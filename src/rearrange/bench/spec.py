@@ -14,13 +14,13 @@ from __future__ import annotations
 import glob
 import hashlib
 import json
-import math
 import shlex
 from dataclasses import dataclass, fields
 from fnmatch import fnmatch
 
-from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions, planner_options
-from rearrange.scene import Scene, bundled_scene_names, load_scene
+from rearrange.loader import load_scene
+from rearrange.options import PLANNERS, OptionsError, PlannerOptions, planner_options
+from rearrange.scene import Scene, bundled_scene_names
 
 __all__ = [
     "PLANNER_KEYS",
@@ -40,40 +40,36 @@ class BenchError(ValueError):
     """A user error in a benchmark request or database; the message is one line (the CLI exits 2)."""
 
 
-def _probability(key: str, text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value) or not 0.0 <= value <= 1.0:
-        raise ValueError(f"{key} must be a number in [0, 1], got {text!r}")
-    return value
+def _float(key: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{key} must be a number, got {text!r}") from None
 
 
-def _positive_int(key: str, text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise ValueError(f"{key} must be a whole number >= 1, got {text!r}")
-    return value
+def _int(key: str, text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"{key} must be a whole number, got {text!r}") from None
 
 
-# The PlannerOptions fields a spec may set, with their parsers.
-def _one_of(choices: tuple[str, ...]):
-    def parse(key: str, text: str) -> str:
-        if text not in choices:
-            raise ValueError(f"{key} must be one of {', '.join(choices)}, got {text!r}")
-        return text
-
-    return parse
+def _text(key: str, text: str) -> str:
+    return text
 
 
+# The PlannerOptions fields a spec may set, with the parsers of their text; their ranges are checked by
+# `planner_options`, the one place that knows them.
 PLANNER_KEYS = {
-    "p_rand": _probability,
-    "k": _positive_int,
-    "goal_bias": _probability,
-    "transit_probability": _probability,
-    "target_probability": _probability,
-    "max_iterations": _positive_int,
-    "goal_test": _one_of(GOAL_TESTS),
-    "keep": _one_of(KEEP),
-    "preset": _one_of(tuple(PRESETS)),
+    "p_rand": _float,
+    "k": _int,
+    "goal_bias": _float,
+    "transit_probability": _float,
+    "target_probability": _float,
+    "max_iterations": _int,
+    "goal_test": _text,
+    "keep": _text,
+    "preset": _text,
 }
 assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
 
@@ -130,10 +126,13 @@ def parse_planner_spec(text: str) -> PlannerSpec:
             try:
                 overrides[key] = PLANNER_KEYS[key](key, value)
             except ValueError as exc:
-                problem = str(exc) if str(exc).startswith(key) else f"{key} must be a number, got {value!r}"
-                raise BenchError(f"planner spec {text!r}: {problem}") from None
+                raise BenchError(f"planner spec {text!r}: {exc}") from None
     elif colon:
         raise BenchError(f"planner spec {text!r}: nothing after ':'")
+    try:
+        planner_options(base, **overrides)
+    except OptionsError as exc:
+        raise BenchError(f"planner spec {text!r}: {exc}") from None
     return PlannerSpec(base, tuple(sorted(overrides.items())))
 
 

@@ -1,31 +1,44 @@
-"""Robots: one module each, behind the small `Robot` protocol the world and the planner rely on.
+"""Robots: one module each, behind the small `Robot` protocol the world and the planner rely on, and the
+registry that maps a scene's `[robot] type` to its module.
 
-A robot owns its control space (random actions), its object-centric primitives (transit, push), how an
-action turns into open-loop per-step controls from a start configuration, and its MJCF fragment.
+A robot module owns everything about its robot: the `[robot]` TOML keys and their validation
+(`parse_spec`), its start checks, its physics time step, its MJCF fragment, its control space (random
+actions), its object-centric primitives (transit, push), how an action turns into open-loop per-step
+controls, its outline for drawings, and what the OMPL baselines need to know about its state. Adding a
+robot is one module plus one line in `ROBOT_CLASSES`.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from rearrange.scene import ROBOT_TYPES, RigidBody, Scene
+from rearrange.scene import Bounds, Checker, RigidBody, RobotSpec, Scene
 
 __all__ = [
-    "DEFAULT_TIMESTEP",
+    "ROBOT_CLASSES",
     "ROBOT_TYPES",
     "Action",
+    "ChainedControls",
+    "Outline",
     "PrimitiveNoise",
     "PushGeometry",
     "Robot",
+    "RobotClass",
     "RobotLimits",
     "SensorBand",
+    "box_corners",
+    "default_timestep",
     "make_robot",
     "params_have",
+    "parse_robot_spec",
     "push_geometry",
+    "robot_class",
     "start_configuration",
     "support_distance",
 ]
@@ -75,13 +88,15 @@ class RobotLimits:
 
     `joint_low`/`joint_high` bound each joint (-inf/inf where free). `footprint` is the half length and half
     width of a planar body whose (x, y, yaw) are the first three joints and which must stay inside the world
-    bounds (None: no such body). `band` is a sensor value that must stay near a set value (None: none).
+    bounds (None: no such body); with `footprint_round` it is a disk whose radius is the half length. `band`
+    is a sensor value that must stay near a set value (None: none).
     """
 
     joint_low: np.ndarray
     joint_high: np.ndarray
     footprint: tuple[float, float] | None = None
     band: SensorBand | None = None
+    footprint_round: bool = False
 
 
 class Robot(Protocol):
@@ -97,6 +112,9 @@ class Robot(Protocol):
     # Per-step controls start with the `dof` position targets; a robot further than this from them (m or
     # rad) has been blocked, and the step is invalid.
     tracking_tolerance: float
+    # True when the first three joints are a planar base's x, y, yaw inside the world bounds (the OMPL
+    # baselines then use SE2 for it); otherwise `config_bounds()` gives the joints' box.
+    planar_base: bool
 
     def start_config(self, scene: Scene) -> np.ndarray: ...
     def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray: ...
@@ -125,6 +143,95 @@ class Robot(Protocol):
     # Optional: `lazy_controls(actions, start)`, the same rows made only as far as a roll-out asks for them
     # (an object with `steps` and `segment(begin, end)`, see `World.simulate`); the planner uses it if present.
     def params_valid(self, action_type: str, params: dict) -> bool: ...
+    # The uniform box of random actions, (low, high) per parameter, and the duration range in seconds.
+    def random_action_bounds(self) -> tuple[dict[str, tuple[Any, Any]], tuple[float, float]]: ...
+    def outline(self, config: np.ndarray) -> Outline: ...
+    def trace_point(self, config: np.ndarray) -> tuple[float, float]: ...
+
+
+class RobotClass(Protocol):
+    """What the registry needs of a robot module's class, before any scene is built."""
+
+    type: ClassVar[str]
+    default_timestep: ClassVar[float]  # s, the physics time step its motions were measured with
+
+    def __call__(self, scene: Scene, timestep: float) -> Robot: ...
+    # Validate the `[robot]` table (`type` included) and return the module's own frozen spec.
+    def parse_spec(self, check: Checker, table: dict) -> RobotSpec: ...
+    # The robot's footprint at the start, checked against the bounds and the bodies like theirs (or None).
+    def start_footprint(self, spec: RobotSpec) -> RigidBody | None: ...
+    # Any further start check of the robot's own (an arm's hand on its plane), raising through `check`.
+    def check_start(self, check: Checker, spec: RobotSpec, bounds: Bounds) -> None: ...
+
+
+@dataclass(frozen=True)
+class Outline:
+    """The robot seen from above, in world metres, for drawings: closed `polygons` (a body), open
+    `polylines` (an arm; `joints` marks their vertices) and thick `bars` (a paddle), each an (n, 2) array."""
+
+    polygons: tuple[np.ndarray, ...] = ()
+    polylines: tuple[np.ndarray, ...] = ()
+    bars: tuple[np.ndarray, ...] = ()
+    joints: bool = False
+
+
+class Track(Protocol):
+    """One action's per-step control rows: `steps` of them, `rows(begin, end)` any range of them."""
+
+    steps: int
+
+    def rows(self, begin: int, end: int) -> np.ndarray: ...
+
+
+class ChainedControls:
+    """Per-step controls of a sequence of actions of a planar base, made only as far as a roll-out asks for
+    them: `track(action, pose)` gives one action's rows from the base's planned (x, y, yaw) at its start,
+    each action starting where the last one's rows end (their first three columns). Rows are the same bit
+    for bit however the sequence is cut into segments; `segment(0, steps)` is the whole."""
+
+    def __init__(
+        self, track: Callable[[Action, np.ndarray], Track], actions: list[Action], start: np.ndarray, width: int
+    ):
+        self._make_track = track
+        self._actions = list(actions)
+        self._starts = np.cumsum([0] + [a.steps for a in self._actions])  # each action's first row
+        self.steps = int(self._starts[-1])
+        self._pose = np.array(start, float)
+        self._tracks: list[Track] = []  # the actions' rows, made in order: each starts where the last one ends
+        self._width = width
+        self._made = np.empty((self.steps, width))  # rows [0, self._upto) are made
+        self._upto = 0
+
+    def segment(self, begin: int, end: int) -> np.ndarray:
+        """Rows [begin, end) of the controls (fewer if the sequence ends first)."""
+        end = min(end, self.steps)
+        if end > self._upto:
+            self._made[self._upto : end] = self._rows(self._upto, end)
+            self._upto = end
+        return self._made[begin:end]
+
+    def _rows(self, begin: int, end: int) -> np.ndarray:
+        parts = []
+        for k in range(len(self._actions)):
+            first, last = int(self._starts[k]), int(self._starts[k + 1])
+            if last <= begin or first >= last:
+                continue
+            if first >= end:
+                break
+            parts.append(self._track(k).rows(max(begin - first, 0), min(end, last) - first))
+        if not parts:
+            return np.empty((0, self._width))
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def _track(self, k: int) -> Track:
+        while len(self._tracks) <= k:
+            if self._tracks:  # the next action starts where the last one ends
+                last = self._tracks[-1]
+                pose = last.rows(last.steps - 1, last.steps)[0, :3]
+            else:
+                pose = self._pose
+            self._tracks.append(self._make_track(self._actions[len(self._tracks)], pose))
+        return self._tracks[k]
 
 
 def start_configuration(scene: Scene, robot: Robot) -> np.ndarray:
@@ -181,6 +288,13 @@ def push_geometry(
     return PushGeometry(behind, distance + standoff, target)
 
 
+def box_corners(cx: float, cy: float, yaw: float, length: float, width: float) -> list[tuple[float, float]]:
+    """Corners of a length x width rectangle centred at (cx, cy), its length along `yaw`."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    hl, hw = length / 2, width / 2
+    return [(cx + c * dx - s * dy, cy + s * dx + c * dy) for dx, dy in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw))]
+
+
 def finite_number(v) -> bool:
     """A real, finite JSON number (booleans excluded)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
@@ -210,18 +324,39 @@ def support_distance(body: RigidBody, yaw: float, direction: np.ndarray) -> floa
     return float(along * body.size[0] / 2 + across * body.size[1] / 2)
 
 
-# Physics time step per robot type (the physics notes: 0.01 s for the car, 0.005 s for the arm).
-DEFAULT_TIMESTEP = {"krex": 0.01, "herb": 0.005}
+# Robot type name -> "module:class". A new robot is one module and one line here.
+ROBOT_CLASSES = {
+    "krex": "rearrange.robots.krex:KRex",
+    "herb": "rearrange.robots.herb:Herb",
+}
+ROBOT_TYPES = tuple(ROBOT_CLASSES)
 
 
-def make_robot(scene: Scene, timestep: float) -> Robot:
-    """The robot module's instance for `scene.robot.type`."""
-    if scene.robot.type == "krex":
-        from rearrange.robots.krex import KRex
+def robot_class(type_name: str) -> RobotClass:
+    """The class registered for a robot type; ValueError naming the known types if there is none."""
+    if type_name not in ROBOT_CLASSES:
+        raise ValueError(f"unknown robot type {type_name!r} (known: {', '.join(ROBOT_TYPES)})")
+    module, name = ROBOT_CLASSES[type_name].split(":")
+    return getattr(importlib.import_module(module), name)
 
-        return KRex(scene, timestep)
-    if scene.robot.type == "herb":
-        from rearrange.robots.herb import Herb
 
-        return Herb(scene, timestep)
-    raise ValueError(f"unknown robot type {scene.robot.type!r} (known: {', '.join(ROBOT_TYPES)})")
+def parse_robot_spec(check: Checker, table: object) -> RobotSpec:
+    """Validate a scene's `[robot]` table with the module its `type` names."""
+    table = check.table("robot", table)
+    if "type" not in table:
+        check.fail("robot.type", "missing required key")
+    kind = check.string("robot.type", table["type"])
+    if kind not in ROBOT_CLASSES:
+        check.fail("robot.type", f"unknown robot type {kind!r} (known: {', '.join(ROBOT_TYPES)})")
+    return robot_class(kind).parse_spec(check, table)
+
+
+def default_timestep(type_name: str) -> float:
+    """The physics time step of a robot type (the car 0.01 s, the arm 0.005 s, as the physics notes set)."""
+    return robot_class(type_name).default_timestep
+
+
+def make_robot(scene: Scene, timestep: float | None = None) -> Robot:
+    """The robot of `scene`, built by its module (at its default time step unless one is given)."""
+    cls = robot_class(scene.robot.type)
+    return cls(scene, cls.default_timestep if timestep is None else timestep)

@@ -34,11 +34,13 @@ such joints for an EE planar pose by IK.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from rearrange.robots import (
     Action,
+    Outline,
     PrimitiveNoise,
     RobotLimits,
     SensorBand,
@@ -47,7 +49,7 @@ from rearrange.robots import (
     push_geometry,
     wam_ik,
 )
-from rearrange.scene import Scene
+from rearrange.scene import Bounds, Checker, RigidBody, Scene
 
 __all__ = [
     "DEFAULT_PLANE_HEIGHT",
@@ -57,6 +59,7 @@ __all__ = [
     "SHOULDER_HEIGHT",
     "VELOCITY_LIMITS",
     "Herb",
+    "HerbSpec",
     "arm_points",
     "ee_pose",
     "forward_kinematics",
@@ -103,6 +106,25 @@ TILT_TOLERANCE = 0.05  # rad, the EE's roll / pitch
 LINE_TOLERANCE = 0.01  # m (and 0.05 rad heading): a primitive that cannot stay on its line has failed
 LIMIT_MARGIN = 1e-3  # rad: plans stop this far inside the joint limits
 JAM_TOLERANCE = 0.01  # m: a simulated EE this far off its plane means the arm is blocked (invalid)
+
+_KEYS = ("type", "joints", "base", "table_height", "plane_height")
+START_PLANE_TOLERANCE = 5e-3  # m (and rad of tilt): how far off its plane the start EE may be
+
+
+@dataclass(frozen=True)
+class HerbSpec:
+    """The arm's `[robot]` table: start joints (rad), the base pose (x, y, yaw) and the table and hand-plane
+    heights (m)."""
+
+    joints: tuple[float, ...]
+    base: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    table_height: float = DEFAULT_TABLE_HEIGHT
+    plane_height: float = DEFAULT_PLANE_HEIGHT
+    type: str = "herb"
+
+    def summary(self) -> str:
+        return f"joints {[round(j, 4) for j in self.joints]}, base at {list(self.base)}"
+
 
 _MID = JOINT_LIMITS.mean(axis=1)
 _HALF_RANGE = (JOINT_LIMITS[:, 1] - JOINT_LIMITS[:, 0]) / 2
@@ -260,21 +282,62 @@ class Herb:
     """HERB's arm beside a table. Controls per step: 7 joint position targets, then 7 joint velocity targets."""
 
     type = "herb"
+    default_timestep = 0.005
     dof = 7
     root_body = "robot"
     object_half_height = 0.05
     angle_dims = ()  # the joints are limited, they do not wrap
+    planar_base = False
     tracking_tolerance = 0.05  # rad; the arm follows its joint plan within ~3 mrad while pushing
 
+    # -- scene file ----------------------------------------------------------------------------------
+    @classmethod
+    def parse_spec(cls, check: Checker, table: dict) -> HerbSpec:
+        """7 start `joints` within the WAM's limits; optional `base` pose and positive `table_height` and
+        `plane_height`."""
+        check.keys("robot", table, _KEYS, ("type", "joints"))
+        joints = check.numbers("robot.joints", table["joints"], 7, "[j1, ..., j7] (rad)")
+        for i, (v, (lo, hi)) in enumerate(zip(joints, JOINT_LIMITS)):
+            if not lo <= v <= hi:
+                check.fail(f"robot.joints[{i}]", f"j{i + 1} = {v!r} is outside its limits [{lo:g}, {hi:g}] rad")
+        x, y, yaw = check.numbers("robot.base", table["base"], 3, "[x, y, yaw]") if "base" in table else (0.0,) * 3
+        height = check.number("robot.table_height", table.get("table_height", DEFAULT_TABLE_HEIGHT), positive=True)
+        plane = check.number("robot.plane_height", table.get("plane_height", DEFAULT_PLANE_HEIGHT), positive=True)
+        return HerbSpec(joints=joints, base=(x, y, yaw), table_height=height, plane_height=plane)
+
+    @classmethod
+    def start_footprint(cls, spec: HerbSpec) -> RigidBody | None:
+        """None: the arm stands beside the table, with no footprint in the bounds."""
+        return None
+
+    @classmethod
+    def check_start(cls, check: Checker, spec: HerbSpec, bounds: Bounds) -> None:
+        """The start must put the end-effector level at its plane height (within 5 mm / 5 mrad).
+
+        Contacts of the arm's links with the table, objects and obstacles are not checked here (that needs
+        the physics model); such a start makes every candidate invalid at its first step. (No joint can be
+        below the table top when the end-effector is level above it: the shoulder's reach down is limited by
+        j2.)
+        """
+        height, tilt = plane_errors(spec.joints, spec.base, spec.table_height, spec.plane_height)
+        if abs(height) > START_PLANE_TOLERANCE:
+            check.fail(
+                "robot.joints",
+                f"the end-effector is {1000 * float(height):+.1f} mm off its plane "
+                f"({spec.plane_height:g} m above the table) at the start",
+            )
+        if tilt > START_PLANE_TOLERANCE:
+            check.fail("robot.joints", f"the end-effector is tilted {float(tilt):.3f} rad from level at the start")
+
     def __init__(self, scene: Scene, timestep: float):
-        spec = scene.robot
+        spec: HerbSpec = scene.robot  # type: ignore[assignment]
         self.spec = spec
         self.timestep = timestep
         self.bounds = scene.bounds
         self.objects = scene.objects
-        self.base = tuple(spec.params.get("base", (0.0, 0.0, 0.0)))
-        self.table_height = float(spec.params.get("table_height", DEFAULT_TABLE_HEIGHT))
-        self.plane_height = float(spec.params.get("plane_height", DEFAULT_PLANE_HEIGHT))
+        self.base = tuple(spec.base)
+        self.table_height = float(spec.table_height)
+        self.plane_height = float(spec.plane_height)
         self.surface_height = self.table_height
         self.kin = _arm(self.base, self.table_height, self.plane_height)
         wam_ik.compile_loops()
@@ -284,7 +347,7 @@ class Herb:
 
     # -- configuration -------------------------------------------------------------------------------
     def start_config(self, scene: Scene) -> np.ndarray:
-        return np.array(scene.robot.pose, float)
+        return np.array(self.spec.joints, float)
 
     def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """Uniform within the joint limits."""
@@ -305,6 +368,22 @@ class Herb:
         """(x, y, z, yaw) of the EE for joints `q` (..., 7)."""
         q = np.asarray(q, float)
         return self.kin.tool_pose(q) if q.ndim == 1 else ee_pose(q, self.base, self.table_height)
+
+    def outline(self, config: np.ndarray) -> Outline:
+        """The arm projected onto the table: the polyline through base, shoulder, elbow, wrist and EE (its
+        joints marked), and the paddle as a bar across the EE."""
+        q = [float(v) for v in config[:7]]
+        points = arm_points(q, self.base, self.table_height)[:, :2]
+        x, y, _, yaw = ee_pose(q, self.base, self.table_height)
+        half = PADDLE_HALF[1]
+        c, s = math.cos(yaw), math.sin(yaw)
+        paddle = np.array([(x - s * half, y + c * half), (x + s * half, y - c * half)])
+        return Outline(polylines=(np.array(points),), bars=(paddle,), joints=True)
+
+    def trace_point(self, config: np.ndarray) -> tuple[float, float]:
+        """The end-effector's position on the table."""
+        x, y, _, _ = ee_pose([float(v) for v in config[:7]], self.base, self.table_height)
+        return float(x), float(y)
 
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:

@@ -8,23 +8,62 @@ Primitives (forward only, as in the paper): transit = the shortest Dubins path (
 `DubinsStateSpace`, turning radius wheelbase / tan(max_steer)); push = transit to a pose behind the
 object on the ray from the object through its target, then drive straight along the ray.
 
-The planner asks for a candidate's controls chunk by chunk (`CarControls`), so a candidate that fails early
-never pays for sampling the rest of its Dubins curve.
+The planner asks for a candidate's controls chunk by chunk (`ChainedControls`), so a candidate that fails
+early never pays for sampling the rest of its Dubins curve.
 """
 
 from __future__ import annotations
 
 import math
 import threading
+from dataclasses import dataclass
 
 import numpy as np
 from ompl import base as ob
 
-from rearrange.robots import Action, PrimitiveNoise, RobotLimits, params_have, push_geometry
+from rearrange.robots import (
+    Action,
+    ChainedControls,
+    Outline,
+    PrimitiveNoise,
+    RobotLimits,
+    box_corners,
+    params_have,
+    push_geometry,
+)
 from rearrange.robots.krex_rows import arc_rows, compile_rows, straight_rows, transit_rows
-from rearrange.scene import Scene
+from rearrange.scene import Bounds, Checker, RigidBody, Scene
 
-__all__ = ["CarControls", "KRex"]
+__all__ = ["KRex", "KRexSpec"]
+
+_KEYS = ("type", "pose", "length", "width", "wheelbase", "max_steer", "max_speed")
+MAX_STEER_LIMIT = 1.5  # rad, exclusive; tan() blows up towards pi/2
+
+
+@dataclass(frozen=True)
+class KRexSpec:
+    """The car's `[robot]` table: start pose (x, y, yaw) and dimensions (m, rad, m/s)."""
+
+    pose: tuple[float, float, float]
+    length: float = 1.2
+    width: float = 0.8
+    wheelbase: float = 0.8
+    max_steer: float = 0.6
+    max_speed: float = 0.5
+    type: str = "krex"
+
+    @property
+    def turning_radius(self) -> float:
+        """Minimum turning radius of the bicycle model, wheelbase / tan(max_steer)."""
+        return self.wheelbase / math.tan(self.max_steer)
+
+    def footprint(self) -> RigidBody:
+        """The car's length x width box at its start pose."""
+        return RigidBody(name="robot", shape="box", size=(self.length, self.width), pose=self.pose)
+
+    def summary(self) -> str:
+        return f"at {list(self.pose)}, {self.length:g} x {self.width:g} m, max speed {self.max_speed:g} m/s"
+
 
 CAR_MASS = 200.0
 KP, KV = 2e5, 2e4  # measured in the physics notes: ~5 mm tracking error while pushing
@@ -35,15 +74,41 @@ class KRex:
     """The steered car. Its primitives and random actions become per-step controls (x, y, yaw, vx, vy, w)."""
 
     type = "krex"
+    default_timestep = 0.01
     dof = 3
     root_body = "robot"
     surface_height = 0.0
     object_half_height = 0.25
     angle_dims = (2,)
+    planar_base = True
     tracking_tolerance = 0.05  # m / rad; the car lags its arc by ~5 mm while pushing
 
+    # -- scene file ----------------------------------------------------------------------------------
+    @classmethod
+    def parse_spec(cls, check: Checker, table: dict) -> KRexSpec:
+        """`pose` = [x, y, yaw]; optional positive `length`, `width`, `wheelbase`, `max_steer` (< 1.5 rad)
+        and `max_speed`."""
+        check.keys("robot", table, _KEYS, ("type", "pose"))
+        x, y, yaw = check.numbers("robot.pose", table["pose"], 3, "[x, y, yaw]")
+        dims = {
+            key: check.number(f"robot.{key}", table[key], positive=True)
+            for key in ("length", "width", "wheelbase", "max_steer", "max_speed")
+            if key in table
+        }
+        if dims.get("max_steer", 0.0) >= MAX_STEER_LIMIT:
+            check.fail("robot.max_steer", f"must be in (0, {MAX_STEER_LIMIT:g}) rad, got {dims['max_steer']!r}")
+        return KRexSpec(pose=(x, y, yaw), **dims)
+
+    @classmethod
+    def start_footprint(cls, spec: KRexSpec) -> RigidBody:
+        return spec.footprint()
+
+    @classmethod
+    def check_start(cls, check: Checker, spec: KRexSpec, bounds: Bounds) -> None:
+        """Nothing beyond the footprint checks."""
+
     def __init__(self, scene: Scene, timestep: float):
-        spec = scene.robot
+        spec: KRexSpec = scene.robot  # type: ignore[assignment]
         self.spec = spec
         self.timestep = timestep
         self.bounds = scene.bounds
@@ -67,6 +132,17 @@ class KRex:
     def limits(self) -> RobotLimits:
         """The car's rectangle must stay inside the world bounds; its joints are free."""
         return RobotLimits(np.full(3, -np.inf), np.full(3, np.inf), footprint=self._half)
+
+    def outline(self, config: np.ndarray) -> Outline:
+        """The car's rectangle and a tick from its centre to its front bumper."""
+        x, y, yaw = (float(v) for v in config[:3])
+        front = (x + math.cos(yaw) * self._half[0], y + math.sin(yaw) * self._half[0])
+        body = np.array(box_corners(x, y, yaw, 2 * self._half[0], 2 * self._half[1]))
+        return Outline(polygons=(body,), polylines=(np.array([(x, y), front]),))
+
+    def trace_point(self, config: np.ndarray) -> tuple[float, float]:
+        """The car's centre."""
+        return float(config[0]), float(config[1])
 
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
@@ -143,9 +219,11 @@ class KRex:
         lazy = self.lazy_controls(actions, start)
         return lazy.segment(0, lazy.steps)
 
-    def lazy_controls(self, actions: list[Action], start: np.ndarray) -> CarControls:
-        """The same controls as `controls`, made only as far as a roll-out asks for them (`CarControls`)."""
-        return CarControls(self, actions, start)
+    def lazy_controls(self, actions: list[Action], start: np.ndarray) -> ChainedControls:
+        """The same controls as `controls`, made only as far as a roll-out asks for them. In a cluttered scene
+        most candidates stop in their first chunk of steps, so a transit's Dubins curve is sampled only as
+        far as its rows need."""
+        return ChainedControls(self._track, actions, start, 6)
 
     def _track(self, action: Action, pose: np.ndarray):
         """One action's rows from the car's pose `pose` at its start."""
@@ -206,59 +284,6 @@ class KRex:
             interpolate(a, b, j / (count - 1), sample)
             rows.append((sample.getX(), sample.getY(), sample.getYaw()))
         return rows
-
-
-class CarControls:
-    """Per-step controls (x, y, yaw, vx, vy, w) of a sequence of car actions from a start pose, made only as
-    far as a roll-out asks for them.
-
-    In a cluttered scene most candidates stop in their first chunk of steps, and sampling each transit's
-    whole Dubins curve up front cost a third of the plan time on krex-difficult-3 (BENCHMARKS.md). Rows are
-    made exactly as far as asked, each transit's Dubins samples as far as those rows need: with the rows
-    compiled (`krex_rows`) a call's fixed cost is a few microseconds, so many small segments cost no more
-    than one. The rows are the same bit for bit however the sequence is cut; `KRex.controls` is one segment.
-    """
-
-    def __init__(self, car: KRex, actions: list[Action], start: np.ndarray):
-        self._car = car
-        self._actions = list(actions)
-        self._starts = np.cumsum([0] + [a.steps for a in self._actions])  # each action's first row
-        self.steps = int(self._starts[-1])
-        self._pose = np.array(start, float)
-        self._tracks: list = []  # the actions' rows, made in order: each starts where the last one ends
-        self._made = np.empty((self.steps, 6))  # rows [0, self._upto) are made
-        self._upto = 0
-
-    def segment(self, begin: int, end: int) -> np.ndarray:
-        """Rows [begin, end) of the controls (fewer if the sequence ends first)."""
-        end = min(end, self.steps)
-        if end > self._upto:
-            self._made[self._upto : end] = self._rows(self._upto, end)
-            self._upto = end
-        return self._made[begin:end]
-
-    def _rows(self, begin: int, end: int) -> np.ndarray:
-        parts = []
-        for k in range(len(self._actions)):
-            first, last = int(self._starts[k]), int(self._starts[k + 1])
-            if last <= begin or first >= last:
-                continue
-            if first >= end:
-                break
-            parts.append(self._track(k).rows(max(begin - first, 0), min(end, last) - first))
-        if not parts:
-            return np.empty((0, 6))
-        return parts[0] if len(parts) == 1 else np.concatenate(parts)
-
-    def _track(self, k: int):
-        while len(self._tracks) <= k:
-            if self._tracks:  # the next action starts where the last one ends
-                last = self._tracks[-1]
-                pose = last.rows(last.steps - 1, last.steps)[0, :3]
-            else:
-                pose = self._pose
-            self._tracks.append(self._car._track(self._actions[len(self._tracks)], pose))
-        return self._tracks[k]
 
 
 class _ClosedForm:

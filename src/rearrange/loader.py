@@ -1,0 +1,190 @@
+"""Scene files: TOML reading and validation into a `Scene`.
+
+The loader validates the robot-free problem itself (bounds, bodies, goal, the start's footprints) and hands
+the `[robot]` table to the module that `rearrange.robots` registers for its `type`, which validates its own
+keys. Every problem raises `SceneError`, one line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+from rearrange.robots import parse_robot_spec, robot_class
+from rearrange.scene import (
+    SHAPES,
+    Bounds,
+    Checker,
+    Goal,
+    MovableObject,
+    Obstacle,
+    RigidBody,
+    RobotSpec,
+    Scene,
+    SceneError,
+    clip_text,
+    describe_value,
+    footprint_inside,
+    footprints_overlap,
+    resolve_scene_path,
+)
+
+__all__ = ["load_scene", "parse_scene"]
+
+_TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstacles", "goal")
+_TOP_REQUIRED = ("name", "world", "robot", "goal")
+_BODY_KEYS = ("name", "shape", "size", "pose")
+_OBJECT_KEYS = (*_BODY_KEYS, "mass")
+_GOAL_KEYS = ("object", "center", "radius")
+
+
+def load_scene(name_or_path: str) -> Scene:
+    """Read, validate and return a scene from a TOML file or a bundled scene name."""
+    path = resolve_scene_path(name_or_path)
+    bundled = not Path(name_or_path).is_file()
+    source = path.name if bundled else str(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SceneError(source, "", f"cannot read file ({exc.strerror})") from None
+    try:
+        doc = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise SceneError(source, "", "not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(source, "", f"TOML syntax error: {exc}") from None
+    scene = parse_scene(doc, source=source)
+    # A bundled scene is known by its name, which resolves on any machine; a user's file by its path.
+    return replace(scene, source=name_or_path if bundled else str(path), sha256=hashlib.sha256(raw).hexdigest())
+
+
+def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
+    """Validate a parsed TOML document and build the Scene. Raises SceneError."""
+    check = Checker(source)
+    check.table("", doc)
+    check.keys("", doc, _TOP_KEYS, _TOP_REQUIRED)
+    name = check.name("name", doc["name"])
+    description = check.string("description", doc.get("description", ""))
+    tags = doc.get("tags", [])
+    if not isinstance(tags, list):
+        check.fail("tags", f"must be a list of strings, got {describe_value(tags)}")
+    tags = tuple(check.string(f"tags[{i}]", t) for i, t in enumerate(tags))
+
+    bounds = _parse_bounds(check, doc["world"])
+    robot = parse_robot_spec(check, doc["robot"])
+    objects = tuple(
+        _parse_body(check, "objects", i, t, movable=True)
+        for i, t in enumerate(_table_list(check, "objects", doc.get("objects", [])))
+    )
+    obstacles = tuple(
+        _parse_body(check, "obstacles", i, t, movable=False)
+        for i, t in enumerate(_table_list(check, "obstacles", doc.get("obstacles", [])))
+    )
+    seen: dict[str, str] = {}  # one namespace for objects and obstacles: bodies are looked up by name
+    for group, bodies in (("objects", objects), ("obstacles", obstacles)):
+        for i, body in enumerate(bodies):
+            path = f"{group}[{i}].name"
+            if body.name in seen:
+                check.fail(path, f"duplicate name {body.name!r} (also {seen[body.name]})")
+            seen[body.name] = path
+    goal = _parse_goal(check, doc["goal"], objects, obstacles, bounds)
+
+    _check_start(check, bounds, robot, objects, obstacles)
+    return Scene(
+        name=name,
+        description=description,
+        bounds=bounds,
+        robot=robot,
+        objects=objects,
+        obstacles=obstacles,
+        goal=goal,
+        tags=tags,
+        source=source,
+    )
+
+
+def _table_list(check: Checker, path: str, value: object) -> list[dict]:
+    if not isinstance(value, list):
+        check.fail(path, f"must be a list of tables ([[{path}]]), got {describe_value(value)}")
+    return [check.table(f"{path}[{i}]", t) for i, t in enumerate(value)]
+
+
+def _parse_bounds(check: Checker, world: object) -> Bounds:
+    check.table("world", world)
+    check.keys("world", world, ("bounds",), ("bounds",))
+    table = check.table("world.bounds", world["bounds"], " like { x = [0.0, 15.0], y = [0.0, 10.0] }")
+    check.keys("world.bounds", table, ("x", "y"), ("x", "y"))
+    axes = {}
+    for axis in ("x", "y"):
+        path = f"world.bounds.{axis}"
+        lo, hi = check.numbers(path, table[axis], 2, "[min, max]")
+        if not lo < hi:
+            check.fail(path, f"min must be less than max, got [{lo:g}, {hi:g}]")
+        axes[axis] = (lo, hi)
+    return Bounds(x=axes["x"], y=axes["y"])
+
+
+def _parse_body(check: Checker, group: str, index: int, table: dict, movable: bool) -> RigidBody:
+    path = f"{group}[{index}]"
+    known = _OBJECT_KEYS if movable else _BODY_KEYS
+    check.keys(path, table, known, _BODY_KEYS)
+    name = check.name(f"{path}.name", table["name"])
+    shape = check.string(f"{path}.shape", table["shape"])
+    if shape not in SHAPES:
+        check.fail(f"{path}.shape", f"unknown shape {shape!r} (known: {', '.join(SHAPES)})")
+    size = check.size(f"{path}.size", shape, table["size"])
+    pose = check.numbers(f"{path}.pose", table["pose"], 3, "[x, y, yaw]")
+    if not movable:
+        return Obstacle(name=name, shape=shape, size=size, pose=pose)
+    mass = check.number(f"{path}.mass", table.get("mass", 10.0), positive=True)
+    return MovableObject(name=name, shape=shape, size=size, pose=pose, mass=mass)
+
+
+def _parse_goal(
+    check: Checker, goal: object, objects: tuple[MovableObject, ...], obstacles: tuple[Obstacle, ...], bounds: Bounds
+) -> Goal:
+    check.table("goal", goal)
+    check.keys("goal", goal, _GOAL_KEYS, _GOAL_KEYS)
+    target = check.string("goal.object", goal["object"])
+    if target not in {o.name for o in objects}:
+        if target in {o.name for o in obstacles}:
+            check.fail("goal.object", f"{target!r} is a static obstacle; the goal must name a movable object")
+        known = clip_text(", ".join(o.name for o in objects), 80) or "none"
+        check.fail("goal.object", f"no movable object named {clip_text(repr(target))} (objects: {known})")
+    center = check.numbers("goal.center", goal["center"], 2, "[x, y]")
+    radius = check.number("goal.radius", goal["radius"], positive=True)
+    if not bounds.contains_disk(center[0], center[1], radius):
+        check.fail("goal.center", f"the goal disk (radius {radius:g}) is not fully inside the world bounds")
+    return Goal(object=target, center=(center[0], center[1]), radius=radius)
+
+
+def _check_start(
+    check: Checker,
+    bounds: Bounds,
+    robot: RobotSpec,
+    objects: tuple[MovableObject, ...],
+    obstacles: tuple[Obstacle, ...],
+) -> None:
+    """Every footprint inside the bounds; robot and objects clear of each other and of the obstacles; then
+    the robot module's own start checks.
+
+    Obstacles may overlap one another (walls meeting at a corner, say). A robot without a footprint (the
+    arm) is checked by its module alone.
+    """
+    cls = robot_class(robot.type)
+    movers: list[tuple[str, RigidBody]] = [(f"objects[{i}]", o) for i, o in enumerate(objects)]
+    footprint = cls.start_footprint(robot)
+    if footprint is not None:
+        movers.insert(0, ("robot", footprint))
+    fixed: list[tuple[str, RigidBody]] = [(f"obstacles[{i}]", o) for i, o in enumerate(obstacles)]
+    for label, body in movers + fixed:
+        if not footprint_inside(bounds, body):
+            check.fail(f"{label}.pose", "footprint extends outside the world bounds at the start")
+    for i, (label, body) in enumerate(movers):
+        for other_label, other in movers[i + 1 :] + fixed:
+            if footprints_overlap(body, other):
+                kind = "object" if other_label.startswith("objects") else "obstacle"
+                check.fail(f"{label}.pose", f"footprint overlaps {kind} {other.name!r} ({other_label}) at the start")
+    cls.check_start(check, robot, bounds)

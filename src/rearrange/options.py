@@ -1,0 +1,142 @@
+"""The planner's options: one validated dataclass, the paper's named planners and the option presets.
+
+`planner_options(name, preset=..., **overrides)` is the one way in, used by the library, `rearrange plan`
+and the benchmark's planner specs, so a bad value raises the same `OptionsError` everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
+
+from rearrange.robots import PrimitiveNoise
+
+__all__ = [
+    "GOAL_TESTS",
+    "KEEP",
+    "PLANNERS",
+    "PRESETS",
+    "MetricWeights",
+    "OptionsError",
+    "PlannerOptions",
+    "planner_options",
+]
+
+GOAL_TESTS = ("all", "chosen", "end")
+KEEP = ("valid", "nearest")
+
+# The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
+# planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
+PLANNERS = {"hybrid": 0.5, "object-centric": 0.0, "robot-centric": 1.0, "ompl-rrt": 1.0, "ompl-kpiece": 1.0}
+
+# Named sets of option values. "paper" is the paper's Algorithm 3 as written: the goal test only at the end
+# of the candidate that joins the tree (ContainsGoal on the tree's nodes), only the candidate nearest x_rand
+# joins it, and x_rand is uniform (no goal bias).
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "paper": {"goal_test": "end", "keep": "nearest", "goal_bias": 0.0},
+}
+
+
+class OptionsError(ValueError):
+    """A planner option out of its range; `field` names the option, `str(err)` is one line."""
+
+    def __init__(self, field_name: str, problem: str):
+        self.field = field_name
+        super().__init__(f"{field_name} {problem}")
+
+
+@dataclass(frozen=True)
+class MetricWeights:
+    """Weights of the state distance used by Nearest and by the choice among candidates.
+
+    The distance is Euclidean in an embedding where a position coordinate counts `weight * metres` and a
+    heading counts `weight * (cos, sin)`, i.e. the chord 2 sin(|Δ|/2) of the wrapped angle difference.
+    Defaults favour the goal's object (`target`), since reaching the goal is about that object; headings
+    count little because the car can turn on the way and a box's yaw does not matter for the goal.
+    """
+
+    robot: float = 0.25  # per metre of robot position (per radian of joint angle for an arm)
+    robot_heading: float = 0.1
+    objects: float = 0.5  # per metre of a non-target object's position
+    object_heading: float = 0.05
+    target: float = 1.0  # per metre of the goal object's position
+
+
+_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability")
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """All planner parameters, checked when made (`OptionsError`); `planner_options(name)` gives the paper's
+    named settings."""
+
+    name: str = "hybrid"
+    p_rand: float = 0.5  # probability that a candidate is one random control rather than a primitive
+    k: int = 10  # candidates per extension
+    # probability that x_rand puts the goal's object in the goal region (goal bias sampling)
+    goal_bias: float = 0.3
+    time_limit: float = 60.0  # s of planning
+    seed: int = 0
+    max_iterations: int | None = None  # extensions; None: only the time limit stops the search
+    transit_probability: float = 0.2  # share of primitive candidates that are a transit (the rest push)
+    target_probability: float = 0.7  # share of pushes aimed at the goal's object
+    # Where the goal test runs. "all": along every candidate of an extension, and one that reaches the goal
+    # is taken instead of the nearest; "chosen": only along the candidate chosen as nearest to x_rand;
+    # "end": only at the end of the chosen candidate, as the paper's Algorithm 3 tests the tree's nodes.
+    goal_test: str = "all"
+    # Which candidates join the tree. "valid": every valid candidate's end, as a child of x_near, since all
+    # were simulated anyway; "nearest": only the candidate ending nearest x_rand (the paper's Algorithm 3).
+    keep: str = "valid"
+    weights: MetricWeights = field(default_factory=MetricWeights)
+    noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
+    preset: str = "default"  # the `PRESETS` entry the options started from
+
+    def __post_init__(self) -> None:
+        if self.name not in PLANNERS:
+            raise OptionsError("name", f"must be one of {', '.join(PLANNERS)}, got {self.name!r}")
+        for key in _PROBABILITIES:
+            value = getattr(self, key)
+            if not _real(value) or not 0.0 <= value <= 1.0:
+                raise OptionsError(key, f"must be a number in [0, 1], got {value!r}")
+        if not _whole(self.k) or self.k < 1:
+            raise OptionsError("k", f"must be a whole number >= 1, got {self.k!r}")
+        if not _real(self.time_limit) or math.isnan(self.time_limit) or self.time_limit <= 0:
+            raise OptionsError("time_limit", f"must be a positive number of seconds, got {self.time_limit!r}")
+        if not _whole(self.seed) or self.seed < 0:
+            raise OptionsError("seed", f"must be a whole number >= 0, got {self.seed!r}")
+        if self.max_iterations is not None and (not _whole(self.max_iterations) or self.max_iterations < 1):
+            raise OptionsError("max_iterations", f"must be a whole number >= 1, got {self.max_iterations!r}")
+        for key, choices in (("goal_test", GOAL_TESTS), ("keep", KEEP), ("preset", tuple(PRESETS))):
+            if getattr(self, key) not in choices:
+                raise OptionsError(key, f"must be one of {', '.join(choices)}, got {getattr(self, key)!r}")
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def _real(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _whole(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+_FIELDS = {f.name for f in fields(PlannerOptions)}
+
+
+def planner_options(name: str = "hybrid", preset: str = "default", **overrides: Any) -> PlannerOptions:
+    """Options of a named planner (hybrid, object-centric, robot-centric, or an ompl- baseline), starting
+    from the `PRESETS` entry `preset`, with any field overridden. Raises `OptionsError`."""
+    if name not in PLANNERS:
+        raise OptionsError("planner", f"must be one of {', '.join(PLANNERS)}, got {name!r}")
+    if preset not in PRESETS:
+        raise OptionsError("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
+    for key in overrides:
+        if key not in _FIELDS or key in ("name", "preset"):
+            raise OptionsError(key, "is not a planner option")
+    values = {**PRESETS[preset], **overrides}
+    k = 1 if name.startswith("ompl-") else PlannerOptions.k
+    return replace(PlannerOptions(name=name, p_rand=PLANNERS[name], k=k, preset=preset), **values)

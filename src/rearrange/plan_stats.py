@@ -1,0 +1,77 @@
+"""What a planning run counts and times: `PlanStats`, and the `Progress` snapshots shown while it runs.
+
+The path JSON's `stats` object and the benchmark database's columns use these field names.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+__all__ = ["PlanStats", "Progress"]
+
+
+@dataclass
+class Progress:
+    """A snapshot for live progress displays: the best node's distance of the goal object to the goal."""
+
+    elapsed: float
+    iterations: int
+    nodes: int
+    best_distance: float
+
+
+@dataclass
+class PlanStats:
+    """Counters and times of one planning run (the planner fills the search part, `solve` the rest).
+
+    A field that is None did not apply to the run (no path to verify, not an OMPL baseline, ...) and is
+    left out of the JSON.
+    """
+
+    iterations: int = 0  # extensions (OMPL: propagations)
+    candidates: int = 0  # candidates rolled out
+    random_candidates: int = 0
+    primitive_candidates: int = 0
+    discarded_candidates: int = 0  # invalid at once, or unstable while settling
+    truncated_candidates: int = 0  # chosen candidates cut at their first invalid step
+    physics_steps: int = 0
+    physics_time: float = 0.0  # s of wall time with some roll-out thread inside MuJoCo
+    physics_thread_time: float = 0.0  # s inside MuJoCo, added up over the roll-out threads
+    invalid_reasons: dict[str, int] = field(default_factory=dict)  # why candidates stopped early
+    failed_extensions: int = 0  # extensions with no valid candidate
+    propagate_time: float | None = None  # OMPL baselines: s inside the propagator
+    ompl_planner: str | None = None
+    ompl_status: str | None = None
+    plan_time: float = 0.0  # s to the first solution (or to the end of the search)
+    nodes: int = 0
+    best_distance: float = math.inf  # m, the goal object's distance outside the goal region, best node
+    physics_share: float | None = None  # physics_time / plan_time
+    verify_time: float | None = None  # s of the fresh-world replay of a found path
+    replay_error: float | None = None  # largest difference between planned and replayed edge ends
+    verification: str | None = None  # why a found path failed its replay
+    random_actions: int | None = None  # in the path
+    primitive_actions: int | None = None
+    ends_in_primitive: bool | None = None
+    path_duration: float | None = None  # s to execute the path, settles included
+    interrupted: bool | None = None  # stopped by Ctrl-C
+
+    def count_invalid(self, reason: str) -> None:
+        """One more candidate stopped early for `reason`."""
+        self.invalid_reasons[reason] = self.invalid_reasons.get(reason, 0) + 1
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON object: every field that applies, with its own name."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is not None:
+                out[f.name] = dict(value) if isinstance(value, dict) else value
+        return out
+
+    @classmethod
+    def from_json(cls, doc: dict[str, Any]) -> PlanStats:
+        """Stats read back from a path JSON's `stats` object (unknown keys are ignored)."""
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in doc.items() if k in known})
