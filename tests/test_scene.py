@@ -303,7 +303,7 @@ WRONG_TYPES = [
     case(("world.bounds.y", [-math.inf, 10.0]), "world.bounds.y[0]", "finite", "bounds-inf"),
     case(("world.bounds.x", [0.0, 1e5]), "world.bounds.x[1]", "magnitude", "bounds-absurd"),
     case(("robot", "krex"), "robot", "must be a table", "robot-string"),
-    case(("robot.type", "pr2"), "robot.type", "unknown robot type 'pr2' (known: krex, herb)", "robot-type-pr2"),
+    case(("robot.type", "pr2"), "robot.type", "unknown robot type 'pr2' (known: krex, herb, pusher)", "robot-type-pr2"),
     case(("robot.type", 1), "robot.type", "must be a string", "robot-type-number"),
     case(
         ("robot.pose", {"x": 2.0, "y": 5.0, "yaw": 0.0}),

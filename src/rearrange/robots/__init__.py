@@ -328,6 +328,7 @@ def support_distance(body: RigidBody, yaw: float, direction: np.ndarray) -> floa
 ROBOT_CLASSES = {
     "krex": "rearrange.robots.krex:KRex",
     "herb": "rearrange.robots.herb:Herb",
+    "pusher": "rearrange.robots.pusher:Pusher",
 }
 ROBOT_TYPES = tuple(ROBOT_CLASSES)
 
