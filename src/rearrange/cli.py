@@ -139,10 +139,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--db", required=True, help="results database (created if new; resumed if it holds runs)")
     p.add_argument("--experiment", help="label prefixed to the experiment names in the database")
 
-    p = sub.add_parser("report", help="figures, ANOVA/Tukey tables and report.md from a benchmark database")
-    p.add_argument("db")
+    p = sub.add_parser("report", help="figures, survival and ANOVA/Tukey statistics, report.md from a database")
+    p.add_argument("db", help="benchmark database (.db, or gzip-compressed .db.gz)")
     p.add_argument("--out", required=True, help="folder for report.md and the PNGs")
     p.add_argument("--experiment", help="only the experiments with this label")
+    p.add_argument(
+        "--margin",
+        type=_positive_float("--margin"),
+        default=10.0,
+        help="equivalence margin on success at the limit, percentage points (default 10)",
+    )
 
     p = sub.add_parser("experiment", help="the paper's parameter studies (Fig. 4, Fig. 14)")
     studies = p.add_subparsers(dest="study", required=True, parser_class=_Parser)

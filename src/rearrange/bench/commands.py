@@ -85,7 +85,7 @@ def cmd_report(args) -> int:
     """`rearrange report`: figures and report.md from a benchmark database."""
     from rearrange.bench.report import write_report
 
-    written = write_report(args.db, args.out, _label(args.experiment))
+    written = write_report(args.db, args.out, _label(args.experiment), args.margin / 100.0)
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0
 

@@ -1,26 +1,46 @@
-"""`rearrange report`: figures and a markdown report from a benchmark database.
+"""`rearrange report`: figures and a markdown report from a benchmark database (`.db`, or `.db.gz`).
 
-Per scene group ("easy", "difficult" from the scene tags or name, else "all"): the success rate as a
-function of plan time per planner (the paper's Figs. 7a, 9, 11, 12) as a PNG, and a one-way ANOVA with
-Tukey HSD post-hoc test on plan time between planners, unsolved runs censored at the time limit. Then the
-share of solved paths that end in an object-centric primitive (the paper reports 89.2% for KRex's hybrid
-planner), random vs primitive action counts, and success rate and median time per scene and planner.
+Per scene group ("easy", "difficult" from the scene tags or name, else "all"):
+
+- the success rate as a function of plan time per planner (the paper's Figs. 7a, 9, 11, 12) as a PNG;
+- survival statistics (`rearrange.bench.survival`): Kaplan–Meier success curves with 95% bands (runs
+  that did not solve are censored at their time limit) as a PNG and a CSV, success at the limit with
+  Wilson intervals, Kaplan–Meier median times with bootstrap intervals, and for every pair of planners
+  the log-rank test and Fisher's exact test (both Holm-adjusted within the group) and an equivalence test
+  (TOST) on success at the limit with a stated margin;
+- the paper's own analysis beside it: one-way ANOVA with Tukey HSD on plan time, with unsolved runs
+  counted at the limit (with that caveat).
+
+Then the paper's hypotheses H1 and H2 judged on those tests (when the three planners are there), the
+share of solved paths that end in an object-centric primitive, success against p_rand (the paper's
+Fig. 14, when the database holds a p_rand study), and success rate and times per scene and planner.
+The report is a function of the database alone, so committed reports regenerate exactly.
 """
 
 from __future__ import annotations
 
-import datetime
+import contextlib
+import gzip
+import math
 import re
+import shutil
 import statistics
+import tempfile
+import zlib
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 
+from rearrange.bench import survival
 from rearrange.bench.atomic import atomic_write_text, save_figure
 from rearrange.bench.spec import BenchError, reproduce_command
 from rearrange.bench.stats import censored_time, compare_times, format_p, success_curve
 from rearrange.bench.store import Store
 
-__all__ = ["GROUP_ORDER", "write_report"]
+__all__ = ["DEFAULT_MARGIN", "GROUP_ORDER", "open_database", "write_report"]
+
+DEFAULT_MARGIN = 0.10  # equivalence margin on success at the limit: 10 percentage points
+ALPHA = 0.05
 
 GROUP_ORDER = ("easy", "difficult", "all")
 
@@ -89,6 +109,7 @@ def _path_rows(planners: list[str], runs: list[dict]) -> list[list]:
                 planner,
                 len(solved),
                 _pct(ends, len(solved)),
+                _ci_pct(*survival.wilson(ends, len(solved))) if solved else "n/a",
                 n_random,
                 n_primitive,
                 f"{100 * n_primitive / total:.1f}%" if total else "n/a",
@@ -98,13 +119,377 @@ def _path_rows(planners: list[str], runs: list[dict]) -> list[list]:
     return rows
 
 
-def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) -> list[Path]:
-    """Write `report.md` and one `success_GROUP.png` per scene group into `out_dir` (created if needed);
-    returns the files written. `label` keeps only the experiments of that `--experiment` label."""
+@contextlib.contextmanager
+def open_database(db: str | Path) -> Iterator[Store]:
+    """The database read-only; a gzip-compressed one (`*.gz`) is decompressed to a temporary file first,
+    removed afterwards. Errors name `db`, not the temporary file."""
+    db = Path(db)
+    if db.suffix != ".gz":
+        with Store.open(db, readonly=True) as store:
+            yield store
+        return
+    if not db.is_file():
+        raise BenchError(f"{db}: no such database" if not db.exists() else f"{db}: not a file")
+    with tempfile.TemporaryDirectory(prefix="rearrange-report-") as tmp:
+        plain = Path(tmp) / db.stem
+        try:
+            with gzip.open(db, "rb") as src, open(plain, "wb") as dst:
+                shutil.copyfileobj(src, dst, 1 << 20)
+        except (OSError, EOFError, zlib.error) as exc:
+            raise BenchError(f"{db}: not a readable gzip file ({exc})") from None
+        try:
+            store = Store.open(plain, readonly=True)
+        except BenchError as exc:
+            raise BenchError(str(exc).replace(str(plain), str(db))) from None
+        with store:
+            yield store
+
+
+def _kind(planner: str) -> str:
+    """The planner's base name (`hybrid` of `hybrid:preset=paper`)."""
+    return planner.split(":", 1)[0]
+
+
+def _options(planner: str) -> dict[str, str]:
+    rest = planner.split(":", 1)[1] if ":" in planner else ""
+    return dict(item.split("=", 1) for item in rest.split(",") if "=" in item)
+
+
+def _ci_pct(low: float, high: float) -> str:
+    return f"{100 * low:.1f}–{100 * high:.1f}%"
+
+
+def _time_or_open(t: float, limit: float) -> str:
+    return f"> {limit:g} s" if not math.isfinite(t) else f"{t:.2f} s"
+
+
+def _median_cell(times, events, limit: float) -> str:
+    median = survival.median_time(times, events)
+    low, high = survival.bootstrap_median(times, events)
+    if not math.isfinite(median):
+        shown = f"not reached (> {limit:g} s)"
+    else:
+        shown = f"{median:.2f} s"
+    if math.isnan(low):
+        return shown
+    return f"{shown} [{_time_or_open(low, limit)}, {_time_or_open(high, limit)}]"
+
+
+def _km_figure(group: str, curves: dict[str, survival.KaplanMeier], sizes: dict[str, int], limit: float):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    for planner, km in curves.items():
+        xs = [0.0, *km.times, limit]
+        line = ax.step(xs, [0.0, *(100 * km.success), 100 * km.success[-1]], where="post", linewidth=1.8)[0]
+        lows = [0.0, *(100 * km.low), 100 * km.low[-1]]
+        highs = [0.0, *(100 * km.high), 100 * km.high[-1]]
+        ax.fill_between(xs, lows, highs, step="post", alpha=0.18, color=line.get_color(), linewidth=0)
+        line.set_label(f"{planner} (n={sizes[planner]})")
+    ax.set_xlim(0, limit)
+    ax.set_ylim(0, 102)
+    ax.set_xlabel("plan time (s)")
+    ax.set_ylabel("success (%), Kaplan–Meier")
+    ax.set_title(f"{group} scenes: Kaplan–Meier success with 95% bands (unsolved runs censored)", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    return fig
+
+
+def _km_csv(curves: dict[str, survival.KaplanMeier]) -> str:
+    lines = ["planner,time,success,low,high"]
+    for planner, km in curves.items():
+        for t, s, lo, hi in zip(km.times, km.success, km.low, km.high):
+            lines.append(f"{planner},{t:.6g},{s:.6f},{lo:.6f},{hi:.6f}")
+    return "\n".join(lines) + "\n"
+
+
+class _Pair:
+    """The tests between two planners of one group."""
+
+    def __init__(self, a: str, b: str, data: dict, margin: float):
+        self.a, self.b = a, b
+        (ta, ea), (tb, eb) = data[a], data[b]
+        self.k_a, self.n_a, self.k_b, self.n_b = int(ea.sum()), len(ea), int(eb.sum()), len(eb)
+        self.logrank = survival.logrank(ta, ea, tb, eb)
+        self.fisher = survival.fisher(self.k_a, self.n_a, self.k_b, self.n_b)
+        self.tost = survival.equivalence(self.k_a, self.n_a, self.k_b, self.n_b, margin, ALPHA)
+        self.logrank_holm: float | None = None
+        self.fisher_holm: float | None = None
+
+    def sooner(self) -> str | None:
+        """The planner that solves sooner by the log-rank test (Holm-adjusted p < alpha), else None."""
+        if self.logrank is None or self.logrank_holm is None or self.logrank_holm >= ALPHA:
+            return None
+        return {0: self.a, 1: self.b}.get(self.logrank.sooner)
+
+    def equivalent(self) -> bool:
+        return self.tost.p < ALPHA
+
+
+def _pairs(planners: list[str], data: dict, margin: float) -> list[_Pair]:
+    pairs = [_Pair(a, b, data, margin) for i, a in enumerate(planners) for b in planners[i + 1 :]]
+    for p, adjusted in zip(pairs, survival.holm([p.logrank.p if p.logrank else None for p in pairs])):
+        p.logrank_holm = adjusted
+    for p, adjusted in zip(pairs, survival.holm([p.fisher for p in pairs])):
+        p.fisher_holm = adjusted
+    return pairs
+
+
+def _pair_rows(pairs: list[_Pair], margin: float) -> list[list]:
+    rows = []
+    for p in pairs:
+        lr = p.logrank
+        rows.append(
+            [
+                p.a,
+                p.b,
+                f"{100 * p.tost.difference:+.1f} pp",
+                format_p(p.fisher),
+                format_p(p.fisher_holm),
+                "n/a" if lr is None else f"{lr.chi2:.3f}",
+                "n/a" if lr is None else format_p(lr.p),
+                format_p(p.logrank_holm),
+                p.sooner() or "no difference shown",
+                f"[{100 * p.tost.low:+.1f}, {100 * p.tost.high:+.1f}] pp",
+                format_p(p.tost.p),
+                "yes" if p.equivalent() else "not shown",
+            ]
+        )
+    return rows
+
+
+_PAIR_HEADERS = [
+    "planner A",
+    "planner B",
+    "success A - B",
+    "Fisher p",
+    "Fisher p (Holm)",
+    "log-rank chi²",
+    "log-rank p",
+    "log-rank p (Holm)",
+    "solves sooner (log-rank)",
+    "90% CI of A - B (adjusted)",
+    "TOST p",
+    "equivalent",
+]
+
+
+def _survival_section(group: str, planners, by_planner, limit: float, margin: float, out: Path, written: list):
+    """Markdown lines of a group's survival analysis; writes km_GROUP.png and km_GROUP.csv."""
+    data = {p: survival.survival_data(by_planner[p]) for p in planners}
+    curves = {p: survival.kaplan_meier(*data[p]) for p in planners}
+    png, csv = out / f"km_{_slug(group)}.png", out / f"km_{_slug(group)}.csv"
+    save_figure(_km_figure(group, curves, {p: len(by_planner[p]) for p in planners}, limit), png)
+    atomic_write_text(csv, _km_csv(curves))
+    written += [png, csv]
+    md = [
+        "### Survival analysis",
+        "",
+        f"![Kaplan–Meier success vs plan time, {group} scenes]({png.name})",
+        "",
+        f"Time to the first verified solution; runs that did not solve are censored at their time limit. "
+        f"The curves (data in [{csv.name}]({csv.name})) are Kaplan–Meier estimates of success by time t with "
+        "pointwise 95% bands (Greenwood variance, log-log transform).",
+        "",
+    ]
+    rows = []
+    for p in planners:
+        t, e = data[p]
+        k, n = int(e.sum()), len(e)
+        rows.append([p, n, _pct(k, n), _ci_pct(*survival.wilson(k, n)), _median_cell(t, e, limit)])
+    md += [
+        _table(
+            ["planner", "runs", f"success at {limit:g} s", "95% CI (Wilson)", "median time [95% bootstrap CI]"],
+            rows,
+        ),
+        "",
+        "Median time: the Kaplan–Meier median (the time by which half the runs solved); its interval is a "
+        "percentile bootstrap over runs (9999 resamples, seed 0).",
+        "",
+    ]
+    checkpoints = [limit / 4, limit / 2, 3 * limit / 4, limit]
+    rows = []
+    for p in planners:
+        cells = []
+        for t in checkpoints:
+            s, lo, hi = curves[p].at(t)
+            cells.append(f"{100 * s:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
+        rows.append([p, *cells])
+    md += [
+        "Kaplan–Meier success by time t [95% band]:",
+        "",
+        _table(["planner", *(f"t = {t:g} s" for t in checkpoints)], rows),
+        "",
+    ]
+    pairs = _pairs(planners, data, margin)
+    if pairs:
+        md += [
+            "Pairwise tests. Log-rank: do the success-vs-time curves differ (chi-square, 1 df; "
+            "`scipy.stats.logrank`). Fisher: does success at the limit differ (`scipy.stats.fisher_exact`). "
+            f"Both Holm-adjusted over the {len(pairs)} pair{'s' if len(pairs) > 1 else ''} of this group. "
+            f"Equivalence (TOST): is |success A - success B| < {100 * margin:g} percentage points, by two "
+            "one-sided z-tests at 5% on Agresti–Caffo adjusted proportions; equivalent when TOST p < 0.05, "
+            "that is when the 90% interval lies within the margin. A non-significant difference is not "
+            "evidence of equivalence; only the TOST column is.",
+            "",
+            _table(_PAIR_HEADERS, _pair_rows(pairs, margin)),
+            "",
+        ]
+    return md, pairs
+
+
+def _faster(by: dict[frozenset, _Pair], x: str, y: str) -> tuple[bool, str]:
+    """Whether planner x solves sooner than y (Holm-adjusted log-rank), and the sentence saying so."""
+    p = by[frozenset((x, y))]
+    wins = p.sooner() == x
+    lr = "n/a" if p.logrank is None else f"chi² = {p.logrank.chi2:.2f}, Holm p {_p_clause(p.logrank_holm)}"
+    k = {p.a: f"{p.k_a}/{p.n_a}", p.b: f"{p.k_b}/{p.n_b}"}
+    verdict = "yes" if wins else "not shown"
+    return wins, f"{x} solves sooner than {y}: {verdict} (log-rank {lr}; solved {k[x]} vs {k[y]})"
+
+
+def _hypotheses(group_pairs: dict[str, list[_Pair]], margin: float) -> list[str]:
+    """Markdown judging the paper's H1 (easy) and H2 (difficult) on the log-rank and TOST results, when
+    the group has exactly one planner of each of the paper's three kinds."""
+    md: list[str] = []
+    for group, hypothesis in (("easy", "H1"), ("difficult", "H2")):
+        pairs = group_pairs.get(group)
+        if not pairs:
+            continue
+        names = {n for p in pairs for n in (p.a, p.b)}
+        kinds = Counter(_kind(n) for n in names)
+        if any(kinds[k] != 1 for k in ("hybrid", "object-centric", "robot-centric")):
+            continue
+        who = {_kind(n): n for n in names if kinds[_kind(n)] == 1}
+        hy, oc, rc = who["hybrid"], who["object-centric"], who["robot-centric"]
+        by = {frozenset((p.a, p.b)): p for p in pairs}
+
+        lines = []
+        if hypothesis == "H1":
+            p = by[frozenset((hy, oc))]
+            sign = 1 if p.a == hy else -1
+            low, high = sorted((sign * p.tost.low, sign * p.tost.high))
+            equivalent = p.equivalent()
+            lines.append(
+                f"{hy} as good as {oc} on success at the limit (within ±{100 * margin:g} pp): "
+                f"{'yes' if equivalent else 'not shown'} (TOST p {_p_clause(p.tost.p)}; 90% CI of the "
+                f"difference [{100 * low:+.1f}, {100 * high:+.1f}] pp)"
+            )
+            results = [equivalent]
+            slower = p.sooner() == oc
+            lr = "n/a" if p.logrank is None else f"chi² = {p.logrank.chi2:.2f}, Holm p {_p_clause(p.logrank_holm)}"
+            lines.append(
+                f"{hy} not slower than {oc}: {'no, it is slower' if slower else 'yes'} (log-rank {lr}; "
+                f"{'no difference shown, which is no proof of equal speed' if p.sooner() is None else p.sooner() + ' solves sooner'})"
+            )
+            results.append(not slower)
+            for x in (hy, oc):
+                ok, text = _faster(by, x, rc)
+                results.append(ok)
+                lines.append(text)
+            claim = f"{hy} performs like {oc}, and both outperform {rc}"
+        else:
+            results = []
+            for y in (oc, rc):
+                ok, text = _faster(by, hy, y)
+                results.append(ok)
+                lines.append(text)
+            claim = f"{hy} solves more, and sooner, than {oc} and {rc}"
+        verdict = "supported" if all(results) else "partly supported" if any(results) else "not supported"
+        md += [f"**{hypothesis}** ({group} scenes: {claim}): **{verdict}**.", ""] + [f"- {t}" for t in lines] + [""]
+    if md:
+        md = [
+            "## The paper's hypotheses",
+            "",
+            "Judged on the survival tests above at the 5% level: 'solves sooner' needs a Holm-adjusted "
+            "log-rank p below 0.05 in that direction; 'as good as' needs the equivalence test (TOST) to "
+            f"reject a difference of {100 * margin:g} percentage points or more in success at the limit.",
+            "",
+            *md,
+        ]
+    return md
+
+
+def _p_rand_section(runs: list[dict], out: Path, written: list) -> list[str]:
+    """Success at the limit against p_rand (the paper's Fig. 14) for hybrid planners that differ only in
+    p_rand; writes p_rand.png. Empty if the database holds no such family."""
+    families: dict[tuple, dict[float, str]] = {}
+    for name in dict.fromkeys(r["planner"] for r in runs):
+        options = _options(name)
+        if _kind(name) != "hybrid" or "p_rand" not in options:
+            continue
+        try:
+            value = float(options.pop("p_rand"))
+        except ValueError:
+            continue
+        families.setdefault(tuple(sorted(options.items())), {})[value] = name
+    families = {k: v for k, v in families.items() if len(v) >= 2}
+    if not families:
+        return []
+    from matplotlib.figure import Figure
+
+    md = ["## Success against p_rand", ""]
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    for key, values in families.items():
+        order = sorted(values)
+        family = ", ".join(f"{k}={v}" for k, v in key) or "defaults otherwise"
+        rows = []
+        for experiment in _ordered(r["experiment"] for r in runs if r["planner"] in values.values()):
+            e_runs = [r for r in runs if r["experiment"] == experiment]
+            cells, rates, lows, highs = [], [], [], []
+            for v in order:
+                rs = [r for r in e_runs if r["planner"] == values[v]]
+                k, n = sum(1 for r in rs if r["solved"]), len(rs)
+                cells.append(f"{k}/{n}" if n else "–")
+                if n:
+                    low, high = survival.wilson(k, n)
+                    rates.append(100 * k / n)
+                    lows.append(100 * (k / n - low))
+                    highs.append(100 * (high - k / n))
+                else:
+                    rates.append(math.nan)
+                    lows.append(0.0)
+                    highs.append(0.0)
+            limit = max(r["timelimit"] for r in e_runs)
+            rows.append([f"{experiment} ({limit:g} s)", *cells])
+            label = experiment if len(families) == 1 else f"{experiment} ({family})"
+            ax.errorbar(order, rates, yerr=[lows, highs], marker="o", capsize=3, label=label)
+        md += [
+            f"Hybrid planner ({family}): runs solved within the time limit, per p_rand value; the figure shows "
+            "the success rate with 95% Wilson intervals.",
+            "",
+            _table(["scene (time limit)", *(f"p_rand = {v:g}" for v in order)], rows),
+            "",
+        ]
+    ax.set_xlabel("p_rand")
+    ax.set_ylabel("success rate at the time limit (%)")
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_ylim(0, 102)
+    ax.set_title("Success rate vs p_rand (95% Wilson intervals)", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    png = out / "p_rand.png"
+    save_figure(fig, png)
+    written.append(png)
+    return [*md, f"![Success rate vs p_rand]({png.name})", ""]
+
+
+def write_report(
+    db: str | Path, out_dir: str | Path, label: str | None = None, margin: float = DEFAULT_MARGIN
+) -> list[Path]:
+    """Write `report.md`, and per scene group `success_GROUP.png`, `km_GROUP.png` and `km_GROUP.csv` (and
+    `p_rand.png` for a p_rand study) into `out_dir` (created if needed); returns the files written.
+    `db` may be gzip-compressed (`.gz`). `label` keeps only the experiments of that `--experiment` label;
+    `margin` is the equivalence margin on success at the limit (a fraction: 0.10 is 10 percentage points)."""
+    if not 0.0 < margin < 1.0:
+        raise BenchError(f"--margin: must be between 0 and 100 percentage points, got {100 * margin:g}")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise BenchError(f"--out {out}: exists and is not a folder")
-    with Store.open(db, readonly=True) as store:
+    with open_database(db) as store:
         runs = store.runs(label)
         planner_order = store.planner_order()
     if not runs:
@@ -118,17 +503,23 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
         "",
         f"{len(runs)} runs of {len(planners_all)} planners on {len({r['experiment'] for r in runs})} experiments"
         + (f" (label {label!r})" if label else "")
-        + f"; generated {datetime.datetime.now():%Y-%m-%d %H:%M}.",
+        + ".",
         "",
         "Plan time is the planner's time to its first solution; a run counts as solved only if the path was "
-        "verified by replay in a fresh world. **Censoring:** runs that did not solve (no path within the time "
-        "limit, crashed, killed after the limit plus grace, or failed verification) count with the time limit "
-        "as their plan time in the ANOVA and Tukey HSD tests, and solved runs with their plan time clipped to "
-        "the limit. The tests compare mean censored plan time between planners (one-way ANOVA, "
-        "`scipy.stats.f_oneway`; Tukey HSD post-hoc, `scipy.stats.tukey_hsd`).",
+        "verified by replay in a fresh world. Two analyses are shown. **Survival analysis** (the primary one): "
+        "a run that did not solve (no path within the time limit, crashed, killed after the limit plus grace, "
+        "or failed verification) is censored at its time limit, so it says only 'not solved by then'; curves "
+        "are Kaplan–Meier estimates, planners are compared by log-rank tests on time to solution and Fisher's "
+        "exact test on success at the limit (Holm-adjusted), and 'as good as' is claimed only from an "
+        f"equivalence test (TOST, margin ±{100 * margin:g} percentage points on success at the limit). "
+        "**The paper's analysis** beside it: one-way ANOVA and Tukey HSD on plan time with unsolved runs "
+        "counted at the time limit (`scipy.stats.f_oneway`, `scipy.stats.tukey_hsd`). That treatment violates "
+        "both tests' assumptions when many runs hit the limit (a cell of runs all at the limit has no "
+        "variance, and the limit is not a plan time), so read its p-values as a comparison with the paper's.",
         "",
     ]
 
+    group_pairs: dict[str, list[_Pair]] = {}
     for group in groups:
         g_runs = [r for r in runs if r["group"] == group]
         scenes = _ordered([r["experiment"] for r in g_runs])
@@ -176,10 +567,17 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
                 rows,
             ),
             "",
+            "Mean and median 'censored' count each unsolved run at the time limit (the paper's convention).",
+            "",
         ]
+        section, group_pairs[group] = _survival_section(group, planners, by_planner, limit, margin, out, written)
+        md += section
+        md += ["### The paper's analysis: ANOVA and Tukey HSD", ""]
         cmp = compare_times(censored)
         if cmp.f is not None:
             md += [
+                "Unsolved runs counted at the time limit (see the caveat at the top).",
+                "",
                 f"One-way ANOVA on censored plan time: F = {cmp.f:.3f}, p {_p_clause(cmp.p)} "
                 f"({', '.join(f'{p} n={n}' for p, n in zip(cmp.planners, cmp.n))}).",
                 "",
@@ -194,17 +592,21 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
         if cmp.note:
             md += [f"Statistics: {cmp.note}.", ""]
 
+    md += _hypotheses(group_pairs, margin)
+
     md += [
         "## Paths that end in an object-centric primitive",
         "",
         "Of the solved (verified) paths, how many end in a primitive (transit or push) rather than a random "
-        "action, and the actions they consist of. The paper reports 89.2% (207/232) for KRex's hybrid planner and 80.3% (155/193) for HERB's.",
+        "action (with a 95% Wilson interval), and the actions they consist of. The paper reports 89.2% "
+        "(207/232) for KRex's hybrid planner and 80.3% (155/193) for HERB's.",
         "",
     ]
     headers = [
         "planner",
         "solved paths",
         "end in a primitive",
+        "95% CI",
         "random actions",
         "primitive actions",
         "primitive share",
@@ -221,6 +623,8 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
                 "",
             ]
 
+    md += _p_rand_section(runs, out, written)
+
     md += ["## Per scene", ""]
     rows = []
     for experiment in sorted(set(r["experiment"] for r in runs)):
@@ -229,14 +633,17 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
             rs = [r for r in e_runs if r["planner"] == p]
             solved = [r for r in rs if r["solved"]]
             st = Counter(r["status_name"] for r in rs)
+            times = [censored_time(r["time"], r["solved"], r["timelimit"]) for r in rs]
             rows.append(
                 [
                     experiment,
                     p,
                     len(rs),
                     _pct(len(solved), len(rs)),
+                    _ci_pct(*survival.wilson(len(solved), len(rs))),
                     _seconds(_median(censored_time(r["time"], True, r["timelimit"]) for r in solved)),
-                    _seconds(_median(censored_time(r["time"], r["solved"], r["timelimit"]) for r in rs)),
+                    _seconds(statistics.fmean(times)),
+                    _seconds(_median(times)),
                     st["CRASH"],
                     sum(1 for r in rs if r["killed"]),
                     st["ABORT"],
@@ -249,7 +656,9 @@ def write_report(db: str | Path, out_dir: str | Path, label: str | None = None) 
                 "planner",
                 "runs",
                 "success",
+                "95% CI",
                 "median time (solved)",
+                "mean time (censored)",
                 "median time (censored)",
                 "crashed",
                 "killed",
