@@ -381,10 +381,10 @@ def _hypotheses(group_pairs: dict[str, list[_Pair]], margin: float) -> list[str]
             slower = p.sooner() == oc
             lr = "n/a" if p.logrank is None else f"chi² = {p.logrank.chi2:.2f}, Holm p {_p_clause(p.logrank_holm)}"
             lines.append(
-                f"{hy} not slower than {oc}: {'no, it is slower' if slower else 'yes'} (log-rank {lr}; "
-                f"{'no difference shown, which is no proof of equal speed' if p.sooner() is None else p.sooner() + ' solves sooner'})"
+                f"{oc} solves sooner than {hy}: {'yes, against H1' if slower else 'not shown'} (log-rank {lr}"
+                + ("; no difference shown either way, which is no proof of equal speed)" if p.sooner() is None else ")")
             )
-            results.append(not slower)
+            results[0] = equivalent and not slower  # "performs like": equal success, and not measurably slower
             for x in (hy, oc):
                 ok, text = _faster(by, x, rc)
                 results.append(ok)

@@ -17,6 +17,7 @@ child process, so crashes and hangs are caught on the worker the same way and ne
 from __future__ import annotations
 
 import concurrent.futures
+import logging
 import os
 import pickle
 import selectors
@@ -296,30 +297,44 @@ class DaskExecutor:
         self.close()
 
     def run(self, specs: Iterable[RunSpec], on_done: OnDone, on_tick: Callable[[], None] | None = None) -> None:
-        """Like `LocalExecutor.run`; a task that fails in Dask itself (e.g. its worker died) is a CRASH."""
+        """Like `LocalExecutor.run`. A task whose worker died is retried by Dask on another worker (up to the
+        scheduler's `allowed-failures`), then recorded as a CRASH; a task that fails in Dask in another way is
+        a CRASH too. If the connection to the scheduler is lost, the runs not finished are not recorded and
+        BenchError says so (the same command, run again, resumes)."""
         opened_here = self._client is None
         self.open()
         executor = self._client.get_executor(pure=False)
-        futures: dict[concurrent.futures.Future, RunSpec] = {}
+        futures: dict[concurrent.futures.Future, tuple[RunSpec, float]] = {}
         try:
             for spec in specs:
-                futures[executor.submit(run_isolated, spec, self.grace)] = spec
-            waiting = set(futures)
-            started = {f: time.monotonic() for f in futures}
-            while waiting:
-                done, waiting = concurrent.futures.wait(
-                    waiting, timeout=1.0, return_when=concurrent.futures.FIRST_COMPLETED
+                futures[executor.submit(run_isolated, spec, self.grace)] = (spec, time.monotonic())
+            while futures:
+                done, _ = concurrent.futures.wait(
+                    list(futures), timeout=1.0, return_when=concurrent.futures.FIRST_COMPLETED
                 )
+                lost = 0
                 for future in done:
+                    spec, started = futures.pop(future)
+                    if future.cancelled():  # only the client cancels, when it loses the scheduler
+                        lost += 1
+                        continue
                     try:
                         outcome = future.result()
                     except Exception as exc:
                         outcome = _outcome(
                             Status.CRASH,
-                            time.monotonic() - started[future],
+                            time.monotonic() - started,
                             note=f"dask task failed: {type(exc).__name__}: {exc}",
                         )
-                    on_done(futures[future], outcome)
+                    on_done(spec, outcome)
+                if lost:
+                    # the client's own logging of its failed clean-up would bury the one-line error below
+                    logging.getLogger("distributed.client").setLevel(logging.CRITICAL)
+                    raise BenchError(
+                        f"--scheduler {self.scheduler or '(local cluster)'}: lost the connection to the Dask "
+                        f"scheduler; {lost + len(futures)} runs not finished were not stored (run the same command "
+                        "again to resume)"
+                    )
                 if on_tick is not None:
                     on_tick()
         finally:
