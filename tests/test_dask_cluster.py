@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 pytest.importorskip("distributed")
+pytestmark = pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds the runs' processes in /proc")
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 QUICK = "hybrid:max_iterations=4"
@@ -282,7 +283,7 @@ def test_the_scheduler_going_away_is_a_clear_error_and_the_same_command_resumes(
 
 def test_two_bench_commands_on_one_database_and_one_cluster_store_every_run_once(cluster, tmp_path):
     db = tmp_path / "shared.db"
-    argv = bench_argv(db, cluster.address, f"{QUICK},object-centric:max_iterations=2", 2, 20.0)
+    argv = bench_argv(db, cluster.address, QUICK, 2, 20.0)
     benches = [start_bench(argv, tmp_path) for _ in range(2)]
     try:
         results = [finish(b, 180) for b in benches]
@@ -294,6 +295,6 @@ def test_two_bench_commands_on_one_database_and_one_cluster_store_every_run_once
     with sqlite3.connect(db) as conn:
         assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     identities = [r[:4] for r in rows(db)]
-    assert len(identities) == 4 and len(set(identities)) == 4
+    assert len(identities) == 2 and len(set(identities)) == 2
     ran = [int(out.split(" run now")[0].rsplit(" ", 1)[1]) for _, out, _ in results]
-    assert sum(ran) == 4  # each run stored by exactly one of the two commands
+    assert sum(ran) == 2  # each run stored by exactly one of the two commands

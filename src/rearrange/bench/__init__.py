@@ -7,7 +7,8 @@ the schema of OMPL's benchmark database (the one Planner Arena reads), and repor
 - `store`: the SQLite database (schema, validation, resume).
 - `benchmark`: the benchmark loop (skip stored runs, run the rest, store each at once).
 - `display`: the progress display.
-- `stats`, `report`: success curves, ANOVA with Tukey HSD, the markdown report.
+- `stats`, `survival`, `report`: success curves, ANOVA with Tukey HSD, survival statistics (Kaplan–Meier,
+  log-rank, Fisher, Holm, Wilson, bootstrap medians, TOST), the markdown report.
 - `experiments`: the paper's Fig. 4 (extension distance vs k) and Fig. 14 (success vs p_rand).
 """
 
