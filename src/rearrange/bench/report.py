@@ -313,8 +313,8 @@ def _survival_section(group: str, planners, by_planner, limit: float, margin: fl
     rows = []
     for p in planners:
         cells = []
-        for t in checkpoints:
-            s, lo, hi = curves[p].at(t)
+        for when in checkpoints:
+            s, lo, hi = curves[p].at(when)
             cells.append(f"{100 * s:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]")
         rows.append([p, *cells])
     md += [

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "Equivalence",
@@ -80,17 +81,17 @@ class KaplanMeier:
         return float(self.success[i]), float(self.low[i]), float(self.high[i])
 
 
-def kaplan_meier(times: Sequence[float], events: Sequence[bool], confidence: float = 0.95) -> KaplanMeier:
+def kaplan_meier(times: ArrayLike, events: ArrayLike, confidence: float = 0.95) -> KaplanMeier:
     """Kaplan–Meier success curve 1 - S(t) with a log-log Greenwood band (`scipy.stats.ecdf`). Where S(t)
     reaches 0 the log-log band is undefined; there the band keeps its last defined bound and reaches 1."""
     from scipy import stats
 
-    times, events = np.asarray(times, float), np.asarray(events, bool)
-    if not events.any():  # nothing solved: success 0 throughout, no band to speak of
-        t = np.unique(times)
+    t_all, solved = np.asarray(times, float), np.asarray(events, bool)
+    if not solved.any():  # nothing solved: success 0 throughout, no band to speak of
+        t = np.unique(t_all)
         zero = np.zeros(len(t))
         return KaplanMeier(t, zero, zero, zero.copy())
-    sf = stats.ecdf(_censored(times, events)).sf
+    sf = stats.ecdf(_censored(t_all, solved)).sf
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         ci = sf.confidence_interval(confidence, method="log-log")
