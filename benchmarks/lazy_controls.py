@@ -18,6 +18,7 @@ from dataclasses import replace
 from rearrange import load_scene
 from rearrange.planner import plan_with, planner_options
 from rearrange.robots import make_robot
+from rearrange.scene import Goal
 from rearrange.world import World, physics_for
 
 
@@ -37,7 +38,7 @@ def own_time_per_extension(scene, seed: int, iterations: int, lazy: bool) -> tup
     physics = physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     options = planner_options("hybrid", seed=seed, max_iterations=iterations, time_limit=1e9, goal_bias=0.0)
-    unreachable = replace(scene, goal=replace(scene.goal, center=(1e6, 1e6)))
+    unreachable = replace(scene, goals=(Goal.disk(scene.goal.object, (1e6, 1e6), scene.goal.radius),))
     with World(scene, robot, physics) as world:
         result = plan_with(unreachable, robot if lazy else WholeControls(robot), world, world.start_config(), options)
     st = result.stats

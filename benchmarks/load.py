@@ -35,7 +35,7 @@ def crowded_scene(n_objects: int = 20) -> Scene:
         KRexSpec(pose=(1.5, 5.0, 0.0)),
         tuple(objects),
         (),
-        Goal("o0", (13.5, 8.5), 0.5),
+        (Goal.disk("o0", (13.5, 8.5), 0.5),),
     )
 
 
@@ -45,7 +45,9 @@ def main() -> None:
     parser.add_argument("--checkpoints", default="1000,5000,10000,20000")
     args = parser.parse_args()
     scene = crowded_scene()
-    unreachable = replace(scene, goal=replace(scene.goal, center=(1e6, 1e6)))  # never reached: no early stop
+    unreachable = replace(
+        scene, goals=(Goal.disk(scene.goal.object, (1e6, 1e6), scene.goal.radius),)
+    )  # never reached: no early stop
     checkpoints = sorted(int(c) for c in args.checkpoints.split(","))
     marks: list[tuple[int, float, float]] = []
     t0 = time.perf_counter()

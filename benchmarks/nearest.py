@@ -42,7 +42,7 @@ def main() -> None:
     start = start_configuration(scene, robot)
 
     def sample() -> np.ndarray:
-        config = sample_configuration(rng, robot, scene, 0.1, scene.target_index)
+        config = sample_configuration(rng, robot, scene, 0.1)
         config[still:] = start[still:]
         return config
 

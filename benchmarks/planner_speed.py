@@ -26,6 +26,7 @@ import numpy as np
 from rearrange import load_scene
 from rearrange.planner import plan_with, planner_options, primitive_candidate, sample_configuration
 from rearrange.robots import make_robot
+from rearrange.scene import Goal
 from rearrange.world import World, physics_for
 
 
@@ -36,7 +37,7 @@ def planner_rates(scene, iterations: int, seed: int) -> dict:
     options = planner_options("hybrid", seed=seed, max_iterations=iterations, time_limit=1e9, goal_bias=0.0)
     with World(scene, robot, physics) as world:
         start = world.start_config()
-        unreachable = replace(scene, goal=replace(scene.goal, center=(1e6, 1e6)))
+        unreachable = replace(scene, goals=(Goal.disk(scene.goal.object, (1e6, 1e6), scene.goal.radius),))
         result = plan_with(unreachable, robot, world, start, options)
     st = result.stats
     return {
@@ -60,7 +61,7 @@ def candidate_batches(scene, n_batches: int, seed: int) -> list[tuple[np.ndarray
         start = world.start_config()
     batches = []
     for _ in range(n_batches):
-        x_rand = sample_configuration(rng, robot, scene, options.goal_bias, scene.target_index)
+        x_rand = sample_configuration(rng, robot, scene, options.goal_bias)
         cands = [
             robot.random_actions(rng, 1)
             if rng.random() < 0.5

@@ -21,7 +21,7 @@ def krex_scene(
         KRexSpec(pose=tuple(robot)),
         tuple(objects),
         tuple(obstacles),
-        Goal(goal[0], tuple(goal[1]), goal[2]),
+        (Goal.disk(goal[0], tuple(goal[1]), goal[2]),),
     )
 
 

@@ -147,7 +147,7 @@ def test_goal_bias_is_the_share_of_samples_with_the_goal_object_in_the_goal_disk
     scene = load_scene("krex-easy-3")
     robot = make_robot(scene, 0.01)
     rng = np.random.default_rng(7)
-    samples = np.stack([sample_configuration(rng, robot, scene, goal_bias, scene.target_index) for _ in range(2000)])
+    samples = np.stack([sample_configuration(rng, robot, scene, goal_bias) for _ in range(2000)])
     target = samples[:, robot.dof + 3 * scene.target_index : robot.dof + 3 * scene.target_index + 2]
     inside = np.hypot(*(target - np.array(scene.goal.center)).T) <= scene.goal.radius
     # a uniform sample lands in the disk with probability (disk area / bounds area), about 0.5%

@@ -257,7 +257,7 @@ UNKNOWN = [
     case(
         ("colour", "red"),
         "colour",
-        "unknown key (known: name, description, tags, world, robot, objects, obstacles, goal)",
+        "unknown key (known: name, description, tags, world, robot, objects, obstacles, goal, goals, keep_clear)",
         "top-level",
     ),
     case([("object", [BALL])], "object", "unknown key", "top-level-misspelt-objects"),
@@ -278,7 +278,12 @@ UNKNOWN = [
         "unknown key (known: name, shape, size, pose)",
         "obstacle-has-no-mass",
     ),
-    case(("goal.tolerance", 0.1), "goal.tolerance", "unknown key (known: object, center, radius)", "goal"),
+    case(
+        ("goal.tolerance", 0.1),
+        "goal.tolerance",
+        "unknown key (known: object, center, radius, region, yaw, yaw_tolerance)",
+        "goal",
+    ),
 ]
 
 WRONG_TYPES = [

@@ -27,7 +27,7 @@ def make_scene() -> Scene:
             Obstacle(name="wall", shape="box", size=(2.0, 0.6), pose=(3.0, 3.0, 0.0)),
             Obstacle(name="post", shape="cylinder", size=(0.3,), pose=(4.8, 2.6, 0.0)),
         ),
-        goal=Goal(object="box", center=(5.0, 1.0), radius=0.5),
+        goals=(Goal.disk("box", (5.0, 1.0), 0.5),),
     )
 
 

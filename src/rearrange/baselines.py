@@ -27,9 +27,9 @@ How our model maps onto OMPL's:
   and the edge records the truncated action. A discarded roll-out (invalid at once, or unstable while
   settling) writes NaN into the result state; the validity checker accepts only states our propagator
   produced (and the start), so OMPL's `propagateWhileValid` reports 0 steps and the motion is dropped.
-* Goal: a `GoalSampleableRegion` on the goal's object with distanceGoal = max(0, |centre - goal| - r).
-  OMPL tests `distanceGoal < threshold`, so the threshold is the smallest positive double: satisfied
-  exactly when our planner's `distance <= r` holds. The goal is tested at the end states of motions only
+* Goal: a `GoalSampleableRegion` whose distanceGoal is our planner's gap to the goal conditions
+  (`GoalTest.gap`: for one disk goal, max(0, |centre - goal| - r)). OMPL tests `distanceGoal < threshold`,
+  so the threshold is the smallest positive double: satisfied exactly when every condition holds. The goal is tested at the end states of motions only
   (our planner also cuts a candidate where it passes through the goal). RRT's goal bias samples this
   region like our planner's goal bias: everything uniform, the goal's object uniform in the goal disk.
 * Metric (RRT's nearest neighbour): OMPL's compound distance, a weighted sum of per-body SE2 distances,
@@ -57,6 +57,7 @@ from ompl import base as ob
 from ompl import control as oc
 from ompl import util as ou
 
+from rearrange.goals import GoalTest
 from rearrange.planner import Edge, PlannerOptions, PlanResult, PlanStats, Progress, Propagator, sample_configuration
 from rearrange.robots import Action, Robot
 from rearrange.scene import Scene
@@ -203,8 +204,9 @@ def _state_space(scene: Scene, robot: Robot, layout: _Layout, options: PlannerOp
             b.setHigh(j, float(high[j]))
         joints.setBounds(b)
         space.addSubspace(joints, w.robot)
+    named = set(GoalTest(scene, layout.state).condition_objects)
     for i in range(layout.n_objects):
-        weight = w.target if i == scene.target_index else w.objects
+        weight = w.target if i in named else w.objects
         space.addSubspace(_se2(scene.bounds, w.object_heading / weight), weight)
     return space
 
@@ -239,19 +241,15 @@ class _TargetProjection(ob.ProjectionEvaluator):
 
 
 class _GoalRegion(ob.GoalSampleableRegion):
-    """The goal's object within the goal disk; samples like our planner's goal bias."""
+    """Every goal condition met (`gap` of a state is 0); samples like our planner's goal bias."""
 
-    def __init__(self, si, target: int, center, radius: float, sample: Callable, write: Callable):
+    def __init__(self, si, gap: Callable, sample: Callable, write: Callable):
         super().__init__(si)
         self.setThreshold(math.ulp(0.0))  # satisfied iff distanceGoal == 0 (OMPL tests d < threshold)
-        self._target = 1 + target
-        self._cx, self._cy = float(center[0]), float(center[1])
-        self._radius = float(radius)
-        self._sample, self._write = sample, write
+        self._gap, self._sample, self._write = gap, sample, write
 
     def distanceGoal(self, state) -> float:
-        t = state[self._target]
-        return max(0.0, math.hypot(t.getX() - self._cx, t.getY() - self._cy) - self._radius)
+        return self._gap(state)
 
     def sampleGoal(self, state) -> None:
         self._write(state, self._sample())
@@ -269,16 +267,14 @@ class _Propagation:
         self, scene: Scene, robot: Robot, world: Propagator, layout: _Layout, controls: _Controls, start: np.ndarray
     ):
         self.robot, self.world, self.layout, self.controls = robot, world, layout, controls
-        self.target_cols = layout.state.xy_columns(scene.target_index)
-        self.goal_center = np.array(scene.goal.center, float)
-        self.goal_radius = scene.goal.radius
+        self.goal_test = GoalTest(scene, layout.state)
         self.nodes: dict[tuple[float, ...], tuple[np.ndarray, int]] = {layout.values(start): (start, 0)}
         self.best = self.goal_distance(start)
         self.stats = PlanStats(propagate_time=0.0)
 
     def goal_distance(self, config: np.ndarray) -> float:
-        x, y = config[self.target_cols]
-        return max(0.0, math.hypot(x - self.goal_center[0], y - self.goal_center[1]) - self.goal_radius)
+        """How far a configuration is from meeting every goal condition (0 when it does)."""
+        return self.goal_test.gap(config)
 
     def __call__(self, start, control, duration, result) -> None:
         t0 = time.perf_counter()
@@ -373,9 +369,12 @@ def plan_baseline(
     ss.setStartState(ompl_start)
 
     def sample_goal() -> tuple[float, ...]:
-        return layout.values(sample_configuration(rng, robot, scene, 1.0, target))
+        return layout.values(sample_configuration(rng, robot, scene, 1.0, prop.goal_test))
 
-    ss.setGoal(_GoalRegion(si, target, scene.goal.center, scene.goal.radius, sample_goal, layout.write))
+    def gap(state) -> float:
+        return prop.goal_test.gap(np.array(layout.read(state)))
+
+    ss.setGoal(_GoalRegion(si, gap, sample_goal, layout.write))
     if options.name == "ompl-rrt":
         planner = oc.RRT(si)
         planner.setGoalBias(options.goal_bias)

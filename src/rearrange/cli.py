@@ -408,6 +408,7 @@ def cmd_scenes(args) -> int:
 
 
 def cmd_check(args) -> int:
+    from rearrange.goals import describe_condition
     from rearrange.loader import load_scene
     from rearrange.robots import make_robot
     from rearrange.world import World, physics_for
@@ -423,6 +424,7 @@ def cmd_check(args) -> int:
     print(
         f"  {len(scene.objects)} objects ({', '.join(scene.object_names()) or 'none'}), {len(scene.obstacles)} obstacles"
     )
-    print(f"  goal: {scene.goal.object} within {scene.goal.radius:g} m of {list(scene.goal.center)}")
+    for condition in (*scene.goals, *scene.keep_clear):
+        print(f"  goal: {describe_condition(condition)}")
     print(f"  model: {nq} configuration dims, {nu} actuators")
     return EXIT_SOLVED

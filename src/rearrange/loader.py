@@ -8,6 +8,7 @@ keys. Every problem raises `SceneError`, one line naming the file and the field.
 from __future__ import annotations
 
 import hashlib
+import math
 import tomllib
 from dataclasses import replace
 from pathlib import Path
@@ -17,9 +18,13 @@ from rearrange.scene import (
     SHAPES,
     Bounds,
     Checker,
+    Disk,
     Goal,
+    KeepClear,
     MovableObject,
     Obstacle,
+    Rectangle,
+    Region,
     RigidBody,
     RobotSpec,
     Scene,
@@ -28,16 +33,18 @@ from rearrange.scene import (
     describe_value,
     footprint_inside,
     footprints_overlap,
+    join_path,
     resolve_scene_path,
 )
 
 __all__ = ["load_scene", "parse_scene"]
 
-_TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstacles", "goal")
-_TOP_REQUIRED = ("name", "world", "robot", "goal")
+_TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstacles", "goal", "goals", "keep_clear")
+_TOP_REQUIRED = ("name", "world", "robot")
 _BODY_KEYS = ("name", "shape", "size", "pose")
 _OBJECT_KEYS = (*_BODY_KEYS, "mass")
-_GOAL_KEYS = ("object", "center", "radius")
+_GOAL_KEYS = ("object", "center", "radius", "region", "yaw", "yaw_tolerance")
+_KEEP_CLEAR_KEYS = ("center", "radius", "region", "objects")
 
 
 def load_scene(name_or_path: str) -> Scene:
@@ -89,7 +96,7 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
             if body.name in seen:
                 check.fail(path, f"duplicate name {body.name!r} (also {seen[body.name]})")
             seen[body.name] = path
-    goal = _parse_goal(check, doc["goal"], objects, obstacles, bounds)
+    goals, keep_clear = _parse_conditions(check, doc, objects, obstacles, bounds)
 
     _check_start(check, bounds, robot, objects, obstacles)
     return Scene(
@@ -99,7 +106,8 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
         robot=robot,
         objects=objects,
         obstacles=obstacles,
-        goal=goal,
+        goals=goals,
+        keep_clear=keep_clear,
         tags=tags,
         source=source,
     )
@@ -142,22 +150,116 @@ def _parse_body(check: Checker, group: str, index: int, table: dict, movable: bo
     return MovableObject(name=name, shape=shape, size=size, pose=pose, mass=mass)
 
 
-def _parse_goal(
-    check: Checker, goal: object, objects: tuple[MovableObject, ...], obstacles: tuple[Obstacle, ...], bounds: Bounds
-) -> Goal:
-    check.table("goal", goal)
-    check.keys("goal", goal, _GOAL_KEYS, _GOAL_KEYS)
-    target = check.string("goal.object", goal["object"])
-    if target not in {o.name for o in objects}:
-        if target in {o.name for o in obstacles}:
-            check.fail("goal.object", f"{target!r} is a static obstacle; the goal must name a movable object")
+def _parse_region(check: Checker, path: str, table: dict, bounds: Bounds) -> Region:
+    """A disk (`center`, `radius`) or a rectangle (`region = { x = [x0, x1], y = [y0, y1] }`) inside the bounds."""
+    if "region" in table:
+        for key in ("center", "radius"):
+            if key in table:
+                check.fail(join_path(path, key), "give a disk (center, radius) or a rectangle (region), not both")
+        rect = check.table(f"{path}.region", table["region"], " like { x = [1.0, 3.0], y = [7.0, 9.0] }")
+        check.keys(f"{path}.region", rect, ("x", "y"), ("x", "y"))
+        axes = []
+        for axis in ("x", "y"):
+            lo, hi = check.numbers(f"{path}.region.{axis}", rect[axis], 2, "[min, max]")
+            if not lo < hi:
+                check.fail(f"{path}.region.{axis}", f"min must be less than max, got [{lo:g}, {hi:g}]")
+            axes.append((lo, hi))
+        region: Region = Rectangle(axes[0], axes[1])
+        if not region.inside(bounds):
+            check.fail(f"{path}.region", "the rectangle is not fully inside the world bounds")
+        return region
+    for key in ("center", "radius"):
+        if key not in table:
+            check.fail(join_path(path, key), "missing required key (or give a rectangle as `region`)")
+    cx, cy = check.numbers(f"{path}.center", table["center"], 2, "[x, y]")
+    radius = check.number(f"{path}.radius", table["radius"], positive=True)
+    region = Disk((cx, cy), radius)
+    if not region.inside(bounds):
+        check.fail(f"{path}.center", f"the disk (radius {radius:g}) is not fully inside the world bounds")
+    return region
+
+
+def _object_name(check: Checker, path: str, value: object, objects, obstacles) -> str:
+    name = check.string(path, value)
+    if name not in {o.name for o in objects}:
+        if name in {o.name for o in obstacles}:
+            check.fail(path, f"{name!r} is a static obstacle; a goal must name a movable object")
         known = clip_text(", ".join(o.name for o in objects), 80) or "none"
-        check.fail("goal.object", f"no movable object named {clip_text(repr(target))} (objects: {known})")
-    center = check.numbers("goal.center", goal["center"], 2, "[x, y]")
-    radius = check.number("goal.radius", goal["radius"], positive=True)
-    if not bounds.contains_disk(center[0], center[1], radius):
-        check.fail("goal.center", f"the goal disk (radius {radius:g}) is not fully inside the world bounds")
-    return Goal(object=target, center=(center[0], center[1]), radius=radius)
+        check.fail(path, f"no movable object named {clip_text(repr(name))} (objects: {known})")
+    return name
+
+
+def _parse_goal(check: Checker, path: str, goal: object, objects, obstacles, bounds: Bounds) -> Goal:
+    table = check.table(path, goal)
+    check.keys(path, table, _GOAL_KEYS, ("object",))
+    name = _object_name(check, f"{path}.object", table["object"], objects, obstacles)
+    region = _parse_region(check, path, table, bounds)
+    yaw = tolerance = None
+    if "yaw" in table:
+        yaw = check.number(f"{path}.yaw", table["yaw"])
+        if "yaw_tolerance" not in table:
+            check.fail(f"{path}.yaw_tolerance", "required with yaw (rad)")
+    if "yaw_tolerance" in table:
+        if yaw is None:
+            check.fail(f"{path}.yaw_tolerance", "given without yaw")
+        tolerance = check.number(f"{path}.yaw_tolerance", table["yaw_tolerance"], positive=True)
+        if tolerance >= math.pi:
+            check.fail(f"{path}.yaw_tolerance", f"must be less than pi (any heading then holds), got {tolerance!r}")
+    return Goal(object=name, region=region, yaw=yaw, yaw_tolerance=tolerance)
+
+
+def _parse_keep_clear(check: Checker, path: str, table: dict, objects, obstacles, bounds: Bounds) -> KeepClear:
+    check.keys(path, table, _KEEP_CLEAR_KEYS, ())
+    region = _parse_region(check, path, table, bounds)
+    names: list[str] = []
+    if "objects" in table:
+        listed = table["objects"]
+        if not isinstance(listed, list) or not listed:
+            check.fail(f"{path}.objects", f"must be a non-empty list of object names, got {describe_value(listed)}")
+        for i, item in enumerate(listed):
+            name = _object_name(check, f"{path}.objects[{i}]", item, objects, obstacles)
+            if name in names:
+                check.fail(f"{path}.objects[{i}]", f"{name!r} is listed twice")
+            names.append(name)
+    return KeepClear(region=region, objects=tuple(names))
+
+
+def _parse_conditions(
+    check: Checker, doc: dict, objects, obstacles, bounds: Bounds
+) -> tuple[tuple[Goal, ...], tuple[KeepClear, ...]]:
+    """`[goal]` (one goal) or `[[goals]]`, and `[[keep_clear]]`; at least one condition in all."""
+    if "goal" in doc and "goals" in doc:
+        check.fail("goals", "give [goal] (one goal) or [[goals]] (several), not both")
+    if "goal" in doc:
+        goals = (_parse_goal(check, "goal", doc["goal"], objects, obstacles, bounds),)
+    else:
+        goals = tuple(
+            _parse_goal(check, f"goals[{i}]", t, objects, obstacles, bounds)
+            for i, t in enumerate(_table_list(check, "goals", doc.get("goals", [])))
+        )
+    clears = tuple(
+        _parse_keep_clear(check, f"keep_clear[{i}]", t, objects, obstacles, bounds)
+        for i, t in enumerate(_table_list(check, "keep_clear", doc.get("keep_clear", [])))
+    )
+    if not goals and not clears:
+        check.fail("goal", "missing required key: a scene needs [goal], [[goals]] or [[keep_clear]]")
+    where = "goal" if "goal" in doc else "goals"
+    seen: dict[str, int] = {}
+    for i, g in enumerate(goals):
+        if g.object in seen:
+            check.fail(f"{where}[{i}].object", f"{g.object!r} already has a goal (goals[{seen[g.object]}])")
+        seen[g.object] = i
+        for j, k in enumerate(clears):
+            if (not k.objects or g.object in k.objects) and _region_within(g.region, k.region):
+                check.fail(
+                    f"{where}[{i}]" if where == "goals" else "goal",
+                    f"the goal region of {g.object!r} lies inside keep_clear[{j}], which {g.object!r} must leave",
+                )
+    return goals, clears
+
+
+def _region_within(inner: Region, outer: Region) -> bool:
+    return inner.within(outer)
 
 
 def _check_start(

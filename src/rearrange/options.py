@@ -53,15 +53,17 @@ class MetricWeights:
 
     The distance is Euclidean in an embedding where a position coordinate counts `weight * metres` and a
     heading counts `weight * (cos, sin)`, i.e. the chord 2 sin(|Δ|/2) of the wrapped angle difference.
-    Defaults favour the goal's object (`target`), since reaching the goal is about that object; headings
-    count little because the car can turn on the way and a box's yaw does not matter for the goal.
+    Defaults favour the objects the goal conditions name (`target`), since reaching the goal is about them;
+    headings count little because the car can turn on the way and a box's yaw does not matter for a goal
+    without a heading (the heading of an object whose goal has one weighs `target`).
     """
 
     robot: float = 0.25  # per metre of robot position (per radian of joint angle for an arm)
     robot_heading: float = 0.1
     objects: float = 0.5  # per metre of a non-target object's position
     object_heading: float = 0.05
-    target: float = 1.0  # per metre of the goal object's position
+    target: float = 1.0  # per metre of the position of an object a goal condition names (and per unit of
+    # the heading chord of an object whose goal has a heading)
 
 
 _PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability")

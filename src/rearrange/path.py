@@ -2,9 +2,10 @@
 
 A path is a list of edges (each a short sequence of actions); re-simulating it means rolling every edge
 out from where the previous one settled, exactly as the planner did. `replay` does that in a new World and
-says whether every step was valid and the goal object ends in the goal region.
+says whether every step was valid and every goal condition holds at the end.
 
 JSON top-level keys: `format`, `solved`, `scene` (name, path, sha256), `planner` (its options), `stats`,
+`goal` (each goal condition and whether it holds at the end of the replay),
 `actions` (type, object, params, steps, duration, edge, start_time, end_state) and `trajectory` (samples
 `{"t", "robot", "objects", "action"}` at `TRAJECTORY_RATE` Hz or more).
 """
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rearrange.goals import GoalTest, describe_condition
 from rearrange.planner import Edge
 from rearrange.robots import Action, Robot, make_robot
 from rearrange.scene import Scene
@@ -58,6 +60,12 @@ class Replay:
     action_end_step: list[int]
     edge_ends: list[np.ndarray]
     timestep: float
+
+    def conditions(self, scene: Scene) -> list[dict]:
+        """Each goal condition of `scene` and whether it holds at the end of the replay."""
+        test = GoalTest(scene, StateLayout(self.configs.shape[1] - 3 * len(scene.objects), len(scene.objects)))
+        held = test.per_condition(self.configs[-1])
+        return [{"condition": describe_condition(c), "holds": bool(h)} for c, h in zip(test.conditions, held)]
 
 
 def replay(
@@ -104,11 +112,13 @@ def replay(
             current = out.end[0]
             edge_ends.append(current.copy())
     all_configs = np.concatenate(configs)
-    goal_xy = layout.object_xy(all_configs[-1], scene.target_index)
+    test = GoalTest(scene, layout)
+    held = test.per_condition(all_configs[-1])
     valid = not problem
-    reached = valid and bool(math.dist(goal_xy, scene.goal.center) <= scene.goal.radius)
+    reached = valid and bool(held.all())
     if valid and not reached:
-        problem = "the goal object does not end in the goal region"
+        failed = [describe_condition(c) for c, h in zip(test.conditions, held) if not h]
+        problem = "goal conditions not met at the end: " + "; ".join(failed)
     return Replay(valid, reached, problem, all_configs, np.concatenate(owner), ends, edge_ends, physics.timestep)
 
 
@@ -171,12 +181,14 @@ def path_document(
         for s in samples:
             q, objs = _pose_json(robot, result.configs[s], scene)
             trajectory.append({"t": s * dt, "robot": q, "objects": objs, "action": int(result.action_of_step[s])})
+    goal = result.conditions(scene) if result is not None else []
     return {
         "format": FORMAT,
         "solved": solved,
         "scene": {"name": scene.name, "path": scene.source, "sha256": scene.sha256},
         "planner": planner,
         "stats": stats,
+        "goal": goal,
         "actions": actions,
         "trajectory": trajectory,
     }

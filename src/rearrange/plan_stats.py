@@ -14,12 +14,15 @@ __all__ = ["PlanStats", "Progress"]
 
 @dataclass
 class Progress:
-    """A snapshot for live progress displays: the best node's distance of the goal object to the goal."""
+    """A snapshot for live progress displays: the best node's gap to the goal conditions (m), and how many of
+    the `conditions` hold there."""
 
     elapsed: float
     iterations: int
     nodes: int
     best_distance: float
+    conditions_met: int | None = None
+    conditions: int | None = None
 
 
 @dataclass
@@ -46,7 +49,7 @@ class PlanStats:
     ompl_status: str | None = None
     plan_time: float = 0.0  # s to the first solution (or to the end of the search)
     nodes: int = 0
-    best_distance: float = math.inf  # m, the goal object's distance outside the goal region, best node
+    best_distance: float = math.inf  # the best node's gap to the goal conditions (`GoalTest.gap`, m)
     physics_share: float | None = None  # physics_time / plan_time
     verify_time: float | None = None  # s of the fresh-world replay of a found path
     replay_error: float | None = None  # largest difference between planned and replayed edge ends

@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
+from rearrange.goals import GoalTest
 from rearrange.options import (
     GOAL_TESTS,
     KEEP,
@@ -112,9 +113,13 @@ class Search:
 
     def __post_init__(self) -> None:
         self.layout = StateLayout(self.robot.dof, len(self.scene.objects))
-        self.target = self.scene.target_index
-        self.embed = make_embedding(self.robot, len(self.scene.objects), self.target, self.options.weights)
-        self._goal_center = np.array(self.scene.goal.center, float)
+        self.goal_test = GoalTest(self.scene, self.layout)
+        headings = [i for g, i in zip(self.goal_test.goals, self.goal_test.goal_objects) if g.yaw is not None]
+        self.embed = make_embedding(
+            self.robot, len(self.scene.objects), self.goal_test.condition_objects, self.options.weights, headings
+        )
+        # conditions not met at the node nearest to meeting them all, for goal-biased sampling
+        self.unmet: np.ndarray | None = None
 
     def new_tree(self, start: np.ndarray) -> Tree:
         """A tree holding only `start`."""
@@ -122,18 +127,27 @@ class Search:
         tree.add(np.asarray(start, float), -1, ())
         return tree
 
-    def goal_distance(self, configs: np.ndarray) -> np.ndarray:
-        """Distance of the goal object's centre to the goal centre, per configuration."""
-        xy = self.layout.object_xy(configs, self.target)
-        return np.hypot(xy[..., 0] - self._goal_center[0], xy[..., 1] - self._goal_center[1])
-
     def in_goal(self, configs: np.ndarray) -> np.ndarray:
-        """Whether the goal object's centre lies in the goal disk, per configuration."""
-        return self.goal_distance(configs) <= self.scene.goal.radius
+        """Whether every goal condition holds, per configuration."""
+        return self.goal_test.holds(configs)
 
     def goal_gap(self, config: np.ndarray) -> float:
-        """How far the goal's object in `config` is outside the goal disk (0 inside)."""
-        return float(max(0.0, self.goal_distance(config) - self.scene.goal.radius))
+        """How far `config` is from meeting every goal condition (0 when it does; `GoalTest.gap`)."""
+        return self.goal_test.gap(config)
+
+    def push_targets(self, x_near: np.ndarray) -> tuple[int, ...]:
+        """The objects a push aimed at the goal may move from `x_near`: those of the conditions unmet there
+        (all the conditions' objects if every one holds, every object if no condition names one)."""
+        test = self.goal_test
+        if len(test.conditions) == 1 and test.goal_objects:  # one object goal: its object, at no cost
+            return test.goal_objects
+        unmet = ~test.per_condition(x_near)
+        objects = [i for c, i in zip(unmet[: len(test.goals)], test.goal_objects) if c]
+        for c, clear in zip(unmet[len(test.goals) :], test.clears):
+            if c:
+                objects += [i for i in clear.objects if i not in objects]
+        objects = sorted(set(objects)) or list(test.condition_objects)
+        return tuple(objects) or tuple(range(len(self.scene.objects)))
 
     def roll_out(self, x_near: np.ndarray, candidates: list[list[Action]]) -> Any:
         """Roll the candidates out from `x_near` (controls made lazily where the robot can) and count it."""
@@ -171,10 +185,13 @@ def extend(search: Search, tree: Tree, rng: np.random.Generator, *, x_rand: np.n
     extension = stats.iterations
     stats.iterations += 1
     if x_rand is None:
-        x_rand = sample_configuration(rng, search.robot, search.scene, options.goal_bias, search.target)
+        x_rand = sample_configuration(
+            rng, search.robot, search.scene, options.goal_bias, goal_test=search.goal_test, unmet=search.unmet
+        )
     near = tree.nearest(x_rand)
     x_near = tree.configs[near].copy()
-    candidates, n_random = draw_candidates(rng, search.robot, search.scene, x_near, x_rand, search.target, options)
+    targets = search.push_targets(x_near)
+    candidates, n_random = draw_candidates(rng, search.robot, search.scene, x_near, x_rand, targets, options)
     stats.random_candidates += n_random
     stats.primitive_candidates += len(candidates) - n_random
     out = search.roll_out(x_near, candidates)
@@ -250,6 +267,9 @@ def plan_with(
     stats = search.stats
     tree = search.new_tree(start)
     best = search.goal_gap(np.asarray(start, float))
+    n_conditions = len(search.goal_test.conditions)
+    best_met = search.goal_test.met(np.asarray(start, float))
+    search.unmet = ~search.goal_test.per_condition(np.asarray(start, float))
     goal_node = 0 if best == 0.0 else -1
     last_report = -1.0
     samples: list[np.ndarray] = []
@@ -264,14 +284,21 @@ def plan_with(
             break
         if progress is not None and elapsed - last_report >= 0.25:
             last_report = elapsed
-            progress(Progress(elapsed, stats.iterations, tree.size, best))
+            progress(Progress(elapsed, stats.iterations, tree.size, best, best_met, n_conditions))
         step = extend(search, tree, rng)
         if step.expired:  # the time limit passed mid-extension: drop it
             break
         samples.append(step.x_rand)
         sample_times.append(time.perf_counter() - t_start)
         for node in step.added:
-            best = min(best, search.goal_gap(tree.configs[node]))
+            gap = search.goal_gap(tree.configs[node])
+            if gap < best:
+                best = gap
+                if n_conditions > 1:
+                    held = search.goal_test.per_condition(tree.configs[node])
+                    best_met, search.unmet = int(held.sum()), ~held
+                else:
+                    best_met = int(gap == 0.0)
         if step.goal_node is not None:
             goal_node = step.goal_node
 
@@ -279,7 +306,7 @@ def plan_with(
     stats.nodes = tree.size
     stats.best_distance = best
     if progress is not None:
-        progress(Progress(stats.plan_time, stats.iterations, tree.size, best))
+        progress(Progress(stats.plan_time, stats.iterations, tree.size, best, best_met, n_conditions))
     edges = []
     if goal_node >= 0:
         for i in tree.path_to(goal_node)[1:]:
@@ -312,18 +339,19 @@ def draw_candidates(
     scene: Scene,
     x_near: np.ndarray,
     x_rand: np.ndarray,
-    target: int,
+    targets: int | Sequence[int],
     options: PlannerOptions,
 ) -> tuple[list[list[Action]], int]:
     """The k candidates of one extension (Algorithm 3): each, with probability p_rand, one random robot
-    action, else a noisy primitive sequence toward x_rand. Returns them and how many are random."""
+    action, else a noisy primitive sequence toward x_rand (pushes aimed at `targets`, the goal's objects, in
+    `target_probability` of them). Returns them and how many are random."""
     candidates, n_random = [], 0
     for _ in range(options.k):
         if rng.random() < options.p_rand:
             candidates.append(robot.random_actions(rng, 1))
             n_random += 1
         else:
-            candidates.append(primitive_candidate(rng, robot, scene, x_near, x_rand, target, options))
+            candidates.append(primitive_candidate(rng, robot, scene, x_near, x_rand, targets, options))
     return candidates, n_random
 
 
@@ -336,17 +364,22 @@ def closest_candidate(embed: Callable[[np.ndarray], np.ndarray], rollouts: Any, 
 
 
 def sample_configuration(
-    rng: np.random.Generator, robot: Robot, scene: Scene, goal_bias: float, target: int
+    rng: np.random.Generator,
+    robot: Robot,
+    scene: Scene,
+    goal_bias: float,
+    goal_test: GoalTest | None = None,
+    unmet: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Uniform over the bounds for the robot and each object; with probability `goal_bias` the goal's
-    object is placed uniformly inside the goal disk."""
+    """Uniform over the bounds for the robot and each object; with probability `goal_bias` the objects of
+    some goal conditions are put where the conditions want them (`GoalTest.sample`: every condition when
+    there is one, else a random subset of the `unmet` ones)."""
     b = scene.bounds
     n = len(scene.objects)
     objects = np.column_stack([rng.uniform(*b.x, n), rng.uniform(*b.y, n), rng.uniform(-math.pi, math.pi, n)])
     if rng.random() < goal_bias:
-        r = scene.goal.radius * math.sqrt(rng.random())
-        a = rng.uniform(-math.pi, math.pi)
-        objects[target, :2] = scene.goal.center[0] + r * math.cos(a), scene.goal.center[1] + r * math.sin(a)
+        layout = StateLayout(robot.dof, n)
+        (goal_test or GoalTest(scene, layout)).sample(rng, objects, unmet)
     return StateLayout(robot.dof, n).join(robot.sample_config(rng, 1)[0], objects)
 
 
@@ -356,16 +389,18 @@ def primitive_candidate(
     scene: Scene,
     x_near: np.ndarray,
     x_rand: np.ndarray,
-    target: int,
+    targets: int | Sequence[int],
     options: PlannerOptions,
 ) -> list[Action]:
-    """A noisy primitive sequence from x_near toward x_rand: a transit, or a push of one object."""
+    """A noisy primitive sequence from x_near toward x_rand: a transit, or a push of one object (one of
+    `targets` in `target_probability` of pushes, else any object)."""
     layout = StateLayout(robot.dof, len(scene.objects))
     if rng.random() < options.transit_probability or not scene.objects:
         return robot.transit(rng, layout.robot(x_near), layout.robot(x_rand), options.noise)
     n = len(scene.objects)
+    aims = (targets,) if isinstance(targets, (int, np.integer)) else tuple(targets)
     if n == 1 or rng.random() < options.target_probability:
-        i = target
+        i = int(aims[0]) if len(aims) == 1 else int(aims[rng.integers(len(aims))])
     else:
         i = int(rng.integers(n))
     pose = layout.object_pose(x_near, i)

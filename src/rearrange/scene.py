@@ -1,7 +1,8 @@
 """The declarative rearrangement problem: frozen dataclasses, footprint geometry and field checks.
 
 A scene names the world bounds, one robot, the movable objects, the static obstacles and the goal
-(one object whose centre must end inside a disk). This module knows no robot: `Scene.robot` is the spec
+(object goals, each an object's centre in a disk or a rectangle, optionally at a heading, and regions to
+keep clear). This module knows no robot: `Scene.robot` is the spec
 that the robot's own module parsed from the `[robot]` table (`rearrange.robots`), and the TOML loader is
 `rearrange.loader`. `Checker` is the field validation both use: it raises `SceneError`, whose message is
 one line naming the file and the field.
@@ -16,15 +17,21 @@ from importlib import resources
 from pathlib import Path
 from typing import NoReturn, Protocol
 
+import numpy as np
+
 __all__ = [
     "MAX_MAGNITUDE",
     "MIN_POSITIVE",
     "SHAPES",
     "Bounds",
     "Checker",
+    "Disk",
     "Goal",
+    "KeepClear",
     "MovableObject",
     "Obstacle",
+    "Rectangle",
+    "Region",
     "RigidBody",
     "RobotSpec",
     "Scene",
@@ -34,6 +41,7 @@ __all__ = [
     "describe_value",
     "footprint_inside",
     "footprints_overlap",
+    "join_path",
     "resolve_scene_path",
 ]
 
@@ -99,14 +107,142 @@ class RobotSpec(Protocol):
     @property
     def type(self) -> str: ...
 
+    def summary(self) -> str:
+        """One line describing the robot's start and dimensions."""
+        ...
+
+
+@dataclass(frozen=True)
+class Disk:
+    """A goal or keep-clear region: the disk of `radius` around `center` (m)."""
+
+    center: tuple[float, float]
+    radius: float
+
+    def contains(self, x, y):
+        """Whether points (x, y) (numbers or arrays) lie in the disk, its edge included."""
+        return np.hypot(x - self.center[0], y - self.center[1]) <= self.radius
+
+    def gap(self, x, y):
+        """How far points lie outside the disk (0 inside)."""
+        return np.maximum(0.0, np.hypot(x - self.center[0], y - self.center[1]) - self.radius)
+
+    def depth(self, x, y):
+        """How far points lie inside the disk, from its edge (0 outside)."""
+        return np.maximum(0.0, self.radius - np.hypot(x - self.center[0], y - self.center[1]))
+
+    def sample(self, rng) -> tuple[float, float]:
+        """A point uniform in the disk."""
+        r = self.radius * math.sqrt(rng.random())
+        a = rng.uniform(-math.pi, math.pi)
+        return self.center[0] + r * math.cos(a), self.center[1] + r * math.sin(a)
+
+    def inside(self, bounds: Bounds) -> bool:
+        """Whether the whole disk lies inside `bounds`."""
+        return bounds.contains_disk(self.center[0], self.center[1], self.radius)
+
+    def within(self, other: Region) -> bool:
+        """Whether the whole disk lies inside the region `other`."""
+        cx, cy = self.center
+        if isinstance(other, Disk):
+            return math.hypot(cx - other.center[0], cy - other.center[1]) + self.radius <= other.radius
+        return (
+            other.x[0] <= cx - self.radius
+            and cx + self.radius <= other.x[1]
+            and (other.y[0] <= cy - self.radius and cy + self.radius <= other.y[1])
+        )
+
+
+@dataclass(frozen=True)
+class Rectangle:
+    """A goal or keep-clear region: the axis-aligned rectangle x in [x0, x1], y in [y0, y1] (m)."""
+
+    x: tuple[float, float]
+    y: tuple[float, float]
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return (self.x[0] + self.x[1]) / 2, (self.y[0] + self.y[1]) / 2
+
+    def contains(self, x, y):
+        """Whether points (x, y) lie in the rectangle, its edge included."""
+        return (self.x[0] <= x) & (x <= self.x[1]) & (self.y[0] <= y) & (y <= self.y[1])
+
+    def gap(self, x, y):
+        """How far points lie outside the rectangle (0 inside)."""
+        dx = np.maximum(np.maximum(self.x[0] - x, x - self.x[1]), 0.0)
+        dy = np.maximum(np.maximum(self.y[0] - y, y - self.y[1]), 0.0)
+        return np.hypot(dx, dy)
+
+    def depth(self, x, y):
+        """How far points lie inside the rectangle, from its nearest edge (0 outside)."""
+        inner = np.minimum(np.minimum(x - self.x[0], self.x[1] - x), np.minimum(y - self.y[0], self.y[1] - y))
+        return np.maximum(0.0, inner)
+
+    def sample(self, rng) -> tuple[float, float]:
+        """A point uniform in the rectangle."""
+        return float(rng.uniform(*self.x)), float(rng.uniform(*self.y))
+
+    def inside(self, bounds: Bounds) -> bool:
+        """Whether the whole rectangle lies inside `bounds`."""
+        return (
+            bounds.x[0] <= self.x[0]
+            and self.x[1] <= bounds.x[1]
+            and bounds.y[0] <= self.y[0]
+            and (self.y[1] <= bounds.y[1])
+        )
+
+    def within(self, other: Region) -> bool:
+        """Whether the whole rectangle lies inside the region `other`."""
+        if isinstance(other, Rectangle):
+            return (
+                other.x[0] <= self.x[0]
+                and self.x[1] <= other.x[1]
+                and other.y[0] <= self.y[0]
+                and (self.y[1] <= other.y[1])
+            )
+        corners = [(x, y) for x in self.x for y in self.y]
+        return all(math.hypot(x - other.center[0], y - other.center[1]) <= other.radius for x, y in corners)
+
+
+Region = Disk | Rectangle
+
 
 @dataclass(frozen=True)
 class Goal:
-    """The target object's centre must end inside the disk (center, radius)."""
+    """One object's goal condition: its centre must end in `region`, and, if `yaw` is set, its heading
+    within `yaw_tolerance` of `yaw` (rad)."""
 
     object: str
-    center: tuple[float, float]
-    radius: float
+    region: Region
+    yaw: float | None = None
+    yaw_tolerance: float | None = None
+
+    @classmethod
+    def disk(cls, object_name: str, center: tuple[float, float], radius: float) -> Goal:
+        """The paper's goal: the object's centre within `radius` of `center`."""
+        return cls(object_name, Disk((float(center[0]), float(center[1])), float(radius)))
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """The region's centre."""
+        return self.region.center
+
+    @property
+    def radius(self) -> float:
+        """The disk's radius (a rectangle has none)."""
+        if not isinstance(self.region, Disk):
+            raise AttributeError(f"the goal of {self.object!r} is a rectangle, which has no radius")
+        return self.region.radius
+
+
+@dataclass(frozen=True)
+class KeepClear:
+    """A region that no part of the footprint of the listed objects (every movable object when empty) may
+    end in."""
+
+    region: Region
+    objects: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -119,15 +255,25 @@ class Scene:
     robot: RobotSpec
     objects: tuple[MovableObject, ...]
     obstacles: tuple[Obstacle, ...]
-    goal: Goal
+    goals: tuple[Goal, ...]  # every one must hold at the end, with every keep-clear region
+    keep_clear: tuple[KeepClear, ...] = ()
     tags: tuple[str, ...] = ()
     source: str = "<memory>"
     sha256: str = ""
 
     @property
+    def goal(self) -> Goal:
+        """The first object goal (scenes of the paper's kind have exactly one)."""
+        if not self.goals:
+            raise AttributeError(f"scene {self.name!r} has keep-clear regions only, no object goal")
+        return self.goals[0]
+
+    @property
     def target_index(self) -> int:
-        """Index of the goal's object in `objects`."""
-        return next(i for i, o in enumerate(self.objects) if o.name == self.goal.object)
+        """Index in `objects` of the first goal's object (the first object if there is no object goal)."""
+        if not self.goals:
+            return 0
+        return next(i for i, o in enumerate(self.objects) if o.name == self.goals[0].object)
 
     def object_names(self) -> list[str]:
         return [o.name for o in self.objects]
@@ -223,7 +369,7 @@ MIN_POSITIVE = 1e-3  # 1 mm, 1 g: smaller sizes and masses are typos, and MuJoCo
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
-def _join(path: str, key: object) -> str:
+def join_path(path: str, key: object) -> str:
     """`path.key`, quoting keys that are not bare TOML keys so the path stays one readable line."""
     text = key if isinstance(key, str) and _BARE_KEY.fullmatch(key) else clip_text(repr(key))
     return f"{path}.{text}" if path else text
@@ -267,10 +413,10 @@ class Checker:
         # Unknown keys first: a misspelt key is reported as itself, not as the required key it misses.
         for key in table:
             if key not in known:
-                self.fail(_join(path, key), f"unknown key (known: {', '.join(known)})")
+                self.fail(join_path(path, key), f"unknown key (known: {', '.join(known)})")
         for key in required:
             if key not in table:
-                self.fail(_join(path, key), "missing required key")
+                self.fail(join_path(path, key), "missing required key")
 
     def string(self, path: str, value: object) -> str:
         if not isinstance(value, str):

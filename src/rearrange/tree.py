@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -88,16 +88,24 @@ class Tree:
 
 
 def make_embedding(
-    robot: Robot, n_objects: int, target: int, weights: MetricWeights
+    robot: Robot,
+    n_objects: int,
+    targets: int | Sequence[int],
+    weights: MetricWeights,
+    heading_targets: Sequence[int] = (),
 ) -> Callable[[np.ndarray], np.ndarray]:
-    """The metric embedding for `MetricWeights` (see there) as a function of configuration arrays."""
+    """The metric embedding for `MetricWeights` (see there) as a function of configuration arrays: the
+    objects in `targets` (those the goal conditions name) weigh `weights.target`, and the headings of those
+    in `heading_targets` (with a heading goal) `weights.target` too."""
     dof = robot.dof
     layout = StateLayout(dof, n_objects)
     linear_dims = [d for d in range(dof) if d not in robot.angle_dims]
     angle_dims = list(robot.angle_dims)
     object_scale = np.full(n_objects, weights.objects)
+    heading_scale = np.full(n_objects, weights.object_heading)
     if n_objects:
-        object_scale[target] = weights.target
+        object_scale[np.atleast_1d(np.asarray(targets, int))] = weights.target
+        heading_scale[np.asarray(heading_targets, int)] = weights.target
 
     def embed(configs: np.ndarray) -> np.ndarray:
         robot_q = layout.robot(configs)
@@ -110,8 +118,8 @@ def make_embedding(
             ]
         parts += [
             (objects[:, :, :2] * object_scale[None, :, None]).reshape(len(configs), -1),
-            weights.object_heading * np.cos(objects[:, :, 2]),
-            weights.object_heading * np.sin(objects[:, :, 2]),
+            heading_scale * np.cos(objects[:, :, 2]),
+            heading_scale * np.sin(objects[:, :, 2]),
         ]
         return np.concatenate(parts, axis=1)
 

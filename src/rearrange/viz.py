@@ -11,6 +11,7 @@ knows no robot type.
 
 from __future__ import annotations
 
+import math
 import os
 import secrets
 from collections.abc import Callable, Sequence
@@ -29,7 +30,7 @@ from matplotlib.patches import Circle, Patch, Polygon, Rectangle
 from PIL import Image
 
 from rearrange.robots import Robot, box_corners, make_robot
-from rearrange.scene import RigidBody, Scene
+from rearrange.scene import Disk, Region, RigidBody, Scene
 
 __all__ = [
     "draw_path",
@@ -43,6 +44,7 @@ RANDOM_COLOR = "#7b3294"  # robot-centric random actions: dashed purple
 PRIMITIVE_COLOR = "#e66101"  # object-centric primitives (transit / push): solid orange
 UNKNOWN_COLOR = "#999999"  # samples whose action is missing or of an unknown type
 GOAL_COLOR = "#1a9850"
+KEEP_CLEAR_COLOR = "#d7301f"
 TARGET_COLOR = "#1a9850"
 OTHER_OBJECT_COLOR = "#5b84b1"
 OBSTACLE_COLOR = "black"
@@ -139,14 +141,39 @@ def _body_patch(body: RigidBody, pose: Sequence[float], **kw):
 
 
 def _draw_static(ax: Axes, scene: Scene) -> None:
-    """Bounds, obstacles, the goal disk and every movable object's start pose (dashed outline)."""
+    """Bounds, obstacles, the goal regions (with heading arrows), the keep-clear regions (hatched red) and
+    every movable object's start pose (dashed outline)."""
     (x0, x1), (y0, y1) = scene.bounds.x, scene.bounds.y
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, edgecolor="black", linewidth=1.2, zorder=1))
     for obs in scene.obstacles:
         ax.add_patch(_body_patch(obs, obs.pose, facecolor=OBSTACLE_COLOR, edgecolor=OBSTACLE_COLOR, zorder=2))
-    g = scene.goal
-    ax.add_patch(Circle(g.center, g.radius, facecolor=GOAL_COLOR, alpha=0.2, edgecolor="none", zorder=1.5))
-    ax.add_patch(Circle(g.center, g.radius, fill=False, edgecolor=GOAL_COLOR, linewidth=1.2, zorder=1.6))
+    for goal in scene.goals:
+        ax.add_patch(_region_patch(goal.region, facecolor=GOAL_COLOR, alpha=0.2, edgecolor="none", zorder=1.5))
+        ax.add_patch(_region_patch(goal.region, fill=False, edgecolor=GOAL_COLOR, linewidth=1.2, zorder=1.6))
+        cx, cy = goal.region.center
+        if len(scene.goals) > 1:
+            ax.text(cx, cy, goal.object, ha="center", va="center", fontsize=6.5, color=GOAL_COLOR, zorder=1.7)
+        if goal.yaw is not None:  # the wanted heading, and its tolerance as two thin rays
+            reach = 0.8 * _region_size(goal.region)
+            for angle, width in (
+                (goal.yaw, 1.4),
+                (goal.yaw - goal.yaw_tolerance, 0.6),
+                (goal.yaw + goal.yaw_tolerance, 0.6),
+            ):
+                ax.annotate(
+                    "",
+                    xy=(cx + reach * math.cos(angle), cy + reach * math.sin(angle)),
+                    xytext=(cx, cy),
+                    arrowprops={"arrowstyle": "->" if width > 1 else "-", "color": GOAL_COLOR, "linewidth": width},
+                    zorder=1.7,
+                )
+    for clear in scene.keep_clear:
+        ax.add_patch(
+            _region_patch(
+                clear.region, facecolor=KEEP_CLEAR_COLOR, alpha=0.12, edgecolor=KEEP_CLEAR_COLOR, hatch="///",
+                linewidth=1.0, zorder=1.4,
+            )
+        )  # fmt: skip
     for obj in scene.objects:
         ax.add_patch(
             _body_patch(
@@ -166,8 +193,18 @@ def _draw_static(ax: Axes, scene: Scene) -> None:
     ax.tick_params(labelsize=7, length=2)
 
 
+def _region_patch(region: Region, **kw):
+    if isinstance(region, Disk):
+        return Circle(region.center, region.radius, **kw)
+    return Rectangle((region.x[0], region.y[0]), region.x[1] - region.x[0], region.y[1] - region.y[0], **kw)
+
+
+def _region_size(region: Region) -> float:
+    return region.radius if isinstance(region, Disk) else min(region.x[1] - region.x[0], region.y[1] - region.y[0]) / 2
+
+
 def _object_color(scene: Scene, name: str) -> str:
-    return TARGET_COLOR if name == scene.goal.object else OTHER_OBJECT_COLOR
+    return TARGET_COLOR if any(g.object == name for g in scene.goals) else OTHER_OBJECT_COLOR
 
 
 def _draw_objects_at(ax: Axes, scene: Scene, poses: dict) -> None:

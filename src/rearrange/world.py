@@ -28,7 +28,7 @@ import mujoco.rollout
 import numpy as np
 
 from rearrange.robots import Robot, default_timestep, start_configuration
-from rearrange.scene import Scene
+from rearrange.scene import Disk, Scene
 from rearrange.state import StateLayout
 from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
 
@@ -476,6 +476,21 @@ def _floor_size(scene: Scene) -> str:
     return f"{(scene.bounds.x[1] - scene.bounds.x[0]) / 2 + 1.5!r} {(scene.bounds.y[1] - scene.bounds.y[0]) / 2 + 1.5!r} 0.1"
 
 
+def _region_sites(scene: Scene, z0: float) -> str:
+    """Visual sites (no physics) for the goal regions (green) and keep-clear regions (red)."""
+    sites = []
+    regions = [(f"goal_{i}", g.region, "0.1 0.7 0.2 0.5") for i, g in enumerate(scene.goals)]
+    regions += [(f"keep_clear_{i}", k.region, "0.8 0.2 0.2 0.35") for i, k in enumerate(scene.keep_clear)]
+    for name, region, rgba in regions:
+        cx, cy = region.center
+        if isinstance(region, Disk):
+            shape = f'type="cylinder" size="{region.radius!r} 0.002"'
+        else:
+            shape = f'type="box" size="{(region.x[1] - region.x[0]) / 2!r} {(region.y[1] - region.y[0]) / 2!r} 0.002"'
+        sites.append(f'    <site name="{name}" {shape} pos="{cx!r} {cy!r} {z0 + 0.003!r}" rgba="{rgba}"/>')
+    return "\n".join(sites)
+
+
 def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     """The scene's MJCF: the robot's fragment, planar objects, static obstacles in one body, sensors."""
     z0 = robot.surface_height
@@ -517,8 +532,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
   <worldbody>
     <geom name="floor" type="plane" size="{_floor_size(scene)}" pos="{_floor_center(scene)}" contype="0" conaffinity="0"
           rgba="0.85 0.85 0.8 1"/>
-    <site name="goal" type="cylinder" size="{scene.goal.radius!r} 0.002"
-          pos="{scene.goal.center[0]!r} {scene.goal.center[1]!r} {z0 + 0.003!r}" rgba="0.1 0.7 0.2 0.5"/>
+{_region_sites(scene, z0)}
 {robot.mjcf_body(scene)}
     <body name="obstacles">
 {obstacles}

@@ -91,7 +91,7 @@ def extension_distance(
         log(f"tree: {tree.size} nodes after {attempts} extensions; measuring {pairs} pairs")
 
         for pair in range(pairs):
-            x_rand = sample_configuration(rng, robot, scene, options.goal_bias, target)
+            x_rand = sample_configuration(rng, robot, scene, options.goal_bias, search.goal_test)
             x_near = tree.configs[tree.nearest(x_rand)].copy()
             random_c = [robot.random_actions(rng, 1) for _ in range(kmax)]
             primitive_c = [primitive_candidate(rng, robot, scene, x_near, x_rand, target, options) for _ in range(kmax)]
