@@ -161,6 +161,7 @@ class PlanResult:
     start: np.ndarray
     edges: list[Edge]
     stats: dict
+    tree: Tree | None = None  # the search tree (`rearrange.tree_file` saves it); None from the OMPL baselines
 
 
 class Tree:
@@ -184,6 +185,11 @@ class Tree:
         self.parents = np.empty(capacity, dtype=np.int64)
         self.edges: list[tuple[Action, ...]] = []
         self.size = 0
+        # For `rearrange.tree_file`: per extension its x_rand and the planning time it began at; per node the
+        # extension it came from (-1: the root, added before any sample).
+        self.samples: list[np.ndarray] = []
+        self.sample_times: list[float] = []
+        self.node_extension: list[int] = []
 
     def add(self, config: np.ndarray, parent: int, actions: tuple[Action, ...]) -> int:
         """Append a node; returns its index."""
@@ -195,6 +201,7 @@ class Tree:
         self.sqnorms[i] = self.points[i] @ self.points[i]
         self.parents[i] = parent
         self.edges.append(actions)
+        self.node_extension.append(len(self.samples) - 1)
         self.size += 1
         return i
 
@@ -345,6 +352,8 @@ def plan_with(
         stats["iterations"] += 1
 
         x_rand = sample_configuration(rng, robot, scene, options.goal_bias, target)
+        tree.samples.append(x_rand)
+        tree.sample_times.append(elapsed)
         near = tree.nearest(x_rand)
         x_near = tree.configs[near].copy()
         candidates, n_random = draw_candidates(rng, robot, scene, x_near, x_rand, target, options)
@@ -406,7 +415,7 @@ def plan_with(
     if goal_node >= 0:
         for i in tree.path_to(goal_node)[1:]:
             edges.append(Edge(tree.edges[i], tree.configs[i].copy()))
-    return PlanResult(goal_node >= 0, np.asarray(start, float), edges, stats)
+    return PlanResult(goal_node >= 0, np.asarray(start, float), edges, stats, tree)
 
 
 def draw_candidates(
