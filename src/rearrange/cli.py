@@ -104,6 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")
+    p.add_argument(
+        "--save-tree", metavar="TREE", help="write the search tree here (.npz), for `view --tree` and `render --tree`"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
@@ -118,6 +121,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="frames from MuJoCo's renderer instead of the top-down drawing (needs EGL or OSMesa)",
     )
+    p.add_argument("--tree", help="draw the search tree saved by `plan --save-tree` beneath the path (PNG only)")
+
+    p = sub.add_parser("view", help="write an interactive viewer page (HTML) of a path file, and its search tree")
+    p.add_argument("path")
+    p.add_argument("out", help="the page to write (.html); it opens from a file, offline")
+    p.add_argument("--tree", help="overlay the search tree saved by `plan --save-tree`")
 
     p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
     p.add_argument("scene")
@@ -203,12 +212,14 @@ def main(argv: list[str] | None = None) -> int:
     from rearrange.bench.spec import BenchError
     from rearrange.path import PathFormatError
     from rearrange.scene import SceneError
+    from rearrange.tree_file import TreeFileError
 
     try:
         return {
             "plan": cmd_plan,
             "replay": cmd_replay,
             "render": cmd_render,
+            "view": cmd_view,
             "scenes": cmd_scenes,
             "check": cmd_check,
             "export-mjcf": cmd_export_mjcf,
@@ -216,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
             "report": commands.cmd_report,
             "experiment": commands.cmd_experiment,
         }[args.command](args)
-    except (SceneError, PathFormatError, BadInput, BenchError) as exc:
+    except (SceneError, PathFormatError, BadInput, BenchError, TreeFileError) as exc:
         print(f"rearrange {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
@@ -248,6 +259,9 @@ def cmd_plan(args) -> int:
     scene = load_scene(args.scene)
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
+    _check_output(args.save_tree, "--save-tree", (".npz",))
+    if args.save_tree and args.planner.startswith("ompl-"):
+        raise BadInput(f"--save-tree: the OMPL baseline {args.planner} keeps no tree that can be saved")
     if args.goal_bias is not None and not 0.0 <= args.goal_bias <= 1.0:
         raise BadInput(f"--goal-bias: must be in [0, 1], got {args.goal_bias}")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
@@ -287,6 +301,10 @@ def cmd_plan(args) -> int:
         doc["stats"]["interrupted"] = True
     if args.out:
         write_path(doc, args.out)
+    if args.save_tree:
+        from rearrange.tree_file import save_tree, tree_of_plan
+
+        save_tree(tree_of_plan(scene, options, solution.result), args.save_tree)
     st = doc["stats"]
     verdict = "solved" if solution.solved else ("interrupted" if interrupted else "not solved")
     print(
@@ -350,9 +368,12 @@ def cmd_render(args) -> int:
     from rearrange.viz import render
 
     _check_output(args.out, "render", (".png", ".gif"))
+    if args.tree and (args.three_d or Path(args.out).suffix.lower() != ".png"):
+        raise BadInput("--tree: the tree is drawn only in the top-down PNG")
     doc = read_path(args.path)
     scene = _scene_of(doc, args.path)
     edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
+    tree = _tree_of(args.tree, scene)
     if args.three_d:
         from rearrange.viz import render_3d
 
@@ -361,9 +382,39 @@ def cmd_render(args) -> int:
         except RuntimeError as exc:
             print(f"rearrange render: --3d: {exc}", file=sys.stderr)
             return EXIT_UNSOLVED
+    elif tree is not None:
+        from rearrange.viz import render_png
+
+        render_png(scene, doc, args.out, tree=tree)
     else:
         render(scene, doc, args.out)
     print(f"wrote {args.out}")
+    return EXIT_SOLVED
+
+
+def _tree_of(path: str | None, scene):
+    """The tree file at `path` (None if not given), checked to be grown on `scene`."""
+    if path is None:
+        return None
+    from rearrange.tree_file import check_tree_fits, load_tree
+
+    tree = load_tree(path)
+    check_tree_fits(tree, scene, path)
+    return tree
+
+
+def cmd_view(args) -> int:
+    from rearrange.path import edges_from_document, read_path
+    from rearrange.view import write_page
+
+    _check_output(args.out, "view", (".html", ".htm"))
+    doc = read_path(args.path)
+    scene = _scene_of(doc, args.path)
+    edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
+    tree = _tree_of(args.tree, scene)
+    write_page(scene, doc, args.out, tree=tree)
+    extra = f", tree of {tree.size} nodes" if tree is not None else ""
+    print(f"wrote {args.out} ({len(doc['trajectory'])} samples, {len(doc['actions'])} actions{extra})")
     return EXIT_SOLVED
 
 

@@ -37,6 +37,7 @@ __all__ = [
     "draw_arm",
     "draw_car_footprint",
     "draw_path",
+    "draw_tree",
     "render",
     "render_gif",
     "render_png",
@@ -374,10 +375,13 @@ def _atomic_write(out_path: str | os.PathLike, write: Callable[[str], None]) -> 
         raise
 
 
-def render_png(scene: Scene, path: dict, out_path: str | os.PathLike) -> None:
-    """Write the `draw_path` picture as a PNG (dpi 120)."""
+def render_png(scene: Scene, path: dict, out_path: str | os.PathLike, tree=None) -> None:
+    """Write the `draw_path` picture as a PNG (dpi 120), over the search tree `tree` (a
+    `rearrange.tree_file.SearchTree`) if given."""
     fig, ax = plt.subplots(figsize=_figsize(scene), layout="constrained")
     try:
+        if tree is not None:
+            draw_tree(ax, scene, tree)
         draw_path(scene, path, ax=ax)
         _atomic_write(out_path, lambda tmp: fig.savefig(tmp, format="png", dpi=PNG_DPI))
     finally:
@@ -532,3 +536,40 @@ def render_3d(
                 tmp, format="GIF", save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0
             ),
         )
+
+
+def draw_tree(ax: Axes, scene: Scene, tree) -> None:
+    """Draw a search tree (`rearrange.tree_file.SearchTree`) beneath a path: the robot's position at every node
+    joined to its parent's, and the goal object's where it moved, each edge coloured by its action type."""
+    from matplotlib.collections import LineCollection
+
+    from rearrange.view import ACTION_COLORS, robot_view
+
+    dof = int(tree.meta["dof"])
+    cols = slice(dof + 3 * scene.target_index, dof + 3 * scene.target_index + 2)
+    robot_xy = robot_view(scene, tree.configs[:, :dof]).point
+    object_xy = tree.configs[:, cols]
+    child = np.arange(1, tree.size)
+    parent = tree.parents[1:]
+    kinds = np.array(tree.edge_type_names()[1:])
+    for xy, width, alpha, z, moving_only in ((robot_xy, 0.5, 0.45, 1.7, False), (object_xy, 0.8, 0.7, 1.75, True)):
+        segments = np.stack([xy[parent], xy[child]], axis=1)
+        moved = np.abs(segments[:, 1] - segments[:, 0]).sum(axis=1) > 1e-3
+        for kind in ("random", "transit", "push"):
+            pick = (kinds == kind) & (moved if moving_only else True)
+            if pick.any():
+                ax.add_collection(
+                    LineCollection(segments[pick], colors=ACTION_COLORS[kind], linewidths=width, alpha=alpha, zorder=z)
+                )
+    ax.scatter(robot_xy[:, 0], robot_xy[:, 1], s=1.5, c="#555555", alpha=0.5, linewidths=0, zorder=1.72)
+    ax.text(
+        0.99,
+        0.01,
+        f"tree: {tree.size} nodes, {len(tree.samples)} extensions",
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=7,
+        zorder=10,
+        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1.5},
+    )

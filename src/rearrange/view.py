@@ -1,0 +1,325 @@
+"""An interactive viewer of a planned path and its search tree: one self-contained HTML page.
+
+`write_page(scene, path_doc, out, tree=None)` writes a page that opens from `file://` and loads nothing from
+anywhere (its Content-Security-Policy forbids every request): the top-down scene as `rearrange.viz` draws it,
+a timeline with play/pause and speed, the robot and every object moving, object traces, each action
+coloured by type with its parameters on hover, the goal region, and optionally the search tree of the run
+(`rearrange.tree_file`) growing over planning time.
+
+All geometry is computed here and embedded as JSON; the page's JavaScript only interpolates and draws
+polygons, polylines and circles. A robot type is drawn through `ROBOT_VIEWS[type](scene, q)`, which turns
+robot configurations (n, dof) into outline parts (polygons or polylines, world coordinates) and the point
+whose path is traced; a new robot type registers one function there.
+
+The page draws a list of trajectories (today one, the planned path), so that a second one (for example an
+executed trajectory beside the planned one) can be added to the data without changing the page.
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import json
+import os
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from rearrange.scene import RigidBody, Scene
+from rearrange.tree_file import EDGE_TYPES, SearchTree
+
+__all__ = [
+    "ACTION_COLORS",
+    "ROBOT_VIEWS",
+    "RobotView",
+    "ViewPart",
+    "iframe",
+    "page_data",
+    "page_html",
+    "robot_view",
+    "write_page",
+]
+
+# Action type -> colour, shared by the page and `rearrange.viz.draw_tree`.
+ACTION_COLORS = {"random": "#7b3294", "transit": "#f1a340", "push": "#e66101", "none": "#999999"}
+DECIMALS = 4  # coordinates in the page: 0.1 mm
+TIME_DECIMALS = 3
+
+
+@dataclass
+class ViewPart:
+    """One drawn piece of the robot over n configurations: `points` (n, k, 2) in world coordinates, a closed
+    polygon or an open polyline, with `width` in screen pixels, `fill` for a filled polygon and `joints`
+    for dots at the vertices."""
+
+    name: str
+    points: np.ndarray
+    closed: bool = False
+    width: float = 1.5
+    fill: bool = False
+    joints: bool = False
+
+
+@dataclass
+class RobotView:
+    """The robot drawn over n configurations: its parts and the traced point (n, 2) of each configuration."""
+
+    parts: list[ViewPart]
+    point: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+
+def _car_view(scene: Scene, q: np.ndarray) -> RobotView:
+    """The car's length x width rectangle (from the scene), centred on (x, y) and turned by yaw, and a heading
+    tick from its centre to the front bumper."""
+    x, y, yaw = q[:, 0], q[:, 1], q[:, 2]
+    hl, hw = scene.robot.length / 2, scene.robot.width / 2
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+    dx = np.array([hl, -hl, -hl, hl])[None]
+    dy = np.array([hw, hw, -hw, -hw])[None]
+    corners = np.stack([x[:, None] + c * dx - s * dy, y[:, None] + s * dx + c * dy], axis=-1)
+    tick = np.stack([np.stack([x, y], -1), np.stack([x + c[:, 0] * hl, y + s[:, 0] * hl], -1)], axis=1)
+    parts = [ViewPart("body", corners, closed=True, width=1.5, fill=True), ViewPart("heading", tick, width=1.5)]
+    return RobotView(parts, np.stack([x, y], -1))
+
+
+def _herb_view(scene: Scene, q: np.ndarray) -> RobotView:
+    """HERB's arm from above: the polyline through its joint origins (`herb.arm_points`) with a dot at each,
+    and the paddle as a bar across the end-effector."""
+    from rearrange.robots.herb import DEFAULT_TABLE_HEIGHT, PADDLE_HALF, arm_points, ee_pose
+
+    p = scene.robot.params
+    base = tuple(p.get("base", (0.0, 0.0, 0.0)))
+    height = float(p.get("table_height", DEFAULT_TABLE_HEIGHT))
+    arm = arm_points(q, base, height)[..., :2]
+    ee = ee_pose(q, base, height)
+    x, y, yaw = ee[:, 0], ee[:, 1], ee[:, 3]
+    half = PADDLE_HALF[1]
+    c, s = np.cos(yaw), np.sin(yaw)
+    paddle = np.stack([np.stack([x - s * half, y + c * half], -1), np.stack([x + s * half, y - c * half], -1)], 1)
+    parts = [ViewPart("arm", arm, width=3.0, joints=True), ViewPart("paddle", paddle, width=5.0)]
+    return RobotView(parts, np.stack([x, y], -1))
+
+
+# Robot type -> fn(scene, robot configurations (n, dof)) -> RobotView.
+ROBOT_VIEWS: dict[str, Callable[[Scene, np.ndarray], RobotView]] = {"krex": _car_view, "herb": _herb_view}
+
+
+def robot_view(scene: Scene, q: np.ndarray) -> RobotView:
+    """The robot of `scene` drawn at configurations `q` (n, dof), through `ROBOT_VIEWS`."""
+    try:
+        view = ROBOT_VIEWS[scene.robot.type]
+    except KeyError:
+        raise ValueError(
+            f"rearrange.view.ROBOT_VIEWS has no entry for robot type {scene.robot.type!r} "
+            f"(known: {', '.join(sorted(ROBOT_VIEWS))})"
+        ) from None
+    return view(scene, np.asarray(q, float).reshape(len(q), -1))
+
+
+# --- data ----------------------------------------------------------------------------------------------
+
+
+def _r(a, decimals: int = DECIMALS) -> list:
+    """An array as nested lists of rounded floats (-0.0 written as 0)."""
+    return (np.round(np.asarray(a, float), decimals) + 0.0).tolist()
+
+
+def _shape(body: RigidBody, pose: Sequence[float]) -> dict:
+    x, y, yaw = (float(v) for v in pose[:3])
+    if body.shape == "cylinder":
+        return {"shape": "circle", "c": _r([x, y]), "r": round(float(body.size[0]), DECIMALS)}
+    return {"shape": "polygon", "points": _r(_box_corners(body, np.array([[x, y, yaw]]))[0].reshape(-1))}
+
+
+def _box_corners(body: RigidBody, poses: np.ndarray) -> np.ndarray:
+    """Corners (n, 4, 2) of a box body at poses (n, 3)."""
+    hl, hw = body.size[0] / 2, body.size[1] / 2
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    dx = np.array([hl, -hl, -hl, hl])[None]
+    dy = np.array([hw, hw, -hw, -hw])[None]
+    return np.stack([poses[:, :1] + c * dx - s * dy, poses[:, 1:2] + s * dx + c * dy], axis=-1)
+
+
+def _trajectory(scene: Scene, doc: dict, name: str) -> dict | None:
+    """One trajectory of the page: times, action index per sample, robot parts, traced point, objects."""
+    traj = doc.get("trajectory") or []
+    if not traj:
+        return None
+    q = np.array([s["robot"] for s in traj], float)
+    view = robot_view(scene, q)
+    objects = []
+    for body in scene.objects:
+        poses = np.array([s["objects"].get(body.name, body.pose) for s in traj], float)
+        item: dict[str, object] = {"name": body.name, "center": _r(poses[:, :2].reshape(-1))}
+        if body.shape == "cylinder":
+            item |= {"shape": "circle", "r": round(float(body.size[0]), DECIMALS)}
+        else:
+            item |= {"shape": "polygon", "points": _r(_box_corners(body, poses).reshape(len(poses), -1))}
+        objects.append(item)
+    return {
+        "name": name,
+        "t": _r([s.get("t", 0.0) for s in traj], TIME_DECIMALS),
+        "action": [int(s.get("action", -1)) for s in traj],
+        "robot": [_r(p.points.reshape(len(q), -1)) for p in view.parts],
+        "point": _r(view.point.reshape(-1)),
+        "objects": objects,
+    }
+
+
+def _tree_data(scene: Scene, tree: SearchTree) -> dict:
+    """Robot and goal-object positions of every node and sample, parents, edge types and times."""
+    dof = int(tree.meta["dof"])
+    target = scene.target_index
+    cols = slice(dof + 3 * target, dof + 3 * target + 2)
+    node_point = robot_view(scene, tree.configs[:, :dof]).point
+    data = {
+        "size": tree.size,
+        "types": list(EDGE_TYPES),
+        "parent": tree.parents.tolist(),
+        "type": tree.edge_type.tolist(),
+        "extension": tree.extension.tolist(),
+        "time": _r(tree.node_times(), TIME_DECIMALS),
+        "robot": _r(node_point.reshape(-1)),
+        "object": _r(tree.configs[:, cols].reshape(-1)),
+        "goalNode": tree.goal_node,
+        "planTime": round(float(max(tree.meta.get("plan_time", 0.0), *tree.sample_times[-1:], 0.0)), TIME_DECIMALS),
+        "samples": {"time": _r(tree.sample_times, TIME_DECIMALS), "robot": [], "object": []},
+    }
+    if len(tree.samples):
+        data["samples"]["robot"] = _r(robot_view(scene, tree.samples[:, :dof]).point.reshape(-1))
+        data["samples"]["object"] = _r(tree.samples[:, cols].reshape(-1))
+    return data
+
+
+def _title(scene: Scene, doc: dict) -> str:
+    planner = (doc.get("planner") or {}).get("name", "?")
+    plan_time = (doc.get("stats") or {}).get("plan_time")
+    outcome = "solved" if doc.get("solved") else "not solved"
+    if isinstance(plan_time, (int, float)):
+        outcome += f" in {plan_time:.2f} s" if doc.get("solved") else f" after {plan_time:.2f} s"
+    return f"{scene.name} \u00b7 {planner} \u00b7 {outcome}"
+
+
+def _extent(scene: Scene, trajectories: list[dict], tree: dict | None) -> list[float]:
+    """[x0, x1, y0, y1]: the bounds, grown to hold every robot part (an arm's base stands off the table) and
+    the robot's point at every tree node (an arm's hand may reach beyond the table)."""
+    (x0, x1), (y0, y1) = scene.bounds.x, scene.bounds.y
+    flats = [part for t in trajectories for part in t["robot"]] + ([tree["robot"]] if tree else [])
+    for flat in flats:
+        a = np.asarray(flat, float).reshape(-1, 2)
+        x0, x1 = min(x0, a[:, 0].min()), max(x1, a[:, 0].max())
+        y0, y1 = min(y0, a[:, 1].min()), max(y1, a[:, 1].max())
+    return [float(v) for v in (x0, x1, y0, y1)]
+
+
+def page_data(scene: Scene, doc: dict, tree: SearchTree | None = None) -> dict:
+    """Everything the page draws, as JSON-able data (geometry in world metres, times in seconds)."""
+    stats = doc.get("stats") or {}
+    planned = _trajectory(scene, doc, "planned")
+    trajectories = [planned] if planned else []
+    if not trajectories:  # no path: still show where the robot starts
+        start = np.array([scene.robot.pose], float)
+        view = robot_view(scene, start)
+        trajectories = [
+            {
+                "name": "start",
+                "t": [0.0],
+                "action": [-1],
+                "robot": [_r(p.points.reshape(1, -1)) for p in view.parts],
+                "point": _r(view.point.reshape(-1)),
+                "objects": [{"name": o.name, "center": _r(o.pose[:2]), **_shape(o, o.pose)} for o in scene.objects],
+            }
+        ]
+        for o in trajectories[0]["objects"]:  # a single frame: the shape's points are that frame's
+            if o["shape"] == "polygon":
+                o["points"] = [o["points"]]
+    robot_parts = [
+        {"name": p.name, "closed": p.closed, "width": p.width, "fill": p.fill, "joints": p.joints}
+        for p in robot_view(scene, np.array([scene.robot.pose], float)).parts
+    ]
+    actions = []
+    for i, a in enumerate(doc.get("actions") or []):
+        item = {
+            "index": i,
+            "type": a.get("type", "?"),
+            "start": round(float(a.get("start_time", 0.0)), TIME_DECIMALS),
+            "duration": round(float(a.get("duration", 0.0)), TIME_DECIMALS),
+            "edge": a.get("edge"),
+            "params": a.get("params", {}),
+        }
+        if a.get("object") is not None:
+            item["object"] = a["object"]
+        actions.append(item)
+    g = scene.goal
+    stat_keys = ("plan_time", "iterations", "nodes", "physics_steps", "path_duration")
+    tree_data = _tree_data(scene, tree) if tree is not None else None
+    extent = _extent(scene, trajectories, tree_data)
+    return {
+        "title": _title(scene, doc),
+        "scene": {"name": scene.name, "description": scene.description, "extent": extent},
+        "bounds": [scene.bounds.x[0], scene.bounds.x[1], scene.bounds.y[0], scene.bounds.y[1]],
+        "colors": ACTION_COLORS,
+        "obstacles": [{"name": o.name, **_shape(o, o.pose)} for o in scene.obstacles],
+        "regions": [
+            {"kind": "goal", "label": f"goal: {g.object}", "shape": "circle", "c": list(g.center), "r": g.radius}
+        ],
+        "objects": [{"name": o.name, "target": o.name == g.object, "start": _shape(o, o.pose)} for o in scene.objects],
+        "robot": {"type": scene.robot.type, "parts": robot_parts},
+        "actions": actions,
+        "trajectories": trajectories,
+        "stats": {k: stats[k] for k in stat_keys if isinstance(stats.get(k), (int, float))},
+        "solved": bool(doc.get("solved")),
+        "tree": tree_data,
+    }
+
+
+# --- the page ------------------------------------------------------------------------------------------
+
+
+def _asset(name: str) -> str:
+    return (resources.files("rearrange") / "view_assets" / name).read_text(encoding="utf-8")
+
+
+def _sha256(text: str) -> str:
+    return "sha256-" + base64.b64encode(hashlib.sha256(text.encode("utf-8")).digest()).decode("ascii")
+
+
+def page_html(scene: Scene, doc: dict, tree: SearchTree | None = None) -> str:
+    """The self-contained HTML page of `doc` (a path document) on `scene`, with `tree` overlaid if given."""
+    data = page_data(scene, doc, tree)
+    script, style = _asset("viewer.js"), _asset("viewer.css")
+    # `<`, `>` and `&` escaped so that no text in the data can end the script element early.
+    payload = json.dumps(data, separators=(",", ":"), allow_nan=False)
+    payload = payload.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+    # Nothing but the page's own script and style may run or load: no request leaves the page.
+    csp = f"default-src 'none'; script-src '{_sha256(script)}'; style-src '{_sha256(style)}'; img-src data:"
+    fill = {
+        "CSP": html.escape(csp, quote=True),
+        "TITLE": html.escape(data["title"]),
+        "STYLE": style,
+        "DATA": payload,
+        "SCRIPT": script,
+    }
+    # one pass, so that a placeholder's text inside the data is never itself replaced
+    return re.sub(r"\{\{(CSP|TITLE|STYLE|DATA|SCRIPT)\}\}", lambda m: fill[m.group(1)], _asset("viewer.html"))
+
+
+def write_page(scene: Scene, doc: dict, out: str | os.PathLike, tree: SearchTree | None = None) -> None:
+    """Write the viewer page of `doc` to `out`, atomically."""
+    from rearrange.path import write_text
+
+    write_text(page_html(scene, doc, tree), Path(out))
+
+
+def iframe(page: str, height: int = 720) -> str:
+    """HTML that shows a viewer page inline (e.g. in a notebook: `IPython.display.HTML(iframe(page))`)."""
+    return (
+        f'<iframe srcdoc="{html.escape(page, quote=True)}" width="100%" height="{int(height)}" '
+        'style="border:1px solid #ccc" sandbox="allow-scripts"></iframe>'
+    )

@@ -1,0 +1,460 @@
+"use strict";
+// The rearrange path viewer. Every coordinate comes precomputed from Python (rearrange.view) in world metres;
+// this script only interpolates between trajectory samples and draws SVG. It loads nothing.
+(() => {
+  const NS = "http://www.w3.org/2000/svg";
+  const $ = (id) => document.getElementById(id);
+
+  // Requests the page's policy blocked are counted here, so that a reader (or a test) can see them.
+  const violations = $("csp-violations");
+  document.addEventListener("securitypolicyviolation", (e) => {
+    violations.textContent = String(Number(violations.textContent) + 1);
+    violations.dataset.blocked = e.blockedURI || e.violatedDirective;
+  });
+
+  const D = JSON.parse($("viewer-data").textContent);
+  const COLORS = D.colors;
+  const TARGET = "#1a9850";
+  const OTHER = "#5b84b1";
+  const ROBOT_FILL = "#f4a582";
+  const ROBOT_EDGE = "#333333";
+  const REGION_STYLE = {
+    goal: { fill: "rgba(26, 152, 80, 0.2)", stroke: TARGET, dash: null },
+    "keep-clear": { fill: "rgba(215, 48, 39, 0.12)", stroke: "#d73027", dash: "5 3" },
+  };
+  const RANDOM_DASH = "6 3";
+
+  // --- helpers ----------------------------------------------------------------------------------------
+  function el(tag, attrs, parent) {
+    const e = document.createElementNS(NS, tag);
+    for (const [k, v] of Object.entries(attrs || {})) {
+      if (v !== null && v !== undefined) e.setAttribute(k, String(v));
+    }
+    if (parent) parent.appendChild(e);
+    return e;
+  }
+  const round4 = (v) => Math.round(v * 1e4) / 1e4;
+  function pointsText(flat) {
+    const out = [];
+    for (let i = 0; i + 1 < flat.length; i += 2) out.push(round4(flat[i]) + "," + round4(flat[i + 1]));
+    return out.join(" ");
+  }
+  function lerp(a, b, f) {
+    if (f === 0 || b === undefined) return a;
+    const out = new Array(a.length);
+    for (let i = 0; i < a.length; i++) out[i] = a[i] + (b[i] - a[i]) * f;
+    return out;
+  }
+  // index i and fraction f with ts[i] <= t < ts[i + 1], clamped to the ends
+  function locate(ts, t) {
+    const n = ts.length;
+    if (n === 0 || t <= ts[0]) return [0, 0];
+    if (t >= ts[n - 1]) return [n - 1, 0];
+    let lo = 0;
+    let hi = n - 1;
+    while (hi - lo > 1) {
+      const mid = (lo + hi) >> 1;
+      if (ts[mid] <= t) lo = mid;
+      else hi = mid;
+    }
+    return [lo, (t - ts[lo]) / (ts[lo + 1] - ts[lo])];
+  }
+  // number of entries of the sorted array `ts` that are <= t
+  function countUpTo(ts, t) {
+    let lo = 0;
+    let hi = ts.length;
+    while (lo < hi) {
+      const mid = (lo + hi) >> 1;
+      if (ts[mid] <= t) lo = mid + 1;
+      else hi = mid;
+    }
+    return lo;
+  }
+  const fmt = (v) => (typeof v === "number" ? String(round4(v)) : Array.isArray(v) ? "[" + v.map(fmt).join(", ") + "]" : JSON.stringify(v));
+  const secs = (v) => v.toFixed(2) + " s";
+  function actionName(a) {
+    return a.type + (a.object ? " " + a.object : "");
+  }
+  function actionTip(a) {
+    const lines = [
+      actionName(a) + "  (action " + (a.index + 1) + " of " + D.actions.length + ", edge " + a.edge + ")",
+      "t = " + secs(a.start) + " \u2013 " + secs(a.start + a.duration) + "  (" + secs(a.duration) + ")",
+    ];
+    for (const [k, v] of Object.entries(a.params || {})) lines.push(k + ": " + fmt(v));
+    return lines.join("\n");
+  }
+  function nonScaling(e) {
+    e.setAttribute("vector-effect", "non-scaling-stroke");
+    return e;
+  }
+
+  // --- the scene --------------------------------------------------------------------------------------
+  const svg = $("scene");
+  const [ex0, ex1, ey0, ey1] = D.scene.extent;
+  const span = Math.max(ex1 - ex0, ey1 - ey0);
+  const pad = 0.03 * span;
+  svg.setAttribute("viewBox", [ex0 - pad, -(ey1 + pad), ex1 - ex0 + 2 * pad, ey1 - ey0 + 2 * pad].join(" "));
+  const world = el("g", { id: "world", transform: "scale(1,-1)" }, svg); // y up, as in the PNG
+  const layers = {};
+  for (const name of ["static", "tree", "traces", "objects", "robot", "marks"]) {
+    layers[name] = el("g", { id: "layer-" + name }, world);
+  }
+
+  function shape(s, attrs, parent) {
+    if (s.shape === "circle") return nonScaling(el("circle", { cx: s.c[0], cy: s.c[1], r: s.r, ...attrs }, parent));
+    return nonScaling(el("polygon", { points: pointsText(s.points), ...attrs }, parent));
+  }
+
+  const [bx0, bx1, by0, by1] = D.bounds;
+  nonScaling(
+    el("rect", { x: bx0, y: by0, width: bx1 - bx0, height: by1 - by0, fill: "#fff", stroke: "#000", "stroke-width": 1.5 }, layers.static),
+  );
+  for (const region of D.regions) {
+    const st = REGION_STYLE[region.kind] || REGION_STYLE.goal;
+    const e = shape(region, { fill: st.fill, stroke: st.stroke, "stroke-width": 1.5, "stroke-dasharray": st.dash, class: "region " + region.kind }, layers.static);
+    e.dataset.tip = region.label;
+  }
+  for (const o of D.obstacles) {
+    shape(o, { fill: "#000", stroke: "#000", "stroke-width": 1, class: "obstacle" }, layers.static).dataset.tip = "obstacle " + o.name;
+  }
+  for (const o of D.objects) {
+    const e = shape(o.start, { fill: "none", stroke: o.target ? TARGET : OTHER, "stroke-width": 1.2, "stroke-dasharray": "4 3", class: "start" }, layers.static);
+    e.dataset.tip = o.name + " at the start";
+  }
+
+  // --- trajectories -----------------------------------------------------------------------------------
+  const duration = Math.max(0, ...D.trajectories.map((tr) => tr.t[tr.t.length - 1]));
+  const jointRadius = 0.006 * span;
+
+  const drawn = D.trajectories.map((tr, k) => {
+    const opacity = k === 0 ? 1 : 0.55;
+    // the robot's path, one polyline per action so that each can be coloured and hovered
+    const traces = el("g", { class: "traces", opacity: opacity }, layers.traces);
+    const n = tr.t.length;
+    let begin = 0;
+    for (let i = 1; i <= n; i++) {
+      if (i < n && tr.action[i] === tr.action[begin]) continue;
+      const a = D.actions[tr.action[begin]];
+      const flat = tr.point.slice(2 * Math.max(0, begin - 1), 2 * i);
+      if (flat.length >= 4) {
+        const type = a ? a.type : "none";
+        const line = nonScaling(
+          el("polyline", { points: pointsText(flat), fill: "none", stroke: COLORS[type] || COLORS.none, "stroke-width": 2, "stroke-dasharray": type === "random" ? RANDOM_DASH : null, "stroke-linejoin": "round", class: "trace " + type }, traces),
+        );
+        const hit = nonScaling(el("polyline", { points: line.getAttribute("points"), fill: "none", stroke: "transparent", "stroke-width": 9, class: "hit" }, traces));
+        if (a) hit.dataset.tip = actionTip(a);
+        if (a) hit.dataset.seek = String(a.start);
+      }
+      begin = i;
+    }
+    for (const o of tr.objects) {
+      const c = o.center;
+      let moved = 0;
+      for (let i = 2; i < c.length; i += 2) moved = Math.max(moved, Math.abs(c[i] - c[0]) + Math.abs(c[i + 1] - c[1]));
+      if (moved < 1e-3) continue;
+      const target = D.objects.find((x) => x.name === o.name)?.target;
+      const e = nonScaling(el("polyline", { points: pointsText(c), fill: "none", stroke: target ? TARGET : OTHER, "stroke-width": 1.2, opacity: 0.8, class: "object-trace" }, traces));
+      e.dataset.tip = "trace of " + o.name;
+    }
+    // the moving objects and the robot
+    const objects = tr.objects.map((o, j) => {
+      const target = D.objects.find((x) => x.name === o.name)?.target;
+      const attrs = { id: "object-" + k + "-" + j, fill: target ? TARGET : OTHER, "fill-opacity": 0.9, stroke: "#000", "stroke-width": 0.8, opacity: opacity, class: "object" };
+      const e = o.shape === "circle" ? el("circle", { ...attrs, r: o.r }, layers.objects) : el("polygon", attrs, layers.objects);
+      nonScaling(e).dataset.tip = o.name;
+      e.dataset.name = o.name;
+      return e;
+    });
+    const parts = D.robot.parts.map((p, j) => {
+      const attrs = {
+        id: "robot-" + k + "-" + j,
+        fill: p.closed && p.fill ? ROBOT_FILL : "none",
+        stroke: ROBOT_EDGE,
+        "stroke-width": p.width,
+        "stroke-linejoin": "round",
+        "stroke-linecap": "round",
+        opacity: opacity,
+        class: "robot " + p.name,
+      };
+      const e = nonScaling(el(p.closed ? "polygon" : "polyline", attrs, layers.robot));
+      e.dataset.tip = "robot: " + p.name;
+      e.dataset.part = p.name;
+      const joints = [];
+      if (p.joints) {
+        const g = el("g", { id: "robot-" + k + "-" + j + "-joints", class: "joints", opacity: opacity }, layers.robot);
+        for (let v = 0; v < tr.robot[j][0].length / 2; v++) joints.push(el("circle", { r: jointRadius, fill: ROBOT_FILL, stroke: ROBOT_EDGE, "stroke-width": 1 }, g));
+        joints.forEach(nonScaling);
+      }
+      return { e, joints };
+    });
+    return { tr, objects, parts };
+  });
+
+  function drawAt(t) {
+    for (const { tr, objects, parts } of drawn) {
+      const [i, f] = locate(tr.t, t);
+      tr.objects.forEach((o, j) => {
+        if (o.shape === "circle") {
+          const c = lerp(tr.objects[j].center.slice(2 * i, 2 * i + 2), o.center.slice(2 * i + 2, 2 * i + 4), f);
+          objects[j].setAttribute("cx", round4(c[0]));
+          objects[j].setAttribute("cy", round4(c[1]));
+        } else {
+          objects[j].setAttribute("points", pointsText(lerp(o.points[i], o.points[i + 1], f)));
+        }
+      });
+      parts.forEach(({ e, joints }, j) => {
+        const flat = lerp(tr.robot[j][i], tr.robot[j][i + 1], f);
+        e.setAttribute("points", pointsText(flat));
+        joints.forEach((c, v) => {
+          c.setAttribute("cx", round4(flat[2 * v]));
+          c.setAttribute("cy", round4(flat[2 * v + 1]));
+        });
+      });
+    }
+  }
+
+  // --- timeline, controls -----------------------------------------------------------------------------
+  const slider = $("time");
+  slider.max = String(duration);
+  const timeline = $("timeline");
+  const cursor = $("cursor");
+  const blocks = D.actions.map((a) => {
+    const b = document.createElement("div");
+    b.className = "action " + a.type;
+    b.style.left = (duration > 0 ? (100 * a.start) / duration : 0) + "%";
+    b.style.width = (duration > 0 ? (100 * a.duration) / duration : 0) + "%";
+    const color = COLORS[a.type] || COLORS.none;
+    b.style.background = a.type === "random" ? "repeating-linear-gradient(90deg, " + color + " 0 6px, #c9b3d6 6px 9px)" : color;
+    b.dataset.tip = actionTip(a);
+    timeline.appendChild(b);
+    return b;
+  });
+  let current = -1;
+  const state = { t: 0, playing: false, speed: 4 };
+
+  function actionAt(t) {
+    const tr = D.trajectories[0];
+    if (!tr || tr.action.length === 0) return -1;
+    const [i] = locate(tr.t, t);
+    return tr.action[i];
+  }
+
+  function setTime(t) {
+    t = Math.min(Math.max(Number(t) || 0, 0), duration);
+    state.t = t;
+    if (Number(slider.value) !== t) slider.value = String(t);
+    drawAt(t);
+    const ai = actionAt(t);
+    if (ai !== current) {
+      if (blocks[current]) blocks[current].classList.remove("current");
+      if (blocks[ai]) blocks[ai].classList.add("current");
+      current = ai;
+    }
+    const a = D.actions[ai];
+    $("time-label").textContent =
+      "t = " + t.toFixed(2) + " s of " + duration.toFixed(2) + " s" + (a ? "  \u00b7  " + actionName(a) + "  (action " + (ai + 1) + " of " + D.actions.length + ")" : "");
+    cursor.style.left = (duration > 0 ? (100 * t) / duration : 0) + "%";
+    svg.dataset.time = String(t);
+  }
+
+  const playButton = $("play");
+  let lastFrame = null;
+  function tick(now) {
+    if (!state.playing) return;
+    if (lastFrame !== null) {
+      setTime(state.t + ((now - lastFrame) / 1000) * state.speed);
+      if (state.t >= duration) return pause();
+    }
+    lastFrame = now;
+    requestAnimationFrame(tick);
+  }
+  function play() {
+    if (duration <= 0) return;
+    if (state.t >= duration) setTime(0);
+    state.playing = true;
+    lastFrame = null;
+    playButton.textContent = "Pause";
+    requestAnimationFrame(tick);
+  }
+  function pause() {
+    state.playing = false;
+    playButton.textContent = "Play";
+  }
+  function step(direction) {
+    pause();
+    const ts = D.trajectories[0].t;
+    const [i, f] = locate(ts, state.t);
+    const j = direction > 0 ? Math.min(ts.length - 1, i + 1) : f > 0 ? i : Math.max(0, i - 1);
+    setTime(ts[j]);
+  }
+  playButton.addEventListener("click", () => (state.playing ? pause() : play()));
+  $("step-back").addEventListener("click", () => step(-1));
+  $("step-forward").addEventListener("click", () => step(1));
+  slider.addEventListener("input", () => {
+    pause();
+    setTime(Number(slider.value));
+  });
+  const speed = $("speed");
+  state.speed = Number(speed.value);
+  speed.addEventListener("change", () => (state.speed = Number(speed.value)));
+  timeline.addEventListener("click", (e) => {
+    const box = timeline.getBoundingClientRect();
+    pause();
+    setTime(((e.clientX - box.left) / box.width) * duration);
+  });
+  svg.addEventListener("click", (e) => {
+    const hit = e.target.closest && e.target.closest("[data-seek]");
+    if (hit) {
+      pause();
+      setTime(Number(hit.dataset.seek));
+    }
+  });
+  document.addEventListener("keydown", (e) => {
+    if (e.target instanceof HTMLSelectElement) return;
+    if (e.key === " ") {
+      e.preventDefault();
+      state.playing ? pause() : play();
+    } else if (e.key === "ArrowRight" && !(e.target instanceof HTMLInputElement)) step(1);
+    else if (e.key === "ArrowLeft" && !(e.target instanceof HTMLInputElement)) step(-1);
+  });
+  $("show-traces").addEventListener("change", (e) => layers.traces.setAttribute("display", e.target.checked ? "inline" : "none"));
+
+  // tooltips: any element with data-tip
+  const tooltip = $("tooltip");
+  function showTip(e) {
+    const hit = e.target.closest && e.target.closest("[data-tip]");
+    if (!hit) {
+      tooltip.hidden = true;
+      return;
+    }
+    tooltip.textContent = hit.dataset.tip;
+    tooltip.hidden = false;
+    const x = Math.min(e.clientX + 14, window.innerWidth - tooltip.offsetWidth - 4);
+    const y = Math.min(e.clientY + 14, window.innerHeight - tooltip.offsetHeight - 4);
+    tooltip.style.left = x + "px";
+    tooltip.style.top = y + "px";
+    tooltip.style.position = "fixed";
+  }
+  for (const target of [svg, timeline]) {
+    target.addEventListener("mousemove", showTip);
+    target.addEventListener("mouseleave", () => (tooltip.hidden = true));
+  }
+
+  // --- the search tree --------------------------------------------------------------------------------
+  const T = D.tree;
+  let drawTree = () => {};
+  if (T) {
+    $("tree-controls").hidden = false;
+    const group = el("g", { id: "tree" }, layers.tree);
+    const robotLayer = el("g", { id: "tree-robot" }, group);
+    const objectLayer = el("g", { id: "tree-object" }, group);
+    const sampleLayer = el("g", { id: "tree-samples", display: "none" }, group);
+    const latestLayer = el("g", { id: "tree-latest" }, group);
+    const edgePaths = (layer, name, width) =>
+      T.types.map((type, code) =>
+        code === 0 ? null : nonScaling(el("path", { id: "tree-" + name + "-" + type, fill: "none", stroke: COLORS[type], "stroke-width": width, opacity: 0.45, class: "tree-edges " + type }, layer)),
+      );
+    const dotPath = (layer, id, color, width) => nonScaling(el("path", { id: id, fill: "none", stroke: color, "stroke-width": width, "stroke-linecap": "round", opacity: 0.7 }, layer));
+    const robotEdges = edgePaths(robotLayer, "robot", 0.8);
+    const robotNodes = dotPath(robotLayer, "tree-robot-nodes", "#555", 2.5);
+    const objectEdges = edgePaths(objectLayer, "object", 1.2);
+    const objectNodes = dotPath(objectLayer, "tree-object-nodes", TARGET, 3);
+    const sampleRobot = dotPath(sampleLayer, "tree-samples-robot", "#666", 1);
+    const sampleObject = dotPath(sampleLayer, "tree-samples-object", TARGET, 1);
+    const latestEdges = nonScaling(el("path", { id: "tree-latest-edges", fill: "none", stroke: "#000", "stroke-width": 2 }, latestLayer));
+    const latestSample = nonScaling(el("path", { id: "tree-latest-sample", fill: "none", stroke: "#000", "stroke-width": 1.5, "stroke-dasharray": "3 2" }, latestLayer));
+    const cross = 0.008 * span;
+    const xy = (a, i) => round4(a[2 * i]) + " " + round4(a[2 * i + 1]);
+    const crossAt = (a, i, d) => {
+      const x = a[2 * i];
+      const y = a[2 * i + 1];
+      return "M" + round4(x - d) + " " + round4(y - d) + "L" + round4(x + d) + " " + round4(y + d) + "M" + round4(x - d) + " " + round4(y + d) + "L" + round4(x + d) + " " + round4(y - d);
+    };
+    const treeSlider = $("tree-time");
+    treeSlider.max = String(T.planTime);
+    treeSlider.value = String(T.planTime);
+
+    drawTree = (tp) => {
+      const count = Math.max(1, countUpTo(T.time, tp)); // the root is there from the start
+      const robotD = T.types.map(() => []);
+      const objectD = T.types.map(() => []);
+      const nodes = ["M" + xy(T.robot, 0) + "h0"];
+      const objectDots = ["M" + xy(T.object, 0) + "h0"];
+      for (let i = 1; i < count; i++) {
+        const p = T.parent[i];
+        const code = T.type[i];
+        robotD[code].push("M" + xy(T.robot, p) + "L" + xy(T.robot, i));
+        nodes.push("M" + xy(T.robot, i) + "h0");
+        const dx = T.object[2 * i] - T.object[2 * p];
+        const dy = T.object[2 * i + 1] - T.object[2 * p + 1];
+        if (Math.abs(dx) + Math.abs(dy) > 1e-3) {
+          objectD[code].push("M" + xy(T.object, p) + "L" + xy(T.object, i));
+          objectDots.push("M" + xy(T.object, i) + "h0");
+        }
+      }
+      robotEdges.forEach((e, code) => e && e.setAttribute("d", robotD[code].join("")));
+      objectEdges.forEach((e, code) => e && e.setAttribute("d", objectD[code].join("")));
+      robotNodes.setAttribute("d", nodes.join(""));
+      objectNodes.setAttribute("d", objectDots.join(""));
+      robotLayer.dataset.nodes = String(count);
+      const ns = countUpTo(T.samples.time, tp);
+      const sr = [];
+      const so = [];
+      for (let e = 0; e < ns; e++) {
+        sr.push(crossAt(T.samples.robot, e, cross));
+        so.push(crossAt(T.samples.object, e, cross));
+      }
+      sampleRobot.setAttribute("d", sr.join(""));
+      sampleObject.setAttribute("d", so.join(""));
+      // the latest extension that added nodes: x_near -> its new nodes, and its x_rand (a cross, dashed from x_near)
+      const latest = [];
+      const toSample = [];
+      const e = T.extension[count - 1];
+      if (e >= 0 && tp < T.planTime) {
+        for (let i = count - 1; i > 0 && T.extension[i] === e; i--) latest.push("M" + xy(T.robot, T.parent[i]) + "L" + xy(T.robot, i));
+        toSample.push(crossAt(T.samples.robot, e, 2 * cross));
+        toSample.push("M" + xy(T.robot, T.parent[count - 1]) + "L" + xy(T.samples.robot, e));
+      }
+      latestEdges.setAttribute("d", latest.join(""));
+      latestSample.setAttribute("d", toSample.join(""));
+      $("tree-label").textContent =
+        "tree at " + tp.toFixed(2) + " s of " + T.planTime.toFixed(2) + " s: " + count + " of " + T.size + " nodes, " + ns + " of " + T.samples.time.length + " extensions";
+    };
+    treeSlider.addEventListener("input", () => drawTree(Number(treeSlider.value)));
+    const toggle = (id, layer) => $(id).addEventListener("change", (e) => layer.setAttribute("display", e.target.checked ? "inline" : "none"));
+    toggle("show-tree-robot", robotLayer);
+    toggle("show-tree-object", objectLayer);
+    toggle("show-samples", sampleLayer);
+    drawTree(T.planTime);
+  }
+
+  // --- header and legend ------------------------------------------------------------------------------
+  $("title").textContent = D.title;
+  const s = D.stats;
+  const bits = [D.scene.description];
+  if (s.iterations !== undefined) bits.push(s.iterations + " iterations, " + s.nodes + " nodes");
+  if (D.actions.length) bits.push(D.actions.length + " actions over " + secs(duration));
+  $("summary").textContent = bits.filter(Boolean).join("  \u00b7  ");
+  const legend = $("legend");
+  function key(cls, label, color, dashed) {
+    const k = document.createElement("span");
+    k.className = "key";
+    const sw = document.createElement("span");
+    sw.className = "swatch " + cls;
+    if (color) sw.style.background = dashed ? "repeating-linear-gradient(90deg, " + color + " 0 5px, transparent 5px 8px)" : color;
+    k.append(sw, document.createTextNode(label));
+    legend.appendChild(k);
+  }
+  key("line", "random action", COLORS.random, true);
+  key("line", "transit", COLORS.transit);
+  key("line", "push", COLORS.push);
+  for (const kind of new Set(D.regions.map((r) => r.kind))) key(kind, kind === "goal" ? "goal region" : kind + " region");
+  key("target", "goal object");
+  if (D.objects.some((o) => !o.target)) key("other", "other objects");
+  key("robot", "robot");
+  if (T) key("sample", "x_rand samples (robot, goal object)");
+
+  setTime(0);
+  window.rearrangeViewer = { seek: setTime, play, pause, duration, drawTree, data: D };
+  document.body.dataset.ready = "1";
+})();
