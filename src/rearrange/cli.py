@@ -111,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
     p.add_argument("path")
+    _scene_argument(p)
 
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
@@ -122,11 +123,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="frames from MuJoCo's renderer instead of the top-down drawing (needs EGL or OSMesa)",
     )
     p.add_argument("--tree", help="draw the search tree saved by `plan --save-tree` beneath the path (PNG only)")
+    _scene_argument(p)
 
     p = sub.add_parser("view", help="write an interactive viewer page (HTML) of a path file, and its search tree")
     p.add_argument("path")
     p.add_argument("out", help="the page to write (.html); it opens from a file, offline")
     p.add_argument("--tree", help="overlay the search tree saved by `plan --save-tree`")
+    _scene_argument(p)
 
     p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
     p.add_argument("scene")
@@ -171,6 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--experiment", default="p-rand", help="label of its experiments in the database (default p-rand)")
     s.add_argument("--out", required=True, help="folder for the CSV and PNG")
     return parser
+
+
+def _scene_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scene", metavar="FILE", help="the scene file, if it has moved since the path was planned")
 
 
 def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
@@ -323,24 +330,11 @@ def cmd_plan(args) -> int:
     return EXIT_SOLVED if solution.solved else EXIT_UNSOLVED
 
 
-def _scene_of(doc: dict, source: str):
-    """Load the scene a path file was planned on and check it is the same file (sha256)."""
-    from rearrange.path import PathFormatError
-    from rearrange.scene import load_scene
+def _scene_of(doc: dict, source: str, override: str | None = None):
+    """Load the scene a path file was planned on (or `override`) and check it is the same file (sha256)."""
+    from rearrange.path import scene_of_document
 
-    ref = doc["scene"]
-    candidates = [ref["path"], ref["name"]]
-    for c in candidates:
-        try:
-            scene = load_scene(c)
-        except Exception:
-            continue
-        if scene.sha256 != ref["sha256"]:
-            raise PathFormatError(f"{source}: scene.sha256: scene file {c} has changed since this path was planned")
-        return scene
-    raise PathFormatError(
-        f"{source}: scene.path: cannot find the scene {ref['path']!r} (nor a bundled {ref['name']!r})"
-    )
+    return scene_of_document(doc, source, override)
 
 
 def cmd_replay(args) -> int:
@@ -349,7 +343,7 @@ def cmd_replay(args) -> int:
     from rearrange.world import PhysicsOptions
 
     doc = read_path(args.path)
-    scene = _scene_of(doc, args.path)
+    scene = _scene_of(doc, args.path, args.scene)
     edges = edges_from_document(doc, scene, args.path)
     physics = PhysicsOptions(
         **{k: v for k, v in doc["planner"].get("physics", {}).items() if k in PhysicsOptions.__dataclass_fields__}
@@ -371,7 +365,7 @@ def cmd_render(args) -> int:
     if args.tree and (args.three_d or Path(args.out).suffix.lower() != ".png"):
         raise BadInput("--tree: the tree is drawn only in the top-down PNG")
     doc = read_path(args.path)
-    scene = _scene_of(doc, args.path)
+    scene = _scene_of(doc, args.path, args.scene)
     edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
     tree = _tree_of(args.tree, scene)
     if args.three_d:
@@ -409,7 +403,7 @@ def cmd_view(args) -> int:
 
     _check_output(args.out, "view", (".html", ".htm"))
     doc = read_path(args.path)
-    scene = _scene_of(doc, args.path)
+    scene = _scene_of(doc, args.path, args.scene)
     edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
     tree = _tree_of(args.tree, scene)
     write_page(scene, doc, args.out, tree=tree)

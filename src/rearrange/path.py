@@ -7,6 +7,10 @@ says whether every step was valid and the goal object ends in the goal region.
 JSON top-level keys: `format`, `solved`, `scene` (name, path, sha256), `planner` (its options), `stats`,
 `actions` (type, object, params, steps, duration, edge, start_time, end_state) and `trajectory` (samples
 `{"t", "robot", "objects", "action"}` at `TRAJECTORY_RATE` Hz or more).
+
+A scene given as a file is stored by `write_path` relative to the path file (and as an absolute path, under
+`scene.absolute_path`), so that `scene_of_document` finds it from any working directory; a bundled scene
+by its name.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import numpy as np
 
 from rearrange.planner import Edge
 from rearrange.robots import Action, Robot, make_robot
-from rearrange.scene import Scene
+from rearrange.scene import Scene, SceneError, load_scene
 from rearrange.world import PhysicsOptions, World, physics_for
 
 __all__ = [
@@ -33,6 +37,7 @@ __all__ = [
     "path_document",
     "read_path",
     "replay",
+    "scene_of_document",
     "write_path",
     "write_text",
 ]
@@ -167,8 +172,63 @@ def path_document(
 
 
 def write_path(document: dict, out: str | Path) -> None:
-    """Write the JSON atomically (a temporary file renamed into place), so no half-written file is left."""
-    write_text(json.dumps(document, indent=1) + "\n", out)
+    """Write the JSON atomically (a temporary file renamed into place), so no half-written file is left.
+
+    A scene file named in `document` is stored relative to `out`'s folder (and absolute as a fallback), so the
+    path file works from any working directory."""
+    write_text(json.dumps(_portable(document, Path(out)), indent=1) + "\n", out)
+
+
+def _portable(document: dict, out: Path) -> dict:
+    """`document` with `scene.path` relative to the folder of `out`, if it names an existing scene file."""
+    ref = document.get("scene")
+    if not isinstance(ref, dict) or not isinstance(ref.get("path"), str) or not Path(ref["path"]).is_file():
+        return document  # a bundled scene's name, or a scene built in memory
+    scene_file = Path(ref["path"]).resolve()
+    try:
+        relative = Path(os.path.relpath(scene_file, out.resolve().parent)).as_posix()
+    except ValueError:  # on another drive: only the absolute path can reach it
+        relative = scene_file.as_posix()
+    return {**document, "scene": {**ref, "path": relative, "absolute_path": scene_file.as_posix()}}
+
+
+def scene_of_document(doc: dict, source: str | Path, override: str | None = None) -> Scene:
+    """The scene a path document (read from the file `source`) was planned on, checked by sha256.
+
+    `override` (`--scene FILE`) names the scene file instead, for a scene that has moved. Otherwise
+    `scene.path` is looked up relative to the path file's folder, then as given (absolute, or relative to the
+    working directory as older path files stored it), then `scene.absolute_path`, then as a bundled scene.
+    """
+    ref = doc["scene"]
+
+    def checked(scene: Scene, where: str) -> Scene:
+        if scene.sha256 != ref["sha256"]:
+            raise PathFormatError(
+                f"{source}: scene.sha256: scene file {where} has changed since this path was planned"
+                + ("" if override is not None else " (give the original with --scene FILE)")
+            )
+        return scene
+
+    if override is not None:
+        return checked(load_scene(override), override)
+    stored = Path(ref["path"])
+    candidates = [] if stored.is_absolute() else [Path(source).parent / stored]
+    candidates.append(stored)
+    if isinstance(ref.get("absolute_path"), str):
+        candidates.append(Path(ref["absolute_path"]))
+    for c in candidates:
+        if c.is_file():
+            return checked(load_scene(str(c)), str(c))
+    for name in (ref["path"], ref["name"]):
+        try:
+            scene = load_scene(name)  # a bundled scene's name
+        except SceneError:
+            continue
+        return checked(scene, name)
+    raise PathFormatError(
+        f"{source}: scene.path: cannot find the scene {ref['path']!r} (beside the path file, in the working "
+        f"directory, nor a bundled {ref['name']!r}); give it with --scene FILE"
+    )
 
 
 def write_text(text: str, out: str | Path) -> None:
