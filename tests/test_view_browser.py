@@ -61,6 +61,8 @@ def _set_slider(browser: Browser, element_id: str, value: float) -> None:
         f"(() => {{ const s = document.getElementById({json.dumps(element_id)}); s.value = {json.dumps(str(value))};"
         " s.dispatchEvent(new Event('input', {bubbles: true})); return s.value; })()"
     )
+    # the page may redraw on the next animation frame: wait for two
+    browser.evaluate("new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(done)))")
 
 
 def _points(browser: Browser, element_id: str) -> np.ndarray:
@@ -136,37 +138,42 @@ def test_the_robot_and_the_box_are_drawn_at_their_planned_poses(browser, planned
     assert max(abs(p - q) for p, q in zip(px, ROBOT_FILL)) > 30
 
 
-def _segments(path_d: str) -> int:
-    return len(re.findall(r"M[^ML]+L", path_d))
+def _tree_state(browser: Browser) -> dict:
+    return browser.evaluate("Object.assign({}, document.getElementById('tree').dataset)")
+
+
+def _shot(browser: Browser) -> np.ndarray:
+    with Image.open(io.BytesIO(browser.screenshot())) as shot:
+        return np.asarray(shot.convert("RGB")).astype(int)
 
 
 def test_the_tree_overlay_shows_every_node_and_grows_over_planning_time(browser, planned):
     _, tree, page = planned
     _open(browser, page)
     n = len(tree["parents"])
-    ids = [f"tree-robot-{kind}" for kind in ("random", "transit", "push")]
-    get = "document.getElementById('{}').getAttribute('d') || ''"
-    edges = sum(_segments(browser.evaluate(get.format(i))) for i in ids)
-    assert edges == n - 1 > 50
-    assert browser.evaluate("document.getElementById('tree-robot').dataset.nodes") == str(n)
-    # its edges are drawn in the browser: the tree group has a real size on screen
-    box = browser.evaluate(
-        "(() => { const r = document.getElementById('tree-robot').getBoundingClientRect(); return [r.width, r.height]; })()"
-    )
-    assert box[0] > 100 and box[1] > 100
+    state = _tree_state(browser)
+    assert state["nodes"] == str(n) and sum(map(int, state["robotEdges"].split(","))) == n - 1 > 50
+    # the screenshot shows it: switching the tree off changes many pixels
+    with_tree = _shot(browser)
+    browser.evaluate("document.getElementById('show-tree-robot').click()")
+    browser.evaluate("document.getElementById('show-tree-object').click()")
+    without = _shot(browser)
+    assert (np.abs(with_tree - without).max(axis=-1) > 40).sum() > 2000
+    browser.evaluate("document.getElementById('show-tree-robot').click()")
+    assert _tree_state(browser)["robotEdges"] == state["robotEdges"]
 
     _set_slider(browser, "tree-time", 0)
-    assert browser.evaluate("document.getElementById('tree-robot').dataset.nodes") == "1"  # the root only
-    assert sum(_segments(browser.evaluate(get.format(i))) for i in ids) == 0
+    state = _tree_state(browser)
+    assert state["nodes"] == "1" and state["robotEdges"] == "0,0,0,0"  # the root only
     times = tree["sample_times"]
     middle = float(times[len(times) // 2]) + 1e-3
     _set_slider(browser, "tree-time", middle)
-    grown = int(browser.evaluate("document.getElementById('tree-robot').dataset.nodes"))
+    state = _tree_state(browser)
     # the nodes whose extension had ended by then (the next one had begun), counted from the file
     ended = np.append(times[1:], np.inf)
-    assert grown == 1 + int((ended[tree["extension"][1:]] <= middle).sum())
-    assert 1 < grown < n
-    assert _segments(browser.evaluate("document.getElementById('tree-latest-edges').getAttribute('d')")) >= 1
+    assert int(state["nodes"]) == 1 + int((ended[tree["extension"][1:]] <= middle).sum())
+    assert 1 < int(state["nodes"]) < n
+    assert int(state["latest"]) >= 1  # the latest extension is marked
 
 
 def test_a_broken_page_is_caught(browser, planned, tmp_path):

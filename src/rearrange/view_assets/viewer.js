@@ -96,7 +96,7 @@
   svg.setAttribute("viewBox", [ex0 - pad, -(ey1 + pad), ex1 - ex0 + 2 * pad, ey1 - ey0 + 2 * pad].join(" "));
   const world = el("g", { id: "world", transform: "scale(1,-1)" }, svg); // y up, as in the PNG
   const layers = {};
-  for (const name of ["static", "tree", "traces", "objects", "robot", "marks"]) {
+  for (const name of ["static", "traces", "objects", "robot"]) {
     layers[name] = el("g", { id: "layer-" + name }, world);
   }
 
@@ -107,7 +107,7 @@
 
   const [bx0, bx1, by0, by1] = D.bounds;
   nonScaling(
-    el("rect", { x: bx0, y: by0, width: bx1 - bx0, height: by1 - by0, fill: "#fff", stroke: "#000", "stroke-width": 1.5 }, layers.static),
+    el("rect", { x: bx0, y: by0, width: bx1 - bx0, height: by1 - by0, fill: "none", stroke: "#000", "stroke-width": 1.5 }, layers.static),
   );
   for (const region of D.regions) {
     const st = REGION_STYLE[region.kind] || REGION_STYLE.goal;
@@ -341,90 +341,145 @@
   }
 
   // --- the search tree --------------------------------------------------------------------------------
+  // Drawn on a canvas beneath the SVG (a tree may have a hundred thousand edges), through the same world ->
+  // screen transform the browser applies to the SVG drawing.
   const T = D.tree;
   let drawTree = () => {};
   if (T) {
     $("tree-controls").hidden = false;
-    const group = el("g", { id: "tree" }, layers.tree);
-    const robotLayer = el("g", { id: "tree-robot" }, group);
-    const objectLayer = el("g", { id: "tree-object" }, group);
-    const sampleLayer = el("g", { id: "tree-samples", display: "none" }, group);
-    const latestLayer = el("g", { id: "tree-latest" }, group);
-    const edgePaths = (layer, name, width) =>
-      T.types.map((type, code) =>
-        code === 0 ? null : nonScaling(el("path", { id: "tree-" + name + "-" + type, fill: "none", stroke: COLORS[type], "stroke-width": width, opacity: 0.45, class: "tree-edges " + type }, layer)),
-      );
-    const dotPath = (layer, id, color, width) => nonScaling(el("path", { id: id, fill: "none", stroke: color, "stroke-width": width, "stroke-linecap": "round", opacity: 0.7 }, layer));
-    const robotEdges = edgePaths(robotLayer, "robot", 0.8);
-    const robotNodes = dotPath(robotLayer, "tree-robot-nodes", "#555", 2.5);
-    const objectEdges = edgePaths(objectLayer, "object", 1.2);
-    const objectNodes = dotPath(objectLayer, "tree-object-nodes", TARGET, 3);
-    const sampleRobot = dotPath(sampleLayer, "tree-samples-robot", "#666", 1);
-    const sampleObject = dotPath(sampleLayer, "tree-samples-object", TARGET, 1);
-    const latestEdges = nonScaling(el("path", { id: "tree-latest-edges", fill: "none", stroke: "#000", "stroke-width": 2 }, latestLayer));
-    const latestSample = nonScaling(el("path", { id: "tree-latest-sample", fill: "none", stroke: "#000", "stroke-width": 1.5, "stroke-dasharray": "3 2" }, latestLayer));
-    const cross = 0.008 * span;
-    const xy = (a, i) => round4(a[2 * i]) + " " + round4(a[2 * i + 1]);
-    const crossAt = (a, i, d) => {
-      const x = a[2 * i];
-      const y = a[2 * i + 1];
-      return "M" + round4(x - d) + " " + round4(y - d) + "L" + round4(x + d) + " " + round4(y + d) + "M" + round4(x - d) + " " + round4(y + d) + "L" + round4(x + d) + " " + round4(y - d);
-    };
+    const canvas = document.createElement("canvas");
+    canvas.id = "tree";
+    $("stage").insertBefore(canvas, svg);
+    // a CPU canvas: rasterising many thin lines is fast in software, slow through an emulated GPU
+    const ctx = canvas.getContext("2d", { willReadFrequently: true });
+    const show = { robot: true, object: true, samples: false };
     const treeSlider = $("tree-time");
     treeSlider.max = String(T.planTime);
     treeSlider.value = String(T.planTime);
+    let treeTime = T.planTime;
 
     drawTree = (tp) => {
+      treeTime = tp;
+      const dpr = window.devicePixelRatio || 1;
+      const w = svg.clientWidth;
+      const h = svg.clientHeight;
+      canvas.style.width = w + "px";
+      canvas.style.height = h + "px";
+      if (canvas.width !== Math.round(w * dpr) || canvas.height !== Math.round(h * dpr)) {
+        canvas.width = Math.round(w * dpr);
+        canvas.height = Math.round(h * dpr);
+      }
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      ctx.clearRect(0, 0, canvas.width, canvas.height);
+      // world metres -> canvas pixels
+      const m = world.getScreenCTM();
+      const box = canvas.getBoundingClientRect();
+      const A = m.a * dpr, B = m.b * dpr, Cc = m.c * dpr, Dd = m.d * dpr;
+      const E = (m.e - box.left) * dpr, F = (m.f - box.top) * dpr;
+      const X = (a, i) => A * a[2 * i] + Cc * a[2 * i + 1] + E;
+      const Y = (a, i) => B * a[2 * i] + Dd * a[2 * i + 1] + F;
+
       const count = Math.max(1, countUpTo(T.time, tp)); // the root is there from the start
-      const robotD = T.types.map(() => []);
-      const objectD = T.types.map(() => []);
-      const nodes = ["M" + xy(T.robot, 0) + "h0"];
-      const objectDots = ["M" + xy(T.object, 0) + "h0"];
-      for (let i = 1; i < count; i++) {
-        const p = T.parent[i];
-        const code = T.type[i];
-        robotD[code].push("M" + xy(T.robot, p) + "L" + xy(T.robot, i));
-        nodes.push("M" + xy(T.robot, i) + "h0");
-        const dx = T.object[2 * i] - T.object[2 * p];
-        const dy = T.object[2 * i + 1] - T.object[2 * p + 1];
-        if (Math.abs(dx) + Math.abs(dy) > 1e-3) {
-          objectD[code].push("M" + xy(T.object, p) + "L" + xy(T.object, i));
-          objectDots.push("M" + xy(T.object, i) + "h0");
+      const edges = { robot: [0, 0, 0, 0], object: [0, 0, 0, 0] };
+      // Edges stay at most one device pixel wide: the rasteriser's hairline path draws a hundred thousand of
+      // them in a fraction of a second, where wider strokes of one long path take many seconds.
+      const layer = (name, pts, alpha, moving) => {
+        ctx.lineWidth = 1;
+        ctx.globalAlpha = alpha;
+        for (let code = 1; code < T.types.length; code++) {
+          ctx.strokeStyle = COLORS[T.types[code]];
+          ctx.beginPath();
+          for (let i = 1; i < count; i++) {
+            if (T.type[i] !== code) continue;
+            const p = T.parent[i];
+            if (moving && Math.abs(pts[2 * i] - pts[2 * p]) + Math.abs(pts[2 * i + 1] - pts[2 * p + 1]) <= 1e-3) continue;
+            ctx.moveTo(X(pts, p), Y(pts, p));
+            ctx.lineTo(X(pts, i), Y(pts, i));
+            edges[name][code]++;
+          }
+          ctx.stroke();
+        }
+        ctx.globalAlpha = 0.7;
+        ctx.fillStyle = name === "robot" ? "#555555" : TARGET;
+        const r = (name === "robot" ? 1.2 : 1.5) * dpr;
+        for (let i = 0; i < count; i++) {
+          if (moving && i > 0 && Math.abs(pts[2 * i] - pts[2 * T.parent[i]]) + Math.abs(pts[2 * i + 1] - pts[2 * T.parent[i] + 1]) <= 1e-3) continue;
+          ctx.fillRect(X(pts, i) - r, Y(pts, i) - r, 2 * r, 2 * r);
+        }
+      };
+      if (show.robot) layer("robot", T.robot, 0.45, false);
+      if (show.object) layer("object", T.object, 0.8, true);
+      const cross = (a, i, d) => {
+        const x = X(a, i);
+        const y = Y(a, i);
+        ctx.moveTo(x - d, y - d);
+        ctx.lineTo(x + d, y + d);
+        ctx.moveTo(x - d, y + d);
+        ctx.lineTo(x + d, y - d);
+      };
+      const ns = countUpTo(T.samples.time, tp);
+      if (show.samples) {
+        ctx.globalAlpha = 0.6;
+        ctx.lineWidth = 1;
+        for (const [pts, color] of [[T.samples.robot, "#666666"], [T.samples.object, TARGET]]) {
+          ctx.strokeStyle = color;
+          ctx.beginPath();
+          for (let e = 0; e < ns; e++) cross(pts, e, 4 * dpr);
+          ctx.stroke();
         }
       }
-      robotEdges.forEach((e, code) => e && e.setAttribute("d", robotD[code].join("")));
-      objectEdges.forEach((e, code) => e && e.setAttribute("d", objectD[code].join("")));
-      robotNodes.setAttribute("d", nodes.join(""));
-      objectNodes.setAttribute("d", objectDots.join(""));
-      robotLayer.dataset.nodes = String(count);
-      const ns = countUpTo(T.samples.time, tp);
-      const sr = [];
-      const so = [];
-      for (let e = 0; e < ns; e++) {
-        sr.push(crossAt(T.samples.robot, e, cross));
-        so.push(crossAt(T.samples.object, e, cross));
-      }
-      sampleRobot.setAttribute("d", sr.join(""));
-      sampleObject.setAttribute("d", so.join(""));
       // the latest extension that added nodes: x_near -> its new nodes, and its x_rand (a cross, dashed from x_near)
-      const latest = [];
-      const toSample = [];
       const e = T.extension[count - 1];
+      let latest = 0;
       if (e >= 0 && tp < T.planTime) {
-        for (let i = count - 1; i > 0 && T.extension[i] === e; i--) latest.push("M" + xy(T.robot, T.parent[i]) + "L" + xy(T.robot, i));
-        toSample.push(crossAt(T.samples.robot, e, 2 * cross));
-        toSample.push("M" + xy(T.robot, T.parent[count - 1]) + "L" + xy(T.samples.robot, e));
+        ctx.globalAlpha = 1;
+        ctx.strokeStyle = "#000000";
+        ctx.lineWidth = 2 * dpr;
+        ctx.beginPath();
+        for (let i = count - 1; i > 0 && T.extension[i] === e; i--, latest++) {
+          ctx.moveTo(X(T.robot, T.parent[i]), Y(T.robot, T.parent[i]));
+          ctx.lineTo(X(T.robot, i), Y(T.robot, i));
+        }
+        ctx.stroke();
+        ctx.lineWidth = 1.5 * dpr;
+        ctx.setLineDash([3 * dpr, 2 * dpr]);
+        ctx.beginPath();
+        cross(T.samples.robot, e, 8 * dpr);
+        ctx.moveTo(X(T.robot, T.parent[count - 1]), Y(T.robot, T.parent[count - 1]));
+        ctx.lineTo(X(T.samples.robot, e), Y(T.samples.robot, e));
+        ctx.stroke();
+        ctx.setLineDash([]);
       }
-      latestEdges.setAttribute("d", latest.join(""));
-      latestSample.setAttribute("d", toSample.join(""));
+      ctx.globalAlpha = 1;
+      // what is drawn, for a reader of the DOM (and the tests)
+      canvas.dataset.nodes = String(count);
+      canvas.dataset.samples = String(ns);
+      canvas.dataset.latest = String(latest);
+      canvas.dataset.robotEdges = edges.robot.join(",");
+      canvas.dataset.objectEdges = edges.object.join(",");
       $("tree-label").textContent =
         "tree at " + tp.toFixed(2) + " s of " + T.planTime.toFixed(2) + " s: " + count + " of " + T.size + " nodes, " + ns + " of " + T.samples.time.length + " extensions";
     };
-    treeSlider.addEventListener("input", () => drawTree(Number(treeSlider.value)));
-    const toggle = (id, layer) => $(id).addEventListener("change", (e) => layer.setAttribute("display", e.target.checked ? "inline" : "none"));
-    toggle("show-tree-robot", robotLayer);
-    toggle("show-tree-object", objectLayer);
-    toggle("show-samples", sampleLayer);
+    // a big tree takes a while to draw: draw once per frame, at the slider's latest value
+    let pending = false;
+    treeSlider.addEventListener("input", () => {
+      treeTime = Number(treeSlider.value);
+      if (pending) return;
+      pending = true;
+      requestAnimationFrame(() => {
+        pending = false;
+        drawTree(treeTime);
+      });
+    });
+    const toggle = (id, key) =>
+      $(id).addEventListener("change", (e) => {
+        show[key] = e.target.checked;
+        drawTree(treeTime);
+      });
+    toggle("show-tree-robot", "robot");
+    toggle("show-tree-object", "object");
+    toggle("show-samples", "samples");
+    window.addEventListener("resize", () => drawTree(treeTime));
     drawTree(T.planTime);
   }
 
