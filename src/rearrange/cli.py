@@ -108,10 +108,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")
+    p.add_argument(
+        "--save-tree", metavar="TREE", help="write the search tree here (.npz), for `view --tree` and `render --tree`"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
     p.add_argument("path")
+    _scene_argument(p)
 
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
@@ -122,6 +126,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="frames from MuJoCo's renderer instead of the top-down drawing (needs EGL or OSMesa)",
     )
+    p.add_argument("--tree", help="draw the search tree saved by `plan --save-tree` beneath the path (PNG only)")
+    _scene_argument(p)
+
+    p = sub.add_parser("view", help="write an interactive viewer page (HTML) of a path file, and its search tree")
+    p.add_argument("path")
+    p.add_argument("out", help="the page to write (.html); it opens from a file, offline")
+    p.add_argument("--tree", help="overlay the search tree saved by `plan --save-tree`")
+    _scene_argument(p)
 
     p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
     p.add_argument("scene")
@@ -174,6 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _scene_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scene", metavar="FILE", help="the scene file, if it has moved since the path was planned")
+
+
 def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
     p.add_argument(
         "--trials", type=_count("--trials", 1), default=trials, help=f"runs per scene and planner (default {trials})"
@@ -214,12 +230,14 @@ def main(argv: list[str] | None = None) -> int:
     from rearrange.options import OptionsError
     from rearrange.path import PathFormatError
     from rearrange.scene import SceneError
+    from rearrange.tree_file import TreeFileError
 
     try:
         return {
             "plan": cmd_plan,
             "replay": cmd_replay,
             "render": cmd_render,
+            "view": cmd_view,
             "scenes": cmd_scenes,
             "check": cmd_check,
             "export-mjcf": cmd_export_mjcf,
@@ -227,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
             "report": commands.cmd_report,
             "experiment": commands.cmd_experiment,
         }[args.command](args)
-    except (SceneError, PathFormatError, BadInput, BenchError) as exc:
+    except (SceneError, PathFormatError, BadInput, BenchError, TreeFileError) as exc:
         print(f"rearrange {args.command}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OptionsError as exc:  # a planner option out of range: name the flag that set it
@@ -262,6 +280,9 @@ def cmd_plan(args) -> int:
     scene = load_scene(args.scene)
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
+    _check_output(args.save_tree, "--save-tree", (".npz",))
+    if args.save_tree and args.planner.startswith("ompl-"):
+        raise BadInput(f"--save-tree: the OMPL baseline {args.planner} keeps no tree that can be saved")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
     for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test", "keep", "preset"):
         if getattr(args, key) is not None:
@@ -301,6 +322,10 @@ def cmd_plan(args) -> int:
         doc["stats"] = st.to_json()
     if args.out:
         write_path(doc, args.out)
+    if args.save_tree:
+        from rearrange.tree_file import save_tree, tree_of_plan
+
+        save_tree(tree_of_plan(scene, options, solution.result), args.save_tree)
     verdict = "solved" if solution.solved else ("interrupted" if interrupted else "not solved")
     print(
         f"{scene.name}: {verdict} by {options.name} in {st.plan_time:.2f} s "
@@ -318,24 +343,11 @@ def cmd_plan(args) -> int:
     return EXIT_SOLVED if solution.solved else EXIT_UNSOLVED
 
 
-def _scene_of(doc: dict, source: str):
-    """Load the scene a path file was planned on and check it is the same file (sha256)."""
-    from rearrange.loader import load_scene
-    from rearrange.path import PathFormatError
+def _scene_of(doc: dict, source: str, override: str | None = None):
+    """Load the scene a path file was planned on (or `override`) and check it is the same file (sha256)."""
+    from rearrange.path import scene_of_document
 
-    ref = doc["scene"]
-    candidates = [ref["path"], ref["name"]]
-    for c in candidates:
-        try:
-            scene = load_scene(c)
-        except Exception:
-            continue
-        if scene.sha256 != ref["sha256"]:
-            raise PathFormatError(f"{source}: scene.sha256: scene file {c} has changed since this path was planned")
-        return scene
-    raise PathFormatError(
-        f"{source}: scene.path: cannot find the scene {ref['path']!r} (nor a bundled {ref['name']!r})"
-    )
+    return scene_of_document(doc, source, override)
 
 
 def cmd_replay(args) -> int:
@@ -344,7 +356,7 @@ def cmd_replay(args) -> int:
     from rearrange.world import PhysicsOptions
 
     doc = read_path(args.path)
-    scene = _scene_of(doc, args.path)
+    scene = _scene_of(doc, args.path, args.scene)
     edges = edges_from_document(doc, scene, args.path)
     physics = PhysicsOptions(
         **{k: v for k, v in doc["planner"].get("physics", {}).items() if k in PhysicsOptions.__dataclass_fields__}
@@ -364,10 +376,13 @@ def cmd_render(args) -> int:
     from rearrange.viz import render
 
     _check_output(args.out, "render", (".png", ".gif"))
+    if args.tree and (args.three_d or Path(args.out).suffix.lower() != ".png"):
+        raise BadInput("--tree: the tree is drawn only in the top-down PNG")
     doc = read_path(args.path)
-    scene = _scene_of(doc, args.path)
+    scene = _scene_of(doc, args.path, args.scene)
     robot = make_robot(scene)
     edges_from_document(doc, scene, args.path, robot)  # reject actions that do not fit the scene
+    tree = _tree_of(args.tree, scene)
     if args.three_d:
         from rearrange.viz import render_3d
 
@@ -376,9 +391,39 @@ def cmd_render(args) -> int:
         except RuntimeError as exc:
             print(f"rearrange render: --3d: {exc}", file=sys.stderr)
             return EXIT_UNSOLVED
+    elif tree is not None:
+        from rearrange.viz import render_png
+
+        render_png(scene, doc, args.out, robot, tree=tree)
     else:
         render(scene, doc, args.out, robot)
     print(f"wrote {args.out}")
+    return EXIT_SOLVED
+
+
+def _tree_of(path: str | None, scene):
+    """The tree file at `path` (None if not given), checked to be grown on `scene`."""
+    if path is None:
+        return None
+    from rearrange.tree_file import check_tree_fits, load_tree
+
+    tree = load_tree(path)
+    check_tree_fits(tree, scene, path)
+    return tree
+
+
+def cmd_view(args) -> int:
+    from rearrange.path import edges_from_document, read_path
+    from rearrange.view import write_page
+
+    _check_output(args.out, "view", (".html", ".htm"))
+    doc = read_path(args.path)
+    scene = _scene_of(doc, args.path, args.scene)
+    edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
+    tree = _tree_of(args.tree, scene)
+    write_page(scene, doc, args.out, tree=tree)
+    extra = f", tree of {tree.size} nodes" if tree is not None else ""
+    print(f"wrote {args.out} ({len(doc['trajectory'])} samples, {len(doc['actions'])} actions{extra})")
     return EXIT_SOLVED
 
 
