@@ -146,23 +146,40 @@ class GoalTest:
                     total += float(clear.region.depth(pose[0], pose[1])) + reach
         return total
 
+    def _condition_objects(self, c: int) -> tuple[int, ...]:
+        return (self.goal_objects[c],) if c < len(self.goals) else self.clears[c - len(self.goals)].objects
+
     def met(self, config: np.ndarray) -> int:
         """How many conditions hold at `config`."""
         return int(self.per_condition(config).sum())
 
-    def sample(self, rng: np.random.Generator, objects: np.ndarray, unmet: np.ndarray | None = None) -> None:
-        """Put objects of `objects` (n, 3) where conditions want them: every condition when there is one, else
-        a random non-empty subset of the `unmet` ones (all when None). Object goals draw a position uniformly
-        in their region (and a heading within its tolerance); keep-clear regions move their objects that lie
-        in them to uniform positions outside."""
+    def sample(
+        self,
+        rng: np.random.Generator,
+        objects: np.ndarray,
+        unmet: np.ndarray | None = None,
+        anchor: np.ndarray | None = None,
+    ) -> None:
+        """Put objects of `objects` (n, 3) where conditions want them. With one condition, or no `unmet`
+        mask, every condition is sampled. Otherwise a random non-empty subset of the unmet conditions is,
+        and so are the met ones (so a sample keeps what is achieved); the objects of the other unmet
+        conditions stay at their poses in `anchor` (n, 3), the best node's, if given. Object goals draw a
+        position uniformly in their region (and a heading within its tolerance); keep-clear regions move
+        their objects that lie in them to uniform positions outside."""
         chosen = list(range(len(self.conditions)))
-        if unmet is not None and unmet.any():
-            chosen = [int(c) for c in np.flatnonzero(unmet)]
-        if len(chosen) > 1:
-            keep = rng.random(len(chosen)) < 0.5
-            if not keep.any():
-                keep[rng.integers(len(chosen))] = True
-            chosen = [c for c, k in zip(chosen, keep) if k]
+        if unmet is not None and unmet.any() and len(chosen) > 1:
+            open_ = [int(c) for c in np.flatnonzero(unmet)]
+            if len(open_) > 1:
+                keep = rng.random(len(open_)) < 0.5
+                if not keep.any():
+                    keep[rng.integers(len(open_))] = True
+                left = [c for c, k in zip(open_, keep) if not k]
+                open_ = [c for c, k in zip(open_, keep) if k]
+                if anchor is not None:
+                    for c in left:
+                        for i in self._condition_objects(c):
+                            objects[i] = anchor[i]
+            chosen = sorted(set(open_) | {c for c in chosen if not unmet[c]})
         for c in chosen:
             if c < len(self.goals):
                 goal, i = self.goals[c], self.goal_objects[c]

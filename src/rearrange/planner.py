@@ -118,8 +118,10 @@ class Search:
         self.embed = make_embedding(
             self.robot, len(self.scene.objects), self.goal_test.condition_objects, self.options.weights, headings
         )
-        # conditions not met at the node nearest to meeting them all, for goal-biased sampling
+        # the conditions not met at the node nearest to meeting them all, and that node's object poses, for
+        # goal-biased sampling
         self.unmet: np.ndarray | None = None
+        self.anchor: np.ndarray | None = None
 
     def new_tree(self, start: np.ndarray) -> Tree:
         """A tree holding only `start`."""
@@ -186,7 +188,13 @@ def extend(search: Search, tree: Tree, rng: np.random.Generator, *, x_rand: np.n
     stats.iterations += 1
     if x_rand is None:
         x_rand = sample_configuration(
-            rng, search.robot, search.scene, options.goal_bias, goal_test=search.goal_test, unmet=search.unmet
+            rng,
+            search.robot,
+            search.scene,
+            options.goal_bias,
+            goal_test=search.goal_test,
+            unmet=search.unmet,
+            anchor=search.anchor,
         )
     near = tree.nearest(x_rand)
     x_near = tree.configs[near].copy()
@@ -270,6 +278,7 @@ def plan_with(
     n_conditions = len(search.goal_test.conditions)
     best_met = search.goal_test.met(np.asarray(start, float))
     search.unmet = ~search.goal_test.per_condition(np.asarray(start, float))
+    search.anchor = search.layout.objects(np.asarray(start, float)).copy()
     goal_node = 0 if best == 0.0 else -1
     last_report = -1.0
     samples: list[np.ndarray] = []
@@ -297,6 +306,7 @@ def plan_with(
                 if n_conditions > 1:
                     held = search.goal_test.per_condition(tree.configs[node])
                     best_met, search.unmet = int(held.sum()), ~held
+                    search.anchor = search.layout.objects(tree.configs[node]).copy()
                 else:
                     best_met = int(gap == 0.0)
         if step.goal_node is not None:
@@ -370,16 +380,17 @@ def sample_configuration(
     goal_bias: float,
     goal_test: GoalTest | None = None,
     unmet: np.ndarray | None = None,
+    anchor: np.ndarray | None = None,
 ) -> np.ndarray:
     """Uniform over the bounds for the robot and each object; with probability `goal_bias` the objects of
-    some goal conditions are put where the conditions want them (`GoalTest.sample`: every condition when
-    there is one, else a random subset of the `unmet` ones)."""
+    goal conditions are put where the conditions want them (`GoalTest.sample`: every condition when there is
+    one, else the met ones and a random subset of the `unmet` ones, the rest at their `anchor` poses)."""
     b = scene.bounds
     n = len(scene.objects)
     objects = np.column_stack([rng.uniform(*b.x, n), rng.uniform(*b.y, n), rng.uniform(-math.pi, math.pi, n)])
     if rng.random() < goal_bias:
         layout = StateLayout(robot.dof, n)
-        (goal_test or GoalTest(scene, layout)).sample(rng, objects, unmet)
+        (goal_test or GoalTest(scene, layout)).sample(rng, objects, unmet, anchor)
     return StateLayout(robot.dof, n).join(robot.sample_config(rng, 1)[0], objects)
 
 
