@@ -194,3 +194,21 @@ def test_clearing_a_doorway_plans_and_replays(tmp_path, capsys):
         x, y, _ = end[name]
         assert x + 0.36 <= 7.4 or x - 0.36 >= 8.6 or not (4.0 - 0.36 < y < 6.0 + 0.36)
     assert run_cli(capsys, "replay", str(path))[0] == 0
+
+
+def test_the_sequential_baseline_plans_one_goal_at_a_time_and_is_verified_on_all(tmp_path, capsys):
+    from rearrange.bench.experiments import goal_count_scene_text
+
+    scene_file = tmp_path / "gc1.toml"
+    scene_file.write_text(goal_count_scene_text(1))
+    path = tmp_path / "s.json"
+    code, out, err = run_cli(
+        capsys, "plan", str(scene_file), "--planner", "sequential", "--seed", "0", "--time-limit", "60",
+        "--out", str(path), "--quiet",
+    )  # fmt: skip
+    assert code == 0, out + err
+    doc = json.loads(path.read_text())
+    assert doc["goal"] == [{"condition": "box-1 in disk (11.5, 5) r 0.6", "holds": True}]
+    two = parse_scene(tomllib.loads(goal_count_scene_text(2)))
+    assert [g.center for g in two.goals] == [(11.5, 10 / 3), (11.5, 20 / 3)]
+    assert [o.pose[:2] for o in two.objects] == [(5.5, 10 / 3), (5.5, 20 / 3)]

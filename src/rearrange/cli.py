@@ -166,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="equivalence margin on success at the limit, percentage points (default 10)",
     )
 
-    p = sub.add_parser("experiment", help="the paper's parameter studies (Fig. 4, Fig. 14)")
+    p = sub.add_parser("experiment", help="the paper's parameter studies (Fig. 4, Fig. 14) and the goal-count study")
     studies = p.add_subparsers(dest="study", required=True, parser_class=_Parser)
     s = studies.add_parser("extension-distance", help="distance to x_rand vs k, random vs primitive (Fig. 4)")
     s.add_argument("scene")
@@ -183,6 +183,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--db", required=True, help="results database (runs are stored and resumed as by bench)")
     s.add_argument("--experiment", default="p-rand", help="label of its experiments in the database (default p-rand)")
     s.add_argument("--out", required=True, help="folder for the CSV and PNG")
+    s = studies.add_parser("goal-count", help="success and time vs the number of goal objects (several goals)")
+    s.add_argument("--counts", default="1,2,3,4,5", help="comma-separated goal-object counts (default 1,2,3,4,5)")
+    s.add_argument("--planners", default="hybrid,sequential", help="planner specs (default hybrid,sequential)")
+    _bench_arguments(s, trials=10)
+    s.add_argument("--db", required=True, help="results database (runs are stored and resumed as by bench)")
+    s.add_argument("--experiment", default="goal-count", help="label of its experiments (default goal-count)")
+    s.add_argument("--out", required=True, help="folder for the scenes, the CSV and the PNG")
     return parser
 
 

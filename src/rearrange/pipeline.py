@@ -53,6 +53,10 @@ def solve(
     with World(scene, robot, physics) as world:
         start = world.start_config()
         planner = plan_baseline if options.name.startswith("ompl-") else plan_with
+        if options.name == "sequential":
+            from rearrange.sequential import plan_sequentially
+
+            planner = plan_sequentially
         result = planner(scene, robot, world, start, options, progress, should_stop)
     stats = result.stats
     stats.physics_share = stats.physics_time / stats.plan_time if stats.plan_time > 0 else 0.0

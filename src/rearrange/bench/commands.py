@@ -91,7 +91,7 @@ def cmd_report(args) -> int:
 
 
 def cmd_experiment(args) -> int:
-    """`rearrange experiment extension-distance | p-rand`."""
+    """`rearrange experiment extension-distance | p-rand | goal-count`."""
     from rearrange.bench import experiments
     from rearrange.loader import load_scene
 
@@ -100,6 +100,28 @@ def cmd_experiment(args) -> int:
         scene = load_scene(args.scene)
         log = None if args.quiet else (lambda line: print(f"extension-distance: {line}", file=sys.stderr, flush=True))
         written = experiments.extension_distance(scene, ks, args.pairs, args.tree_size, args.seed, args.out, log)
+    elif args.study == "goal-count":
+        from rearrange.bench.display import Display
+        from rearrange.bench.spec import parse_planner_specs
+        from rearrange.bench.store import Store
+
+        counts = parse_list(args.counts, "--counts", int, lambda n: n >= 1)
+        planners = parse_planner_specs(args.planners)
+        Store.check(args.db)
+        with _executor(args) as executor:
+            written = experiments.goal_count(
+                counts,
+                planners,
+                args.trials,
+                args.time_limit,
+                args.db,
+                args.out,
+                executor,
+                args.seed,
+                _label(args.experiment) or "goal-count",
+                Display(quiet=args.quiet),
+                _physics_threads(args),
+            )
     else:
         from rearrange.bench.display import Display
         from rearrange.bench.spec import resolve_scenes

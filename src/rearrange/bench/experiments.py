@@ -34,7 +34,7 @@ from rearrange.robots import make_robot
 from rearrange.scene import Scene
 from rearrange.world import World, physics_for
 
-__all__ = ["extension_distance", "p_rand_success"]
+__all__ = ["extension_distance", "goal_count", "goal_count_scene_text", "p_rand_success"]
 
 
 def _csv(rows: list[dict]) -> str:
@@ -230,5 +230,113 @@ def p_rand_success(
     ax.set_title(f"Success rate vs p_rand ({trials} trials per value)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
+    save_figure(fig, paths[1])
+    return paths
+
+
+def goal_count_scene_text(n: int) -> str:
+    """The goal-count family's scene with `n` goal objects: the car on a 15 x 10 m floor, n boxes in a column
+    ahead of it, each to its own disk in a column across the floor."""
+    lines = [
+        f'name = "goal-count-{n}"',
+        f'description = "The car and {n} boxes in a column, each to its own disk in a column across the floor."',
+        'tags = ["multi"]',
+        "[world]",
+        "bounds = { x = [0.0, 15.0], y = [0.0, 10.0] }",
+        "[robot]",
+        'type = "krex"',
+        "pose = [2.0, 5.0, 0.0]",
+    ]
+    ys = [10.0 * (i + 1) / (n + 1) for i in range(n)]
+    for i, y in enumerate(ys):
+        lines += [
+            "[[objects]]",
+            f'name = "box-{i + 1}"',
+            'shape = "box"',
+            "size = [0.5, 0.5]",
+            f"pose = [5.5, {y!r}, 0.0]",
+        ]
+    for i, y in enumerate(ys):
+        lines += ["[[goals]]", f'object = "box-{i + 1}"', f"center = [11.5, {y!r}]", "radius = 0.6"]
+    return "\n".join(lines) + "\n"
+
+
+def goal_count(
+    counts: Sequence[int],
+    planners: Sequence[PlannerSpec],
+    trials: int,
+    time_limit: float,
+    db: str | Path,
+    out: str | Path,
+    executor,
+    seed: int = 0,
+    label: str = "goal-count",
+    display=None,
+    physics_threads: int = 1,
+) -> list[Path]:
+    """Benchmark the planners on the goal-count family (its scenes written to `out/scenes/`), resuming what
+    `db` holds, then write `goal_count.csv` (per goal count and planner: runs, solved within the limit,
+    median time of the solved runs) and `goal_count.png` (success and median time against the count)."""
+    from rearrange.loader import load_scene
+
+    counts = sorted(set(int(n) for n in counts))
+    if not counts or counts[0] < 1:
+        raise BenchError("--counts: needs whole numbers >= 1")
+    out = _out_dir(out)
+    (out / "scenes").mkdir(exist_ok=True)
+    scenes = []
+    for n in counts:
+        path = out / "scenes" / f"goal-count-{n}.toml"
+        text = goal_count_scene_text(n)
+        if not path.exists() or path.read_text() != text:
+            atomic_write_text(path, text)
+        scenes.append(load_scene(str(path)))
+    request = BenchmarkRequest(tuple(scenes), tuple(planners), trials, time_limit, seed, label, physics_threads)
+    run_benchmark(request, db, executor, display)
+    with Store.open(db, readonly=True) as store:
+        runs = store.runs(label)
+    rows = []
+    for n, scene in zip(counts, scenes):
+        experiment = experiment_name(scene.name, label)
+        for spec in planners:
+            rs = [
+                r
+                for r in runs
+                if r["experiment"] == experiment and r["planner"] == spec.name and r["timelimit"] == float(time_limit)
+                and r["trial"] < trials
+            ]  # fmt: skip
+            times = sorted(float(r["time"]) for r in rs if r["solved"])
+            rows.append(
+                {
+                    "goals": n,
+                    "planner": spec.name,
+                    "runs": len(rs),
+                    "solved": len(times),
+                    "success_rate": len(times) / len(rs) if rs else float("nan"),
+                    "median_time_solved": float(np.median(times)) if times else float("nan"),
+                    "time_limit": time_limit,
+                }
+            )
+    paths = [out / "goal_count.csv", out / "goal_count.png"]
+    atomic_write_text(paths[0], _csv(rows))
+
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 3.6), layout="constrained")
+    success, median = fig.subplots(1, 2)
+    for spec in planners:
+        rs = [r for r in rows if r["planner"] == spec.name]
+        success.plot([r["goals"] for r in rs], [100 * r["success_rate"] for r in rs], marker="o", label=spec.name)
+        median.plot([r["goals"] for r in rs], [r["median_time_solved"] for r in rs], marker="o", label=spec.name)
+    success.set_xlabel("goal objects")
+    success.set_ylabel(f"solved within {time_limit:g} s (%)")
+    success.set_ylim(0, 102)
+    median.set_xlabel("goal objects")
+    median.set_ylabel("median time of solved runs (s)")
+    for ax in (success, median):
+        ax.set_xticks(counts)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Several goal objects: the goal-count family, {trials} trials per point", fontsize=10)
     save_figure(fig, paths[1])
     return paths
