@@ -34,6 +34,7 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy
 
 # The viewer's tests run the page in headless Chromium: installed here when missing and run as root (Debian's
 # chromium package); otherwise those tests are skipped, and pytest -rs lists them with the reason.

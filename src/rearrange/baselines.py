@@ -196,7 +196,7 @@ def _state_space(scene: Scene, robot: Robot, layout: _Layout, options: PlannerOp
     if layout.planar:
         space.addSubspace(_se2(scene.bounds, w.robot_heading / w.robot), w.robot)
     else:
-        low, high = (np.asarray(v, float) for v in robot.config_bounds())
+        low, high = (np.asarray(v, float) for v in robot.config_bounds())  # type: ignore[attr-defined]
         joints = ob.RealVectorStateSpace(layout.dof)
         b = ob.RealVectorBounds(layout.dof)
         for j in range(layout.dof):

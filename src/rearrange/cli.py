@@ -463,6 +463,7 @@ def cmd_check(args) -> int:
     from rearrange.goals import describe_condition
     from rearrange.loader import load_scene
     from rearrange.robots import make_robot
+    from rearrange.scene import Goal, KeepClear
     from rearrange.world import World, physics_for
 
     scene = load_scene(args.scene)
@@ -476,7 +477,8 @@ def cmd_check(args) -> int:
     print(
         f"  {len(scene.objects)} objects ({', '.join(scene.object_names()) or 'none'}), {len(scene.obstacles)} obstacles"
     )
-    for condition in (*scene.goals, *scene.keep_clear):
+    conditions: list[Goal | KeepClear] = [*scene.goals, *scene.keep_clear]
+    for condition in conditions:
         print(f"  goal: {describe_condition(condition)}")
     print(f"  model: {nq} configuration dims, {nu} actuators")
     return EXIT_SOLVED

@@ -122,8 +122,8 @@ class GoalTest:
         if len(self.conditions) == 1 and not self.clears and self.goals[0].yaw is None:
             goal, i = self.goals[0], self.goal_objects[0]  # the common case, without the stacking
             xy = self.layout.object_xy(np.asarray(configs, float), i)
-            return goal.region.contains(xy[..., 0], xy[..., 1])
-        return self.per_condition(configs).all(axis=-1)
+            return np.asarray(goal.region.contains(xy[..., 0], xy[..., 1]), bool)
+        return np.asarray(self.per_condition(configs).all(axis=-1), bool)
 
     def gap(self, config: np.ndarray) -> float:
         """How far `config` is from meeting every condition (0 when it does): the sum over object goals of
@@ -134,7 +134,7 @@ class GoalTest:
         for goal, i in zip(self.goals, self.goal_objects):
             pose = self.layout.object_pose(config, i)
             total += float(goal.region.gap(pose[0], pose[1]))
-            if goal.yaw is not None:
+            if goal.yaw is not None and goal.yaw_tolerance is not None:
                 off = abs(float(_wrap(np.asarray(pose[2] - goal.yaw))))
                 total += self.HEADING_SCALE * max(0.0, off - goal.yaw_tolerance)
         for clear in self.clears:
@@ -184,7 +184,7 @@ class GoalTest:
             if c < len(self.goals):
                 goal, i = self.goals[c], self.goal_objects[c]
                 objects[i, :2] = goal.region.sample(rng)
-                if goal.yaw is not None:
+                if goal.yaw is not None and goal.yaw_tolerance is not None:
                     objects[i, 2] = goal.yaw + rng.uniform(-goal.yaw_tolerance, goal.yaw_tolerance)
             else:
                 clear = self.clears[c - len(self.goals)]

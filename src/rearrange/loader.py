@@ -12,6 +12,7 @@ import math
 import tomllib
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from rearrange.robots import parse_robot_spec, robot_class
 from rearrange.scene import (
@@ -120,7 +121,7 @@ def _table_list(check: Checker, path: str, value: object) -> list[dict]:
 
 
 def _parse_bounds(check: Checker, world: object) -> Bounds:
-    check.table("world", world)
+    world = check.table("world", world)
     check.keys("world", world, ("bounds",), ("bounds",))
     table = check.table("world.bounds", world["bounds"], " like { x = [0.0, 15.0], y = [0.0, 10.0] }")
     check.keys("world.bounds", table, ("x", "y"), ("x", "y"))
@@ -134,7 +135,7 @@ def _parse_bounds(check: Checker, world: object) -> Bounds:
     return Bounds(x=axes["x"], y=axes["y"])
 
 
-def _parse_body(check: Checker, group: str, index: int, table: dict, movable: bool) -> RigidBody:
+def _parse_body(check: Checker, group: str, index: int, table: dict, movable: bool) -> Any:
     path = f"{group}[{index}]"
     known = _OBJECT_KEYS if movable else _BODY_KEYS
     check.keys(path, table, known, _BODY_KEYS)
@@ -145,9 +146,9 @@ def _parse_body(check: Checker, group: str, index: int, table: dict, movable: bo
     size = check.size(f"{path}.size", shape, table["size"])
     pose = check.numbers(f"{path}.pose", table["pose"], 3, "[x, y, yaw]")
     if not movable:
-        return Obstacle(name=name, shape=shape, size=size, pose=pose)
+        return Obstacle(name=name, shape=shape, size=size, pose=(pose[0], pose[1], pose[2]))
     mass = check.number(f"{path}.mass", table.get("mass", 10.0), positive=True)
-    return MovableObject(name=name, shape=shape, size=size, pose=pose, mass=mass)
+    return MovableObject(name=name, shape=shape, size=size, pose=(pose[0], pose[1], pose[2]), mass=mass)
 
 
 def _parse_region(check: Checker, path: str, table: dict, bounds: Bounds) -> Region:
@@ -230,6 +231,7 @@ def _parse_conditions(
     """`[goal]` (one goal) or `[[goals]]`, and `[[keep_clear]]`; at least one condition in all."""
     if "goal" in doc and "goals" in doc:
         check.fail("goals", "give [goal] (one goal) or [[goals]] (several), not both")
+    goals: tuple[Goal, ...]
     if "goal" in doc:
         goals = (_parse_goal(check, "goal", doc["goal"], objects, obstacles, bounds),)
     else:

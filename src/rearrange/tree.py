@@ -62,6 +62,7 @@ class Tree:
 
             self._kd = cKDTree(self.points[:n])
             self._indexed = n
+        assert self._kd is not None
         distance, best = self._kd.query(q)
         if self._indexed < n:
             tail = self.points[self._indexed : n] - q

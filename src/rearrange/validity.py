@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -58,6 +58,7 @@ class StepChecks:
     band_sensor: int
     band_center: float
     band_tolerance: float
+    _arguments: tuple = field(init=False, repr=False, compare=False, default=())  # the kernel's, made once
 
     def __post_init__(self):
         sizes = self.footprint_sizes

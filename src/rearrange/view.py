@@ -205,7 +205,7 @@ def page_data(scene: Scene, doc: dict, tree: SearchTree | None = None) -> dict:
     planned = _trajectory(scene, doc, "planned")
     trajectories = [planned] if planned else []
     if not trajectories:  # no path: still show where the robot starts
-        start = np.array([scene.robot.pose], float)
+        start = make_robot(scene).start_config(scene)[None]
         view = robot_view(scene, start)
         trajectories = [
             {

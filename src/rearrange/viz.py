@@ -16,6 +16,7 @@ import os
 import secrets
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -55,12 +56,12 @@ PNG_DPI = 120
 GIF_DPI = 80
 N_FOOTPRINTS = 6  # robot drawn at this many evenly spaced instants, start and end included
 
-_STYLE_BY_TYPE = {
+_STYLE_BY_TYPE: dict[str, dict[str, Any]] = {
     "random": {"color": RANDOM_COLOR, "linestyle": (0, (4, 2.5))},
     "transit": {"color": PRIMITIVE_COLOR, "linestyle": "-"},
     "push": {"color": PRIMITIVE_COLOR, "linestyle": "-"},
 }
-_UNKNOWN_STYLE = {"color": UNKNOWN_COLOR, "linestyle": "-"}
+_UNKNOWN_STYLE: dict[str, Any] = {"color": UNKNOWN_COLOR, "linestyle": "-"}
 
 
 # --- robots -----------------------------------------------------------------------------------------
@@ -73,7 +74,7 @@ def _box_corners(cx: float, cy: float, yaw: float, length: float, width: float) 
 def draw_robot(
     ax: Axes,
     robot: Robot,
-    config: Sequence[float],
+    config: Sequence[float] | np.ndarray,
     *,
     edgecolor: str = ROBOT_COLOR,
     facecolor: str = "none",
@@ -98,7 +99,7 @@ def draw_robot(
         ax.add_patch(body)
         artists.append(body)
     for points in outline.polylines:
-        marker = {}
+        marker: dict[str, Any] = {}
         if outline.joints:
             marker = {
                 "marker": "o",
@@ -154,7 +155,7 @@ def _draw_static(ax: Axes, scene: Scene) -> None:
         cx, cy = goal.region.center
         if len(scene.goals) > 1:
             ax.text(cx, cy, goal.object, ha="center", va="center", fontsize=6.5, color=GOAL_COLOR, zorder=1.7)
-        if goal.yaw is not None:  # the wanted heading, and its tolerance as two thin rays
+        if goal.yaw is not None and goal.yaw_tolerance is not None:  # the heading, its tolerance as two rays
             reach = 0.8 * _region_size(goal.region)
             for angle, width in (
                 (goal.yaw, 1.4),
@@ -237,7 +238,7 @@ def _draw_robot_path(ax: Axes, robot: Robot, path: dict, upto: int | None = None
     if len(traj) < 2:
         return
     pts = [robot.trace_point(np.asarray(s["robot"], float)) for s in traj]
-    styles = [_STYLE_BY_TYPE.get(_sample_type(path, s), _UNKNOWN_STYLE) for s in traj]
+    styles: list[dict[str, Any]] = [_STYLE_BY_TYPE.get(_sample_type(path, s) or "", _UNKNOWN_STYLE) for s in traj]
     start = 0  # index of the first point of the current run
     for i in range(1, len(traj)):
         last = i == len(traj) - 1
@@ -376,7 +377,7 @@ class _CanvasPillowWriter(animation.PillowWriter):
     def grab_frame(self, **savefig_kwargs):
         canvas = self.fig.canvas
         width, height = canvas.get_width_height(physical=True)
-        rgba = Image.frombuffer("RGBA", (width, height), bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)
+        rgba = Image.frombuffer("RGBA", (width, height), bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)  # type: ignore[attr-defined]
         self.images.append(rgba.convert("RGB"))
 
     def finish(self):
@@ -406,7 +407,7 @@ def render_gif(
     """
     robot = robot or make_robot(scene)
     traj = path.get("trajectory") or []
-    frames = _even_indices(len(traj), max_frames) or [None]  # None: no trajectory, show the start
+    frames: list[int | None] = [*_even_indices(len(traj), max_frames)] or [None]  # None: no trajectory
     fig, ax = plt.subplots(figsize=_figsize(scene, width=5.0), dpi=GIF_DPI, layout="constrained")
     try:
         _draw_static(ax, scene)
@@ -429,12 +430,12 @@ def render_gif(
         clock.set_animated(True)  # animated artists are left out of full draws: drawn per frame below
         static = set(ax.get_children())
         fig.canvas.draw()
-        background = fig.canvas.copy_from_bbox(fig.bbox)
+        background = fig.canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]  # Agg
 
         def draw_frame(i: int | None) -> None:
             for artist in set(ax.get_children()) - static:  # drop the previous frame's moving artists
                 artist.remove()
-            fig.canvas.restore_region(background)
+            fig.canvas.restore_region(background)  # type: ignore[attr-defined]
             if i is None:
                 _draw_objects_at(ax, scene, {})
                 start = robot.start_config(scene)
@@ -503,7 +504,7 @@ def render_3d(
     robot = make_robot(scene, physics.timestep)
     if traj:
         picks = _even_indices(len(traj), max_frames) if suffix == ".gif" else [len(traj) - 1]
-        configs = [list(traj[i]["robot"]) + [v for n in names for v in traj[i]["objects"][n]] for i in picks]
+        configs: list = [list(traj[i]["robot"]) + [v for n in names for v in traj[i]["objects"][n]] for i in picks]
     else:
         from rearrange.robots import start_configuration
 

@@ -97,7 +97,7 @@ class Rollouts:
 class World:
     """One scene's MuJoCo model and a pool of roll-out threads. Use as a context manager (or close())."""
 
-    reason_names = INVALID_REASONS
+    reason_names: tuple[str, ...] = INVALID_REASONS
 
     def __init__(self, scene: Scene, robot: Robot, options: PhysicsOptions | None = None):
         self.scene = scene
@@ -237,7 +237,7 @@ class World:
         lanes = self._lanes[: max(1, min(len(self._lanes), len(order)))]
         for lane in lanes:
             lane.spans, lane.steps = [], 0
-        helpers = [self._helpers.submit(work, lane) for lane in lanes[1:]]
+        helpers = [self._helpers.submit(work, lane) for lane in lanes[1:]] if self._helpers is not None else []
         try:
             work(lanes[0])
         finally:
@@ -260,17 +260,17 @@ class World:
                 expired=True,
             )
         empty = _Outcome(0, 0, False, None, np.empty((0, self.nq)))
-        outcomes = [o if o is not None else empty for o in outcomes]
+        done = [o if o is not None else empty for o in outcomes]
         end = np.array(starts, copy=True)
-        for i, o in enumerate(outcomes):
+        for i, o in enumerate(done):
             if o.ok:
                 end[i] = o.end
         return Rollouts(
-            np.array([o.valid_steps for o in outcomes], dtype=int),
-            np.array([o.reason for o in outcomes], dtype=int),
-            np.array([o.ok for o in outcomes], bool),
+            np.array([o.valid_steps for o in done], dtype=int),
+            np.array([o.reason for o in done], dtype=int),
+            np.array([o.ok for o in done], bool),
             end,
-            [o.qpos for o in outcomes],
+            [o.qpos for o in done],
             steps_simulated,
             physics_seconds,
             thread_seconds,

@@ -10,7 +10,7 @@ from pathlib import Path
 __all__ = ["atomic_write", "atomic_write_text", "save_figure"]
 
 
-def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> None:
+def atomic_write(path: str | os.PathLike, write: Callable[[Path], object]) -> None:
     """Call `write(tmp)` for a temporary file in the destination's folder, then rename it to `path`
     (with the usual permissions, not mkstemp's 0600); nothing half-written is ever left at `path`."""
     path = Path(path)

@@ -44,7 +44,7 @@ def default_grace(time_limit: float) -> float:
 
 
 def _outcome(status: Status, wall_time: float, **extra) -> dict:
-    out = {
+    out: dict = {
         "status": status,
         "solved": False,
         "claimed": None,
@@ -98,6 +98,7 @@ class _Child:
         self.fd = read_fd
         os.set_blocking(read_fd, False)
         try:
+            assert self.proc.stdin is not None
             self.proc.stdin.write(pickle.dumps(spec, protocol=pickle.HIGHEST_PROTOCOL))
             self.proc.stdin.close()
         except BrokenPipeError:  # it died at once; the closed pipe will say so
@@ -303,6 +304,7 @@ class DaskExecutor:
         BenchError says so (the same command, run again, resumes)."""
         opened_here = self._client is None
         self.open()
+        assert self._client is not None
         executor = self._client.get_executor(pure=False)
         futures: dict[concurrent.futures.Future, tuple[RunSpec, float]] = {}
         try:

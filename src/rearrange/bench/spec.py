@@ -17,6 +17,7 @@ import json
 import shlex
 from dataclasses import dataclass, fields
 from fnmatch import fnmatch
+from typing import Any
 
 from rearrange.loader import load_scene
 from rearrange.options import PLANNERS, OptionsError, PlannerOptions, planner_options
@@ -97,7 +98,8 @@ class PlannerSpec:
 
     def options(self, seed: int, time_limit: float) -> PlannerOptions:
         """The full planner options of one run."""
-        return planner_options(self.base, **dict(self.overrides), seed=seed, time_limit=time_limit)
+        overrides: dict[str, Any] = dict(self.overrides)
+        return planner_options(self.base, **overrides, seed=seed, time_limit=time_limit)
 
     def settings(self) -> dict:
         """Every planner option except the per-run seed and the per-experiment time limit."""
@@ -112,7 +114,7 @@ def parse_planner_spec(text: str) -> PlannerSpec:
     base = base.strip()
     if base not in PLANNERS:
         raise BenchError(f"planner spec {text!r}: unknown planner {base!r} (known: {', '.join(PLANNERS)})")
-    overrides: dict[str, float | int | str] = {}
+    overrides: dict[str, Any] = {}
     if rest.strip():
         for item in rest.split(","):
             key, eq, value = item.partition("=")
@@ -193,8 +195,8 @@ def resolve_scenes(items: list[str]) -> list[Scene]:
 
 def scene_group(scene_name: str, tags: tuple[str, ...] | list[str]) -> str:
     """ "difficult" or "easy" from the scene's tags (else its name), otherwise "all"."""
-    tags = {t.lower() for t in tags}
-    for source in (tags, {scene_name.lower()}):
+    lowered = {t.lower() for t in tags}
+    for source in (lowered, {scene_name.lower()}):
         if any(t in ("difficult", "hard") or "difficult" in t for t in source):
             return "difficult"
         if any(t == "easy" or "easy" in t for t in source):

@@ -352,7 +352,7 @@ class Store:
                 json.dumps(setup, sort_keys=True),
             ),
         )
-        return int(cur.lastrowid)
+        return int(cur.lastrowid or 0)
 
     def planner(self, name: str, settings: dict) -> int:
         """The id of the plannerConfigs row with this name and settings, created if new."""
@@ -364,7 +364,7 @@ class Store:
             if row is not None:
                 return int(row["id"])
             cur = self.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text))
-            return int(cur.lastrowid)
+            return int(cur.lastrowid or 0)
 
     def stored_runs(self) -> set[tuple[int, int, int, int]]:
         """(experimentid, plannerid, trial, seed) of every stored run."""
@@ -417,7 +417,7 @@ class Store:
             if cur.rowcount == 0:
                 self.conn.execute("ROLLBACK")
                 return None
-            run_id = int(cur.lastrowid)
+            run_id = int(cur.lastrowid or 0)
             self.conn.executemany(
                 "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations)"
                 " VALUES (?, ?, ?, ?, ?)",

@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     _exit_with_parent(int(argv[1]) if len(argv) > 1 else os.getppid())
     spec = pickle.load(sys.stdin.buffer)
     try:
-        message = ("ok", execute_run(spec))
+        message: tuple[str, object] = ("ok", execute_run(spec))
     except Exception as exc:  # a bug or a bad scene: reported as a crashed run, with the reason
         message = ("error", f"{type(exc).__name__}: {exc}")
     write_message(fd, message)

@@ -34,9 +34,11 @@ such joints for an EE planar pose by IK.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rearrange.robots import (
     Action,
@@ -145,7 +147,7 @@ def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     )
 
 
-def _base_frame(base: tuple[float, float, float], table_height: float) -> tuple[np.ndarray, np.ndarray]:
+def _base_frame(base: Sequence[float], table_height: float) -> tuple[np.ndarray, np.ndarray]:
     """World pose (R, p) of the arm base frame: at (x, y), turned by yaw, the shoulder SHOULDER_HEIGHT above
     the table top."""
     x, y, yaw = base
@@ -153,7 +155,7 @@ def _base_frame(base: tuple[float, float, float], table_height: float) -> tuple[
     return _rpy_matrix(0.0, 0.0, yaw), np.array([x, y, z])
 
 
-def forward_kinematics(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT):
+def forward_kinematics(q: ArrayLike, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT):
     """Joint frames of configurations `q` (..., 7) in the world.
 
     Returns (origins, axes, tool_p, tool_R): joint origins (..., 7, 3), joint z axes (..., 7, 3), the tool
@@ -177,14 +179,14 @@ def _heading(R: np.ndarray) -> np.ndarray:
     return np.where(flat, np.arctan2(-R[..., 1, 0], -R[..., 0, 0]), np.arctan2(zy, zx))
 
 
-def ee_pose(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT) -> np.ndarray:
+def ee_pose(q: ArrayLike, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT) -> np.ndarray:
     """The EE's (x, y, z, yaw) for configurations `q` (..., 7): the tool frame's position and heading."""
     _, _, p, R = forward_kinematics(q, base, table_height)
     return np.concatenate([p, _heading(R)[..., None]], axis=-1)
 
 
 def plane_errors(
-    q: np.ndarray,
+    q: ArrayLike,
     base=(0.0, 0.0, 0.0),
     table_height: float = DEFAULT_TABLE_HEIGHT,
     plane_height: float = DEFAULT_PLANE_HEIGHT,
@@ -207,7 +209,7 @@ def plane_errors(
     return height, np.arccos(np.clip(cos_angle, -1.0, 1.0))
 
 
-def arm_points(q: np.ndarray, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT) -> np.ndarray:
+def arm_points(q: ArrayLike, base=(0.0, 0.0, 0.0), table_height: float = DEFAULT_TABLE_HEIGHT) -> np.ndarray:
     """The arm as a polyline (..., 6, 3) of its distinct joint origins: the base frame, j1 (shoulder), j4
     (elbow), j5, j6 (wrist), then the tool point (EE)."""
     origins, _, tool_p, _ = forward_kinematics(q, base, table_height)

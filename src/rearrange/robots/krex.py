@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from ompl import base as ob
@@ -90,14 +91,14 @@ class KRex:
         and `max_speed`."""
         check.keys("robot", table, _KEYS, ("type", "pose"))
         x, y, yaw = check.numbers("robot.pose", table["pose"], 3, "[x, y, yaw]")
-        dims = {
+        dims: dict[str, Any] = {
             key: check.number(f"robot.{key}", table[key], positive=True)
             for key in ("length", "width", "wheelbase", "max_steer", "max_speed")
             if key in table
         }
         if dims.get("max_steer", 0.0) >= MAX_STEER_LIMIT:
             check.fail("robot.max_steer", f"must be in (0, {MAX_STEER_LIMIT:g}) rad, got {dims['max_steer']!r}")
-        return KRexSpec(pose=(x, y, yaw), **dims)
+        return replace(KRexSpec(pose=(x, y, yaw)), **dims)
 
     @classmethod
     def start_footprint(cls, spec: KRexSpec) -> RigidBody:
@@ -122,7 +123,7 @@ class KRex:
 
     # -- configuration -------------------------------------------------------------------------------
     def start_config(self, scene: Scene) -> np.ndarray:
-        return np.array(scene.robot.pose, float)
+        return np.array(self.spec.pose, float)
 
     def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """Uniform poses over the bounds (position) and the circle (heading)."""

@@ -13,7 +13,8 @@ planar joints, so contact does not slow it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -83,12 +84,12 @@ class Pusher:
             check.fail("robot.shape", f"unknown shape {shape!r} (known: {', '.join(SHAPES)})")
         size = check.size("robot.size", shape, table["size"])
         x, y, yaw = check.numbers("robot.pose", table["pose"], 3, "[x, y, yaw]")
-        limits = {
+        limits: dict[str, Any] = {
             key: check.number(f"robot.{key}", table[key], positive=True)
             for key in ("max_speed", "max_turn_rate")
             if key in table
         }
-        return PusherSpec(shape=shape, size=size, pose=(x, y, yaw), **limits)
+        return replace(PusherSpec(shape=shape, size=size, pose=(x, y, yaw)), **limits)
 
     @classmethod
     def start_footprint(cls, spec: PusherSpec) -> RigidBody:
