@@ -572,4 +572,4 @@ def test_bundled_scene_names_are_sorted_stems():
 def test_every_bundled_scene_loads_by_name(name):
     scene = load_scene(name)
     assert scene.sha256 == hashlib.sha256(resolve_scene_path(name).read_bytes()).hexdigest()
-    assert scene.goal.object in scene.object_names()
+    assert all(g.object in scene.object_names() for g in scene.goals) and (scene.goals or scene.keep_clear)

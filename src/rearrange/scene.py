@@ -10,9 +10,11 @@ one line naming the file and the field.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
 from typing import NoReturn, Protocol
@@ -277,6 +279,15 @@ class Scene:
 
     def object_names(self) -> list[str]:
         return [o.name for o in self.objects]
+
+    @property
+    def problem_sha256(self) -> str:
+        """A hash of the problem itself (bounds, robot, bodies, goal conditions), not of its name, description
+        or file: a benchmark may resume on a scene whose file changed only in its words."""
+        doc = asdict(self)
+        for key in ("name", "description", "tags", "source", "sha256"):
+            del doc[key]
+        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode()).hexdigest()
 
 
 def bundled_scene_names() -> list[str]:

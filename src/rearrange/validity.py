@@ -1,9 +1,9 @@
 """Per-step validity of roll-outs: each candidate's first invalid physics step, and why.
 
 `rearrange.world` rolls candidates out in MuJoCo and hands the recorded states and sensor values here. The
-check runs on every physics step of every candidate; in numpy it was a third of the planner's own time on
-KRex and a sixth on HERB (profiles; BENCHMARKS.md, "Validity checks and lazy controls"). This compiled loop
-stops at each candidate's first invalid step, which is all the world needs.
+check runs on every physics step of every candidate, so it is compiled (BENCHMARKS.md, "Validity checks
+and lazy controls", says what that saves). The loop stops at each candidate's first invalid step, which is
+all the world needs.
 
 A step is invalid, in this order of precedence (`INVALID_REASONS` names the codes):
 - "unstable": simulated time did not advance (MuJoCo froze the state after a warning) or a position is not

@@ -42,9 +42,8 @@ class PhysicsOptions:
     timestep: float = 0.01
     settle_time: float = 0.15  # robot held still after each candidate so objects come to rest
     # Roll-out granularity: a candidate that fails stops costing steps at the end of its chunk. Chunks double
-    # from the first to the last length, since most failures come early (a transit from near a wall): on 14
-    # KRex runs, 25 then 50, 100, 200 took 0.89x the physics steps of 200 throughout, 0.74x on
-    # krex-difficult-1 (benchmarks/chunks.py, BENCHMARKS.md).
+    # from the first to the last length, since most failures come early (a transit from near a wall);
+    # BENCHMARKS.md, "Roll-out chunks and the end of a candidate", compares schedules.
     first_chunk_steps: int = 25
     chunk_steps: int = 200
     backoff_time: float = 0.05  # a truncated candidate ends this long before its first invalid step
@@ -513,7 +512,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     objects = []
     for i, o in enumerate(scene.objects):
         # Quasistatic objects: damping and dry friction scaled with mass, so a pushed object stops
-        # within a few millimetres of the robot stopping (the physics notes measured this at 10 kg).
+        # within a few millimetres of the robot stopping (see the physics notes).
         damp, loss = 50.0 * o.mass, 5.0 * o.mass
         objects.append(
             f'    <body name="object_{i}" pos="0 0 {z0 + hh!r}">\n'

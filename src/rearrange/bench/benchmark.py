@@ -90,6 +90,7 @@ def _setup(scene: Scene, request: BenchmarkRequest) -> dict:
         "group": scene_group(scene.name, scene.tags),
         "source": scene.source,
         "sha256": scene.sha256,
+        "problem_sha256": scene.problem_sha256,
         "description": scene.description,
         "run_seeds": "sha256(base seed, scene, planner spec, trial)",
     }

@@ -204,6 +204,13 @@ def _inspect(path: Path, create: bool) -> bool:
     return False
 
 
+def _agrees(stored: object, current: object) -> bool:
+    """Whether every setting in `stored` has the same value in `current` (which may hold more keys)."""
+    if isinstance(stored, dict) and isinstance(current, dict):
+        return all(k in current and _agrees(v, current[k]) for k, v in stored.items())
+    return stored == current
+
+
 def _cpuinfo() -> str:
     model = platform.processor() or platform.machine()
     try:
@@ -326,10 +333,15 @@ class Store:
         ).fetchone()
         if row is not None:
             try:
-                stored = json.loads(row["setup"] or "{}").get("sha256")
-            except (json.JSONDecodeError, AttributeError):
-                stored = None
-            if stored and setup.get("sha256") and stored != setup["sha256"]:
+                before = json.loads(row["setup"] or "{}")
+            except json.JSONDecodeError:
+                before = {}
+            before = before if isinstance(before, dict) else {}
+            # the problem's hash where both have it (a scene whose words changed is the same problem), else the
+            # file's
+            key = "problem_sha256" if before.get("problem_sha256") and setup.get("problem_sha256") else "sha256"
+            stored = before.get(key)
+            if stored and setup.get(key) and stored != setup[key]:
                 raise BenchError(
                     f"{self.path}: experiment {name!r}: the scene file has changed since its runs were "
                     "stored (sha256 differs); use another --experiment label or database"
@@ -355,7 +367,9 @@ class Store:
         return int(cur.lastrowid or 0)
 
     def planner(self, name: str, settings: dict) -> int:
-        """The id of the plannerConfigs row with this name and settings, created if new."""
+        """The id of the plannerConfigs row with this name and settings, created if new. A row whose settings
+        lack options added since it was stored (and agree on every other) is the same planner: new options
+        default to the behaviour before them."""
         text = json.dumps(settings, sort_keys=True)
         with self._exclusive():
             row = self.conn.execute(
@@ -363,6 +377,13 @@ class Store:
             ).fetchone()
             if row is not None:
                 return int(row["id"])
+            for row in self.conn.execute("SELECT id, settings FROM plannerConfigs WHERE name = ?", (name,)):
+                try:
+                    stored = json.loads(row["settings"] or "{}")
+                except json.JSONDecodeError:
+                    continue
+                if _agrees(stored, settings):
+                    return int(row["id"])
             cur = self.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text))
             return int(cur.lastrowid or 0)
 

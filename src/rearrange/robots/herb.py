@@ -91,7 +91,7 @@ SHOULDER_HEIGHT = 0.36  # m, j1's origin (the shoulder) above the table top
 DEFAULT_TABLE_HEIGHT = 0.74
 DEFAULT_PLANE_HEIGHT = 0.07  # m, EE above the table top: the 6 cm paddle spans 4-10 cm, objects are 10 cm tall
 
-KP, KV = 5e3, 5e2  # measured in the physics notes: ~7e-3 rad tracking, ~2.5 mm off the plane while pushing
+KP, KV = 5e3, 5e2  # stiff enough that the arm tracks its plan within milliradians while pushing (physics notes)
 CONTROL_EVERY = 20  # physics steps per control node (0.1 s at dt 0.005); Hermite-interpolated in between
 EE_SPEED = 0.15  # m/s along primitive lines
 EE_YAW_RATE = 0.6  # rad/s of EE heading change on a transit

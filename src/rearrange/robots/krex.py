@@ -67,7 +67,7 @@ class KRexSpec:
 
 
 CAR_MASS = 200.0
-KP, KV = 2e5, 2e4  # measured in the physics notes: ~5 mm tracking error while pushing
+KP, KV = 2e5, 2e4  # stiff enough that the car tracks its arc within millimetres while pushing (physics notes)
 DUBINS_SAMPLE_SPACING = 0.05  # m; the arc between samples deviates < 0.3 mm from its chord
 
 

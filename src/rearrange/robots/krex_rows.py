@@ -1,9 +1,8 @@
 """The car's per-step control rows (x, y, yaw, vx, vy, w), compiled with numba.
 
 A candidate's first chunk is often its last (it meets a wall), so making its rows costs mostly a call's
-fixed cost. In numpy a transit's rows took a dozen array calls (unwrap, three interps, the heading rate,
-the stacking); on krex-difficult-3 making rows was a quarter of the plan time (BENCHMARKS.md). Each kernel
-here is one call. They compute what numpy's `unwrap`, `interp` and `gradient` compute, in the same order
+fixed cost, which a dozen numpy array calls per transit (unwrap, three interps, the heading rate, the
+stacking) would multiply. Each kernel here is one call. They compute what numpy's `unwrap`, `interp` and `gradient` compute, in the same order
 of floating-point operations, so the rows are the same bit for bit (tests/test_krex_rows.py).
 """
 
