@@ -382,7 +382,7 @@ class Store:
                     stored = json.loads(row["settings"] or "{}")
                 except json.JSONDecodeError:
                     continue
-                if _agrees(stored, settings):
+                if _agrees(stored, json.loads(text)):  # both as JSON: tuples read back as lists
                     return int(row["id"])
             cur = self.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES (?, ?)", (name, text))
             return int(cur.lastrowid or 0)
