@@ -385,6 +385,10 @@ class Herb:
         x, y, _, _ = ee_pose([float(v) for v in config[:7]], self.base, self.table_height)
         return float(x), float(y)
 
+    def trace_points(self, configs: np.ndarray) -> np.ndarray:
+        """The end-effector's position on the table for each configuration, (n, 2)."""
+        return ee_pose(np.asarray(configs, float)[:, :7], self.base, self.table_height)[:, :2]
+
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
         """The arm: a fixed base body, then link1..link7 (the WAM joint table) and the paddle on link7.
@@ -515,6 +519,11 @@ class Herb:
             return []
         steps = self._line_steps(push.drive / EE_SPEED)
         return self.transit(None, start, push.behind, None) + [push.push_action(steps, body.name)]
+
+    def steer(self, start: np.ndarray, target: np.ndarray) -> list[list[Action]]:
+        """Noise-free ways from joints `start` to the EE pose of `target` (7 joints, or an EE pose x, y, yaw):
+        the straight-line transit in the plane. Used by the shortcutter (`rearrange.shortcut`)."""
+        return [self.transit(None, start, target, None)]
 
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
         """Per-step controls (7 position targets, 7 velocity targets) of a sequence of actions from joints

@@ -6,7 +6,9 @@ actuator track the arc's pose and velocity every step, so contact with boxes doe
 
 Primitives (forward only, as in the paper): transit = the shortest Dubins path (OMPL's
 `DubinsStateSpace`, turning radius wheelbase / tan(max_steer)); push = transit to a pose behind the
-object on the ray from the object through its target, then drive straight along the ray.
+object on the ray from the object through its target, then drive straight along the ray. The shortcutter's
+`steer` may also reverse: the shortest Reeds–Shepp path (OMPL's `ReedsSheppStateSpace`), driven as constant
+controls at full speed and full lock.
 
 The planner asks for a candidate's controls chunk by chunk (`ChainedControls`), so a candidate that fails
 early never pays for sampling the rest of its Dubins curve.
@@ -68,6 +70,11 @@ class KRexSpec:
 CAR_MASS = 200.0
 KP, KV = 2e5, 2e4  # measured in the physics notes: ~5 mm tracking error while pushing
 DUBINS_SAMPLE_SPACING = 0.05  # m; the arc between samples deviates < 0.3 mm from its chord
+# Reeds–Shepp segments are found from OMPL's samples: labels (direction, turn) every this many metres, each
+# change of label located by bisection. A segment shorter than this may be missed; `steer` then checks where
+# the controls end and drops the path if it is off by more than `STEER_TOLERANCE`.
+RS_LABEL_SPACING = 0.02  # m
+STEER_TOLERANCE = (0.02, 0.02)  # m, rad
 
 
 class KRex:
@@ -116,6 +123,7 @@ class KRex:
         self.speed = spec.max_speed
         self.turning_radius = spec.turning_radius
         self._dubins = ob.DubinsStateSpace(self.turning_radius)
+        self._reeds_shepp = ob.ReedsSheppStateSpace(self.turning_radius)
         self._scratch = threading.local()  # OMPL states per thread: roll-out threads make controls at once
         self._half = (spec.length / 2, spec.width / 2)
         compile_rows()
@@ -143,6 +151,10 @@ class KRex:
     def trace_point(self, config: np.ndarray) -> tuple[float, float]:
         """The car's centre."""
         return float(config[0]), float(config[1])
+
+    def trace_points(self, configs: np.ndarray) -> np.ndarray:
+        """The car's centre for each configuration, (n, 2)."""
+        return np.asarray(configs, float)[:, :2].copy()
 
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
@@ -213,6 +225,83 @@ class KRex:
             return []
         steps = int(math.ceil(push.drive / self.speed / self.timestep))
         return self.transit(None, start, push.behind, None) + [push.push_action(steps, body.name)]
+
+    def steer(self, start: np.ndarray, target: np.ndarray) -> list[list[Action]]:
+        """Noise-free ways from pose `start` to `target` (x, y, yaw), shortest first: the Reeds–Shepp path
+        (forward and reverse arcs at full lock and straight lines, each a constant control at full speed) and
+        the forward Dubins transit. The Reeds–Shepp path is left out when it is no shorter than the transit
+        or its controls would end off `target`. Used by the shortcutter (`rearrange.shortcut`)."""
+        goal = np.array(target[:3], float)
+        goal[2] = _wrap(goal[2])
+        transit = self.transit(None, start, goal, None)
+        ways = []
+        arcs = self._reeds_shepp_actions(np.asarray(start, float), goal)
+        if arcs is not None and sum(a.steps for a in arcs) < sum(a.steps for a in transit):
+            ways.append(arcs)
+        ways.append(transit)
+        return ways
+
+    def _reeds_shepp_actions(self, start: np.ndarray, goal: np.ndarray) -> list[Action] | None:
+        """The Reeds–Shepp path from `start` to `goal` as constant controls, or None if they end off the goal."""
+        max_steer = self.spec.max_steer
+        actions = []
+        for direction, turn, length in self._reeds_shepp_segments(start, goal):
+            steps = int(round(length / self.speed / self.timestep))
+            if steps > 0:
+                params = {"v": float(direction * self.speed), "steer": float(turn * max_steer)}
+                actions.append(Action("random", params, steps))
+        if not actions:
+            return None
+        end = self.controls(actions, start)[-1, :3]
+        if math.dist(end[:2], goal[:2]) > STEER_TOLERANCE[0] or abs(_wrap(end[2] - goal[2])) > STEER_TOLERANCE[1]:
+            return None
+        return actions
+
+    def _reeds_shepp_segments(self, start: np.ndarray, goal: np.ndarray) -> list[tuple[int, int, float]]:
+        """(direction +1/-1, turn +1 left / 0 straight / -1 right, length in m) of each segment of OMPL's
+        shortest Reeds–Shepp path. OMPL's Python module gives the path's samples, not its segments, so the
+        segments are read off the samples: the label of a point is the motion over the next 10 µm of path."""
+        space = self._reeds_shepp
+        a, b, sample = (space.allocState() for _ in range(3))
+        for state, pose in ((a, start), (b, goal)):
+            state.setXY(float(pose[0]), float(pose[1]))
+            state.setYaw(_wrap(float(pose[2])))
+        total = space.distance(a, b)
+        if total < 1e-9:
+            return []
+        h = 1e-5 / total
+        straight = 0.5 * 1e-5 / self.turning_radius  # half the heading change of 10 µm of a full-lock arc
+
+        def label(t: float) -> tuple[int, int]:
+            t = min(max(t, 0.0), 1.0 - h)
+            space.interpolate(a, b, t, sample)
+            x0, y0, w0 = sample.getX(), sample.getY(), sample.getYaw()
+            space.interpolate(a, b, t + h, sample)
+            x1, y1, w1 = sample.getX(), sample.getY(), sample.getYaw()
+            direction = 1 if (x1 - x0) * math.cos(w0) + (y1 - y0) * math.sin(w0) >= 0.0 else -1
+            dw = _wrap(w1 - w0)
+            turn = 0 if abs(dw) < straight else (1 if dw * direction > 0 else -1)
+            return direction, turn
+
+        n = max(2, int(math.ceil(total / RS_LABEL_SPACING)))
+        points = [(k + 0.5) / n for k in range(n)]
+        labels = [label(t) for t in points]
+        cuts = [0.0]
+        kinds = [labels[0]]
+        for k in range(1, n):
+            if labels[k] == kinds[-1]:
+                continue
+            lo, hi = points[k - 1], points[k]
+            for _ in range(40):  # bisect the change of label to well under a micrometre
+                mid = (lo + hi) / 2
+                if label(mid) == kinds[-1]:
+                    lo = mid
+                else:
+                    hi = mid
+            cuts.append((lo + hi) / 2)
+            kinds.append(labels[k])
+        cuts.append(1.0)
+        return [(d, turn, (cuts[i + 1] - cuts[i]) * total) for i, (d, turn) in enumerate(kinds)]
 
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
         """Per-step controls of a sequence of actions from the car's configuration `start`."""

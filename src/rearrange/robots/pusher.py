@@ -146,6 +146,10 @@ class Pusher:
         """The pusher's centre."""
         return float(config[0]), float(config[1])
 
+    def trace_points(self, configs: np.ndarray) -> np.ndarray:
+        """The pusher's centre for each configuration, (n, 2)."""
+        return np.asarray(configs, float)[:, :2].copy()
+
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
         joints = "\n".join(
@@ -219,6 +223,11 @@ class Pusher:
             return []
         steps = math.ceil(push.drive / self.speed / self.timestep)
         return self.transit(None, start, push.behind, None) + [push.push_action(steps, body.name)]
+
+    def steer(self, start: np.ndarray, target: np.ndarray) -> list[list[Action]]:
+        """Noise-free ways from pose `start` to `target`: the straight-line transit, already the shortest for a
+        holonomic robot. Used by the shortcutter (`rearrange.shortcut`)."""
+        return [self.transit(None, start, target, None)]
 
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
         """Per-step controls of a sequence of actions from the pose `start`."""
