@@ -2,7 +2,9 @@
 verify the path in a fresh world.
 
 `solve` is the library's front door: a path it reports as solved has been re-simulated from the start
-state in a new World and shown to reach the goal with no invalid state.
+state in a new World and shown to reach the goal with no invalid state. With `shortcut` options it then
+shortens the path (`rearrange.shortcut`) within what is left of the time limit; the shortened path is
+replayed in a fresh World too.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ from rearrange.path import Replay, path_document, replay
 from rearrange.planner import PlannerOptions, PlanResult, PlanStats, Progress, plan_with
 from rearrange.robots import Robot, make_robot
 from rearrange.scene import Scene
+from rearrange.shortcut import ShortcutOptions, ShortcutProgress, ShortcutResult
+from rearrange.shortcut import shortcut as shorten
 from rearrange.world import PhysicsOptions, World, physics_for
 
 __all__ = ["Solution", "solve"]
@@ -25,13 +29,15 @@ __all__ = ["Solution", "solve"]
 
 @dataclass
 class Solution:
-    """A planning run: `solved` means found and verified; `document` is the path JSON."""
+    """A planning run: `solved` means found and verified; `document` is the path JSON (the shortened path
+    when it was shortcut; `result.edges` stay the planner's)."""
 
     solved: bool
     document: dict
     result: PlanResult
-    replay: Replay | None
+    replay: Replay | None  # the fresh-world replay of the document's path
     robot: Robot | None = None  # the scene's robot, for drawings
+    shortcut: ShortcutResult | None = None  # what the shortcutter did, if it ran
 
     @property
     def stats(self) -> PlanStats:
@@ -45,9 +51,14 @@ def solve(
     physics: PhysicsOptions | None = None,
     progress: Callable[[Progress], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    shortcut: ShortcutOptions | None = None,
+    shortcut_progress: Callable[[ShortcutProgress], None] | None = None,
 ) -> Solution:
-    """Plan `scene` with `options`, verify a found path by replay in a fresh world, and build the path
-    document. One robot serves the planning world, the verification and the document."""
+    """Plan `scene` with `options`, verify a found path by replay in a fresh world, shorten a verified path
+    with `shortcut` options (if given, for at most its budget and never past `options.time_limit` from the
+    call), and build the path document. One robot serves the planning world, the verification, the
+    shortcutter and the document."""
+    t_start = time.perf_counter()
     physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
@@ -73,14 +84,37 @@ def solve(
     stats.primitive_actions = sum(a.is_primitive for a in actions)
     stats.ends_in_primitive = bool(actions) and actions[-1].is_primitive
     stats.path_duration = (sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps) * physics.timestep
+    edges, final, shortened = result.edges, checked, None
+    if solved and shortcut is not None and shortcut.time_budget > 0:
+        shortened = shorten(
+            scene,
+            robot,
+            start,
+            [list(e.actions) for e in result.edges],
+            shortcut,
+            physics,
+            verified=checked,
+            deadline=t_start + options.time_limit,
+            should_stop=should_stop,
+            progress=shortcut_progress,
+        )
+        edges, final = shortened.edges, shortened.replay
+        stats.shortcut_time = shortened.time
+        stats.shortcut_cost = shortened.cost
+        stats.cost_before = shortened.cost_before
+        stats.cost_after = shortened.cost_after
+        stats.shortcuts_tried = shortened.tried
+        stats.shortcuts_kept = shortened.kept
     planner_doc = options.to_json() | {"physics": asdict(physics)}
+    if shortcut is not None:
+        planner_doc["shortcut"] = asdict(shortcut)
     document = path_document(
         scene,
         planner_doc,
         stats.to_json(),
         solved,
-        result.edges if solved else [],
-        checked if solved else None,
+        edges if solved else [],
+        final if solved else None,
         robot,
     )
-    return Solution(solved, document, result, checked, robot)
+    return Solution(solved, document, result, final, robot, shortened)

@@ -51,11 +51,17 @@ class PlanStats:
     verify_time: float | None = None  # s of the fresh-world replay of a found path
     replay_error: float | None = None  # largest difference between planned and replayed edge ends
     verification: str | None = None  # why a found path failed its replay
-    random_actions: int | None = None  # in the path
+    random_actions: int | None = None  # in the planner's path (before any shortcutting)
     primitive_actions: int | None = None
     ends_in_primitive: bool | None = None
-    path_duration: float | None = None  # s to execute the path, settles included
+    path_duration: float | None = None  # s to execute the planner's path, settles included
     interrupted: bool | None = None  # stopped by Ctrl-C
+    shortcut_time: float | None = None  # s spent shortcutting after the first solution (rearrange.shortcut)
+    shortcut_cost: str | None = None  # the cost it lowered: "duration" (s) or "length" (m)
+    cost_before: float | None = None  # the planner's path's cost
+    cost_after: float | None = None  # the shortened path's cost
+    shortcuts_tried: int | None = None  # moves rolled out
+    shortcuts_kept: int | None = None  # moves that made the final path
 
     def count_invalid(self, reason: str) -> None:
         """One more candidate stopped early for `reason`."""
