@@ -45,6 +45,21 @@ def _number(flag: str):
     return parse
 
 
+def _seconds(flag: str):
+    """A number of seconds >= 0 (0 turns the thing off)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag}: must be a number of seconds, got {text!r}") from None
+        if not math.isfinite(value) or value < 0:
+            raise argparse.ArgumentTypeError(f"{flag}: must be a number of seconds >= 0, got {text!r}")
+        return value
+
+    return parse
+
+
 def _count(flag: str, minimum: int | None):
     """A whole number of at least `minimum` (None: any, left for the planner options to check)."""
 
@@ -67,6 +82,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions
+    from rearrange.shortcut import COSTS, DEFAULT_BUDGET, SCHEDULES
 
     parser = _Parser(prog="rearrange", description="Rearrangement planning with pushing (hybrid RRT on MuJoCo).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -106,8 +122,37 @@ def build_parser() -> argparse.ArgumentParser:
         type=_count("--threads", 1),
         help="roll-out threads (default 2); the plan does not depend on it, only its speed",
     )
+    p.add_argument(
+        "--shortcut",
+        type=_seconds("--shortcut"),
+        default=DEFAULT_BUDGET,
+        help=f"seconds to shorten the path after the first solution, within the time limit (default "
+        f"{DEFAULT_BUDGET:g}; 0: off)",
+    )
+    p.add_argument("--cost", choices=COSTS, default="duration", help="what the shortcut lowers (default duration)")
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+    p = sub.add_parser("shortcut", help="shorten a solved path file; the result replays to the goal too")
+    p.add_argument("path")
+    p.add_argument("--out", required=True, help="write the shortened path JSON here")
+    p.add_argument(
+        "--time",
+        type=_seconds("--time"),
+        default=DEFAULT_BUDGET,
+        help=f"seconds to spend at most (default {DEFAULT_BUDGET:g})",
+    )
+    p.add_argument("--cost", choices=COSTS, default="duration", help="what to lower (default duration)")
+    p.add_argument("--schedule", choices=SCHEDULES, default="local", help="order of the moves (default local)")
+    p.add_argument("--seed", type=_count("--seed", 0), default=0)
+    p.add_argument(
+        "--tries",
+        type=_count("--tries", 0),
+        help="moves to roll out at most (the result then does not depend on the machine's speed)",
+    )
+    p.add_argument("--threads", type=_count("--threads", 1), help="roll-out threads (default: the path file's)")
+    p.add_argument("--render", help="also draw the shortened path (PNG or GIF)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
@@ -218,6 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return {
             "plan": cmd_plan,
+            "shortcut": cmd_shortcut,
             "replay": cmd_replay,
             "render": cmd_render,
             "scenes": cmd_scenes,
@@ -267,6 +313,9 @@ def cmd_plan(args) -> int:
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)
+    from rearrange.shortcut import ShortcutOptions
+
+    shortcut = ShortcutOptions(args.shortcut, args.cost, seed=args.seed) if args.shortcut > 0 else None
 
     show = not args.quiet and sys.stderr.isatty()
     interrupted = []
@@ -289,7 +338,15 @@ def cmd_plan(args) -> int:
         physics = replace(physics, nthread=args.threads)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        solution = solve(scene, options, physics, progress=on_progress, should_stop=lambda: bool(interrupted))
+        solution = solve(
+            scene,
+            options,
+            physics,
+            progress=on_progress,
+            should_stop=lambda: bool(interrupted),
+            shortcut=shortcut,
+            shortcut_progress=_shortcut_display(show, args.cost),
+        )
     finally:
         signal.signal(signal.SIGINT, previous)
         if show:
@@ -307,6 +364,10 @@ def cmd_plan(args) -> int:
         f"({st.iterations} iterations, {st.nodes} nodes, {len(doc['actions'])} actions, "
         f"{100 * (st.physics_share or 0.0):.0f}% of the time in physics)"
     )
+    if st.cost_before is not None:
+        print(
+            f"{scene.name}: {_shortcut_line(st.cost_before, st.cost_after, st.shortcut_cost, st.shortcut_time, st.shortcuts_tried, st.shortcuts_kept)}"
+        )
     if st.verification:
         print(f"{scene.name}: the found path failed verification: {st.verification}", file=sys.stderr)
     if args.render and solution.solved:
@@ -316,6 +377,96 @@ def cmd_plan(args) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_SOLVED if solution.solved else EXIT_UNSOLVED
+
+
+def _shortcut_display(show: bool, cost: str):
+    """A progress callback of the shortcutter that shows its state on one terminal line (or nothing)."""
+    unit = "s" if cost == "duration" else "m"
+
+    def on_progress(p) -> None:
+        if show:
+            print(
+                f"\r  shortcut {p.elapsed:5.1f} s  tried {p.tried:5d}  kept {p.kept:4d}  {cost} {p.cost:8.2f} {unit}   ",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    return on_progress
+
+
+def _shortcut_line(before, after, cost, seconds, tried, kept) -> str:
+    unit = "s" if cost == "duration" else "m"
+    return f"shortcut {cost} {before:.2f} -> {after:.2f} {unit} in {seconds:.2f} s ({tried} moves tried, {kept} kept)"
+
+
+def cmd_shortcut(args) -> int:
+    from dataclasses import asdict
+
+    from rearrange.path import PathFormatError, edges_from_document, path_document, read_path, replay, write_path
+    from rearrange.robots import make_robot, start_configuration
+    from rearrange.shortcut import ShortcutOptions, shortcut
+    from rearrange.world import PhysicsOptions
+
+    _check_output(args.out, "--out", (".json",))
+    _check_output(args.render, "--render", (".png", ".gif"))
+    doc = read_path(args.path)
+    scene = _scene_of(doc, args.path)
+    edges = edges_from_document(doc, scene, args.path)
+    if not doc["solved"] or not edges:
+        raise PathFormatError(f"{args.path}: solved: the path is not a solution; there is nothing to shortcut")
+    physics = PhysicsOptions(
+        **{k: v for k, v in doc["planner"].get("physics", {}).items() if k in PhysicsOptions.__dataclass_fields__}
+    )
+    if args.threads is not None:
+        physics = replace(physics, nthread=args.threads)
+    robot = make_robot(scene, physics.timestep)
+    start = start_configuration(scene, robot)
+    checked = replay(scene, start, edges, physics, robot)
+    if not checked.reached_goal:
+        raise PathFormatError(f"{args.path}: actions: the path does not replay to the goal ({checked.problem})")
+    options = ShortcutOptions(args.time, args.cost, args.schedule, args.seed, args.tries)
+    show = not args.quiet and sys.stderr.isatty()
+    interrupted = []
+
+    def on_sigint(signum, frame) -> None:  # stop after the current move and write the best path so far
+        interrupted.append(True)
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        result = shortcut(
+            scene,
+            robot,
+            start,
+            edges,
+            options,
+            physics,
+            verified=checked,
+            should_stop=lambda: bool(interrupted),
+            progress=_shortcut_display(show, args.cost),
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if show:
+            print(file=sys.stderr)
+    stats = dict(doc["stats"]) | {
+        "shortcut_time": result.time,
+        "shortcut_cost": result.cost,
+        "cost_before": result.cost_before,
+        "cost_after": result.cost_after,
+        "shortcuts_tried": result.tried,
+        "shortcuts_kept": result.kept,
+    }
+    planner = dict(doc["planner"]) | {"shortcut": asdict(options), "physics": asdict(physics)}
+    out = path_document(scene, planner, stats, True, result.edges, result.replay, robot)
+    write_path(out, args.out)
+    line = _shortcut_line(result.cost_before, result.cost_after, result.cost, result.time, result.tried, result.kept)
+    print(f"{args.out}: {line}")
+    if args.render:
+        from rearrange.viz import render
+
+        render(scene, out, args.render, robot)
+    return EXIT_INTERRUPTED if interrupted else EXIT_SOLVED
 
 
 def _scene_of(doc: dict, source: str):
