@@ -2,7 +2,9 @@
 
 A planner spec is `name[:key=value,...]`, e.g. `hybrid`, `hybrid:p_rand=0.3,k=5`. Its canonical text (keys
 sorted, numbers normalised) is the planner's name in the database and goes into each run's seed, so
-`hybrid:k=5,p_rand=0.3` and `hybrid:p_rand=0.30,k=5` are the same planner.
+`hybrid:k=5,p_rand=0.3` and `hybrid:p_rand=0.30,k=5` are the same planner. Besides the planner's options a
+spec may set the shortcutter's (`SHORTCUT_KEYS`): `shortcut` seconds after the first solution (default
+`rearrange.shortcut.DEFAULT_BUDGET`, 0 turns it off) and the `shortcut_cost` it lowers.
 
 Every run's seed is derived from the base seed and the run's identity with SHA-256 (stable across processes,
 machines and Python versions, unlike the salted `hash()`), so any single run can be repeated alone with
@@ -15,15 +17,20 @@ import glob
 import hashlib
 import json
 import shlex
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 from fnmatch import fnmatch
+from typing import TYPE_CHECKING
 
 from rearrange.loader import load_scene
 from rearrange.options import PLANNERS, OptionsError, PlannerOptions, planner_options
 from rearrange.scene import Scene, bundled_scene_names
 
+if TYPE_CHECKING:
+    from rearrange.shortcut import ShortcutOptions
+
 __all__ = [
     "PLANNER_KEYS",
+    "SHORTCUT_KEYS",
     "BenchError",
     "PlannerSpec",
     "RunSpec",
@@ -72,6 +79,8 @@ PLANNER_KEYS = {
     "preset": _text,
 }
 assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
+# The shortcutter's options a spec may set: spec key -> (ShortcutOptions field, parser).
+SHORTCUT_KEYS = {"shortcut": ("time_budget", _float), "shortcut_cost": ("cost", _text)}
 
 
 def _number_text(value: float | int | str) -> str:
@@ -97,12 +106,24 @@ class PlannerSpec:
 
     def options(self, seed: int, time_limit: float) -> PlannerOptions:
         """The full planner options of one run."""
-        return planner_options(self.base, **dict(self.overrides), seed=seed, time_limit=time_limit)
+        planner = {k: v for k, v in self.overrides if k not in SHORTCUT_KEYS}
+        return planner_options(self.base, **planner, seed=seed, time_limit=time_limit)
+
+    def shortcut(self, seed: int) -> ShortcutOptions | None:
+        """The shortcutter's options of one run (its seed the run's), None if the spec turns it off."""
+        from rearrange.shortcut import ShortcutOptions  # imported here: it loads the physics
+
+        values = {SHORTCUT_KEYS[k][0]: v for k, v in self.overrides if k in SHORTCUT_KEYS}
+        options = ShortcutOptions(**values, seed=seed)
+        return options if options.time_budget > 0 else None
 
     def settings(self) -> dict:
-        """Every planner option except the per-run seed and the per-experiment time limit."""
+        """Every planner option except the per-run seed and the per-experiment time limit, and the
+        shortcutter's options (None when it is off) without the seed."""
         doc = self.options(0, 1.0).to_json()
         del doc["seed"], doc["time_limit"]
+        shortcut = self.shortcut(0)
+        doc["shortcut"] = None if shortcut is None else {k: v for k, v in asdict(shortcut).items() if k != "seed"}
         return doc
 
 
@@ -119,18 +140,21 @@ def parse_planner_spec(text: str) -> PlannerSpec:
             key, value = key.strip(), value.strip()
             if not eq or not key or not value:
                 raise BenchError(f"planner spec {text!r}: {item.strip()!r} is not key=value")
-            if key not in PLANNER_KEYS:
-                raise BenchError(f"planner spec {text!r}: unknown key {key!r} (known: {', '.join(PLANNER_KEYS)})")
+            if key not in PLANNER_KEYS and key not in SHORTCUT_KEYS:
+                known = ", ".join([*PLANNER_KEYS, *SHORTCUT_KEYS])
+                raise BenchError(f"planner spec {text!r}: unknown key {key!r} (known: {known})")
             if key in overrides:
                 raise BenchError(f"planner spec {text!r}: {key} given twice")
+            parse = PLANNER_KEYS[key] if key in PLANNER_KEYS else SHORTCUT_KEYS[key][1]
             try:
-                overrides[key] = PLANNER_KEYS[key](key, value)
+                overrides[key] = parse(key, value)
             except ValueError as exc:
                 raise BenchError(f"planner spec {text!r}: {exc}") from None
     elif colon:
         raise BenchError(f"planner spec {text!r}: nothing after ':'")
     try:
-        planner_options(base, **overrides)
+        planner_options(base, **{k: v for k, v in overrides.items() if k not in SHORTCUT_KEYS})
+        PlannerSpec(base, tuple(sorted(overrides.items()))).shortcut(0)
     except OptionsError as exc:
         raise BenchError(f"planner spec {text!r}: {exc}") from None
     return PlannerSpec(base, tuple(sorted(overrides.items())))
@@ -217,6 +241,10 @@ class RunSpec:
     def options(self) -> PlannerOptions:
         return self.planner.options(self.seed, self.time_limit)
 
+    def shortcut(self) -> ShortcutOptions | None:
+        """The shortcutter's options of this run (None: off)."""
+        return self.planner.shortcut(self.seed)
+
     def describe(self) -> str:
         return f"{self.scene.name} / {self.planner.name} / trial {self.trial} (seed {self.seed})"
 
@@ -232,6 +260,8 @@ def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: fl
         "goal_test": "--goal-test",
         "keep": "--keep",
         "preset": "--preset",
+        "shortcut": "--shortcut",
+        "shortcut_cost": "--cost",
     }
     parts = [
         "rearrange",

@@ -10,7 +10,8 @@ logs into a database) and Planner Arena's loader:
 - `plannerConfigs` (id, name, settings): name = the canonical planner spec, settings = its options (JSON).
 - `runs` (id, experimentid, plannerid, then one column per run property, typed as in OMPL logs: REAL,
   INTEGER, BOOLEAN, ENUM, VARCHAR). `status` is an ENUM: an integer whose meaning is in `enums`.
-- `progress` (runid, time, then progress properties): best goal distance and tree size over plan time.
+- `progress` (runid, time, then progress properties): best goal distance and tree size over plan time,
+  and the best path cost over the run's time once a solution is found.
 - `enums` (name, value, description): the rows for `status`, OMPL's PlannerStatus values in OMPL's order.
 
 Two tables of our own mark the file as ours and hold free text that does not belong in `runs` (Planner
@@ -128,8 +129,20 @@ RUN_PROPERTIES = (
     ("seed", "INTEGER"),
     ("scene", "VARCHAR(512)"),
     ("trial", "INTEGER"),
+    ("first_cost", "REAL"),  # cost of the first solution (the planner's path; NULL if unsolved)
+    ("final_cost", "REAL"),  # cost of the path the run delivers, after shortcutting
+    ("shortcut_time", "REAL"),  # seconds of shortcutting after the first solution
+    ("shortcuts_tried", "INTEGER"),
+    ("shortcuts_kept", "INTEGER"),
 )
-PROGRESS_PROPERTIES = (("best_distance", "REAL"), ("graph_states", "INTEGER"), ("iterations", "INTEGER"))
+# best_cost (NULL until a solution is found) is the path's cost over time, as OMPL's optimizing planners
+# record theirs, so Planner Arena's progress tab plots it.
+PROGRESS_PROPERTIES = (
+    ("best_distance", "REAL"),
+    ("graph_states", "INTEGER"),
+    ("iterations", "INTEGER"),
+    ("best_cost", "REAL"),
+)
 
 _OWN_TABLES = ("rearrange_meta", "run_notes")
 
@@ -406,6 +419,11 @@ class Store:
             "seed": int(seed),
             "scene": scene,
             "trial": int(trial),
+            "first_cost": path_stat("cost_before"),
+            "final_cost": path_stat("cost_after"),
+            "shortcut_time": path_stat("shortcut_time"),
+            "shortcuts_tried": path_stat("shortcuts_tried"),
+            "shortcuts_kept": path_stat("shortcuts_kept"),
         }
         names = ["experimentid", "plannerid", *row]
         self.conn.execute("BEGIN IMMEDIATE")
@@ -419,9 +437,12 @@ class Store:
                 return None
             run_id = int(cur.lastrowid)
             self.conn.executemany(
-                "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations)"
-                " VALUES (?, ?, ?, ?, ?)",
-                [(run_id, t, d, n, i) for t, d, n, i in outcome.get("progress") or []],
+                "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations, best_cost)"
+                " VALUES (?, ?, ?, ?, ?, ?)",
+                [
+                    (run_id, *sample[:4], sample[4] if len(sample) > 4 else None)
+                    for sample in outcome.get("progress") or []
+                ],
             )
             if outcome.get("note"):
                 self.conn.execute("INSERT INTO run_notes (runid, note) VALUES (?, ?)", (run_id, outcome["note"]))

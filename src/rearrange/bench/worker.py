@@ -42,15 +42,46 @@ def execute_run(spec) -> dict:
         samples.append((float(p.elapsed), float(p.best_distance), int(p.nodes), int(p.iterations)))
 
     physics = replace(physics_for(spec.scene), nthread=spec.physics_threads)
-    solution = solve(spec.scene, spec.options(), physics=physics, progress=on_progress)
+    shortcut = spec.shortcut()
+    solution = solve(spec.scene, spec.options(), physics=physics, progress=on_progress, shortcut=shortcut)
     stats = solution.document["stats"]
-    return {
+    outcome = {
         "solved": bool(solution.solved),
         "claimed": bool(solution.result.solved),  # the planner reached the goal (before verification)
         "stats": stats,
         "progress": samples,
         "memory": peak_memory_mb(),
     }
+    if solution.solved:
+        _costs(solution, shortcut, stats, samples)
+    return outcome
+
+
+def _costs(solution, shortcut, stats: dict, samples: list) -> None:
+    """The first and the final path's cost in `stats` (`cost_before`, `cost_after`, the path's own when it
+    was not shortcut), and the best cost over the run's time added to the progress samples: the first
+    solution's at its plan time, then each shortcut that lowered it."""
+    from rearrange.shortcut import path_cost
+
+    done = solution.shortcut
+    if done is None:  # not shortcut: the planner's path is the final one
+        kind = shortcut.cost if shortcut else "duration"
+        first = final = path_cost(solution.robot, solution.replay, kind)
+        stats.update(shortcut_cost=kind, cost_before=first, cost_after=final)
+        history: list[tuple[float, float]] = []
+    else:
+        first, final, history = done.cost_before, done.cost_after, done.history[1:]
+    nodes, iterations = int(stats.get("nodes") or 0), int(stats.get("iterations") or 0)
+    t0 = float(stats["plan_time"])
+    if samples and samples[-1][0] == t0:  # the planner's last sample: the first solution is found then
+        samples[-1] = (*samples[-1][:4], first)
+    else:
+        samples.append((t0, 0.0, nodes, iterations, first))
+    offset = t0 + float(stats.get("verify_time") or 0.0)
+    for t, cost in history:
+        samples.append((offset + t, 0.0, nodes, iterations, cost))
+    if done is not None:
+        samples.append((offset + done.time, 0.0, nodes, iterations, final))
 
 
 def peak_memory_mb() -> float:
