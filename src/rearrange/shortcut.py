@@ -6,7 +6,8 @@ rolled out again. A *move* replaces the edges from some state `states[i]` on: it
 
 - **connect** i to a later state j: push every object that moved between them from its pose in i toward its
   pose in j (the robot's own push primitive, no noise, its approach steered by `robot.steer`), steer the
-  robot to its configuration in j, then roll the original edges from j on out again from there;
+  robot to its configuration in j (or, if edge j pushes, straight to where that push starts), then roll
+  the original edges from j on out again from there;
 - **drop** the edges between i and j and roll the edges from j on out from i;
 - **resteer** a run of non-push actions inside one edge: the robot's shortest noise-free way (`robot.steer`:
   for the car a Reeds–Shepp path, which may reverse) from where the run starts to where it ends;
@@ -65,7 +66,16 @@ COSTS = ("duration", "length")
 SCHEDULES = ("local", "random")
 DEFAULT_BUDGET = 5.0  # s after the first solution (README: "Shortcutting")
 MOVED = 0.01  # m: an object whose centre moved less than this between two states has not moved
+# A re-simulated edge of the original path after which an object is this much further from where the
+# original had it than when the edge's run began has diverged: the original's later pushes, made for where
+# the objects were, would miss them, so the candidate is given up without rolling out the rest.
+DIVERGED = 0.25  # m
 RANDOM_PATIENCE = 100  # moves in a row that keep nothing end the random schedule's draws
+# Where a connection to the path's end pushes an object: the point near its final position (offsets of
+# INTERIOR_STEPS, m) with the largest ring of INTERIOR_RINGS radii (m) inside the goal.
+INTERIOR_STEPS = (0.1, 0.2, 0.35, 0.5)
+INTERIOR_RINGS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.6, 0.8)
+POLISH_SHARE = 0.15  # of the time budget (or the tries) left when the schedule gives way to merges and trim
 MIN_GAIN = {"duration": 0.5, "length": 1e-3}  # a kept move saves at least this (physics steps / metres)
 
 
@@ -305,9 +315,10 @@ class _Shortcutter:
             pose = end
         return total
 
-    def evaluate(self, path: _Path, cand: _Candidate) -> _Path | None:
+    def evaluate(self, path: _Path, cand: _Candidate, bound: float) -> _Path | None:
         """Roll the candidate out from `path.states[cand.at]`; the new path if every edge is valid, the goal
-        holds at its end and it is cheaper (the first edge ending in the goal ends it), else None."""
+        holds at its end and it costs less than `bound` (the first edge ending in the goal ends it), else
+        None."""
         new = _Path(
             list(path.edges[: cand.at]),
             list(path.states[: cand.at + 1]),
@@ -315,18 +326,22 @@ class _Shortcutter:
             list(path.costs[: cand.at]),
         )
         current = new.states[-1]
-        bound = path.cost - self.min_gain
         rest = [path.costs[p.source] if p.source is not None else 0.0 for p in cand.pieces]
+        drift = None  # how far each object is from where the original path had it, where its edges resume
         for n, piece in enumerate(cand.pieces):
             actions = piece.actions
             if piece.complete is not None:
                 actions = self.retime(actions, piece.complete, self.layout.robot(current))
+            if piece.source is not None and drift is None:
+                drift = self.drift(current, path.states[piece.source])
             if not actions:
                 continue
             sim = self.simulate_edge(current, actions)
             if sim is None:
                 return None
             end, qpos = sim
+            if piece.source is not None and np.any(self.drift(end, path.states[piece.source + 1]) > drift + DIVERGED):
+                return None  # the original's pushes, made for where the objects were, now miss them
             new.edges.append(tuple(actions))
             new.states.append(end)
             new.qpos.append(qpos)
@@ -339,6 +354,11 @@ class _Shortcutter:
         if self.search.goal_gap(current) > 0.0 or new.cost >= bound:
             return None
         return new
+
+    def drift(self, config: np.ndarray, original: np.ndarray) -> np.ndarray:
+        """Each object's distance in `config` from its position in `original`."""
+        a, b = self.layout.objects(config)[:, :2], self.layout.objects(original)[:, :2]
+        return np.hypot(*(a - b).T)
 
     def reserve(self) -> float:
         """Seconds to keep for the fresh-world replay of the current path: its steps at the rate this
@@ -413,6 +433,31 @@ class _Shortcutter:
                     break
         return sorted(first_move, key=lambda o: (first_move[o], o))
 
+    def goal_interior(self, config: np.ndarray) -> np.ndarray:
+        """`config` (which meets the goal) with each object moved, one after the other, to the point near it
+        that lies deepest inside the goal: the one the largest ring around which still meets the goal (by the
+        goal test alone, so it holds for any goal). An object the goal does not care about stays."""
+        config = np.array(config, float)
+        angles = np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
+        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        offsets = np.concatenate([[[0.0, 0.0]], *[r * ring[::2] for r in INTERIOR_STEPS]])
+        probes = np.concatenate([[[0.0, 0.0]], *[r * ring for r in INTERIOR_RINGS]])  # the point, then rings
+        for o in range(len(self.scene.objects)):
+            xy = self.layout.object_xy(config, o).copy()
+            points = xy + offsets[:, None, :] + probes[None, :, :]  # (candidates, probes, 2)
+            trial = np.repeat(config[None], points.shape[0] * points.shape[1], axis=0)
+            trial[:, self.layout.xy_columns(o)] = points.reshape(-1, 2)
+            inside = self.search.in_goal(trial).reshape(points.shape[:2])
+            depth = np.zeros(len(offsets))  # the largest ring whose every probe is inside, point included
+            ok = inside[:, 0].copy()
+            for k, r in enumerate(INTERIOR_RINGS):
+                ok &= inside[:, 1 + 12 * k : 13 + 12 * k].all(axis=1)
+                depth[ok] = r
+            if depth.max() > depth[0] and inside[:, 0].any():
+                best = int(np.flatnonzero(depth == depth.max())[0])  # offsets grow outward: the nearest
+                config[self.layout.xy_columns(o)] = xy + offsets[best]
+        return config
+
     def pushes(self, start: np.ndarray, to: np.ndarray, objects: list[int], steered: bool) -> list[Action] | None:
         """Push each of `objects` from its pose in `start` toward its position in `to`, one after the other,
         with the robot's push primitive (no noise); `steered`: each approach is `robot.steer`'s way."""
@@ -435,34 +480,50 @@ class _Shortcutter:
         return actions
 
     def connect(self, path: _Path, i: int, j: int) -> list[_Candidate]:
-        """From state i, push the objects that moved between i and j to where they are in j and steer the
-        robot to its configuration in j (not at the path's end, where only the goal matters), then the
-        edges from j on. At the end, pushing each moved object alone is tried too."""
+        """From state i, push the objects that moved between i and j to where they are in j, then steer the
+        robot to its configuration in j and go on with the edges from j; or, if edge j pushes, steer straight
+        to where that push starts and go on with the push. At the path's end only the goal matters: no
+        steering, and pushing each moved object alone is tried too."""
         m = len(path.edges)
         moved = self.moved_objects(path, i, j)
         subsets = [moved]
         if j == m and len(moved) > 1:
             subsets += [[o] for o in moved]
-        rest = self.suffix(path, j)
+        start = self.layout.robot(path.states[i])
+        to = path.states[j] if j < m else self.goal_interior(path.states[j])  # the goal holds by a margin
+        ends: list[tuple[np.ndarray | None, list[_Piece]]] = [(None, [])]  # (steer target, pieces after it)
+        if j < m:
+            ends = [(self.layout.robot(path.states[j]), self.suffix(path, j))]
+            edge = path.edges[j]
+            first_push = next((k for k, a in enumerate(edge) if a.type == "push"), None)
+            if first_push:  # a push after an approach: approach it directly
+                stroke = _Piece(edge[first_push:])
+                ends.append((np.array(edge[first_push].params["start"], float), [stroke, *self.suffix(path, j + 1)]))
         out: list[_Candidate] = []
         seen: list[tuple[Action, ...]] = []
         for objects in subsets:
             for steered in (True, False):
-                actions = self.pushes(path.states[i], path.states[j], objects, steered)
-                if actions is None:
+                pushes = self.pushes(path.states[i], to, objects, steered)
+                if pushes is None:
                     continue
-                if j < m:
-                    pose = self.end_pose(actions, self.layout.robot(path.states[i]))
-                    target = self.layout.robot(path.states[j])
-                    if steered:
-                        actions = actions + self.robot.steer(pose, target)[0]
-                    else:
-                        actions = actions + self.robot.transit(None, pose, target, None)
-                actions = tuple(actions)
-                if not actions or actions in seen:
-                    continue
-                seen.append(actions)
-                out.append(_Candidate(i, (_Piece(actions), *rest)))
+                pose = self.end_pose(pushes, start)
+                for target, rest in ends:
+                    actions = list(pushes)
+                    if target is not None:
+                        way = (
+                            self.robot.steer(pose, target)[0]
+                            if steered
+                            else self.robot.transit(None, pose, target, None)
+                        )
+                        actions += way
+                    if rest and rest[0].complete is None:  # the approached push: robot actions then the stroke
+                        actions += rest[0].actions
+                        rest = rest[1:]
+                    actions = tuple(actions)
+                    if not actions or actions in seen:
+                        continue
+                    seen.append(actions)
+                    out.append(_Candidate(i, (_Piece(actions), *rest)))
         return out
 
     def resteer(self, path: _Path, e: int) -> list[_Candidate]:
@@ -489,12 +550,11 @@ class _Shortcutter:
 
     # -- schedules -------------------------------------------------------------------------------------------
     def local_moves(self) -> Iterator[tuple]:
-        """Rounds of: trim; every pair (i, i + stride) for strides 1, 2, 4, ..., i from the path's end back to
-        its start (a move leaves the path before i as it was, and the tries near the end, with little left to
-        roll out after them, cost least); resteer and merge every edge. Ends after a round that kept nothing."""
+        """Rounds of: every pair (i, i + stride) for strides 1, 2, 4, ..., i from the path's end back to its
+        start (a move leaves the path before i as it was, and the tries near the end, with little left to
+        roll out after them, cost least); then resteer every edge. Ends after a round that kept nothing."""
         while True:
             kept = self.kept
-            yield ("trim",)
             stride = 1
             while stride <= len(self.path.edges):
                 i = len(self.path.edges) - stride
@@ -507,15 +567,12 @@ class _Shortcutter:
             while e < len(self.path.edges):
                 yield ("resteer", e)
                 e += 1
-            yield from self.merges()
             if self.kept == kept:
                 return
 
     def random_moves(self) -> Iterator[tuple]:
-        """Moves drawn uniformly (a pair i < j, drawn uniformly, or a resteer), until
-        `RANDOM_PATIENCE` moves in a row keep nothing; then merge every edge (merging first would take away
-        the states that later moves start from) and end."""
-        yield ("trim",)
+        """Moves drawn uniformly (a pair i < j, drawn uniformly, or a resteer) until `RANDOM_PATIENCE` moves
+        in a row keep nothing."""
         kinds = ("pair", "resteer")
         idle, kept = 0, self.kept
         while idle < RANDOM_PATIENCE and self.path.edges:
@@ -528,26 +585,36 @@ class _Shortcutter:
                 yield (kind, i, j)
             idle = 0 if self.kept != kept else idle + 1
             kept = self.kept
-        yield from self.merges()
 
-    def merges(self) -> Iterator[tuple]:
-        """Merge every edge with the next, from the first on."""
+    def polish(self) -> Iterator[tuple]:
+        """Merge every edge with the next, then trim. Both come last: a merge takes away a state later moves
+        could start from, and a trimmed path ends where the goal only just holds, so that any later change
+        of the objects' motion is likely to miss it."""
         e = 0
         while e + 1 < len(self.path.edges):
             yield ("merge", e)
             e += 1
+        yield ("trim",)
 
     # -- the loop --------------------------------------------------------------------------------------------
     def out_of_time(self) -> bool:
         return time.perf_counter() + self.reserve() >= self.deadline
 
+    def polish_due(self, t0: float) -> bool:
+        """Whether the schedule must give way to the polish: `POLISH_SHARE` of the time or tries are left."""
+        tries = self.options.max_tries
+        if tries is not None and self.tried >= (1.0 - POLISH_SHARE) * tries:
+            return True
+        return time.perf_counter() >= t0 + (1.0 - POLISH_SHARE) * (self.deadline - t0)
+
     def run(self, path: _Path, progress: Callable[[ShortcutProgress], None] | None, t0: float) -> tuple[bool, bool]:
-        """Try moves until the schedule ends (True, False), the budget or tries run out, or `should_stop`
-        (False, True). `self.path` is the best path so far."""
+        """Try the schedule's moves, then the polish's, until the polish ends (True if the schedule had ended
+        by itself), the budget or tries run out, or `should_stop` (then False, True). `self.path` is the best
+        path so far."""
         self.path = path
         moves = self.local_moves() if self.options.schedule == "local" else self.random_moves()
+        polishing, converged = False, False
         last_report = -1.0
-        trim_next = False
         while True:
             if self.out_of_time() or (self.options.max_tries is not None and self.tried >= self.options.max_tries):
                 return False, False
@@ -557,13 +624,16 @@ class _Shortcutter:
             if progress is not None and elapsed - last_report >= 0.25:
                 last_report = elapsed
                 progress(ShortcutProgress(elapsed, self.tried, self.kept, self.path.cost))
-            move = ("trim",) if trim_next else next(moves, None)
-            trim_next = False
+            if not polishing and self.polish_due(t0):
+                moves, polishing = self.polish(), True
+            move = next(moves, None)
             if move is None:
-                return True, False
+                if polishing:
+                    return converged, False
+                moves, polishing, converged = self.polish(), True, True
+                continue
             try:
                 if self.try_move(move):
-                    trim_next = True
                     self.history.append((time.perf_counter() - t0, self.path.cost))
             except _OutOfTime:
                 return False, False
@@ -579,7 +649,7 @@ class _Shortcutter:
             if self.options.max_tries is not None and self.tried >= self.options.max_tries:
                 return False
             self.tried += 1
-            new = self.evaluate(path, cand)
+            new = self.evaluate(path, cand, bound)
             if new is None:
                 continue
             self.path = new
@@ -589,10 +659,14 @@ class _Shortcutter:
         return False
 
     def best_verified(self, given: Replay) -> tuple[int, Replay]:
-        """The newest accepted path whose fresh-world replay passes (its index in `accepted`, the replay);
-        the given path (index 0, already replayed) if none does or time runs out."""
-        for k in range(len(self.accepted) - 1, 0, -1):
-            if k < len(self.accepted) - 1 and time.perf_counter() >= self.deadline:
+        """The cheapest accepted path (the newest of equals) whose fresh-world replay passes, if cheaper than
+        the given one: its index in `accepted` and the replay; else the given path (index 0, already
+        replayed), also when time runs out."""
+        order = sorted(range(1, len(self.accepted)), key=lambda k: (self.accepted[k].cost, -k))
+        for n, k in enumerate(order):
+            if self.accepted[k].cost >= self.accepted[0].cost:
+                break
+            if n > 0 and time.perf_counter() >= self.deadline:
                 break
             checked = self.verify(self.accepted[k])
             if checked is not None:
