@@ -244,6 +244,11 @@ def _title(scene: Scene, path: dict) -> str:
     outcome = "solved" if path.get("solved") else "not solved"
     if isinstance(plan_time, (int, float)):
         outcome += f" in {plan_time:.2f} s" if path.get("solved") else f" after {plan_time:.2f} s"
+    stats = path.get("stats") or {}
+    before, after = stats.get("cost_before"), stats.get("cost_after")
+    if isinstance(before, (int, float)) and isinstance(after, (int, float)) and before != after:
+        unit = "m" if stats.get("shortcut_cost") == "length" else "s"
+        outcome += f" \u00b7 shortcut {before:.1f} \u2192 {after:.1f} {unit}"
     return f"{name}\nplanner: {planner} \u00b7 {outcome}"
 
 
