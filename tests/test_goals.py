@@ -190,9 +190,12 @@ def test_clearing_a_doorway_plans_and_replays(tmp_path, capsys):
     )
     assert code == 0, out + err
     end = json.loads(path.read_text())["trajectory"][-1]["objects"]
-    for name in ("box-1", "box-2"):  # each box's 0.25 m half side clear of the doorway x in [7.4, 8.6]
-        x, y, _ = end[name]
-        assert x + 0.36 <= 7.4 or x - 0.36 >= 8.6 or not (4.0 - 0.36 < y < 6.0 + 0.36)
+    for name in ("box-1", "box-2"):  # each 0.5 m box's corners all on one side of the doorway x [7.4, 8.6], y [4, 6]
+        x, y, yaw = end[name]
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        xs = [x + c * dx - s_ * dy for dx in (-0.25, 0.25) for dy in (-0.25, 0.25)]
+        ys = [y + s_ * dx + c * dy for dx in (-0.25, 0.25) for dy in (-0.25, 0.25)]
+        assert max(xs) <= 7.4 or min(xs) >= 8.6 or max(ys) <= 4.0 or min(ys) >= 6.0, (name, end[name])
     assert run_cli(capsys, "replay", str(path))[0] == 0
 
 
