@@ -28,7 +28,15 @@ KEEP = ("valid", "nearest")
 
 # The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
 # planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
-PLANNERS = {"hybrid": 0.5, "object-centric": 0.0, "robot-centric": 1.0, "ompl-rrt": 1.0, "ompl-kpiece": 1.0}
+# "adaptive" learns the action mix while planning (`rearrange.policy`); its p_rand is only the starting mix.
+PLANNERS = {
+    "hybrid": 0.5,
+    "object-centric": 0.0,
+    "robot-centric": 1.0,
+    "adaptive": 0.5,
+    "ompl-rrt": 1.0,
+    "ompl-kpiece": 1.0,
+}
 
 # Named sets of option values. "paper" is the paper's Algorithm 3 as written: the goal test only at the end
 # of the candidate that joins the tree (ContainsGoal on the tree's nodes), only the candidate nearest x_rand

@@ -20,6 +20,7 @@ class Progress:
     iterations: int
     nodes: int
     best_distance: float
+    arm_probabilities: tuple[float, ...] | None = None  # the adaptive planner's, one per arm (`arm_names`)
 
 
 @dataclass
@@ -56,10 +57,22 @@ class PlanStats:
     ends_in_primitive: bool | None = None
     path_duration: float | None = None  # s to execute the path, settles included
     interrupted: bool | None = None  # stopped by Ctrl-C
+    # The adaptive planner's action mix (`rearrange.policy`): its arms, rows of (extensions so far, s of
+    # planning, each arm's probability) over the run, and how many candidates each arm drew.
+    arm_names: list[str] | None = None
+    arm_probabilities: list[list[float]] | None = None
+    arm_candidates: dict[str, int] | None = None
 
     def count_invalid(self, reason: str) -> None:
         """One more candidate stopped early for `reason`."""
         self.invalid_reasons[reason] = self.invalid_reasons.get(reason, 0) + 1
+
+    def count_arms(self, arms: list[str]) -> None:
+        """Candidates drawn per arm (the adaptive planner's)."""
+        if self.arm_candidates is None:
+            self.arm_candidates = {}
+        for arm in arms:
+            self.arm_candidates[arm] = self.arm_candidates.get(arm, 0) + 1
 
     def to_json(self) -> dict[str, Any]:
         """The JSON object: every field that applies, with its own name."""
@@ -67,7 +80,9 @@ class PlanStats:
         for f in fields(self):
             value = getattr(self, f.name)
             if value is not None:
-                out[f.name] = dict(value) if isinstance(value, dict) else value
+                out[f.name] = (
+                    dict(value) if isinstance(value, dict) else list(value) if isinstance(value, list) else value
+                )
         return out
 
     @classmethod

@@ -33,6 +33,7 @@ from rearrange.options import (
     planner_options,
 )
 from rearrange.plan_stats import PlanStats, Progress
+from rearrange.policy import ActionPolicy, FixedMix, build_candidate, candidate_rewards, choose_primitive, make_policy
 from rearrange.robots import Action, Robot
 from rearrange.scene import Scene
 from rearrange.state import StateLayout
@@ -55,6 +56,7 @@ __all__ = [
     "Search",
     "Tree",
     "closest_candidate",
+    "draw_arms",
     "draw_candidates",
     "extend",
     "plan_with",
@@ -109,12 +111,15 @@ class Search:
     options: PlannerOptions
     deadline: float | None = None
     stats: PlanStats = field(default_factory=PlanStats)
+    policy: ActionPolicy | None = None  # chooses each candidate's arm; None: `make_policy(options, ...)`
 
     def __post_init__(self) -> None:
         self.layout = StateLayout(self.robot.dof, len(self.scene.objects))
         self.target = self.scene.target_index
         self.embed = make_embedding(self.robot, len(self.scene.objects), self.target, self.options.weights)
         self._goal_center = np.array(self.scene.goal.center, float)
+        if self.policy is None:
+            self.policy = make_policy(self.options, len(self.scene.objects), self.target)
 
     def new_tree(self, start: np.ndarray) -> Tree:
         """A tree holding only `start`."""
@@ -174,7 +179,10 @@ def extend(search: Search, tree: Tree, rng: np.random.Generator, *, x_rand: np.n
         x_rand = sample_configuration(rng, search.robot, search.scene, options.goal_bias, search.target)
     near = tree.nearest(x_rand)
     x_near = tree.configs[near].copy()
-    candidates, n_random = draw_candidates(rng, search.robot, search.scene, x_near, x_rand, search.target, options)
+    policy = search.policy
+    assert policy is not None
+    candidates, arms = draw_arms(rng, search.robot, search.scene, x_near, x_rand, options, policy)
+    n_random = arms.count("random")
     stats.random_candidates += n_random
     stats.primitive_candidates += len(candidates) - n_random
     out = search.roll_out(x_near, candidates)
@@ -182,6 +190,9 @@ def extend(search: Search, tree: Tree, rng: np.random.Generator, *, x_rand: np.n
     if out.expired:
         result.expired = True
         return result
+    if policy.adaptive:  # the bandit learns what each arm achieved
+        policy.update(arms, *candidate_rewards(search.embed, search.goal_gap, x_near, x_rand, out))
+        stats.count_arms(arms)
     stats.candidates += len(candidates)
     for r in out.reason[out.reason > 0]:
         stats.count_invalid(search.propagator.reason_names[int(r)])
@@ -254,8 +265,11 @@ def plan_with(
     last_report = -1.0
     samples: list[np.ndarray] = []
     sample_times: list[float] = []
+    arm_log = _ArmLog(search) if search.policy is not None and search.policy.adaptive else None
     while goal_node < 0:
         elapsed = time.perf_counter() - t_start
+        if arm_log is not None:
+            arm_log.sample(elapsed)
         if elapsed >= options.time_limit:
             break
         if options.max_iterations is not None and stats.iterations >= options.max_iterations:
@@ -264,7 +278,7 @@ def plan_with(
             break
         if progress is not None and elapsed - last_report >= 0.25:
             last_report = elapsed
-            progress(Progress(elapsed, stats.iterations, tree.size, best))
+            progress(Progress(elapsed, stats.iterations, tree.size, best, _arm_share(search)))
         step = extend(search, tree, rng)
         if step.expired:  # the time limit passed mid-extension: drop it
             break
@@ -276,10 +290,12 @@ def plan_with(
             goal_node = step.goal_node
 
     stats.plan_time = time.perf_counter() - t_start
+    if arm_log is not None:
+        arm_log.sample(stats.plan_time, last=True)
     stats.nodes = tree.size
     stats.best_distance = best
     if progress is not None:
-        progress(Progress(stats.plan_time, stats.iterations, tree.size, best))
+        progress(Progress(stats.plan_time, stats.iterations, tree.size, best, _arm_share(search)))
     edges = []
     if goal_node >= 0:
         for i in tree.path_to(goal_node)[1:]:
@@ -293,6 +309,38 @@ def plan_with(
         np.array(samples).reshape(-1, search.layout.size),
         np.array(sample_times),
     )
+
+
+def _arm_share(search: Search) -> tuple[float, ...] | None:
+    """The adaptive policy's arm probabilities now, for progress displays (None for a fixed mix)."""
+    if search.policy is None or not search.policy.adaptive:
+        return None
+    return tuple(float(p) for p in search.policy.probabilities())
+
+
+class _ArmLog:
+    """The adaptive policy's arm probabilities over a run, into `stats.arm_probabilities`: rows of
+    (extensions so far, s of planning, one probability per arm), at extensions 0, 1, 2, 3, 4, 5, 7, 9, ...
+    (each next at least 1.25 times the last) and at the end."""
+
+    def __init__(self, search: Search):
+        self.search, self.next = search, 0
+        assert search.policy is not None
+        search.stats.arm_names = list(search.policy.arms)
+        search.stats.arm_probabilities = []
+
+    def sample(self, elapsed: float, last: bool = False) -> None:
+        stats, policy = self.search.stats, self.search.policy
+        assert policy is not None and stats.arm_probabilities is not None
+        if stats.iterations < self.next and not last:
+            return
+        rows = stats.arm_probabilities
+        row = [stats.iterations, round(elapsed, 4), *(round(float(p), 4) for p in policy.probabilities())]
+        if rows and rows[-1][0] == stats.iterations:
+            rows[-1] = row
+        else:
+            rows.append(row)
+        self.next = max(self.next + 1, math.ceil(1.25 * stats.iterations))
 
 
 def truncate(actions: list[Action], steps: int) -> tuple[Action, ...]:
@@ -317,14 +365,29 @@ def draw_candidates(
 ) -> tuple[list[list[Action]], int]:
     """The k candidates of one extension (Algorithm 3): each, with probability p_rand, one random robot
     action, else a noisy primitive sequence toward x_rand. Returns them and how many are random."""
-    candidates, n_random = [], 0
+    candidates, arms = draw_arms(
+        rng, robot, scene, x_near, x_rand, options, FixedMix(options, len(scene.objects), target)
+    )
+    return candidates, arms.count("random")
+
+
+def draw_arms(
+    rng: np.random.Generator,
+    robot: Robot,
+    scene: Scene,
+    x_near: np.ndarray,
+    x_rand: np.ndarray,
+    options: PlannerOptions,
+    policy: ActionPolicy,
+) -> tuple[list[list[Action]], list[str]]:
+    """The k candidates of one extension, each of the arm `policy` chooses for it (`rearrange.policy`), and
+    their arms."""
+    candidates, arms = [], []
     for _ in range(options.k):
-        if rng.random() < options.p_rand:
-            candidates.append(robot.random_actions(rng, 1))
-            n_random += 1
-        else:
-            candidates.append(primitive_candidate(rng, robot, scene, x_near, x_rand, target, options))
-    return candidates, n_random
+        arm, obj = policy.choose(rng)
+        candidates.append(build_candidate(arm, obj, rng, robot, scene, x_near, x_rand, options))
+        arms.append(arm)
+    return candidates, arms
 
 
 def closest_candidate(embed: Callable[[np.ndarray], np.ndarray], rollouts: Any, x_rand: np.ndarray) -> int | None:
@@ -360,14 +423,5 @@ def primitive_candidate(
     options: PlannerOptions,
 ) -> list[Action]:
     """A noisy primitive sequence from x_near toward x_rand: a transit, or a push of one object."""
-    layout = StateLayout(robot.dof, len(scene.objects))
-    if rng.random() < options.transit_probability or not scene.objects:
-        return robot.transit(rng, layout.robot(x_near), layout.robot(x_rand), options.noise)
-    n = len(scene.objects)
-    if n == 1 or rng.random() < options.target_probability:
-        i = target
-    else:
-        i = int(rng.integers(n))
-    pose = layout.object_pose(x_near, i)
-    goal_xy = layout.object_xy(x_rand, i)
-    return robot.push(rng, layout.robot(x_near), i, pose, goal_xy, options.noise)
+    arm, obj = choose_primitive(rng, options, len(scene.objects), target)
+    return build_candidate(arm, obj, rng, robot, scene, x_near, x_rand, options)

@@ -10,7 +10,8 @@ logs into a database) and Planner Arena's loader:
 - `plannerConfigs` (id, name, settings): name = the canonical planner spec, settings = its options (JSON).
 - `runs` (id, experimentid, plannerid, then one column per run property, typed as in OMPL logs: REAL,
   INTEGER, BOOLEAN, ENUM, VARCHAR). `status` is an ENUM: an integer whose meaning is in `enums`.
-- `progress` (runid, time, then progress properties): best goal distance and tree size over plan time.
+- `progress` (runid, time, then progress properties): best goal distance and tree size over plan time, and
+  the adaptive planner's arm probabilities (JSON text).
 - `enums` (name, value, description): the rows for `status`, OMPL's PlannerStatus values in OMPL's order.
 
 Two tables of our own mark the file as ours and hold free text that does not belong in `runs` (Planner
@@ -129,7 +130,12 @@ RUN_PROPERTIES = (
     ("scene", "VARCHAR(512)"),
     ("trial", "INTEGER"),
 )
-PROGRESS_PROPERTIES = (("best_distance", "REAL"), ("graph_states", "INTEGER"), ("iterations", "INTEGER"))
+PROGRESS_PROPERTIES = (
+    ("best_distance", "REAL"),
+    ("graph_states", "INTEGER"),
+    ("iterations", "INTEGER"),
+    ("arm_probabilities", "TEXT"),  # the adaptive planner's: a JSON list, one probability per arm (stats.arm_names)
+)
 
 _OWN_TABLES = ("rearrange_meta", "run_notes")
 
@@ -419,9 +425,9 @@ class Store:
                 return None
             run_id = int(cur.lastrowid)
             self.conn.executemany(
-                "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations)"
-                " VALUES (?, ?, ?, ?, ?)",
-                [(run_id, t, d, n, i) for t, d, n, i in outcome.get("progress") or []],
+                "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations,"
+                " arm_probabilities) VALUES (?, ?, ?, ?, ?, ?)",
+                [(run_id, *p[:4], p[4] if len(p) > 4 else None) for p in outcome.get("progress") or []],
             )
             if outcome.get("note"):
                 self.conn.execute("INSERT INTO run_notes (runid, note) VALUES (?, ?)", (run_id, outcome["note"]))

@@ -12,6 +12,7 @@ comma-separated list of `KIND@TRIAL` with KIND `crash` (SIGKILL itself), `segfau
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import resource
@@ -36,10 +37,12 @@ def execute_run(spec) -> dict:
     from rearrange.world import physics_for
 
     _inject_fault(spec.trial)
-    samples: list[tuple[float, float, int, int]] = []
+    samples: list[tuple] = []
 
     def on_progress(p) -> None:
-        samples.append((float(p.elapsed), float(p.best_distance), int(p.nodes), int(p.iterations)))
+        sample = (float(p.elapsed), float(p.best_distance), int(p.nodes), int(p.iterations))
+        arms = getattr(p, "arm_probabilities", None)
+        samples.append(sample if arms is None else (*sample, json.dumps([round(a, 4) for a in arms])))
 
     physics = replace(physics_for(spec.scene), nthread=spec.physics_threads)
     solution = solve(spec.scene, spec.options(), physics=physics, progress=on_progress)

@@ -1,0 +1,261 @@
+"""Action-choice policies: which kind of action ("arm") each candidate of an extension is.
+
+The arms are a random robot control (`random`), a transit toward x_rand's robot part (`transit`), a push of
+the goal's object (`push-target`) and a push of another object (`push-other`), each toward its pose in
+x_rand. A policy chooses each candidate's arm; the candidate is then made by `build_candidate`.
+
+- `FixedMix` is the paper's rule and the default: a candidate is random with probability p_rand, else a
+  transit with `transit_probability`, else a push of the goal's object with `target_probability`, else of
+  a uniformly chosen object (which may be the goal's too). It draws exactly what the planner always drew,
+  in the same order, so plans stay the same bit for bit.
+- `DiscountedBandit` (the `adaptive` planner) learns the mix while planning. Each candidate's reward is
+  what it achieved: the share of the distance to x_rand it closed, or of the goal's object's gap to the
+  goal, whichever is larger (0 when it is discarded); its cost is the physics steps it kept plus a fixed
+  overhead. Per arm, discounted sums of rewards, costs and counts (forgetting old extensions) give a reward
+  rate (reward per step); the rates, relative to the best, plus a discounted-UCB exploration bonus, set a
+  softmax over the arms around the fixed mix's probabilities as a prior, mixed with a floor so no
+  applicable arm is ever starved.
+
+The probabilities are fixed within an extension and updated after its roll-outs, so a run depends only on
+its seed, not on the roll-out threads.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+from rearrange.options import PlannerOptions
+from rearrange.robots import Action, Robot
+from rearrange.scene import Scene
+from rearrange.state import StateLayout
+
+__all__ = [
+    "ARMS",
+    "ActionPolicy",
+    "DiscountedBandit",
+    "FixedMix",
+    "build_candidate",
+    "candidate_rewards",
+    "choose_primitive",
+    "make_policy",
+]
+
+RANDOM, TRANSIT, PUSH_TARGET, PUSH_OTHER = "random", "transit", "push-target", "push-other"
+ARMS = (RANDOM, TRANSIT, PUSH_TARGET, PUSH_OTHER)
+
+# The bandit's constants: forgetting per extension (an extension's weight halves after ~14 more), the least
+# probability of an applicable arm, the softmax's sharpness on relative rates in [0, 1], the weight of the
+# exploration bonus, and the per-candidate overhead in physics steps (settle, the chunk past a failure).
+DISCOUNT = 0.95
+FLOOR = 0.03
+SHARPNESS = 4.0
+EXPLORATION = 0.3
+COST_OVERHEAD_STEPS = 25
+
+
+class ActionPolicy(Protocol):
+    """Chooses each candidate's arm; an adaptive policy learns from the rewards `extend` reports."""
+
+    arms: tuple[str, ...]
+    adaptive: bool
+
+    def choose(self, rng: np.random.Generator) -> tuple[str, int | None]:
+        """One candidate's arm and, for a push, the object's index."""
+        ...
+
+    def probabilities(self) -> np.ndarray:
+        """The current probability of each arm in `arms` (sums to 1)."""
+        ...
+
+    def update(self, arms: Sequence[str], rewards: np.ndarray, costs: np.ndarray) -> None:
+        """One extension's candidates: their arms, rewards in [0, 1] and costs in physics steps."""
+        ...
+
+
+def choose_primitive(
+    rng: np.random.Generator, options: PlannerOptions, n_objects: int, target: int
+) -> tuple[str, int | None]:
+    """The fixed mix's choice among primitives: a transit, or a push of the goal's object or of a uniformly
+    chosen one (the same draws, in the same order, as the planner has always made)."""
+    if rng.random() < options.transit_probability or n_objects == 0:
+        return TRANSIT, None
+    if n_objects == 1 or rng.random() < options.target_probability:
+        return PUSH_TARGET, target
+    i = int(rng.integers(n_objects))
+    return (PUSH_TARGET if i == target else PUSH_OTHER), i
+
+
+class FixedMix:
+    """The paper's rule: random with probability p_rand, else a primitive by `choose_primitive`."""
+
+    adaptive = False
+    arms = ARMS
+
+    def __init__(self, options: PlannerOptions, n_objects: int, target: int):
+        self.options, self.n_objects, self.target = options, n_objects, target
+
+    def choose(self, rng: np.random.Generator) -> tuple[str, int | None]:
+        if rng.random() < self.options.p_rand:
+            return RANDOM, None
+        return choose_primitive(rng, self.options, self.n_objects, self.target)
+
+    def probabilities(self) -> np.ndarray:
+        return fixed_probabilities(self.options, self.n_objects)
+
+    def update(self, arms: Sequence[str], rewards: np.ndarray, costs: np.ndarray) -> None:
+        """Nothing: the mix is fixed."""
+
+
+def fixed_probabilities(options: PlannerOptions, n_objects: int) -> np.ndarray:
+    """The fixed mix's probability of each arm of `ARMS` (a uniform push that picks the goal's object
+    counts as `push-target`)."""
+    p, t = options.p_rand, options.transit_probability
+    if n_objects == 0:
+        return np.array([p, 1.0 - p, 0.0, 0.0])
+    push = (1.0 - p) * (1.0 - t)
+    target_share = 1.0 if n_objects == 1 else options.target_probability + (1 - options.target_probability) / n_objects
+    return np.array([p, (1.0 - p) * t, push * target_share, push * (1.0 - target_share)])
+
+
+class DiscountedBandit:
+    """The mix learned while planning (see the module doc): discounted reward rates per arm, a UCB bonus,
+    a softmax around the `prior` probabilities, and a floor. Arms with prior 0 (a push when there are no
+    objects, a push of another object when there is only one) are never chosen."""
+
+    adaptive = True
+    arms = ARMS
+
+    def __init__(
+        self,
+        prior: Sequence[float],
+        n_objects: int,
+        target: int,
+        *,
+        discount: float = DISCOUNT,
+        floor: float = FLOOR,
+        sharpness: float = SHARPNESS,
+        exploration: float = EXPLORATION,
+    ):
+        prior = np.asarray(prior, float)
+        if prior.shape != (len(ARMS),) or np.any(prior < 0) or prior.sum() <= 0:
+            raise ValueError(f"prior must be {len(ARMS)} non-negative weights, got {prior.tolist()}")
+        self.live = prior > 0
+        if floor * self.live.sum() >= 1.0:
+            raise ValueError(f"floor {floor!r} leaves nothing to learn with {int(self.live.sum())} arms")
+        self.prior = prior / prior.sum()
+        self.n_objects, self.target = n_objects, target
+        self.discount, self.floor, self.sharpness, self.exploration = discount, floor, sharpness, exploration
+        self.counts = np.zeros(len(ARMS))  # discounted
+        self.rewards = np.zeros(len(ARMS))
+        self.costs = np.zeros(len(ARMS))
+        self._index = {a: i for i, a in enumerate(ARMS)}
+        self._p = self._compute()
+
+    def choose(self, rng: np.random.Generator) -> tuple[str, int | None]:
+        arm = ARMS[min(int(np.searchsorted(np.cumsum(self._p), rng.random(), side="right")), len(ARMS) - 1)]
+        if not self.live[self._index[arm]]:  # only by rounding at the top of the cumulative sum
+            arm = ARMS[int(np.flatnonzero(self.live)[-1])]
+        if arm == PUSH_TARGET:
+            return arm, self.target
+        if arm == PUSH_OTHER:  # uniform over the objects other than the goal's
+            i = int(rng.integers(self.n_objects - 1))
+            return arm, i + (i >= self.target)
+        return arm, None
+
+    def probabilities(self) -> np.ndarray:
+        return self._p.copy()
+
+    def update(self, arms: Sequence[str], rewards: np.ndarray, costs: np.ndarray) -> None:
+        self.counts *= self.discount
+        self.rewards *= self.discount
+        self.costs *= self.discount
+        for arm, r, c in zip(arms, rewards, costs):
+            i = self._index[arm]
+            self.counts[i] += 1.0
+            self.rewards[i] += float(r)
+            self.costs[i] += float(c)
+        self._p = self._compute()
+
+    def _compute(self) -> np.ndarray:
+        live = self.live
+        seen = live & (self.counts > 0)
+        score = np.zeros(len(ARMS))
+        if seen.any():
+            rate = np.where(seen, self.rewards / np.maximum(self.costs, 1e-12), 0.0)
+            best = rate.max()
+            score = np.where(seen, rate / best if best > 0 else 0.0, 1.0)  # unseen arms: optimistic
+            total = self.counts[live].sum()
+            bonus = self.exploration * np.sqrt(np.log(max(total, math.e)) / np.maximum(self.counts, 1e-12))
+            score = score + np.where(seen, np.minimum(bonus, 1.0), 0.0)
+        logits = np.where(live, np.log(np.where(live, self.prior, 1.0)) + self.sharpness * score, -np.inf)
+        logits -= logits[live].max()
+        soft = np.where(live, np.exp(logits), 0.0)
+        soft /= soft.sum()
+        p = np.where(live, self.floor + (1.0 - self.floor * live.sum()) * soft, 0.0)
+        return p / p.sum()
+
+
+def make_policy(options: PlannerOptions, n_objects: int, target: int) -> ActionPolicy:
+    """The `adaptive` planner's bandit (its prior the fixed mix of `options`), else the fixed mix."""
+    if options.name != "adaptive":
+        return FixedMix(options, n_objects, target)
+    prior = fixed_probabilities(options, n_objects)
+    # every applicable arm is live, whatever the prior mix says of it
+    live = np.array([True, True, n_objects > 0, n_objects > 1])
+    prior = np.where(live, np.maximum(prior, 0.05), 0.0)
+    return DiscountedBandit(prior, n_objects, target)
+
+
+def build_candidate(
+    arm: str,
+    obj: int | None,
+    rng: np.random.Generator,
+    robot: Robot,
+    scene: Scene,
+    x_near: np.ndarray,
+    x_rand: np.ndarray,
+    options: PlannerOptions,
+) -> list[Action]:
+    """The actions of one candidate of `arm` from x_near toward x_rand (noisy primitives, or one random
+    control); `obj` is the pushed object's index."""
+    layout = StateLayout(robot.dof, len(scene.objects))
+    if arm == RANDOM:
+        return robot.random_actions(rng, 1)
+    if arm == TRANSIT:
+        return robot.transit(rng, layout.robot(x_near), layout.robot(x_rand), options.noise)
+    if arm in (PUSH_TARGET, PUSH_OTHER) and obj is not None:
+        pose = layout.object_pose(x_near, obj)
+        return robot.push(rng, layout.robot(x_near), obj, pose, layout.object_xy(x_rand, obj), options.noise)
+    raise ValueError(f"unknown arm {arm!r} (object {obj!r})")
+
+
+def candidate_rewards(
+    embed: Callable[[np.ndarray], np.ndarray],
+    goal_gap: Callable[[np.ndarray], float],
+    x_near: np.ndarray,
+    x_rand: np.ndarray,
+    rollouts: Any,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each candidate's reward in [0, 1] and cost in physics steps: the larger of the shares of the distance
+    from x_near to x_rand, and of the goal's object's gap to the goal, that its settled end closed (0 if
+    discarded); cost = the steps it kept + `COST_OVERHEAD_STEPS`."""
+    ok = np.asarray(rollouts.ok, bool)
+    costs = np.asarray(rollouts.valid_steps, float) + COST_OVERHEAD_STEPS
+    rewards = np.zeros(len(ok))
+    if not ok.any():
+        return rewards, costs
+    ends = np.asarray(rollouts.end)[ok]
+    target = embed(x_rand[None])
+    d0 = float(np.linalg.norm(embed(x_near[None]) - target))
+    d1 = np.linalg.norm(embed(ends) - target, axis=1)
+    toward = np.clip((d0 - d1) / d0, 0.0, 1.0) if d0 > 0 else np.zeros(len(ends))
+    g0 = goal_gap(x_near)
+    if g0 > 0:
+        gaps = np.array([goal_gap(e) for e in ends])
+        toward = np.maximum(toward, np.clip((g0 - gaps) / g0, 0.0, 1.0))
+    rewards[ok] = toward
+    return rewards, costs
