@@ -1,4 +1,4 @@
-"""The OMPL baselines (ompl-rrt, ompl-kpiece): solved paths verify by replay, seeds reproduce, limits hold."""
+"""The OMPL baselines (ompl-rrt, ompl-kpiece, ompl-est): solved paths verify by replay, seeds reproduce, limits hold."""
 
 from __future__ import annotations
 
@@ -196,3 +196,25 @@ def test_a_candidate_that_ends_where_it_started_leaves_the_path_untouched(name):
         (action,) = edge.actions
         assert action.params["v"] > 0 and action.steps > 1
     assert result.stats.discarded_candidates > 0  # the backward candidates, which went nowhere
+
+
+def test_sst_and_pdst_cannot_be_made_from_python():
+    # Why there is no ompl-sst or ompl-pdst: OMPL's Python bindings export both classes without a
+    # constructor. If a later OMPL can make them, this fails, and they can join BASELINES.
+    from ompl import base as ob
+    from ompl import control as oc
+
+    space = ob.SE2StateSpace()
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0.0)
+    bounds.setHigh(1.0)
+    space.setBounds(bounds)
+    controls = oc.RealVectorControlSpace(space, 2)
+    controls.setBounds(bounds)
+    si = oc.SpaceInformation(space, controls)
+    for made in ("RRT", "KPIECE1", "EST"):
+        assert getattr(oc, made)(si).getName() == made
+    for name in ("SST", "PDST"):
+        with pytest.raises(TypeError):
+            getattr(oc, name)(si)
+    assert "ompl-sst" not in PLANNERS and "ompl-pdst" not in PLANNERS

@@ -1,4 +1,4 @@
-"""Peer baselines: OMPL's kinodynamic planners (`ompl.control.RRT`, `ompl.control.KPIECE1`) on our physics.
+"""Peer baselines: OMPL's kinodynamic planners (`ompl.control.RRT`, `KPIECE1`, `EST`) on our physics.
 
 `plan_baseline` runs one of them through `ompl.control.SimpleSetup` and returns a `PlanResult` like
 `plan_with`, so `solve`'s verification by replay, the path JSON and the renderer work unchanged. They only
@@ -34,13 +34,14 @@ How our model maps onto OMPL's:
   region like our planner's goal bias: everything uniform, the goal's object uniform in the goal disk.
 * Metric (RRT's nearest neighbour): OMPL's compound distance, a weighted sum of per-body SE2 distances,
   with `MetricWeights` as the weights (robot, target, other objects; headings relative to positions).
-* KPIECE1 projection: the goal's object (x, y) and, for a planar base, the robot (x, y); 0.5 m cells.
-  KPIECE1's goal bias (0.05) is not reachable from the Python bindings.
+* KPIECE1 and EST projection: the goal's object (x, y) and, for a planar base, the robot (x, y); 0.5 m
+  cells. EST grows from the motions of the least crowded cells of this grid. The goal bias of KPIECE1 and
+  EST (0.05 each) is not reachable from the Python bindings.
 * Determinism: `ompl.util.RNG.setSeed(seed + 1)` (OMPL ignores 0) right before any OMPL object of the run
-  is made, and our Generator (goal samples) from `seed`. Both planners are single-threaded and the
+  is made, and our Generator (goal samples) from `seed`. The planners are single-threaded and the
   physics is deterministic, so a run that ends on a solution or on `max_iterations` is reproducible bit
   for bit; a run ended by the time limit stops after a machine-dependent number of iterations.
-* Statistics: one OMPL iteration of either planner propagates one control, so `iterations` = `candidates`
+* Statistics: one OMPL iteration of each planner propagates one control, so `iterations` = `candidates`
   = propagations; `nodes` = vertices of OMPL's planner data at the end. KPIECE1 keeps a motion only if it
   ends in a sparsely covered cell (or by a 5% chance), so its `nodes` is well below its propagations;
   live progress reports the states propagated so far as nodes (the tree is not readable mid-solve).
@@ -64,8 +65,10 @@ from rearrange.state import StateLayout
 
 __all__ = ["BASELINES", "control_ranges", "ompl_seed", "plan_baseline"]
 
-# Planner name -> OMPL control planner class name.
-BASELINES = {"ompl-rrt": "RRT", "ompl-kpiece": "KPIECE1"}
+# Planner name -> OMPL control planner class name. OMPL's SST and PDST cannot be driven from Python: its
+# bindings (2.0.1) export `ompl.control.SST` and `ompl.control.PDST` without a constructor, and planners
+# have no allocator by name.
+BASELINES = {"ompl-rrt": "RRT", "ompl-kpiece": "KPIECE1", "ompl-est": "EST"}
 
 PROJECTION_CELL = 0.5  # m, KPIECE1 grid cell per projected coordinate
 _EXACT = ob.PlannerStatus.EXACT_SOLUTION
@@ -379,6 +382,8 @@ def plan_baseline(
     if options.name == "ompl-rrt":
         planner = oc.RRT(si)
         planner.setGoalBias(options.goal_bias)
+    elif options.name == "ompl-est":
+        planner = oc.EST(si)
     else:
         planner = oc.KPIECE1(si)
     ss.setPlanner(planner)

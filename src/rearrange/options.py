@@ -36,6 +36,7 @@ PLANNERS = {
     "adaptive": 0.5,
     "ompl-rrt": 1.0,
     "ompl-kpiece": 1.0,
+    "ompl-est": 1.0,
 }
 
 # Named sets of option values. "paper" is the paper's Algorithm 3 as written: the goal test only at the end
