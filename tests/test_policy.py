@@ -15,7 +15,7 @@ from rearrange.cli import main
 from rearrange.planner import planner_options
 from rearrange.policy import ARMS, DiscountedBandit, FixedMix, make_policy
 
-UNIFORM = [1.0, 1.0, 1.0, 1.0]
+UNIFORM = [1.0, 1.0, 1.0, 1.0, 1.0]
 
 
 def feed(bandit: DiscountedBandit, rng: np.random.Generator, reward_of: dict[str, float], extensions: int) -> None:
@@ -27,9 +27,12 @@ def feed(bandit: DiscountedBandit, rng: np.random.Generator, reward_of: dict[str
 
 def test_the_bandit_moves_probability_to_the_rewarded_arm():
     bandit = DiscountedBandit(UNIFORM, n_objects=3, target=0)
-    assert np.allclose(bandit.probabilities(), 0.25)
+    assert np.allclose(bandit.probabilities(), 0.2)
     feed(
-        bandit, np.random.default_rng(1), {"random": 0.05, "transit": 0.8, "push-target": 0.05, "push-other": 0.05}, 30
+        bandit,
+        np.random.default_rng(1),
+        {"random": 0.05, "transit": 0.8, "push-target": 0.05, "push-other": 0.05, "push-goal": 0.05},
+        30,
     )
     p = dict(zip(ARMS, bandit.probabilities()))
     assert p["transit"] > 0.6
@@ -49,9 +52,9 @@ def test_the_same_reward_per_step_is_worth_the_same_whatever_the_length():
 def test_forgetting_lets_it_recover_when_the_rewards_change(discount):
     bandit = DiscountedBandit(UNIFORM, n_objects=3, target=0, discount=discount)
     rng = np.random.default_rng(2)
-    feed(bandit, rng, {"random": 0.0, "transit": 0.8, "push-target": 0.0, "push-other": 0.0}, 100)
+    feed(bandit, rng, {"random": 0.0, "transit": 0.8, "push-target": 0.0, "push-other": 0.0, "push-goal": 0.0}, 100)
     assert bandit.probabilities()[1] > 0.6
-    feed(bandit, rng, {"random": 0.0, "transit": 0.0, "push-target": 0.8, "push-other": 0.0}, 15)
+    feed(bandit, rng, {"random": 0.0, "transit": 0.0, "push-target": 0.8, "push-other": 0.0, "push-goal": 0.0}, 15)
     p = bandit.probabilities()
     if discount < 1:  # 15 extensions later the new best arm leads
         assert p[2] > 0.6 and p[1] < 0.3
@@ -62,23 +65,29 @@ def test_forgetting_lets_it_recover_when_the_rewards_change(discount):
 @settings(max_examples=60, deadline=None)
 @given(
     st.lists(
-        st.tuples(st.sampled_from(ARMS[:3]), st.floats(0.0, 1.0), st.floats(1.0, 5000.0)), min_size=0, max_size=60
+        st.tuples(
+            st.sampled_from(["random", "transit", "push-target", "push-goal"]),
+            st.floats(0.0, 1.0),
+            st.floats(1.0, 5000.0),
+        ),
+        min_size=0,
+        max_size=60,
     ),
     st.floats(0.0, 0.2),
 )
 def test_probabilities_sum_to_one_and_stay_above_the_floor(observations, floor):
     # one object: pushing "another" object is impossible, so that arm has probability 0
-    bandit = DiscountedBandit([0.5, 0.1, 0.4, 0.0], n_objects=1, target=0, floor=floor)
+    bandit = DiscountedBandit([0.5, 0.1, 0.4, 0.0, 0.1], n_objects=1, target=0, floor=floor)
     for arm, reward, cost in observations:
         bandit.update([arm], np.array([reward]), np.array([cost]))
         p = bandit.probabilities()
         assert math.isclose(p.sum(), 1.0, rel_tol=0, abs_tol=1e-12)
         assert p[3] == 0.0
-        assert p[:3].min() >= floor - 1e-12
+        assert min(p[0], p[1], p[2], p[4]) >= floor - 1e-12
 
 
 def test_a_push_of_another_object_never_picks_the_goal_object():
-    bandit = DiscountedBandit([0.0, 0.0, 0.0, 1.0], n_objects=4, target=2)
+    bandit = DiscountedBandit([0.0, 0.0, 0.0, 1.0, 0.0], n_objects=4, target=2)
     rng = np.random.default_rng(3)
     picked = [bandit.choose(rng) for _ in range(3000)]
     assert {arm for arm, _ in picked} == {"push-other"}
@@ -126,9 +135,12 @@ def test_the_fixed_mix_makes_the_papers_draws_in_the_papers_order():
 def test_only_the_adaptive_planner_adapts():
     assert not make_policy(planner_options("hybrid"), 3, 0).adaptive
     bandit = make_policy(planner_options("adaptive"), 1, 0)
-    assert bandit.adaptive and bandit.probabilities()[3] == 0.0
-    # its starting mix is the hybrid planner's: half random controls
-    assert bandit.probabilities()[0] == pytest.approx(0.5, abs=0.03)
+    p = dict(zip(ARMS, bandit.probabilities()))
+    assert bandit.adaptive and p["push-other"] == 0.0  # one object: there is no other to push
+    # it starts from the hybrid planner's mix (random controls the likeliest arm), plus pushes at the goal
+    assert p["random"] == max(p.values()) and p["push-goal"] > 0.0
+    hybrid = make_policy(planner_options("hybrid"), 1, 0)
+    assert not hybrid.adaptive and dict(zip(ARMS, hybrid.probabilities()))["push-goal"] == 0.0
 
 
 def test_plan_adaptive_solves_krex_easy_1_and_the_path_replays(tmp_path, capsys):
@@ -175,3 +187,16 @@ def test_bench_stores_the_arm_probabilities_in_the_progress_table(tmp_path, caps
     adaptive = [json.loads(a) for name, a in rows if name.startswith("adaptive")]
     assert adaptive and all(len(a) == len(ARMS) and math.isclose(sum(a), 1.0, abs_tol=1e-3) for a in adaptive)
     assert all(a is None for name, a in rows if name.startswith("hybrid"))
+
+
+def test_goal_pushes_take_their_share_of_the_goal_objects_pushes():
+    # p_rand 0.5, transit 0.2, target 0.7, goal_push 0.5 over 3 objects: 0.5 * 0.8 * 0.7 * 0.5 = 0.14 of the
+    # candidates push the goal's object at the goal; the uniform choice (0.5 * 0.8 * 0.3 = 0.12) never does
+    options = planner_options("hybrid", p_rand=0.5, transit_probability=0.2, target_probability=0.7, goal_push=0.5)
+    policy = FixedMix(options, n_objects=3, target=0)
+    rng = np.random.default_rng(6)
+    n = 10_000
+    picked = [policy.choose(rng) for _ in range(n)]
+    goal = sum(arm == "push-goal" for arm, _ in picked)
+    assert abs(goal - 0.14 * n) <= 4 * math.sqrt(n * 0.14 * 0.86)
+    assert all(obj == 0 for arm, obj in picked if arm == "push-goal")

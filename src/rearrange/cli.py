@@ -81,6 +81,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=_number("--goal-bias"),
         help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})",
     )
+    p.add_argument(
+        "--goal-push",
+        type=_number("--goal-push"),
+        help="share of the goal object's pushes aimed at the goal instead of x_rand (default 0, the paper's rule)",
+    )
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
     p.add_argument(
@@ -263,7 +268,7 @@ def cmd_plan(args) -> int:
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    for key in ("p_rand", "k", "goal_bias", "max_iterations", "goal_test", "keep", "preset"):
+    for key in ("p_rand", "k", "goal_bias", "goal_push", "max_iterations", "goal_test", "keep", "preset"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)

@@ -73,7 +73,7 @@ class MetricWeights:
     target: float = 1.0  # per metre of the goal object's position
 
 
-_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability")
+_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability", "goal_push")
 
 
 @dataclass(frozen=True)
@@ -91,6 +91,9 @@ class PlannerOptions:
     max_iterations: int | None = None  # extensions; None: only the time limit stops the search
     transit_probability: float = 0.2  # share of primitive candidates that are a transit (the rest push)
     target_probability: float = 0.7  # share of pushes aimed at the goal's object
+    # share of those pushes of the goal's object aimed at a point of the goal instead of its pose in x_rand,
+    # so the goal is tried from every node the search extends (0: the paper's rule, no draw is made for it)
+    goal_push: float = 0.0
     # Where the goal test runs. "all": along every candidate of an extension, and one that reaches the goal
     # is taken instead of the nearest; "chosen": only along the candidate chosen as nearest to x_rand;
     # "end": only at the end of the chosen candidate, as the paper's Algorithm 3 tests the tree's nodes.

@@ -2,12 +2,15 @@
 
 The arms are a random robot control (`random`), a transit toward x_rand's robot part (`transit`), a push of
 the goal's object (`push-target`) and a push of another object (`push-other`), each toward its pose in
-x_rand. A policy chooses each candidate's arm; the candidate is then made by `build_candidate`.
+x_rand, and a push of the goal's object toward a point of the goal (`push-goal`), which tries the goal from
+every node the search extends rather than only from those nearest a goal-biased x_rand. A policy chooses
+each candidate's arm; the candidate is then made by `build_candidate`.
 
 - `FixedMix` is the paper's rule and the default: a candidate is random with probability p_rand, else a
   transit with `transit_probability`, else a push of the goal's object with `target_probability`, else of
-  a uniformly chosen object (which may be the goal's too). It draws exactly what the planner always drew,
-  in the same order, so plans stay the same bit for bit.
+  a uniformly chosen object (which may be the goal's too); a push of the goal's object chosen by
+  `target_probability` is aimed at the goal with probability `goal_push`. With `goal_push` 0 (the default)
+  it draws exactly what the planner always drew, in the same order, so plans stay the same bit for bit.
 - `DiscountedBandit` (the `adaptive` planner) learns the mix while planning. Each candidate's reward is
   what it achieved: the share of the distance to x_rand it closed, or of the goal's object's gap to the
   goal, whichever is larger (0 when it is discarded); its cost is the physics steps it kept plus a fixed
@@ -41,11 +44,13 @@ __all__ = [
     "build_candidate",
     "candidate_rewards",
     "choose_primitive",
+    "goal_point",
     "make_policy",
 ]
 
-RANDOM, TRANSIT, PUSH_TARGET, PUSH_OTHER = "random", "transit", "push-target", "push-other"
-ARMS = (RANDOM, TRANSIT, PUSH_TARGET, PUSH_OTHER)
+RANDOM, TRANSIT, PUSH_TARGET, PUSH_OTHER, PUSH_GOAL = "random", "transit", "push-target", "push-other", "push-goal"
+ARMS = (RANDOM, TRANSIT, PUSH_TARGET, PUSH_OTHER, PUSH_GOAL)
+PUSHES = (PUSH_TARGET, PUSH_OTHER, PUSH_GOAL)
 
 # The bandit's constants: forgetting per extension (an extension's weight halves after ~14 more), the least
 # probability of an applicable arm, the softmax's sharpness on relative rates in [0, 1], the weight of the
@@ -55,6 +60,7 @@ FLOOR = 0.03
 SHARPNESS = 4.0
 EXPLORATION = 0.3
 COST_OVERHEAD_STEPS = 25
+GOAL_PUSH_PRIOR = 0.1  # the adaptive planner's starting share of `push-goal` (the fixed mix has none)
 
 
 class ActionPolicy(Protocol):
@@ -84,6 +90,8 @@ def choose_primitive(
     if rng.random() < options.transit_probability or n_objects == 0:
         return TRANSIT, None
     if n_objects == 1 or rng.random() < options.target_probability:
+        if options.goal_push > 0 and rng.random() < options.goal_push:
+            return PUSH_GOAL, target
         return PUSH_TARGET, target
     i = int(rng.integers(n_objects))
     return (PUSH_TARGET if i == target else PUSH_OTHER), i
@@ -113,12 +121,15 @@ class FixedMix:
 def fixed_probabilities(options: PlannerOptions, n_objects: int) -> np.ndarray:
     """The fixed mix's probability of each arm of `ARMS` (a uniform push that picks the goal's object
     counts as `push-target`)."""
-    p, t = options.p_rand, options.transit_probability
+    p, t, g = options.p_rand, options.transit_probability, options.goal_push
     if n_objects == 0:
-        return np.array([p, 1.0 - p, 0.0, 0.0])
+        return np.array([p, 1.0 - p, 0.0, 0.0, 0.0])
     push = (1.0 - p) * (1.0 - t)
-    target_share = 1.0 if n_objects == 1 else options.target_probability + (1 - options.target_probability) / n_objects
-    return np.array([p, (1.0 - p) * t, push * target_share, push * (1.0 - target_share)])
+    aimed = 1.0 if n_objects == 1 else options.target_probability  # the goal's object, by the first choice
+    uniform = (1.0 - aimed) / n_objects  # the goal's object, by the uniform choice
+    return np.array(
+        [p, (1.0 - p) * t, push * (aimed * (1 - g) + uniform), push * (1.0 - aimed - uniform), push * aimed * g]
+    )
 
 
 class DiscountedBandit:
@@ -159,7 +170,7 @@ class DiscountedBandit:
         arm = ARMS[min(int(np.searchsorted(np.cumsum(self._p), rng.random(), side="right")), len(ARMS) - 1)]
         if not self.live[self._index[arm]]:  # only by rounding at the top of the cumulative sum
             arm = ARMS[int(np.flatnonzero(self.live)[-1])]
-        if arm == PUSH_TARGET:
+        if arm in (PUSH_TARGET, PUSH_GOAL):
             return arm, self.target
         if arm == PUSH_OTHER:  # uniform over the objects other than the goal's
             i = int(rng.integers(self.n_objects - 1))
@@ -204,8 +215,9 @@ def make_policy(options: PlannerOptions, n_objects: int, target: int) -> ActionP
     if options.name != "adaptive":
         return FixedMix(options, n_objects, target)
     prior = fixed_probabilities(options, n_objects)
+    prior[ARMS.index(PUSH_GOAL)] = GOAL_PUSH_PRIOR
     # every applicable arm is live, whatever the prior mix says of it
-    live = np.array([True, True, n_objects > 0, n_objects > 1])
+    live = np.array([True, True, n_objects > 0, n_objects > 1, n_objects > 0])
     prior = np.where(live, np.maximum(prior, 0.05), 0.0)
     return DiscountedBandit(prior, n_objects, target)
 
@@ -227,10 +239,18 @@ def build_candidate(
         return robot.random_actions(rng, 1)
     if arm == TRANSIT:
         return robot.transit(rng, layout.robot(x_near), layout.robot(x_rand), options.noise)
-    if arm in (PUSH_TARGET, PUSH_OTHER) and obj is not None:
+    if arm in PUSHES and obj is not None:
         pose = layout.object_pose(x_near, obj)
-        return robot.push(rng, layout.robot(x_near), obj, pose, layout.object_xy(x_rand, obj), options.noise)
+        aim = goal_point(rng, scene) if arm == PUSH_GOAL else layout.object_xy(x_rand, obj)
+        return robot.push(rng, layout.robot(x_near), obj, pose, aim, options.noise)
     raise ValueError(f"unknown arm {arm!r} (object {obj!r})")
+
+
+def goal_point(rng: np.random.Generator, scene: Scene) -> np.ndarray:
+    """A point uniform in the goal region (where `push-goal` aims the goal's object)."""
+    r = scene.goal.radius * math.sqrt(rng.random())
+    a = rng.uniform(-math.pi, math.pi)
+    return np.array(scene.goal.center, float) + r * np.array([math.cos(a), math.sin(a)])
 
 
 def candidate_rewards(
