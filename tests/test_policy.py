@@ -35,8 +35,8 @@ def test_the_bandit_moves_probability_to_the_rewarded_arm():
         30,
     )
     p = dict(zip(ARMS, bandit.probabilities()))
-    assert p["transit"] > 0.6
-    assert max(v for a, v in p.items() if a != "transit") < 0.2
+    assert p["transit"] > 0.4  # from 0.2
+    assert max(v for a, v in p.items() if a != "transit") < 0.15
 
 
 def test_the_same_reward_per_step_is_worth_the_same_whatever_the_length():
@@ -53,13 +53,13 @@ def test_forgetting_lets_it_recover_when_the_rewards_change(discount):
     bandit = DiscountedBandit(UNIFORM, n_objects=3, target=0, discount=discount)
     rng = np.random.default_rng(2)
     feed(bandit, rng, {"random": 0.0, "transit": 0.8, "push-target": 0.0, "push-other": 0.0, "push-goal": 0.0}, 100)
-    assert bandit.probabilities()[1] > 0.6
+    assert bandit.probabilities()[1] > 0.4
     feed(bandit, rng, {"random": 0.0, "transit": 0.0, "push-target": 0.8, "push-other": 0.0, "push-goal": 0.0}, 15)
     p = bandit.probabilities()
     if discount < 1:  # 15 extensions later the new best arm leads
-        assert p[2] > 0.6 and p[1] < 0.3
+        assert p[2] > 0.35 and p[2] > p[1] + 0.1
     else:  # without forgetting, 100 extensions of history still outweigh them
-        assert p[1] > 0.6 and p[2] < 0.2
+        assert p[1] > 0.4 and p[2] < 0.2
 
 
 @settings(max_examples=60, deadline=None)

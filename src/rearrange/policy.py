@@ -56,8 +56,8 @@ PUSHES = (PUSH_TARGET, PUSH_OTHER, PUSH_GOAL)
 # probability of an applicable arm, the softmax's sharpness on relative rates in [0, 1], the weight of the
 # exploration bonus, and the per-candidate overhead in physics steps (settle, the chunk past a failure).
 DISCOUNT = 0.95
-FLOOR = 0.03
-SHARPNESS = 4.0
+FLOOR = 0.05
+SHARPNESS = 2.0
 EXPLORATION = 0.3
 COST_OVERHEAD_STEPS = 25
 GOAL_PUSH_PRIOR = 0.1  # the adaptive planner's starting share of `push-goal` (the fixed mix has none)
