@@ -1,0 +1,109 @@
+"""The adaptive action mix against fixed p_rand, side by side on the same scenes: one `rearrange bench` run.
+
+    .venv/bin/python benchmarks/adaptive_mix.py --scenes 'krex-*,herb-*,pusher-*' --trials 3 \
+        --time-limit 20 --db adaptive_mix.db
+
+Runs `rearrange bench` with 1 worker and 1 roll-out thread (resumable: the same command continues an
+interrupted study) on the planners `adaptive`, `object-centric` (p_rand 0), `hybrid:p_rand=0.25`, `hybrid`
+(0.5), `hybrid:p_rand=0.75` and `robot-centric` (1), plus any `--extra` specs, trial by trial with the
+planners of a scene one after the other. Then prints, per scene, each planner's solved count and median
+plan time (unsolved runs counted at the time limit), the adaptive planner's median over the best fixed
+setting's, and whether it meets the goals: that ratio at most 1.25, and no fewer solved than `hybrid`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+from collections import defaultdict
+
+from rearrange.bench.store import Store
+from rearrange.cli import main as rearrange
+
+FIXED = ["object-centric", "hybrid:p_rand=0.25", "hybrid", "hybrid:p_rand=0.75", "robot-centric"]
+P_RAND = {"object-centric": 0.0, "hybrid:p_rand=0.25": 0.25, "hybrid": 0.5, "hybrid:p_rand=0.75": 0.75}
+P_RAND["robot-centric"] = 1.0
+RATIO_GOAL = 1.25
+
+
+def summarise(db: str, planners: list[str], time_limit: float) -> list[str]:
+    """The per-scene table (markdown lines) and the verdict against the goals."""
+    with Store.open(db, readonly=True) as store:
+        runs = [r for r in store.runs() if r["planner"] in planners and r["timelimit"] == time_limit]
+    cells: dict[tuple[str, str], list[tuple[bool, float]]] = defaultdict(list)
+    scenes: list[str] = []
+    for r in runs:
+        if r["experiment"] not in scenes:
+            scenes.append(r["experiment"])
+        t = r["time"] if r["solved"] else time_limit
+        cells[(r["experiment"], r["planner"])].append((bool(r["solved"]), min(float(t), time_limit)))
+    head = ["scene", *(f"p_rand {P_RAND[p]:g}" if p in P_RAND else p for p in planners), "adaptive / best fixed"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    misses: list[str] = []
+    for scene in scenes:
+        row, medians, solved = [scene], {}, {}
+        for p in planners:
+            runs_here = cells[(scene, p)]
+            if not runs_here:
+                row.append("-")
+                continue
+            medians[p] = statistics.median(t for _, t in runs_here)
+            solved[p] = sum(s for s, _ in runs_here)
+            row.append(f"{solved[p]}/{len(runs_here)}, {medians[p]:.2f} s")
+        fixed = [medians[p] for p in FIXED if p in medians]
+        if "adaptive" in medians and fixed:
+            ratio = medians["adaptive"] / min(fixed)
+            row.append(f"{ratio:.2f}")
+            if ratio > RATIO_GOAL:
+                misses.append(f"{scene}: median {ratio:.2f}x the best fixed setting's")
+            if solved["adaptive"] < solved.get("hybrid", 0):
+                misses.append(f"{scene}: solved {solved['adaptive']} against hybrid's {solved['hybrid']}")
+        else:
+            row.append("-")
+        lines.append("| " + " | ".join(row) + " |")
+    lines.append("")
+    lines.append("goals met on every scene" if not misses else "goals missed: " + "; ".join(misses))
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", required=True, help="as for rearrange bench")
+    parser.add_argument("--trials", type=int, default=3)
+    parser.add_argument("--time-limit", type=float, default=20.0)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--db", required=True)
+    parser.add_argument("--extra", default="", help="further planner specs, comma-separated")
+    parser.add_argument("--summary-only", action="store_true", help="only print the table of a stored study")
+    args = parser.parse_args()
+    planners = ["adaptive", *FIXED, *[p for p in args.extra.split(",") if p]]
+    if not args.summary_only:
+        code = rearrange(
+            [
+                "bench",
+                "--scenes",
+                args.scenes,
+                "--planners",
+                ",".join(planners),
+                "--trials",
+                str(args.trials),
+                "--time-limit",
+                f"{args.time_limit:g}",
+                "--seed",
+                str(args.seed),
+                "--db",
+                args.db,
+                "--workers",
+                "1",
+                "--threads",
+                "1",
+            ]
+        )
+        if code not in (0, 1):
+            sys.exit(code)
+    print("\n".join(summarise(args.db, planners, args.time_limit)))
+
+
+if __name__ == "__main__":
+    main()
