@@ -101,7 +101,7 @@ class FixedMix:
     """The paper's rule: random with probability p_rand, else a primitive by `choose_primitive`."""
 
     adaptive = False
-    arms = ARMS
+    arms: tuple[str, ...] = ARMS
 
     def __init__(self, options: PlannerOptions, n_objects: int, target: int):
         self.options, self.n_objects, self.target = options, n_objects, target
@@ -138,11 +138,11 @@ class DiscountedBandit:
     objects, a push of another object when there is only one) are never chosen."""
 
     adaptive = True
-    arms = ARMS
+    arms: tuple[str, ...] = ARMS
 
     def __init__(
         self,
-        prior: Sequence[float],
+        prior: Sequence[float] | np.ndarray,
         n_objects: int,
         target: int,
         *,
@@ -151,13 +151,13 @@ class DiscountedBandit:
         sharpness: float = SHARPNESS,
         exploration: float = EXPLORATION,
     ):
-        prior = np.asarray(prior, float)
-        if prior.shape != (len(ARMS),) or np.any(prior < 0) or prior.sum() <= 0:
-            raise ValueError(f"prior must be {len(ARMS)} non-negative weights, got {prior.tolist()}")
-        self.live = prior > 0
+        weights = np.asarray(prior, float)
+        if weights.shape != (len(ARMS),) or np.any(weights < 0) or weights.sum() <= 0:
+            raise ValueError(f"prior must be {len(ARMS)} non-negative weights, got {weights.tolist()}")
+        self.live: np.ndarray = weights > 0
         if floor * self.live.sum() >= 1.0:
             raise ValueError(f"floor {floor!r} leaves nothing to learn with {int(self.live.sum())} arms")
-        self.prior = prior / prior.sum()
+        self.prior = weights / weights.sum()
         self.n_objects, self.target = n_objects, target
         self.discount, self.floor, self.sharpness, self.exploration = discount, floor, sharpness, exploration
         self.counts = np.zeros(len(ARMS))  # discounted
@@ -210,7 +210,7 @@ class DiscountedBandit:
         return p / p.sum()
 
 
-def make_policy(options: PlannerOptions, n_objects: int, target: int) -> ActionPolicy:
+def make_policy(options: PlannerOptions, n_objects: int, target: int) -> FixedMix | DiscountedBandit:
     """The `adaptive` planner's bandit (its prior the fixed mix of `options`), else the fixed mix."""
     if options.name != "adaptive":
         return FixedMix(options, n_objects, target)
