@@ -29,13 +29,16 @@ KEEP = ("valid", "nearest")
 # The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
 # planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
 # "sequential" is the hybrid planner run for one goal condition at a time (rearrange.sequential).
+# "adaptive" learns the action mix while planning (`rearrange.policy`); its p_rand is only the starting mix.
 PLANNERS = {
     "hybrid": 0.5,
     "object-centric": 0.0,
     "robot-centric": 1.0,
     "sequential": 0.5,
+    "adaptive": 0.5,
     "ompl-rrt": 1.0,
     "ompl-kpiece": 1.0,
+    "ompl-est": 1.0,
 }
 
 # Named sets of option values. "paper" is the paper's Algorithm 3 as written: the goal test only at the end
@@ -74,7 +77,7 @@ class MetricWeights:
     # the heading chord of an object whose goal has a heading)
 
 
-_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability")
+_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability", "goal_push")
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,9 @@ class PlannerOptions:
     max_iterations: int | None = None  # extensions; None: only the time limit stops the search
     transit_probability: float = 0.2  # share of primitive candidates that are a transit (the rest push)
     target_probability: float = 0.7  # share of pushes aimed at the goal's object
+    # share of those pushes of the goal's object aimed at a point of the goal instead of its pose in x_rand,
+    # so the goal is tried from every node the search extends (0: the paper's rule, no draw is made for it)
+    goal_push: float = 0.0
     # Where the goal test runs. "all": along every candidate of an extension, and one that reaches the goal
     # is taken instead of the nearest; "chosen": only along the candidate chosen as nearest to x_rand;
     # "end": only at the end of the chosen candidate, as the paper's Algorithm 3 tests the tree's nodes.

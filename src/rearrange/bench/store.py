@@ -11,7 +11,8 @@ logs into a database) and Planner Arena's loader:
 - `runs` (id, experimentid, plannerid, then one column per run property, typed as in OMPL logs: REAL,
   INTEGER, BOOLEAN, ENUM, VARCHAR). `status` is an ENUM: an integer whose meaning is in `enums`.
 - `progress` (runid, time, then progress properties): best goal distance and tree size over plan time,
-  and the best path cost over the run's time once a solution is found.
+  the best path cost over the run's time once a solution is found, and the adaptive planner's arm
+  probabilities (JSON text).
 - `enums` (name, value, description): the rows for `status`, OMPL's PlannerStatus values in OMPL's order.
 
 Two tables of our own mark the file as ours and hold free text that does not belong in `runs` (Planner
@@ -142,6 +143,7 @@ PROGRESS_PROPERTIES = (
     ("graph_states", "INTEGER"),
     ("iterations", "INTEGER"),
     ("best_cost", "REAL"),
+    ("arm_probabilities", "TEXT"),  # the adaptive planner's: a JSON list, one probability per arm (stats.arm_names)
 )
 
 _OWN_TABLES = ("rearrange_meta", "run_notes")
@@ -458,10 +460,15 @@ class Store:
                 return None
             run_id = int(cur.lastrowid or 0)
             self.conn.executemany(
-                "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations, best_cost)"
-                " VALUES (?, ?, ?, ?, ?, ?)",
+                "INSERT OR IGNORE INTO progress (runid, time, best_distance, graph_states, iterations, best_cost,"
+                " arm_probabilities) VALUES (?, ?, ?, ?, ?, ?, ?)",
                 [
-                    (run_id, *sample[:4], sample[4] if len(sample) > 4 else None)
+                    (
+                        run_id,
+                        *sample[:4],
+                        sample[4] if len(sample) > 4 else None,
+                        sample[5] if len(sample) > 5 else None,
+                    )
                     for sample in outcome.get("progress") or []
                 ],
             )

@@ -12,6 +12,7 @@ comma-separated list of `KIND@TRIAL` with KIND `crash` (SIGKILL itself), `segfau
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import resource
@@ -36,10 +37,13 @@ def execute_run(spec) -> dict:
     from rearrange.world import physics_for
 
     _inject_fault(spec.trial)
-    samples: list[tuple[float, float, int, int]] = []
+    samples: list[tuple] = []
 
     def on_progress(p) -> None:
-        samples.append((float(p.elapsed), float(p.best_distance), int(p.nodes), int(p.iterations)))
+        # (time, best distance, nodes, iterations, best cost, arm probabilities): the cost comes with a solution
+        arms = getattr(p, "arm_probabilities", None)
+        mix = None if arms is None else json.dumps([round(a, 4) for a in arms])
+        samples.append((float(p.elapsed), float(p.best_distance), int(p.nodes), int(p.iterations), None, mix))
 
     physics = replace(physics_for(spec.scene), nthread=spec.physics_threads)
     shortcut = spec.shortcut()
@@ -74,14 +78,14 @@ def _costs(solution, shortcut, stats: dict, samples: list) -> None:
     nodes, iterations = int(stats.get("nodes") or 0), int(stats.get("iterations") or 0)
     t0 = float(stats["plan_time"])
     if samples and samples[-1][0] == t0:  # the planner's last sample: the first solution is found then
-        samples[-1] = (*samples[-1][:4], first)
+        samples[-1] = (*samples[-1][:4], first, samples[-1][5])
     else:
-        samples.append((t0, 0.0, nodes, iterations, first))
+        samples.append((t0, 0.0, nodes, iterations, first, None))
     offset = t0 + float(stats.get("verify_time") or 0.0)
     for t, cost in history:
-        samples.append((offset + t, 0.0, nodes, iterations, cost))
+        samples.append((offset + t, 0.0, nodes, iterations, cost, None))
     if done is not None:
-        samples.append((offset + done.time, 0.0, nodes, iterations, final))
+        samples.append((offset + done.time, 0.0, nodes, iterations, final, None))
 
 
 def peak_memory_mb() -> float:
