@@ -257,7 +257,7 @@ UNKNOWN = [
     case(
         ("colour", "red"),
         "colour",
-        "unknown key (known: name, description, tags, world, robot, objects, obstacles, goal)",
+        "unknown key (known: name, description, tags, world, robot, objects, obstacles, goal, uncertainty)",
         "top-level",
     ),
     case([("object", [BALL])], "object", "unknown key", "top-level-misspelt-objects"),

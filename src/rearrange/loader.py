@@ -8,6 +8,7 @@ keys. Every problem raises `SceneError`, one line naming the file and the field.
 from __future__ import annotations
 
 import hashlib
+import math
 import tomllib
 from dataclasses import replace
 from pathlib import Path
@@ -24,6 +25,7 @@ from rearrange.scene import (
     RobotSpec,
     Scene,
     SceneError,
+    Uncertainty,
     clip_text,
     describe_value,
     footprint_inside,
@@ -33,11 +35,20 @@ from rearrange.scene import (
 
 __all__ = ["load_scene", "parse_scene"]
 
-_TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstacles", "goal")
+_TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstacles", "goal", "uncertainty")
 _TOP_REQUIRED = ("name", "world", "robot", "goal")
 _BODY_KEYS = ("name", "shape", "size", "pose")
 _OBJECT_KEYS = (*_BODY_KEYS, "mass")
 _GOAL_KEYS = ("object", "center", "radius")
+# [uncertainty] keys and the largest value each may take: a standard deviation of more than a metre or half a
+# turn is a typo, and a relative spread of 1 or more would make a mass, a resistance or a speed non-positive.
+_UNCERTAINTY_LIMITS = {
+    "object_position": (1.0, "m", True),
+    "object_yaw": (math.pi, "rad", True),
+    "mass": (1.0, "", False),
+    "friction": (1.0, "", False),
+    "actuation": (1.0, "", False),
+}
 
 
 def load_scene(name_or_path: str) -> Scene:
@@ -92,6 +103,7 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
     goal = _parse_goal(check, doc["goal"], objects, obstacles, bounds)
 
     _check_start(check, bounds, robot, objects, obstacles)
+    uncertainty = _parse_uncertainty(check, doc.get("uncertainty", {}))
     return Scene(
         name=name,
         description=description,
@@ -102,6 +114,7 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
         goal=goal,
         tags=tags,
         source=source,
+        uncertainty=uncertainty,
     )
 
 
@@ -158,6 +171,25 @@ def _parse_goal(
     if not bounds.contains_disk(center[0], center[1], radius):
         check.fail("goal.center", f"the goal disk (radius {radius:g}) is not fully inside the world bounds")
     return Goal(object=target, center=(center[0], center[1]), radius=radius)
+
+
+def _parse_uncertainty(check: Checker, table: object) -> Uncertainty:
+    """The `[uncertainty]` table: every key optional (defaults in `Uncertainty`), each a number >= 0 below its
+    limit (`_UNCERTAINTY_LIMITS`)."""
+    check.table("uncertainty", table)
+    check.keys("uncertainty", table, tuple(_UNCERTAINTY_LIMITS), ())
+    values = {}
+    for key, (limit, unit, inclusive) in _UNCERTAINTY_LIMITS.items():
+        if key not in table:
+            continue
+        path = f"uncertainty.{key}"
+        value = check.number(path, table[key])
+        below = value <= limit if inclusive else value < limit
+        if value < 0 or not below:
+            bracket = "]" if inclusive else ")"
+            check.fail(path, f"must be in [0, {limit:g}{' ' + unit if unit else ''}{bracket}, got {value!r}")
+        values[key] = value
+    return Uncertainty(**values)
 
 
 def _check_start(

@@ -29,6 +29,7 @@ __all__ = [
     "RobotSpec",
     "Scene",
     "SceneError",
+    "Uncertainty",
     "bundled_scene_names",
     "clip_text",
     "describe_value",
@@ -110,6 +111,28 @@ class Goal:
 
 
 @dataclass(frozen=True)
+class Uncertainty:
+    """The distribution that perturbed worlds are drawn from (the `[uncertainty]` table; `rearrange.ensemble`).
+
+    Each object's start x and y move by N(0, `object_position`) m and its yaw by N(0, `object_yaw`) rad; its
+    mass is scaled by U[1 - `mass`, 1 + `mass`] and its sliding resistance (the damping and dry friction of
+    its planar joints) by U[1 - `friction`, 1 + `friction`], independently per object; the robot's commanded
+    speed in each action is scaled by U[1 - `actuation`, 1 + `actuation`].
+    """
+
+    object_position: float = 0.01
+    object_yaw: float = 0.035
+    mass: float = 0.2
+    friction: float = 0.2
+    actuation: float = 0.05
+
+    @classmethod
+    def none(cls) -> Uncertainty:
+        """No perturbation at all: every drawn world is the nominal one."""
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Scene:
     """A whole problem. `source` is the file it came from and `sha256` that file's hash."""
 
@@ -123,6 +146,7 @@ class Scene:
     tags: tuple[str, ...] = ()
     source: str = "<memory>"
     sha256: str = ""
+    uncertainty: Uncertainty = Uncertainty()
 
     @property
     def target_index(self) -> int:
