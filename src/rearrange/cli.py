@@ -113,6 +113,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
     p.add_argument("path")
 
+    p = sub.add_parser(
+        "robustness", help="replay a path open-loop in worlds drawn from its scene's [uncertainty]: its success rate"
+    )
+    p.add_argument("path")
+    p.add_argument("--trials", type=_count("--trials", 1), default=100, help="perturbed worlds (default 100)")
+    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="seed of the worlds drawn (default 0)")
+    p.add_argument("--out", help="write the report JSON here")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
     p.add_argument("out")
@@ -219,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         return {
             "plan": cmd_plan,
             "replay": cmd_replay,
+            "robustness": cmd_robustness,
             "render": cmd_render,
             "scenes": cmd_scenes,
             "check": cmd_check,
@@ -356,6 +366,49 @@ def cmd_replay(args) -> int:
         return EXIT_SOLVED
     print(f"{args.path}: replay fails: {result.problem}")
     return EXIT_UNSOLVED
+
+
+def _physics_of(doc: dict):
+    """The physics settings a path was planned with (the defaults for any the file does not name)."""
+    from rearrange.world import PhysicsOptions
+
+    settings = doc["planner"].get("physics", {})
+    if not isinstance(settings, dict):
+        settings = {}
+    return PhysicsOptions(**{k: v for k, v in settings.items() if k in PhysicsOptions.__dataclass_fields__})
+
+
+def cmd_robustness(args) -> int:
+    from rearrange.path import edges_from_document, read_path, write_text
+    from rearrange.robots import make_robot
+    from rearrange.robustness import evaluate
+
+    _check_output(args.out, "--out", (".json",))
+    doc = read_path(args.path)
+    scene = _scene_of(doc, args.path)
+    if not doc["solved"] or not doc["actions"]:
+        raise BadInput(f"{args.path}: solved: the path is not a solution, so there is nothing to replay")
+    physics = _physics_of(doc)
+    robot = make_robot(scene, physics.timestep)
+    edges = edges_from_document(doc, scene, args.path, robot)
+    show = not args.quiet and sys.stderr.isatty()
+
+    def on_progress(done: int, total: int) -> None:
+        if show:
+            print(f"\r  {done}/{total} worlds", end="", file=sys.stderr, flush=True)
+
+    try:
+        report = evaluate(scene, edges, args.trials, args.seed, physics=physics, robot=robot, progress=on_progress)
+    finally:
+        if show:
+            print(file=sys.stderr)
+    if args.out:
+        import json
+
+        out = report.to_json() | {"path": args.path}
+        write_text(json.dumps(out, indent=1) + "\n", args.out)
+    print(report.summary())
+    return EXIT_SOLVED
 
 
 def cmd_render(args) -> int:

@@ -15,6 +15,7 @@ stored with velocities zero.
 
 from __future__ import annotations
 
+import copy
 import functools
 import logging
 import math
@@ -32,7 +33,7 @@ from rearrange.scene import Scene
 from rearrange.state import StateLayout
 from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
 
-__all__ = ["INVALID_REASONS", "PhysicsOptions", "Rollouts", "World", "physics_for"]
+__all__ = ["INVALID_REASONS", "PhysicsOptions", "Rollouts", "World", "perturbed_model", "physics_for"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,9 @@ class PhysicsOptions:
     chunk_steps: int = 200
     backoff_time: float = 0.05  # a truncated candidate ends this long before its first invalid step
     max_penetration: float = 0.02  # m; deeper contact is physically infeasible
+    # m; a robot closer than this to a static obstacle counts as touching it, and a footprint closer than this
+    # to the world bounds as leaving them (a planning margin for robust plans; 0 is the physical rule)
+    clearance: float = 0.0
     nthread: int = 2
     solver_iterations: int = 20
     ls_iterations: int = 10
@@ -162,6 +166,26 @@ class World:
         states = np.repeat(self._template[None], len(configs), axis=0)  # half the time of np.tile
         states[:, self._qpos_slice] = configs
         return states
+
+    # -- for roll-outs of other models of the same layout (rearrange.ensemble) ----------------------
+    @property
+    def checks(self) -> StepChecks:
+        """The validity check's constants for this model (`rearrange.validity.first_invalid_steps`)."""
+        return self._checks
+
+    @property
+    def nstate(self) -> int:
+        """Length of a full-physics state vector (time, qpos, qvel, ...)."""
+        return self._nstate
+
+    def rest_states(self, configs: np.ndarray) -> np.ndarray:
+        """Full-physics states (n, nstate) at rest at time 0 in the configurations `configs` (n, nq), the
+        states every candidate starts from."""
+        return self._full_states(np.atleast_2d(configs))
+
+    def configs_of(self, states: np.ndarray) -> np.ndarray:
+        """The configurations (qpos) inside full-physics states (..., nstate)."""
+        return states[..., self._qpos_slice]
 
     def render_frames(self, configs: np.ndarray, width: int = 640, height: int = 480) -> list[np.ndarray]:
         """RGB images of the given configurations from MuJoCo's own renderer, looking down on the bounds at
@@ -377,6 +401,7 @@ class World:
             band_sensor = int(self.model.sensor(band.sensor).adr[0]) + band.component
             band_center, band_tolerance = band.center, band.tolerance
         b = self.scene.bounds
+        c = self.options.clearance
         return StepChecks(
             timestep=self.options.timestep,
             dof=self.robot_dof,
@@ -384,7 +409,7 @@ class World:
             obstacle_sensor=int(self.model.sensor("robot_obstacle").adr[0]),
             distance_sensor=int(self.model.sensor("min_distance").adr[0]),
             max_penetration=self.options.max_penetration,
-            bounds=np.array([b.x[0], b.x[1], b.y[0], b.y[1]], float),
+            bounds=np.array([b.x[0] + c, b.x[1] - c, b.y[0] + c, b.y[1] - c], float),
             footprint_columns=np.array(columns, np.int64),
             footprint_sizes=np.array(sizes, float).reshape(-1, 3),
             joint_low=np.asarray(limits.joint_low, float),
@@ -476,12 +501,36 @@ def _floor_size(scene: Scene) -> str:
     return f"{(scene.bounds.x[1] - scene.bounds.x[0]) / 2 + 1.5!r} {(scene.bounds.y[1] - scene.bounds.y[0]) / 2 + 1.5!r} 0.1"
 
 
+def perturbed_model(
+    model: mujoco.MjModel, scene: Scene, mass_scale: np.ndarray, resistance_scale: np.ndarray
+) -> mujoco.MjModel:
+    """A copy of a scene's model (from `build_mjcf`) with object i's mass and inertia scaled by
+    `mass_scale[i]` and the damping and dry friction of its planar joints by `mass_scale[i] *
+    resistance_scale[i]`: they are proportional to the mass in `build_mjcf`, and the second factor spreads
+    the sliding resistance itself. The model's derived constants are recomputed. Scales of exactly 1 give a
+    model equal to `model` in every field."""
+    out = copy.deepcopy(model)
+    for i in range(len(scene.objects)):
+        body = out.body(f"object_{i}").id
+        out.body_mass[body] *= mass_scale[i]
+        out.body_inertia[body] *= mass_scale[i]
+        for axis in ("x", "y", "yaw"):
+            dof = out.joint(f"object_{i}_{axis}").dofadr[0]
+            out.dof_damping[dof] *= mass_scale[i] * resistance_scale[i]
+            out.dof_frictionloss[dof] *= mass_scale[i] * resistance_scale[i]
+    mujoco.mj_setConst(out, mujoco.MjData(out))
+    return out
+
+
 def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     """The scene's MJCF: the robot's fragment, planar objects, static obstacles in one body, sensors."""
     z0 = robot.surface_height
     hh = robot.object_half_height
     # All static obstacles are geoms of one jointless body, so one contact sensor between the robot's
-    # subtree and that body reports any robot-obstacle contact inside the batched roll-out.
+    # subtree and that body reports any robot-obstacle contact inside the batched roll-out. A clearance is
+    # MuJoCo's contact gap: pairs closer than it are detected as inactive contacts (no force), which the
+    # sensor counts too.
+    gap = {"gap": repr(options.clearance)} if options.clearance > 0 else {}
     obstacles = "\n".join(
         "      "
         + _geom(
@@ -492,6 +541,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
             pos=f"{o.pose[0]!r} {o.pose[1]!r} {z0 + hh!r}",
             euler=f"0 0 {o.pose[2]!r}",
             rgba="0.1 0.1 0.1 1",
+            **gap,
         )
         for i, o in enumerate(scene.obstacles)
     )
@@ -499,6 +549,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     for i, o in enumerate(scene.objects):
         # Quasistatic objects: damping and dry friction scaled with mass, so a pushed object stops
         # within a few millimetres of the robot stopping (the physics notes measured this at 10 kg).
+        # `perturbed_model` relies on this proportionality.
         damp, loss = 50.0 * o.mass, 5.0 * o.mass
         objects.append(
             f'    <body name="object_{i}" pos="0 0 {z0 + hh!r}">\n'

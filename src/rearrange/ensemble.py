@@ -1,0 +1,308 @@
+"""Perturbed worlds: copies of a scene's physics drawn from its `Uncertainty`, rolled out together.
+
+With `rearrange.world` this is the only module that imports `mujoco`. A drawn world differs from the
+nominal one in its objects' start poses (x, y and yaw offsets), each object's mass and sliding resistance
+(`world.perturbed_model`), and the robot's speed in each action. `Ensemble` holds one MjModel per world and
+rolls an action sequence out in all of them with one `mujoco.rollout` call per chunk of steps, checking every
+step with the planner's own validity check (`rearrange.validity`).
+
+Actuation noise, exactly: action j of world w runs at `f = factor(w, j)` times its commanded speed, for its
+commanded number of steps. The robot follows the same geometric path (the action's per-step position
+targets) but its progress along the path advances `f` rows per step instead of one, so it ends `f` times as
+far along, and its velocity targets are scaled by `f`. Progress carries over from one action to the next of
+the same sequence (a transit that runs fast starts the push early); past the sequence's last row the robot
+keeps the last row's commanded velocity (a car's push goes on, an arm that stops at the end of its plan stays
+stopped). The robot knows its own pose: each sequence's controls are made from where it actually stands, as
+`rearrange.path.replay` makes them; it does not see the objects.
+
+Draws are reproducible: world i of seed s is the same whatever the number of worlds drawn with it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from rearrange.robots import Action, Robot, robot_class, start_configuration
+from rearrange.scene import Scene, Uncertainty, footprint_inside, footprints_overlap
+from rearrange.state import StateLayout
+from rearrange.validity import first_invalid_steps
+from rearrange.world import PhysicsOptions, World, perturbed_model, physics_for
+
+__all__ = ["Draw", "Ensemble", "EnsembleStep", "draw_worlds", "nominal_draw", "retime", "start_problem"]
+
+
+@dataclass
+class Draw:
+    """One perturbed world: `offsets` (n_objects, 3) added to each object's start x, y, yaw, each object's
+    `mass_scale` and `resistance_scale`, and the robot's speed factor per action (`actuation_factor`)."""
+
+    seed: int
+    index: int
+    offsets: np.ndarray
+    mass_scale: np.ndarray
+    resistance_scale: np.ndarray
+    actuation: float  # the relative spread the factors are drawn with
+    _factors: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+
+    def actuation_factor(self, action: int) -> float:
+        """The speed factor of the world's `action`-th action (counted from 0 over the whole execution)."""
+        if self.actuation == 0.0:
+            return 1.0
+        if action >= len(self._factors):  # a prefix of one stream: the same factors however many are asked for
+            count = max(64, 2 * (action + 1))
+            u = np.random.default_rng([self.seed, self.index, 1]).random(count)
+            self._factors = 1.0 + self.actuation * (2.0 * u - 1.0)
+        return float(self._factors[action])
+
+
+def draw_worlds(scene: Scene, uncertainty: Uncertainty, n: int, seed: int, first: int = 0) -> list[Draw]:
+    """Worlds `first` .. `first + n - 1` of `seed`, drawn from `uncertainty`; world i depends on (seed, i) only."""
+    k = len(scene.objects)
+    draws = []
+    for i in range(first, first + n):
+        rng = np.random.default_rng([seed, i, 0])
+        offsets = np.zeros((k, 3))
+        offsets[:, :2] = rng.normal(0.0, uncertainty.object_position, (k, 2))
+        offsets[:, 2] = rng.normal(0.0, uncertainty.object_yaw, k)
+        mass = rng.uniform(1.0 - uncertainty.mass, 1.0 + uncertainty.mass, k)
+        resistance = rng.uniform(1.0 - uncertainty.friction, 1.0 + uncertainty.friction, k)
+        draws.append(Draw(seed, i, offsets, mass, resistance, float(uncertainty.actuation)))
+    return draws
+
+
+def start_problem(scene: Scene, config: np.ndarray, layout: StateLayout) -> str:
+    """Why the objects' poses in `config` make an impossible start ("" if none): a footprint outside the
+    bounds, or overlapping an obstacle, another object or the robot's own footprint at its scene start."""
+    bodies = [
+        replace(o, pose=tuple(float(v) for v in layout.object_pose(config, i))) for i, o in enumerate(scene.objects)
+    ]
+    robot = robot_class(scene.robot.type).start_footprint(scene.robot)
+    for i, body in enumerate(bodies):
+        if not footprint_inside(scene.bounds, body):
+            return f"{body.name} starts outside the bounds"
+        for other in [*bodies[i + 1 :], *scene.obstacles]:
+            if footprints_overlap(body, other):
+                return f"{body.name} starts overlapping {other.name}"
+        if robot is not None and footprints_overlap(body, robot):
+            return f"{body.name} starts overlapping the robot"
+    return ""
+
+
+def retime(
+    rows: np.ndarray, start: np.ndarray, lengths: list[int], factors: list[float], dof: int, dt: float
+) -> np.ndarray:
+    """Per-step controls of a sequence whose action j (its `lengths[j]` rows) runs at `factors[j]` times its
+    commanded speed: the position targets (the first `dof` columns) read off the nominal `rows` at a progress
+    that advances `factors[j]` rows per step, linearly interpolated, from `start` (the robot's joints) before
+    the first row and along the last row's velocity targets past the last; the velocity targets (the next
+    `dof` columns, if there are) are those at that progress, scaled by the factor."""
+    n = len(rows)
+    if n == 0 or all(f == 1.0 for f in factors):
+        return rows
+    per_step = np.repeat(np.asarray(factors, float), lengths)[:n]
+    if len(per_step) < n:
+        per_step = np.concatenate([per_step, np.full(n - len(per_step), per_step[-1] if len(per_step) else 1.0)])
+    progress = np.cumsum(per_step) - 1.0  # the nominal row index the robot has reached after each step
+    has_velocity = rows.shape[1] >= 2 * dof
+    first = np.concatenate([np.asarray(start, float)[:dof], rows[0, dof:]])[None]
+    table = np.concatenate([first, rows])  # table[i + 1] is nominal row i; table[0] the start
+    at = progress + 1.0
+    inside = np.minimum(at, n)
+    lo = np.floor(inside).astype(int)
+    hi = np.minimum(lo + 1, n)
+    w = (inside - lo)[:, None]
+    out = (1.0 - w) * table[lo] + w * table[hi]
+    beyond = np.maximum(at - n, 0.0)
+    if has_velocity:
+        out[:, :dof] += beyond[:, None] * dt * rows[-1, dof : 2 * dof]
+        out[:, dof : 2 * dof] *= per_step[:, None]
+    return out
+
+
+@dataclass
+class EnsembleStep:
+    """Outcome of one action sequence in some worlds (entry k belongs to `worlds[k]`).
+
+    `ok[k]`: every step and the settle valid. Otherwise `step[k]` is the first invalid step (counted from the
+    sequence's start; the settle's steps follow the last row), `action[k]` the index in the sequence of the
+    action it belongs to (the last one for the settle) and `reason[k]` its code (`World.reason_names`).
+    `end[k]` is the settled configuration (the last valid one if not ok), and `qpos[k]` the configuration
+    after every step, the settle included, when asked for.
+    """
+
+    worlds: np.ndarray
+    ok: np.ndarray
+    step: np.ndarray
+    action: np.ndarray
+    reason: np.ndarray
+    end: np.ndarray
+    qpos: list[np.ndarray] | None
+    steps_simulated: int
+
+
+class Ensemble:
+    """Perturbed copies of one scene's physics (one model per `Draw`), rolled out together on the calling
+    thread. `starts[i]` is world i's start configuration and `start_problems[i]` why it is impossible ("" if
+    it is possible). Use as a context manager (or close())."""
+
+    def __init__(self, scene: Scene, robot: Robot, draws: list[Draw], physics: PhysicsOptions | None = None):
+        self.scene = scene
+        self.robot = robot
+        self.draws = list(draws)
+        self.physics = replace(physics or physics_for(scene), nthread=1)
+        self.world = World(scene, robot, self.physics)
+        self.layout = self.world.layout
+        self.reason_names = self.world.reason_names
+        self.models = [perturbed_model(self.world.model, scene, d.mass_scale, d.resistance_scale) for d in self.draws]
+        nominal = start_configuration(scene, robot)
+        self.starts = np.repeat(nominal[None], len(self.draws), axis=0)
+        for k, d in enumerate(self.draws):
+            self.layout.objects(self.starts[k])[:] += d.offsets
+        self.start_problems = [start_problem(scene, c, self.layout) for c in self.starts]
+        self._data = mujoco.MjData(self.world.model)
+        self._pool = mujoco.rollout.Rollout(nthread=0)
+
+    def close(self) -> None:
+        """Release the nominal world's threads and the roll-out object."""
+        self.world.close()
+        self._pool.close()
+
+    def __enter__(self) -> Ensemble:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __len__(self) -> int:
+        return len(self.draws)
+
+    def controls(self, world: int, actions: list[Action], config: np.ndarray, first_action: int) -> np.ndarray:
+        """World `world`'s per-step controls of `actions` from `config`, the robot's speed in action j scaled
+        by the world's factor for action `first_action + j`."""
+        robot_config = self.layout.robot(config)
+        rows = np.asarray(self.robot.controls(list(actions), robot_config), float)
+        factors = [self.draws[world].actuation_factor(first_action + j) for j in range(len(actions))]
+        return retime(rows, robot_config, [a.steps for a in actions], factors, self.robot.dof, self.physics.timestep)
+
+    def run(
+        self,
+        worlds: np.ndarray,
+        configs: np.ndarray,
+        actions: list[Action],
+        first_action: int = 0,
+        record: bool = False,
+    ) -> EnsembleStep:
+        """Roll `actions` out in each of `worlds` from rest at `configs[k]`, then let it settle with the robot
+        held where it stands, as `World.simulate` does (chunks of steps that double, each from a cold solver
+        warm-start), but a world stops at its first invalid step. `first_action` numbers the first action in
+        the worlds' actuation streams; `record` keeps every step's configuration."""
+        worlds = np.asarray(worlds, int)
+        m = len(worlds)
+        opts, w = self.physics, self.world
+        controls = [self.controls(int(i), actions, configs[k], first_action) for k, i in enumerate(worlds)]
+        lengths = np.array([len(c) for c in controls], int)
+        owner = np.concatenate([np.full(a.steps, j) for j, a in enumerate(actions)]) if actions else np.zeros(0, int)
+        total = int(lengths.max(initial=0))
+        width = w.nu
+        padded = np.zeros((m, total, width))
+        for k, c in enumerate(controls):
+            if len(c):
+                padded[k, : len(c)] = c
+                padded[k, len(c) :] = c[-1]  # never looked at: a world's roll-out ends with its rows
+        state = w.rest_states(np.asarray(configs, float))
+        ok = np.ones(m, bool)
+        step = np.full(m, -1, int)
+        action = np.full(m, -1, int)
+        reason = np.zeros(m, int)
+        last = state.copy()  # each world's last valid full state
+        pieces: list[list[np.ndarray]] = [[] for _ in range(m)] if record else []
+        steps_simulated = 0
+        active = np.flatnonzero(lengths > 0)
+        offset, chunk = 0, opts.first_chunk_steps
+        while len(active) and offset < total:
+            n = min(chunk, total - offset)
+            chunk = min(2 * chunk, opts.chunk_steps)
+            ctrl = np.ascontiguousarray(padded[active, offset : offset + n])
+            ends = np.clip(lengths[active] - offset, 0, n).astype(np.int64)
+            out_state, out_sensor = self._rollout(active, worlds, state[active], ctrl)
+            steps_simulated += len(active) * n
+            first, why = first_invalid_steps(w.checks, state[active, 0], out_state, out_sensor, ctrl, ends)
+            keep = []
+            for b, k in enumerate(active):
+                upto = int(ends[b]) if first[b] < 0 else int(first[b])
+                if record and upto:
+                    pieces[k].append(w.configs_of(out_state[b, :upto]))
+                if first[b] >= 0:
+                    ok[k] = False
+                    step[k] = offset + int(first[b])
+                    action[k] = int(owner[min(step[k], len(owner) - 1)]) if len(owner) else 0
+                    reason[k] = int(why[b])
+                    if first[b] > 0:
+                        last[k] = out_state[b, first[b] - 1]
+                    continue
+                last[k] = out_state[b, ends[b] - 1]
+                state[k] = out_state[b, n - 1]
+                if offset + n < lengths[k]:
+                    keep.append(k)
+            active = np.array(keep, int)
+            offset += n
+        settle = np.flatnonzero(ok & (lengths > 0))
+        if len(settle):
+            hold = np.stack([self.robot.hold_control(self.layout.robot(w.configs_of(last[k]))) for k in settle])
+            steps = opts.settle_steps
+            ctrl = np.ascontiguousarray(np.repeat(hold[:, None, :], steps, axis=1))
+            out_state, out_sensor = self._rollout(settle, worlds, last[settle], ctrl)
+            steps_simulated += len(settle) * steps
+            first, why = first_invalid_steps(
+                w.checks, last[settle, 0], out_state, out_sensor, ctrl, np.full(len(settle), steps, np.int64)
+            )
+            for b, k in enumerate(settle):
+                upto = steps if first[b] < 0 else int(first[b])
+                if record and upto:
+                    pieces[k].append(w.configs_of(out_state[b, :upto]))
+                if first[b] >= 0:
+                    ok[k] = False
+                    step[k] = int(lengths[k]) + int(first[b])
+                    action[k] = len(actions) - 1
+                    reason[k] = int(why[b])
+                    if first[b] > 0:
+                        last[k] = out_state[b, first[b] - 1]
+                else:
+                    last[k] = out_state[b, -1]
+        end = w.configs_of(last).copy()
+        qpos = None
+        if record:
+            qpos = [np.concatenate(p) if p else np.empty((0, w.nq)) for p in pieces]
+        return EnsembleStep(worlds, ok, step, action, reason, end, qpos, steps_simulated)
+
+    def _rollout(
+        self, rows: np.ndarray, worlds: np.ndarray, initial: np.ndarray, ctrl: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One roll-out of the worlds `worlds[rows]`, each in its own model, from full states `initial` under
+        per-step controls `ctrl` (batch, steps, nu), from a cold solver warm-start."""
+        batch, steps = ctrl.shape[:2]
+        model = self.world.model
+        state = np.empty((batch, steps, self.world.nstate))
+        sensordata = np.empty((batch, steps, model.nsensordata))
+        self._pool.rollout(
+            [self.models[int(worlds[r])] for r in rows],
+            [self._data],
+            np.ascontiguousarray(initial),
+            ctrl,
+            skip_checks=True,
+            nstep=steps,
+            control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+            initial_warmstart=np.zeros((batch, model.nv)),
+            state=state,
+            sensordata=sensordata,
+        )
+        return state, sensordata
+
+
+def nominal_draw(scene: Scene, seed: int = 0) -> Draw:
+    """The unperturbed world as a draw (every offset 0, every scale 1)."""
+    return draw_worlds(scene, Uncertainty.none(), 1, seed)[0]
