@@ -122,6 +122,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write the report JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
+    p = sub.add_parser(
+        "execute",
+        help="plan, then execute the plan edge by edge in a true world drawn from the scene's [uncertainty]; "
+        "exit 0 only if every goal condition holds at the end",
+    )
+    p.add_argument("scene")
+    p.add_argument("--world-seed", type=_count("--world-seed", 0), required=True, help="seed of the true world")
+    p.add_argument(
+        "--replan",
+        action="store_true",
+        help="replan from the observed state when it drifts from the prediction and the plan no longer reaches the goal",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=_positive_float("--tolerance"),
+        default=0.02,
+        help="drift (m) of an object or the robot from its predicted place that triggers a check (default 0.02)",
+    )
+    p.add_argument("--max-replans", type=_count("--max-replans", 0), default=5, help="at most this many (default 5)")
+    p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
+    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="planner seed (default 0)")
+    p.add_argument(
+        "--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds per plan (default 60)"
+    )
+    p.add_argument("--threads", type=_count("--threads", 1), help="roll-out threads of the planner (default 2)")
+    p.add_argument("--out", help="write the execution JSON here (a path file of the executed trajectory)")
+    p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
     p.add_argument("out")
@@ -229,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
             "plan": cmd_plan,
             "replay": cmd_replay,
             "robustness": cmd_robustness,
+            "execute": cmd_execute,
             "render": cmd_render,
             "scenes": cmd_scenes,
             "check": cmd_check,
@@ -409,6 +439,53 @@ def cmd_robustness(args) -> int:
         write_text(json.dumps(out, indent=1) + "\n", args.out)
     print(report.summary())
     return EXIT_SOLVED
+
+
+def cmd_execute(args) -> int:
+    from rearrange.ensemble import draw_worlds
+    from rearrange.execute import execute
+    from rearrange.loader import load_scene
+    from rearrange.path import write_path
+    from rearrange.planner import planner_options
+    from rearrange.world import physics_for
+
+    scene = load_scene(args.scene)
+    _check_output(args.out, "--out", (".json",))
+    _check_output(args.render, "--render", (".png", ".gif"))
+    options = planner_options(args.planner, seed=args.seed, time_limit=args.time_limit)
+    physics = physics_for(scene)
+    if args.threads is not None:
+        physics = replace(physics, nthread=args.threads)
+    draw = draw_worlds(scene, scene.uncertainty, 1, args.world_seed)[0]
+
+    def log(line: str) -> None:
+        if not args.quiet:
+            print(f"  {line}", file=sys.stderr)
+
+    result = execute(
+        scene,
+        options,
+        draw,
+        replan=args.replan,
+        tolerance=args.tolerance,
+        max_replans=args.max_replans,
+        physics=physics,
+        log=log,
+    )
+    doc = result.document
+    if args.out:
+        write_path(doc, args.out)
+    info = doc["execution"]
+    verdict = "every goal condition holds" if result.goal_reached else f"failed: {result.failure}"
+    print(
+        f"{scene.name}: world {args.world_seed}: {verdict} ({info['edges_executed']} edges executed, "
+        f"{len(result.replans)} replans, {info['plan_time']:.2f} s planning)"
+    )
+    if args.render and doc["trajectory"]:
+        from rearrange.viz import render
+
+        render(scene, doc, args.render)
+    return EXIT_SOLVED if result.goal_reached else EXIT_UNSOLVED
 
 
 def cmd_render(args) -> int:

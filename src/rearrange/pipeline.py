@@ -45,13 +45,15 @@ def solve(
     physics: PhysicsOptions | None = None,
     progress: Callable[[Progress], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    start: np.ndarray | None = None,
 ) -> Solution:
-    """Plan `scene` with `options`, verify a found path by replay in a fresh world, and build the path
-    document. One robot serves the planning world, the verification and the document."""
+    """Plan `scene` with `options` from `start` (default: the scene's start configuration), verify a found
+    path by replay in a fresh world, and build the path document. One robot serves the planning world, the
+    verification and the document."""
     physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
-        start = world.start_config()
+        start = world.start_config() if start is None else np.array(start, float)
         planner = plan_baseline if options.name.startswith("ompl-") else plan_with
         result = planner(scene, robot, world, start, options, progress, should_stop)
     stats = result.stats

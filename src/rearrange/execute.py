@@ -1,0 +1,237 @@
+"""Closed-loop execution: plan, then carry the plan out edge by edge in a "true" perturbed world.
+
+The true world is one world drawn from the scene's `Uncertainty` (`rearrange.ensemble`); the planner knows
+only the nominal physics. Execution goes one edge of the plan at a time (the planner's unit: a random
+action, a transit, or a transit and the push it leads to, each ending with the robot held still while the
+world settles), and after each edge the true state is observed: the robot's joints and every object's pose.
+The robot's controls for an edge are made from its observed pose, as in planning.
+
+Without replanning the plan runs to its end whatever is observed (open loop, except that the robot knows
+where it stands). With replanning, before each edge the observed state is compared with the state the plan
+predicted there; if they differ by more than the tolerance (the largest distance of an object's centre, or
+of the robot's trace point, from its predicted place), the rest of the plan is re-predicted from the
+observed state in the nominal physics. If it still ends with every goal condition holding and every step
+valid, the rest of the plan is kept (and the new prediction becomes the reference); if not, or if the plan
+has run out with a goal condition not holding, the planner plans anew from the observed state
+(`rearrange.pipeline.solve` with `start`), and the new path replaces the rest of the old one. An edge that is
+invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the execution as failed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from rearrange.ensemble import Draw, Ensemble, nominal_draw
+from rearrange.options import PlannerOptions
+from rearrange.path import Replay, path_document
+from rearrange.pipeline import Solution, solve
+from rearrange.planner import Edge, truncate
+from rearrange.robots import Action, make_robot
+from rearrange.robustness import goal_conditions
+from rearrange.scene import Scene
+from rearrange.world import PhysicsOptions, physics_for
+
+__all__ = ["FORMAT", "Execution", "Planner", "execute"]
+
+FORMAT = "rearrange-execution/1"
+
+# plans a scene from a start configuration: (scene, options, physics, start) -> Solution
+Planner = Callable[[Scene, PlannerOptions, PhysicsOptions, "np.ndarray | None"], Solution]
+
+
+def _default_planner(scene: Scene, options: PlannerOptions, physics: PhysicsOptions, start) -> Solution:
+    return solve(scene, options, physics, start=start)
+
+
+@dataclass
+class Execution:
+    """What happened: the edges executed in the true world, every replan, and whether every goal condition
+    holds at the end. `document` is the JSON that `rearrange execute` writes (a path document of the
+    executed trajectory, so `rearrange render` draws it, with the execution's own keys added)."""
+
+    goal_reached: bool
+    failure: str
+    document: dict
+    replans: list[dict] = field(default_factory=list)
+
+
+def execute(
+    scene: Scene,
+    options: PlannerOptions,
+    draw: Draw,
+    *,
+    replan: bool = False,
+    tolerance: float = 0.02,
+    max_replans: int = 5,
+    physics: PhysicsOptions | None = None,
+    planner: Planner | None = None,
+    log: Callable[[str], None] | None = None,
+) -> Execution:
+    """Plan `scene` with `options` from its start, then execute the plan in the world `draw` (see the
+    module's docstring), replanning if `replan` when the observed state drifts more than `tolerance` metres
+    from the prediction and the rest of the plan no longer reaches the goal, at most `max_replans` times.
+    `planner` plans from a start (default `pipeline.solve`); `log` receives a line per event."""
+    physics = physics or physics_for(scene)
+    planner = planner or _default_planner
+    say = log or (lambda line: None)
+    robot = make_robot(scene, physics.timestep)
+    t0 = time.perf_counter()
+    first = planner(scene, options, physics, None)
+    plan_seconds = first.stats.plan_time
+    replans: list[dict] = []
+    executed: list[Edge] = []
+    pieces: list[np.ndarray] = []
+    owner: list[np.ndarray] = []
+    ends: list[int] = []
+    failure = ""
+    with (
+        Ensemble(scene, robot, [draw], replace(physics, clearance=0.0)) as truth,
+        Ensemble(scene, robot, [nominal_draw(scene)], physics) as model,
+    ):
+        layout = truth.layout
+        start_problem = truth.start_problems[0]
+        observed = truth.starts[0].copy()
+        pieces.append(observed[None])
+        owner.append(np.array([0]))
+        if start_problem:
+            failure = f"the true world's start is impossible: {start_problem}"
+        elif not first.solved:
+            failure = "no plan was found"
+        remaining = [list(e.actions) for e in first.result.edges] if not failure else []
+        # the state the plan expects now, and after each of its remaining edges
+        expected = np.asarray(first.result.start, float)
+        predicted = [e.config for e in first.result.edges]
+        action_count = 0
+        steps_done = 0
+        while not failure:
+            drift = _drift(robot, layout, observed, expected)
+            if replan and (drift > tolerance or not remaining):
+                reaches, forecast, problem = _predict(model, observed, remaining)
+                if reaches and not remaining:
+                    break  # every goal condition holds
+                if reaches:
+                    expected, predicted = observed, forecast
+                    say(f"edge {len(executed)}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
+                elif len(replans) < max_replans:
+                    why = problem if remaining else "the plan is done but a goal condition does not hold"
+                    seed = options.seed + 1000 * (len(replans) + 1)
+                    new = planner(scene, replace(options, seed=seed), physics, observed)
+                    plan_seconds += new.stats.plan_time
+                    replans.append(
+                        {
+                            "before_edge": len(executed),
+                            "drift": drift,
+                            "reason": why,
+                            "solved": new.solved,
+                            "plan_time": new.stats.plan_time,
+                            "seed": seed,
+                            "edges": len(new.result.edges) if new.solved else 0,
+                        }
+                    )
+                    say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
+                    if new.solved:
+                        remaining = [list(e.actions) for e in new.result.edges]
+                        expected, predicted = observed, [e.config for e in new.result.edges]
+            if not remaining:
+                break
+            actions = remaining.pop(0)
+            out = truth.run(np.array([0]), observed[None], actions, action_count, record=True)
+            qpos = out.qpos[0]
+            if not out.ok[0]:
+                failure = (
+                    f"edge {len(executed)} is invalid in the true world at step {int(out.step[0])} "
+                    f"({truth.reason_names[int(out.reason[0])]}, in its action {int(out.action[0])})"
+                )
+                actions = list(truncate(actions, len(qpos)))
+            if actions and len(qpos):
+                mark = np.empty(len(qpos), int)
+                pos = 0
+                for a in actions:
+                    mark[pos : pos + a.steps] = action_count
+                    pos += a.steps
+                    ends.append(steps_done + min(pos, len(qpos)))
+                    action_count += 1
+                mark[pos:] = action_count - 1
+                ends[-1] = steps_done + len(qpos)
+                pieces.append(qpos)
+                owner.append(mark)
+                steps_done += len(qpos)
+                executed.append(Edge(tuple(actions), out.end[0].copy()))
+            observed = out.end[0].copy()
+            expected = predicted.pop(0) if predicted else observed
+    conditions = goal_conditions(scene, layout, observed)
+    reached = not failure and all(c.holds for c in conditions)
+    if not failure and not reached:
+        failure = "a goal condition does not hold at the end: " + ", ".join(c.name for c in conditions if not c.holds)
+    configs = np.concatenate(pieces)
+    trace = Replay(
+        not failure.startswith("edge"),  # every executed step valid
+        reached,
+        failure,
+        configs,
+        np.concatenate(owner),
+        ends,
+        [e.config for e in executed],
+        physics.timestep,
+    )
+    planner_doc = options.to_json() | {"physics": asdict(physics)}
+    stats = first.stats.to_json()
+    document = path_document(scene, planner_doc, stats, reached, executed, trace if executed else None, robot)
+    document["format"] = FORMAT
+    document["execution"] = {
+        "world": {
+            "seed": draw.seed,
+            "index": draw.index,
+            "start_problem": start_problem,
+            "object_offsets": draw.offsets.tolist(),
+            "mass_scale": draw.mass_scale.tolist(),
+            "resistance_scale": draw.resistance_scale.tolist(),
+            "speed_factors": [draw.actuation_factor(j) for j in range(action_count)],
+        },
+        "uncertainty": asdict(scene.uncertainty),
+        "replan": replan,
+        "tolerance": tolerance,
+        "initial_plan": {"solved": first.solved, "plan_time": first.stats.plan_time, "edges": len(first.result.edges)},
+        "replans": replans,
+        "plan_time": plan_seconds,
+        "wall_time": time.perf_counter() - t0,
+        "edges_executed": len(executed),
+        "goal_reached": reached,
+        "failure": failure,
+        "conditions": [asdict(c) for c in conditions],
+    }
+    return Execution(reached, failure, document, replans)
+
+
+def _predict(model: Ensemble, config: np.ndarray, edges: list[list[Action]]) -> tuple[bool, list[np.ndarray], str]:
+    """The rest of a plan simulated from `config` in the nominal physics: whether every edge is valid and
+    every goal condition holds at the end, the configuration after each edge (as far as valid), and the
+    problem if not."""
+    states: list[np.ndarray] = []
+    current = np.asarray(config, float)
+    for e, actions in enumerate(edges):
+        out = model.run(np.array([0]), current[None], actions, 0)
+        if not out.ok[0]:
+            return (
+                False,
+                states,
+                f"the rest of the plan is invalid in its edge {e} ({model.reason_names[out.reason[0]]})",
+            )
+        current = out.end[0]
+        states.append(current.copy())
+    failed = [c.name for c in goal_conditions(model.scene, model.layout, current) if not c.holds]
+    if failed:
+        return False, states, "the rest of the plan no longer reaches " + ", ".join(failed)
+    return True, states, ""
+
+
+def _drift(robot, layout, observed: np.ndarray, predicted: np.ndarray) -> float:
+    """The largest distance (m) of an object's centre or the robot's trace point from its predicted place."""
+    objects = layout.objects(observed)[:, :2] - layout.objects(predicted)[:, :2]
+    worst = float(np.hypot(objects[:, 0], objects[:, 1]).max(initial=0.0))
+    a, b = robot.trace_point(observed), robot.trace_point(predicted)
+    return max(worst, float(np.hypot(a[0] - b[0], a[1] - b[1])))

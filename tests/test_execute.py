@@ -1,0 +1,105 @@
+"""Closed-loop execution (`rearrange.execute`, `rearrange execute`): a true world that differs from the plan's
+is observed after every edge, and replanning recovers what the open-loop plan loses."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from conftest import krex_scene, run_cli, scene_toml
+from rearrange.ensemble import Draw
+from rearrange.execute import execute
+from rearrange.path import replay
+from rearrange.pipeline import Solution, solve
+from rearrange.planner import Edge, PlanResult, PlanStats, planner_options
+from rearrange.robots import make_robot, start_configuration
+from rearrange.scene import MovableObject, Obstacle
+
+BOX = MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0)
+OPTIONS = planner_options("hybrid", seed=0, time_limit=30.0)
+
+
+def _world(offset=(0.0, 0.0, 0.0), mass=1.0) -> Draw:
+    """A true world whose box starts `offset` (dx, dy, dyaw) from the scene's pose, with no speed noise."""
+    return Draw(0, 0, np.array([offset], float), np.array([mass]), np.ones(1), 0.0)
+
+
+def _fixed_push_then_solve(scene, options, physics, start):
+    """The first plan is the straight push of the box from the scene's start to (12, 5); replans plan."""
+    if start is not None:
+        return solve(scene, options, physics, start=start)
+    robot = make_robot(scene, physics.timestep)
+    config = start_configuration(scene, robot)
+    actions = robot.push(np.random.default_rng(0), config[:3], 0, config[3:6], np.array([12.0, 5.0]), None)
+    checked = replay(scene, config, [actions], physics, robot)
+    result = PlanResult(True, config, [Edge(tuple(actions), checked.edge_ends[0])], PlanStats())
+    return Solution(True, {}, result, checked, robot)
+
+
+def _box_end(execution) -> tuple[float, float]:
+    x, y, _ = execution.document["trajectory"][-1]["objects"]["box"]
+    return x, y
+
+
+def test_the_nominal_world_ends_where_the_plan_does():
+    scene = krex_scene(objects=(BOX,))
+    run = execute(scene, OPTIONS, _world(), replan=True, planner=_fixed_push_then_solve)
+    assert run.goal_reached and run.failure == ""
+    assert run.replans == []
+    assert math.dist(_box_end(run), (12.0, 5.0)) < 0.5
+
+
+def test_a_box_far_from_where_the_plan_expects_it_is_missed_open_loop_and_reached_by_replanning():
+    # The box starts 0.9 m to the side: the car (0.8 m wide) drives past it without touching it.
+    scene = krex_scene(objects=(BOX,))
+    world = _world((0.0, 0.9, 0.0))
+    blind = execute(scene, OPTIONS, world, replan=False, planner=_fixed_push_then_solve)
+    assert not blind.goal_reached
+    assert _box_end(blind) == pytest.approx((6.0, 5.9), abs=1e-3)  # never touched
+    assert "goal condition does not hold" in blind.failure
+    closed = execute(scene, OPTIONS, world, replan=True, planner=_fixed_push_then_solve)
+    assert closed.goal_reached, closed.failure
+    assert len(closed.replans) >= 1
+    first = closed.replans[0]
+    assert first["before_edge"] == 0 and first["drift"] == pytest.approx(0.9, abs=1e-6) and first["solved"]
+    assert math.dist(_box_end(closed), (12.0, 5.0)) <= 0.5
+
+
+def test_an_impossible_true_start_is_a_failure_without_execution():
+    wall = Obstacle("wall", "box", (0.3, 2.0), (6.5, 8.0, 0.0))
+    scene = krex_scene(objects=(BOX,), obstacles=(wall,))
+    run = execute(scene, OPTIONS, _world((0.5, 3.0, 0.0)), replan=True, planner=_fixed_push_then_solve)
+    assert not run.goal_reached
+    assert run.failure == "the true world's start is impossible: box starts overlapping wall"
+    assert run.document["execution"]["edges_executed"] == 0
+
+
+def test_cli_execute_writes_a_drawable_document(tmp_path, capsys):
+    scene_file = tmp_path / "scene.toml"
+    scene_file.write_text(scene_toml(krex_scene(objects=(BOX,))) + "[uncertainty]\nactuation = 0.0\n")
+    out = tmp_path / "e.json"
+    code, stdout, _ = run_cli(
+        capsys, "execute", str(scene_file), "--world-seed", "4", "--replan", "--out", str(out), "--quiet"
+    )
+    doc = json.loads(out.read_text())
+    info = doc["execution"]
+    assert code == (0 if info["goal_reached"] else 1)
+    assert info["world"]["seed"] == 4 and info["replan"] is True
+    assert info["conditions"][0]["holds"] == info["goal_reached"]
+    assert doc["trajectory"] and doc["actions"]
+    assert "world 4" in stdout
+    code, _, _ = run_cli(capsys, "render", str(out), str(tmp_path / "e.png"))
+    assert code == 0 and (tmp_path / "e.png").stat().st_size > 0
+
+
+def test_cli_execute_bad_input(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "execute", "krex-easy-1")
+    assert code == 2 and "--world-seed" in err
+    code, _, err = run_cli(capsys, "execute", str(tmp_path / "none.toml"), "--world-seed", "0")
+    assert code == 2 and "none.toml" in err
+    code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", "--out", str(tmp_path / "e.txt"))
+    assert code == 2 and "--out" in err
+    assert not (tmp_path / "e.txt").exists()
