@@ -51,8 +51,9 @@ def test_a_push_in_open_floor_succeeds_in_nearly_every_world():
 
 
 def test_stopping_two_centimetres_short_of_a_wall_fails_in_many_worlds():
-    # Speeds of U[0.95, 1.05] x commanded over the 2 m drive end the car up to 10 cm further or shorter;
-    # it touches the wall when the factor exceeds about 1.01, in about 40% of the worlds.
+    # A random action is a velocity held for a duration: at U[0.95, 1.05] x its speed, the 2 m drive ends up
+    # to 10 cm further or shorter; the car touches the wall when the factor exceeds about 1.01, in about 40%
+    # of the worlds.
     scene = _wall_stop_scene()
     report = evaluate(scene, WALL_STOP, 40, seed=0)
     assert report.nominal_success
@@ -143,15 +144,25 @@ def test_a_heavier_box_has_proportionally_more_sliding_resistance():
 def test_retime_moves_along_the_same_path_at_the_scaled_speed():
     # one joint driven at 1 m/s for 10 steps of 0.1 s: rows are (position, velocity) after each step
     rows = np.column_stack([0.1 * np.arange(1, 11), np.ones(10)])
-    fast = retime(rows, np.zeros(1), [10], [1.5], dof=1, dt=0.1)
-    assert fast[:, 0] == pytest.approx(0.15 * np.arange(1, 11))  # past the last row, on at its velocity
+    start = np.zeros(1)
+    # a velocity held for a duration: its 10 steps at 1.5 m/s go 1.5 m, past the last row at its velocity
+    fast, lengths = retime(rows, start, [10], [1.5], [False], dof=1, dt=0.1)
+    assert lengths == [10]
+    assert fast[:, 0] == pytest.approx(0.15 * np.arange(1, 11))
     assert fast[:, 1] == pytest.approx(np.full(10, 1.5))
-    slow = retime(rows, np.zeros(1), [10], [0.5], dof=1, dt=0.1)
+    slow, _ = retime(rows, start, [10], [0.5], [False], dof=1, dt=0.1)
     assert slow[:, 0] == pytest.approx(0.05 * np.arange(1, 11))
-    # two actions: the first at double speed, the second nominal; progress carries over
-    both = retime(rows, np.zeros(1), [5, 5], [2.0, 1.0], dof=1, dt=0.1)
-    assert both[4, 0] == pytest.approx(1.0) and both[9, 0] == pytest.approx(1.5)
-    assert retime(rows, np.zeros(1), [10], [1.0], dof=1, dt=0.1) is rows
+    # a primitive followed to its end: at double speed it takes 5 steps, at half speed 20, and ends at 1 m
+    quick, lengths = retime(rows, start, [10], [2.0], [True], dof=1, dt=0.1)
+    assert lengths == [5] and quick[:, 0] == pytest.approx([0.2, 0.4, 0.6, 0.8, 1.0])
+    late, lengths = retime(rows, start, [10], [0.5], [True], dof=1, dt=0.1)
+    assert lengths == [20] and late[-1, 0] == pytest.approx(1.0) and late[0, 0] == pytest.approx(0.05)
+    # a complete action at double speed, then one held for its 5 steps at the commanded speed
+    both, lengths = retime(rows, start, [5, 5], [2.0, 1.0], [True, False], dof=1, dt=0.1)
+    assert lengths == [3, 5]
+    assert both[:, 0] == pytest.approx([0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
+    same, lengths = retime(rows, start, [10], [1.0], [False], dof=1, dt=0.1)
+    assert same is rows and lengths == [10]
 
 
 def test_the_ensemble_is_one_model_per_world():

@@ -109,6 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write the path JSON here")
     p.add_argument("--render", help="also draw the path (PNG or GIF)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument(
+        "--robust",
+        action="store_true",
+        help="plan for the scene's [uncertainty]: margins to obstacles and bounds, and the best of the "
+        "solutions found, scored open-loop in perturbed worlds",
+    )
 
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
     p.add_argument("path")
@@ -147,6 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds per plan (default 60)"
     )
     p.add_argument("--threads", type=_count("--threads", 1), help="roll-out threads of the planner (default 2)")
+    p.add_argument("--robust", action="store_true", help="plan and replan with `plan --robust`")
     p.add_argument("--out", help="write the execution JSON here (a path file of the executed trajectory)")
     p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -329,7 +336,14 @@ def cmd_plan(args) -> int:
         physics = replace(physics, nthread=args.threads)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        solution = solve(scene, options, physics, progress=on_progress, should_stop=lambda: bool(interrupted))
+        if args.robust:
+            from rearrange.robust import solve_robust
+
+            solution = solve_robust(
+                scene, options, physics, progress=on_progress, should_stop=lambda: bool(interrupted)
+            )
+        else:
+            solution = solve(scene, options, physics, progress=on_progress, should_stop=lambda: bool(interrupted))
     finally:
         signal.signal(signal.SIGINT, previous)
         if show:
@@ -462,6 +476,13 @@ def cmd_execute(args) -> int:
         if not args.quiet:
             print(f"  {line}", file=sys.stderr)
 
+    planner = None
+    if args.robust:
+        from rearrange.robust import solve_robust
+
+        def planner(scene, options, physics, start):
+            return solve_robust(scene, options, physics, start=start)
+
     result = execute(
         scene,
         options,
@@ -470,6 +491,7 @@ def cmd_execute(args) -> int:
         tolerance=args.tolerance,
         max_replans=args.max_replans,
         physics=physics,
+        planner=planner,
         log=log,
     )
     doc = result.document

@@ -6,14 +6,16 @@ nominal one in its objects' start poses (x, y and yaw offsets), each object's ma
 rolls an action sequence out in all of them with one `mujoco.rollout` call per chunk of steps, checking every
 step with the planner's own validity check (`rearrange.validity`).
 
-Actuation noise, exactly: action j of world w runs at `f = factor(w, j)` times its commanded speed, for its
-commanded number of steps. The robot follows the same geometric path (the action's per-step position
-targets) but its progress along the path advances `f` rows per step instead of one, so it ends `f` times as
-far along, and its velocity targets are scaled by `f`. Progress carries over from one action to the next of
-the same sequence (a transit that runs fast starts the push early); past the sequence's last row the robot
-keeps the last row's commanded velocity (a car's push goes on, an arm that stops at the end of its plan stays
-stopped). The robot knows its own pose: each sequence's controls are made from where it actually stands, as
-`rearrange.path.replay` makes them; it does not see the objects.
+Actuation noise, exactly: action j of world w runs at `f = factor(w, j)` times its commanded speed. The
+robot follows the action's geometric path (its per-step position targets), but its progress along it
+advances `f` rows per step instead of one, and its velocity targets are scaled by `f`. A primitive (a
+transit or a push, truncated or not) is a path, and the robot tracks it to its end: it arrives `1/f` times as
+late. A random action is a velocity held for its duration: it runs its commanded steps and so ends `f` times
+as far along, past its last row along that row's velocity targets (the car goes on straight, an arm whose
+random motion has ramped down to rest stays where it stopped). The robot knows its own pose: each sequence's controls are made from where it actually stands, as
+`rearrange.path.replay` makes them, and a sequence's first action, if it is a transit that the plan ran to
+its target, is re-timed to the length of the transit from there (`adapt_to_pose`); it does not see the
+objects.
 
 Draws are reproducible: world i of seed s is the same whatever the number of worlds drawn with it.
 """
@@ -32,7 +34,16 @@ from rearrange.state import StateLayout
 from rearrange.validity import first_invalid_steps
 from rearrange.world import PhysicsOptions, World, perturbed_model, physics_for
 
-__all__ = ["Draw", "Ensemble", "EnsembleStep", "draw_worlds", "nominal_draw", "retime", "start_problem"]
+__all__ = [
+    "Draw",
+    "Ensemble",
+    "EnsembleStep",
+    "adapt_to_pose",
+    "draw_worlds",
+    "nominal_draw",
+    "retime",
+    "start_problem",
+]
 
 
 @dataclass
@@ -77,9 +88,8 @@ def draw_worlds(scene: Scene, uncertainty: Uncertainty, n: int, seed: int, first
 def start_problem(scene: Scene, config: np.ndarray, layout: StateLayout) -> str:
     """Why the objects' poses in `config` make an impossible start ("" if none): a footprint outside the
     bounds, or overlapping an obstacle, another object or the robot's own footprint at its scene start."""
-    bodies = [
-        replace(o, pose=tuple(float(v) for v in layout.object_pose(config, i))) for i, o in enumerate(scene.objects)
-    ]
+    poses = [layout.object_pose(config, i) for i in range(len(scene.objects))]
+    bodies = [replace(o, pose=(float(p[0]), float(p[1]), float(p[2]))) for o, p in zip(scene.objects, poses)]
     robot = robot_class(scene.robot.type).start_footprint(scene.robot)
     for i, body in enumerate(bodies):
         if not footprint_inside(scene.bounds, body):
@@ -92,35 +102,76 @@ def start_problem(scene: Scene, config: np.ndarray, layout: StateLayout) -> str:
     return ""
 
 
+def adapt_to_pose(robot: Robot, actions: list[Action], actual: np.ndarray, planned: np.ndarray | None) -> list[Action]:
+    """A plan's action sequence for a robot that stands at `actual` (its joints) where the plan had it at
+    `planned`: a first action that is a transit run to its target (its steps those of the transit from
+    `planned`) gets the steps of the transit from `actual`, so it still ends at its target; a truncated
+    transit, and every other action, keeps its extent."""
+    if planned is None or not actions or actions[0].type != "transit" or np.array_equal(actual, planned):
+        return list(actions)
+    first = actions[0]
+    target = np.array(first.params["target"], float)
+    whole = robot.transit(None, np.asarray(planned, float), target, None)  # type: ignore[arg-type]
+    if not whole or whole[0].steps != first.steps:
+        return list(actions)
+    again = robot.transit(None, np.asarray(actual, float), target, None)  # type: ignore[arg-type]
+    if not again:  # already at the target
+        return list(actions[1:])
+    return [Action(first.type, first.params, again[0].steps, first.object), *actions[1:]]
+
+
 def retime(
-    rows: np.ndarray, start: np.ndarray, lengths: list[int], factors: list[float], dof: int, dt: float
-) -> np.ndarray:
+    rows: np.ndarray,
+    start: np.ndarray,
+    lengths: list[int],
+    factors: list[float],
+    complete: list[bool],
+    dof: int,
+    dt: float,
+) -> tuple[np.ndarray, list[int]]:
     """Per-step controls of a sequence whose action j (its `lengths[j]` rows) runs at `factors[j]` times its
-    commanded speed: the position targets (the first `dof` columns) read off the nominal `rows` at a progress
-    that advances `factors[j]` rows per step, linearly interpolated, from `start` (the robot's joints) before
-    the first row and along the last row's velocity targets past the last; the velocity targets (the next
-    `dof` columns, if there are) are those at that progress, scaled by the factor."""
+    commanded speed, and the actions' new lengths.
+
+    The position targets (the first `dof` columns) are read off the nominal `rows` at a progress that
+    advances `factors[j]` rows per step, linearly interpolated (from `start`, the robot's joints, before the
+    first row); the velocity targets (the next `dof` columns, if there are) are those at that progress,
+    scaled by the factor. An action that is `complete` (it runs to the end of its path) is followed to its
+    last row, however many steps that takes; any other runs its commanded steps and so ends `factor` times as
+    far along, past its last row along that row's velocity targets.
+    """
     n = len(rows)
     if n == 0 or all(f == 1.0 for f in factors):
-        return rows
-    per_step = np.repeat(np.asarray(factors, float), lengths)[:n]
-    if len(per_step) < n:
-        per_step = np.concatenate([per_step, np.full(n - len(per_step), per_step[-1] if len(per_step) else 1.0)])
-    progress = np.cumsum(per_step) - 1.0  # the nominal row index the robot has reached after each step
-    has_velocity = rows.shape[1] >= 2 * dof
+        return rows, list(lengths)
+    starts = np.minimum(np.concatenate([[0], np.cumsum(lengths)]), n).astype(int)
+    progress, owner, new_lengths = [], [], []
+    for j, f in enumerate(factors):
+        a, b = int(starts[j]), int(starts[j + 1])
+        if b <= a:
+            new_lengths.append(0)
+            continue
+        m = int(np.ceil((b - a) / f - 1e-9)) if complete[j] else b - a
+        p = a + f * np.arange(1, m + 1)
+        if complete[j]:
+            p = np.minimum(p, b)
+        progress.append(p)
+        owner.append(np.full(m, j))
+        new_lengths.append(m)
+    at = np.concatenate(progress)  # rows reached after each step, counted from 1 (0 is the start)
+    which = np.concatenate(owner)
     first = np.concatenate([np.asarray(start, float)[:dof], rows[0, dof:]])[None]
     table = np.concatenate([first, rows])  # table[i + 1] is nominal row i; table[0] the start
-    at = progress + 1.0
-    inside = np.minimum(at, n)
+    end = starts[which + 1]  # each step's action's last row, counted from 1
+    inside = np.minimum(at, end)
     lo = np.floor(inside).astype(int)
     hi = np.minimum(lo + 1, n)
     w = (inside - lo)[:, None]
     out = (1.0 - w) * table[lo] + w * table[hi]
-    beyond = np.maximum(at - n, 0.0)
-    if has_velocity:
-        out[:, :dof] += beyond[:, None] * dt * rows[-1, dof : 2 * dof]
-        out[:, dof : 2 * dof] *= per_step[:, None]
-    return out
+    if rows.shape[1] >= 2 * dof:
+        beyond = (at - inside)[:, None]  # past the action's last row: on along its velocity targets
+        out[:, :dof] += beyond * dt * table[end, dof : 2 * dof]
+        out[:, dof : 2 * dof] = np.where(beyond > 0, table[end, dof : 2 * dof], out[:, dof : 2 * dof])
+        out[:, dof : 2 * dof] *= np.asarray(factors, float)[which][:, None]
+    return out, new_lengths
 
 
 @dataclass
@@ -130,8 +181,9 @@ class EnsembleStep:
     `ok[k]`: every step and the settle valid. Otherwise `step[k]` is the first invalid step (counted from the
     sequence's start; the settle's steps follow the last row), `action[k]` the index in the sequence of the
     action it belongs to (the last one for the settle) and `reason[k]` its code (`World.reason_names`).
-    `end[k]` is the settled configuration (the last valid one if not ok), and `qpos[k]` the configuration
-    after every step, the settle included, when asked for.
+    `end[k]` is the settled configuration (the last valid one if not ok), `qpos[k]` the configuration
+    after every step, the settle included, when asked for, and `actions[k]` the sequence as the world ran it
+    (`adapt_to_pose`).
     """
 
     worlds: np.ndarray
@@ -142,6 +194,7 @@ class EnsembleStep:
     end: np.ndarray
     qpos: list[np.ndarray] | None
     steps_simulated: int
+    actions: list[list[Action]]
 
 
 class Ensemble:
@@ -180,13 +233,23 @@ class Ensemble:
     def __len__(self) -> int:
         return len(self.draws)
 
-    def controls(self, world: int, actions: list[Action], config: np.ndarray, first_action: int) -> np.ndarray:
-        """World `world`'s per-step controls of `actions` from `config`, the robot's speed in action j scaled
-        by the world's factor for action `first_action + j`."""
+    def controls(
+        self, world: int, actions: list[Action], config: np.ndarray, first_action: int
+    ) -> tuple[np.ndarray, list[Action]]:
+        """World `world`'s per-step controls of `actions` (already adapted to the robot's pose) from `config`,
+        the robot's speed in action j scaled by the world's factor for action `first_action + j`, and the
+        actions with the steps they take at that speed (`retime`: a primitive, a path, is followed to its end;
+        a random action, a velocity held for a duration, runs its commanded steps)."""
         robot_config = self.layout.robot(config)
         rows = np.asarray(self.robot.controls(list(actions), robot_config), float)
         factors = [self.draws[world].actuation_factor(first_action + j) for j in range(len(actions))]
-        return retime(rows, robot_config, [a.steps for a in actions], factors, self.robot.dof, self.physics.timestep)
+        if all(f == 1.0 for f in factors):
+            return rows, list(actions)
+        complete = [a.type != "random" for a in actions]  # a primitive is a path, tracked to its end
+        out, lengths = retime(
+            rows, robot_config, [a.steps for a in actions], factors, complete, self.robot.dof, self.physics.timestep
+        )
+        return out, [Action(a.type, a.params, m, a.object) for a, m in zip(actions, lengths) if m > 0]
 
     def run(
         self,
@@ -195,17 +258,26 @@ class Ensemble:
         actions: list[Action],
         first_action: int = 0,
         record: bool = False,
+        planned: np.ndarray | None = None,
     ) -> EnsembleStep:
         """Roll `actions` out in each of `worlds` from rest at `configs[k]`, then let it settle with the robot
         held where it stands, as `World.simulate` does (chunks of steps that double, each from a cold solver
-        warm-start), but a world stops at its first invalid step. `first_action` numbers the first action in
-        the worlds' actuation streams; `record` keeps every step's configuration."""
+        warm-start), but a world stops at its first invalid step. `planned` is the configuration the plan
+        expected at the sequence's start (`adapt_to_pose`; None: the actions as they are). `first_action`
+        numbers the first action in the worlds' actuation streams; `record` keeps every step's
+        configuration."""
         worlds = np.asarray(worlds, int)
         m = len(worlds)
         opts, w = self.physics, self.world
-        controls = [self.controls(int(i), actions, configs[k], first_action) for k, i in enumerate(worlds)]
+        expected = None if planned is None else self.layout.robot(np.asarray(planned, float))
+        sequences = [adapt_to_pose(self.robot, actions, self.layout.robot(configs[k]), expected) for k in range(m)]
+        skipped = [len(actions) - len(q) for q in sequences]  # a transit dropped as already done
+        made = [
+            self.controls(int(i), sequences[k], configs[k], first_action + skipped[k]) for k, i in enumerate(worlds)
+        ]
+        controls = [c for c, _ in made]
+        sequences = [q for _, q in made]
         lengths = np.array([len(c) for c in controls], int)
-        owner = np.concatenate([np.full(a.steps, j) for j, a in enumerate(actions)]) if actions else np.zeros(0, int)
         total = int(lengths.max(initial=0))
         width = w.nu
         padded = np.zeros((m, total, width))
@@ -232,14 +304,14 @@ class Ensemble:
             steps_simulated += len(active) * n
             first, why = first_invalid_steps(w.checks, state[active, 0], out_state, out_sensor, ctrl, ends)
             keep = []
-            for b, k in enumerate(active):
+            for b, k in enumerate(active.tolist()):
                 upto = int(ends[b]) if first[b] < 0 else int(first[b])
                 if record and upto:
                     pieces[k].append(w.configs_of(out_state[b, :upto]))
                 if first[b] >= 0:
                     ok[k] = False
                     step[k] = offset + int(first[b])
-                    action[k] = int(owner[min(step[k], len(owner) - 1)]) if len(owner) else 0
+                    action[k] = _action_of_step(sequences[k], int(step[k])) + skipped[k]
                     reason[k] = int(why[b])
                     if first[b] > 0:
                         last[k] = out_state[b, first[b] - 1]
@@ -260,7 +332,7 @@ class Ensemble:
             first, why = first_invalid_steps(
                 w.checks, last[settle, 0], out_state, out_sensor, ctrl, np.full(len(settle), steps, np.int64)
             )
-            for b, k in enumerate(settle):
+            for b, k in enumerate(settle.tolist()):
                 upto = steps if first[b] < 0 else int(first[b])
                 if record and upto:
                     pieces[k].append(w.configs_of(out_state[b, :upto]))
@@ -277,7 +349,7 @@ class Ensemble:
         qpos = None
         if record:
             qpos = [np.concatenate(p) if p else np.empty((0, w.nq)) for p in pieces]
-        return EnsembleStep(worlds, ok, step, action, reason, end, qpos, steps_simulated)
+        return EnsembleStep(worlds, ok, step, action, reason, end, qpos, steps_simulated, sequences)
 
     def _rollout(
         self, rows: np.ndarray, worlds: np.ndarray, initial: np.ndarray, ctrl: np.ndarray
@@ -301,6 +373,12 @@ class Ensemble:
             sensordata=sensordata,
         )
         return state, sensordata
+
+
+def _action_of_step(actions: list[Action], step: int) -> int:
+    """Index of the action that step `step` of the sequence belongs to (the last one past its end)."""
+    ends = np.cumsum([a.steps for a in actions])
+    return min(int(np.searchsorted(ends, step, side="right")), max(len(actions) - 1, 0))
 
 
 def nominal_draw(scene: Scene, seed: int = 0) -> Draw:

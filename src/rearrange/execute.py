@@ -101,7 +101,7 @@ def execute(
             failure = f"the true world's start is impossible: {start_problem}"
         elif not first.solved:
             failure = "no plan was found"
-        remaining = [list(e.actions) for e in first.result.edges] if not failure else []
+        remaining = _steps_of(first) if not failure else []
         # the state the plan expects now, and after each of its remaining edges
         expected = np.asarray(first.result.start, float)
         predicted = [e.config for e in first.result.edges]
@@ -134,13 +134,15 @@ def execute(
                     )
                     say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
                     if new.solved:
-                        remaining = [list(e.actions) for e in new.result.edges]
+                        remaining = _steps_of(new)
                         expected, predicted = observed, [e.config for e in new.result.edges]
             if not remaining:
                 break
-            actions = remaining.pop(0)
-            out = truth.run(np.array([0]), observed[None], actions, action_count, record=True)
+            actions, planned = remaining.pop(0)
+            out = truth.run(np.array([0]), observed[None], actions, action_count, record=True, planned=planned)
+            assert out.qpos is not None  # asked for with record=True
             qpos = out.qpos[0]
+            actions = out.actions[0]  # as the true world ran them (re-timed to the robot's pose and speed)
             if not out.ok[0]:
                 failure = (
                     f"edge {len(executed)} is invalid in the true world at step {int(out.step[0])} "
@@ -207,14 +209,23 @@ def execute(
     return Execution(reached, failure, document, replans)
 
 
-def _predict(model: Ensemble, config: np.ndarray, edges: list[list[Action]]) -> tuple[bool, list[np.ndarray], str]:
+def _steps_of(solution: Solution) -> list[tuple[list[Action], np.ndarray]]:
+    """A plan's edges, each with the configuration the plan expects at its start."""
+    edges = solution.result.edges
+    starts = [np.asarray(solution.result.start, float)] + [e.config for e in edges[:-1]]
+    return [(list(e.actions), s) for e, s in zip(edges, starts)]
+
+
+def _predict(
+    model: Ensemble, config: np.ndarray, edges: list[tuple[list[Action], np.ndarray]]
+) -> tuple[bool, list[np.ndarray], str]:
     """The rest of a plan simulated from `config` in the nominal physics: whether every edge is valid and
     every goal condition holds at the end, the configuration after each edge (as far as valid), and the
     problem if not."""
     states: list[np.ndarray] = []
     current = np.asarray(config, float)
-    for e, actions in enumerate(edges):
-        out = model.run(np.array([0]), current[None], actions, 0)
+    for e, (actions, planned) in enumerate(edges):
+        out = model.run(np.array([0]), current[None], actions, 0, planned=planned)
         if not out.ok[0]:
             return (
                 False,

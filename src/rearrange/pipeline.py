@@ -20,7 +20,7 @@ from rearrange.robots import Robot, make_robot
 from rearrange.scene import Scene
 from rearrange.world import PhysicsOptions, World, physics_for
 
-__all__ = ["Solution", "solve"]
+__all__ = ["Solution", "finish", "solve"]
 
 
 @dataclass
@@ -56,6 +56,20 @@ def solve(
         start = world.start_config() if start is None else np.array(start, float)
         planner = plan_baseline if options.name.startswith("ompl-") else plan_with
         result = planner(scene, robot, world, start, options, progress, should_stop)
+    return finish(scene, options, physics, robot, start, result)
+
+
+def finish(
+    scene: Scene,
+    options: PlannerOptions,
+    physics: PhysicsOptions,
+    robot: Robot,
+    start: np.ndarray,
+    result: PlanResult,
+    planner_extra: dict | None = None,
+) -> Solution:
+    """A search's result as a `Solution`: a found path verified by replay from `start` in a fresh world,
+    the path's statistics, and the path document (whose `planner` object gets `planner_extra`'s keys too)."""
     stats = result.stats
     stats.physics_share = stats.physics_time / stats.plan_time if stats.plan_time > 0 else 0.0
     checked = None
@@ -75,7 +89,7 @@ def solve(
     stats.primitive_actions = sum(a.is_primitive for a in actions)
     stats.ends_in_primitive = bool(actions) and actions[-1].is_primitive
     stats.path_duration = (sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps) * physics.timestep
-    planner_doc = options.to_json() | {"physics": asdict(physics)}
+    planner_doc = options.to_json() | {"physics": asdict(physics)} | (planner_extra or {})
     document = path_document(
         scene,
         planner_doc,

@@ -56,6 +56,13 @@ class PlanStats:
     ends_in_primitive: bool | None = None
     path_duration: float | None = None  # s to execute the path, settles included
     interrupted: bool | None = None  # stopped by Ctrl-C
+    # robust planning (`rearrange.robust`): solutions found, how many of its selection worlds the chosen one
+    # succeeds in (of `robust_worlds`), s spent scoring solutions, s to the first solution
+    robust_solutions: int | None = None
+    robust_successes: int | None = None
+    robust_worlds: int | None = None
+    robust_score_time: float | None = None
+    robust_first_time: float | None = None
 
     def count_invalid(self, reason: str) -> None:
         """One more candidate stopped early for `reason`."""

@@ -32,6 +32,7 @@ __all__ = [
     "Condition",
     "RobustnessReport",
     "WorldOutcome",
+    "count_successes",
     "evaluate",
     "goal_conditions",
     "success_interval",
@@ -171,7 +172,7 @@ class RobustnessReport:
 
 
 def _world_json(w: WorldOutcome) -> dict:
-    out = {"world": w.world, "success": w.success}
+    out: dict[str, object] = {"world": w.world, "success": w.success}
     if w.failure:
         out["failure"] = w.failure
     for key in ("reason", "condition", "action_type", "start_problem"):
@@ -207,13 +208,15 @@ def evaluate(
     robot = robot or make_robot(scene, physics.timestep)
     layout = StateLayout(robot.dof, len(scene.objects))
     t0 = time.perf_counter()
-    nominal = replay(scene, start_configuration(scene, robot), edges, physics, robot)
+    start = start_configuration(scene, robot)
+    nominal = replay(scene, start, edges, physics, robot)
+    planned_starts = [start, *nominal.edge_ends]  # the nominal world's edge starts (as far as it is valid)
     outcomes: list[WorldOutcome] = []
     steps = 0
     for first in range(0, trials, GROUP):
         draws = draw_worlds(scene, uncertainty, min(GROUP, trials - first), seed, first)
         with Ensemble(scene, robot, draws, physics) as ensemble:
-            group, group_steps = _evaluate_group(ensemble, edges, layout)
+            group, group_steps = _evaluate_group(ensemble, edges, layout, planned_starts)
         outcomes += group
         steps += group_steps
         if progress is not None:
@@ -233,10 +236,18 @@ def evaluate(
     )
 
 
+def count_successes(ensemble: Ensemble, edges: list[list[Action]], planned_starts: list[np.ndarray]) -> int:
+    """In how many of the ensemble's worlds the path succeeds (an impossible start counts as a failure);
+    `planned_starts[e]` is where the plan expected edge e to start."""
+    outcomes, _ = _evaluate_group(ensemble, edges, ensemble.layout, planned_starts)
+    return sum(o.success for o in outcomes)
+
+
 def _evaluate_group(
-    ensemble: Ensemble, edges: list[list[Action]], layout: StateLayout
+    ensemble: Ensemble, edges: list[list[Action]], layout: StateLayout, planned_starts: list[np.ndarray]
 ) -> tuple[list[WorldOutcome], int]:
-    """The outcomes of one group of worlds (one batched roll-out per edge and chunk of steps)."""
+    """The outcomes of one group of worlds (one batched roll-out per edge and chunk of steps);
+    `planned_starts[e]` is where the plan expected edge e to start (`Ensemble.run`'s `planned`)."""
     scene, robot = ensemble.scene, ensemble.robot
     dt = ensemble.physics.timestep
     n = len(ensemble)
@@ -249,13 +260,14 @@ def _evaluate_group(
     elapsed = np.zeros(n)  # s into the path at each world's current edge start
     first_action = 0
     steps = 0
-    for actions in edges:
+    for e, actions in enumerate(edges):
         worlds = np.flatnonzero(alive)
         if len(worlds) == 0:
             break
-        out = ensemble.run(worlds, configs[worlds], actions, first_action, record=False)
+        planned = planned_starts[e] if e < len(planned_starts) else None
+        out = ensemble.run(worlds, configs[worlds], actions, first_action, planned=planned)
         steps += out.steps_simulated
-        for j, k in enumerate(worlds):
+        for j, k in enumerate(worlds.tolist()):
             if out.ok[j]:
                 configs[k] = out.end[j]
                 continue
@@ -269,12 +281,12 @@ def _evaluate_group(
                 action=first_action + a,
                 action_type=_describe(actions[a]),
                 time=float(elapsed[k] + out.step[j] * dt),
-                where=tuple(float(v) for v in robot.trace_point(out.end[j])),
+                where=_point(robot.trace_point(out.end[j])),
                 objects=_objects(scene, layout, out.end[j]),
             )
-        elapsed[worlds] += (sum(a.steps for a in actions) + ensemble.physics.settle_steps) * dt
+        elapsed[worlds] += [(sum(a.steps for a in q) + ensemble.physics.settle_steps) * dt for q in out.actions]
         first_action += len(actions)
-    for k in np.flatnonzero(alive):
+    for k in np.flatnonzero(alive).tolist():
         failed = [c for c in goal_conditions(scene, layout, configs[k]) if not c.holds]
         if failed:
             outcomes[k] = WorldOutcome(
@@ -288,6 +300,10 @@ def _evaluate_group(
         else:
             outcomes[k] = WorldOutcome(ensemble.draws[k].index, True, objects=_objects(scene, layout, configs[k]))
     return [o for o in outcomes if o is not None], steps
+
+
+def _point(p: tuple[float, float]) -> tuple[float, float]:
+    return float(p[0]), float(p[1])
 
 
 def _describe(action: Action) -> str:

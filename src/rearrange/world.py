@@ -49,6 +49,9 @@ class PhysicsOptions:
     first_chunk_steps: int = 25
     chunk_steps: int = 200
     backoff_time: float = 0.05  # a truncated candidate ends this long before its first invalid step
+    # ... and also gives up this share of the steps it took before it (a robust plan's margin for a robot that
+    # runs faster than commanded: its overshoot grows with the distance travelled)
+    backoff_share: float = 0.0
     max_penetration: float = 0.02  # m; deeper contact is physically infeasible
     # m; a robot closer than this to a static obstacle counts as touching it, and a footprint closer than this
     # to the world bounds as leaving them (a planning margin for robust plans; 0 is the physical rule)
@@ -63,7 +66,7 @@ class PhysicsOptions:
 
     @property
     def backoff_steps(self) -> int:
-        # at most one chunk back, which `World.simulate` relies on
+        # at most one chunk back, as it was when a roll-out kept only its last chunk
         return min(self.first_chunk_steps, self.chunk_steps, max(0, round(self.backoff_time / self.timestep)))
 
 
@@ -307,7 +310,7 @@ class World:
         length = source.steps
         state = self._full_states(start[None])
         last_valid = state[0]
-        previous = state[0, None]  # the last chunk's states, for a back-off that reaches into it
+        history: list[tuple[int, np.ndarray]] = []  # (first step, full states) of each chunk, for the back-off
         pieces: list[np.ndarray] = []
         valid_steps, reason = None, 0
         offset, chunk = 0, opts.first_chunk_steps
@@ -331,16 +334,17 @@ class World:
                 # Truncate a little before the first invalid step, so the robot has room to stop while
                 # settling without touching what it was about to hit.
                 pieces.append(out[: first[0], self._qpos_slice])
-                valid_steps = max(0, offset + int(first[0]) - opts.backoff_steps)
+                invalid = offset + int(first[0])
+                valid_steps = max(0, invalid - opts.backoff_steps - round(opts.backoff_share * invalid))
                 reason = int(why[0])
-                if valid_steps > offset:
-                    last_valid = out[valid_steps - offset - 1]
-                elif valid_steps > 0:  # inside the previous chunk (backoff <= chunk length)
-                    last_valid = previous[valid_steps - 1 - (offset - len(previous))]
+                if valid_steps > 0:
+                    history.append((offset, out))
+                    last_valid = _state_at(history, valid_steps - 1)
                 break
             pieces.append(out[:, self._qpos_slice])
-            last_valid = previous_end = out[n - 1]
-            state, previous = previous_end[None], out
+            history.append((offset, out))
+            last_valid = out[n - 1]
+            state = last_valid[None]
             offset += n
         if valid_steps is None:  # no invalid step: all of them are kept
             valid_steps = offset
@@ -430,6 +434,14 @@ class _Lane:
     pool: mujoco.rollout.Rollout
     spans: list[tuple[float, float]] = field(default_factory=list)
     steps: int = 0
+
+
+def _state_at(history: list[tuple[int, np.ndarray]], step: int) -> np.ndarray:
+    """The full state after step `step` of a roll-out, from its chunks (first step, states)."""
+    for first, states in reversed(history):
+        if first <= step:
+            return states[step - first]
+    raise IndexError(step)
 
 
 def _covered_seconds(spans: list[tuple[float, float]]) -> float:

@@ -1,0 +1,189 @@
+"""Open-loop success of nominal and robust plans, and of closed-loop execution, over perturbed worlds.
+
+For each scene and planner seed, each variant plans once (one roll-out thread) and its path is replayed
+open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--world-seed` (the worlds
+`rearrange robustness PATH --trials N --seed S` draws). Variants:
+
+- nominal: `rearrange plan` as it is;
+- margins: clearance to obstacles and bounds, and the proportional back-off of truncated candidates;
+- goal: margins and the goal margin;
+- robust: `plan --robust` (margins, goal margin, selection over 16 worlds of its own);
+- closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
+  --replan`) in the first `--closed-worlds` of the same worlds.
+
+One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
+skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
+
+    python benchmarks/robustness.py --scenes krex-easy-1,krex-easy-2 --seeds 0,1 \\
+        --variants nominal,margins,goal,robust --worlds 100 --out robustness.jsonl
+    python benchmarks/robustness.py --summary robustness.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from rearrange.ensemble import draw_worlds
+from rearrange.execute import execute
+from rearrange.loader import load_scene
+from rearrange.pipeline import solve
+from rearrange.planner import planner_options
+from rearrange.robust import RobustOptions, solve_robust
+from rearrange.robustness import evaluate, success_interval
+from rearrange.world import physics_for
+
+ISSUE = {"friction": 0.0, "actuation": 0.0}  # the issue's first measurement: start poses and masses only
+
+
+def planner_for(variant: str):
+    """The planning function of a variant: (scene, options, physics, start) -> Solution."""
+    if variant == "nominal":
+        return lambda scene, options, physics, start: solve(scene, options, physics, start=start)
+    robust = {
+        "margins": RobustOptions(goal_margin=0.0, worlds=0),
+        "goal": RobustOptions(worlds=0),
+        "robust": RobustOptions(),
+    }[variant]
+    return lambda scene, options, physics, start: solve_robust(scene, options, physics, robust, start=start)
+
+
+def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
+    """One row: plan with the variant, then its open-loop success (or closed-loop execution)."""
+    scene = load_scene(scene_name)
+    physics = replace(physics_for(scene), nthread=1)
+    options = planner_options("hybrid", seed=seed, time_limit=args.time_limit)
+    row: dict = {"scene": scene_name, "seed": seed, "variant": variant, "world_seed": args.world_seed}
+    if variant.startswith("closed-"):
+        plan = planner_for(variant[len("closed-") :])
+        draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed)
+        outcomes = []
+        for draw in draws:
+            t0 = time.perf_counter()
+            run = execute(scene, options, draw, replan=True, physics=physics, planner=plan)
+            info = run.document["execution"]
+            outcomes.append(
+                {
+                    "world": draw.index,
+                    "reached": run.goal_reached,
+                    "start_impossible": bool(info["world"]["start_problem"]),
+                    "replans": len(run.replans),
+                    "plan_time": info["plan_time"],
+                    "seconds": time.perf_counter() - t0,
+                    "failure": run.failure,
+                }
+            )
+        valid = [o for o in outcomes if not o["start_impossible"]]
+        row |= {
+            "worlds": len(outcomes),
+            "invalid_starts": len(outcomes) - len(valid),
+            "successes": sum(o["reached"] for o in valid),
+            "replans": sum(o["replans"] for o in valid),
+            "plan_time": statistics.median(o["plan_time"] for o in outcomes),
+            "outcomes": outcomes,
+        }
+        return row
+    solution = planner_for(variant)(scene, options, physics, None)
+    row |= {"solved": solution.solved, "plan_time": solution.stats.plan_time, "stats": solution.stats.to_json()}
+    if not solution.solved:
+        return row
+    edges = [list(e.actions) for e in solution.result.edges]
+    for label, uncertainty in (("", scene.uncertainty), ("issue_", replace(scene.uncertainty, **ISSUE))):
+        report = evaluate(scene, edges, args.worlds, args.world_seed, uncertainty, physics, solution.robot)
+        row |= {
+            f"{label}worlds": report.trials,
+            f"{label}invalid_starts": report.invalid_starts,
+            f"{label}successes": report.successes,
+            f"{label}eval_seconds": report.seconds,
+            f"{label}failures": report.failure_counts()["by_what"],
+        }
+    return row
+
+
+def summary(path: Path) -> None:
+    """Tables per scene and variant: open-loop success (default and the issue's distribution), plan time."""
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    scenes = sorted({r["scene"] for r in rows})
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    print("| scene | variant | solved | success (default) | success (issue's) | median plan time |")
+    print("|---|---|---|---|---|---|")
+    totals: dict[str, list[int]] = {}
+    for scene in scenes:
+        for variant in variants:
+            group = [r for r in rows if r["scene"] == scene and r["variant"] == variant]
+            if not group:
+                continue
+            cells = []
+            for label in ("", "issue_"):
+                if variant.startswith("closed-") and label:
+                    cells.append("")
+                    continue
+                succ = sum(r.get(f"{label}successes", 0) for r in group)
+                valid = sum(r.get(f"{label}worlds", 0) - r.get(f"{label}invalid_starts", 0) for r in group)
+                invalid = sum(r.get(f"{label}invalid_starts", 0) for r in group)
+                total = totals.setdefault(f"{variant}{label}", [0, 0])
+                total[0] += succ
+                total[1] += valid
+                low, high = success_interval(succ, valid)
+                extra = f", {invalid} starts impossible" if invalid else ""
+                cells.append(
+                    f"{succ}/{valid} ({100 * succ / max(valid, 1):.0f}%, {100 * low:.0f}-{100 * high:.0f}){extra}"
+                )
+            solved = sum(r.get("solved", True) for r in group)
+            median = statistics.median(r["plan_time"] for r in group)
+            replans = sum(r.get("replans", 0) for r in group)
+            note = f"; {replans} replans" if variant.startswith("closed-") else ""
+            print(f"| {scene} | {variant} | {solved}/{len(group)} | {cells[0]} | {cells[1]} | {median:.2f} s{note} |")
+    print()
+    for key, (succ, valid) in totals.items():
+        low, high = success_interval(succ, valid)
+        print(
+            f"overall {key or 'nominal'}: {succ}/{valid} = {100 * succ / max(valid, 1):.1f}% ({100 * low:.1f}-{100 * high:.1f})"
+        )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", default="krex-easy-1,krex-easy-2,krex-easy-3,herb-easy-1,herb-easy-2,herb-easy-3")
+    parser.add_argument("--seeds", default="0")
+    parser.add_argument("--variants", default="nominal,margins,goal,robust")
+    parser.add_argument("--worlds", type=int, default=100)
+    parser.add_argument("--closed-worlds", type=int, default=20)
+    parser.add_argument("--world-seed", type=int, default=0)
+    parser.add_argument("--time-limit", type=float, default=60.0)
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("--summary", type=Path)
+    args = parser.parse_args(argv)
+    if args.summary:
+        summary(args.summary)
+        return 0
+    if args.out is None:
+        parser.error("--out is required unless --summary is given")
+    done = set()
+    if args.out.exists():
+        for line in args.out.read_text().splitlines():
+            if line.strip():
+                r = json.loads(line)
+                done.add((r["scene"], r["seed"], r["variant"]))
+    for scene in args.scenes.split(","):
+        for seed in (int(s) for s in args.seeds.split(",")):
+            for variant in args.variants.split(","):
+                if (scene, seed, variant) in done:
+                    continue
+                t0 = time.perf_counter()
+                row = run_one(scene, seed, variant, args)
+                row["seconds"] = time.perf_counter() - t0
+                with args.out.open("a") as f:
+                    f.write(json.dumps(row) + "\n")
+                got = f"{row.get('successes', '-')}/{row.get('worlds', '-')}"
+                print(f"{scene} seed {seed} {variant}: {got} in {row['seconds']:.1f} s", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

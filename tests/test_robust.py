@@ -1,0 +1,137 @@
+"""Robust planning (`rearrange.robust`, `plan --robust`): margins in the validity check, the goal margin and
+selection over perturbed worlds."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from conftest import krex_scene, run_cli, scene_toml
+from rearrange.ensemble import Ensemble, draw_worlds
+from rearrange.options import OptionsError
+from rearrange.planner import Search, planner_options
+from rearrange.robots import Action, make_robot
+from rearrange.robust import SELECTION_SEED, RobustOptions, _retire, solve_robust
+from rearrange.robustness import count_successes
+from rearrange.scene import MovableObject, Obstacle
+from rearrange.world import World, physics_for
+
+BOX = MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0)
+
+
+def _drive(scene, physics, steps: int):
+    """The car at (2, 5) driving straight ahead at 0.5 m/s for `steps` steps."""
+    robot = make_robot(scene, physics.timestep)
+    with World(scene, robot, physics) as world:
+        start = world.start_config()
+        controls = robot.controls([Action("random", {"v": 0.5, "steer": 0.0}, steps)], start[:3])
+        return world.simulate(start[None], [controls])
+
+
+def test_a_clearance_makes_passing_close_to_a_wall_invalid():
+    # a wall along the lane whose face is 3 cm above the car's side (the car is 0.8 m wide, at y = 5)
+    wall = Obstacle("wall", "box", (4.0, 0.3), (5.0, 5.4 + 0.03 + 0.15, 0.0))
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (12.0, 8.0, 0.0)),), obstacles=(wall,))
+    physics = physics_for(scene)
+    assert _drive(scene, physics, 600).valid_steps[0] == 600
+    near = _drive(scene, replace(physics, clearance=0.05), 600)
+    assert near.valid_steps[0] < 600
+    assert near.reason[0] == 1  # "obstacle"
+    assert _drive(scene, replace(physics, clearance=0.02), 600).valid_steps[0] == 600
+
+
+def test_a_clearance_keeps_footprints_away_from_the_bounds():
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (8.0, 8.0, 0.0)),))
+    physics = physics_for(scene)
+    # 12.2 m ahead from x = 2, the car's front (0.6 m ahead of its centre) stops at 14.8, 0.2 m inside the bounds
+    assert _drive(scene, physics, 2440).valid_steps[0] == 2440
+    out = _drive(scene, replace(physics, clearance=0.3), 2440)
+    assert out.valid_steps[0] < 2440 and out.reason[0] == 2  # "bounds"
+
+
+def test_a_share_of_the_travel_is_given_up_when_truncated():
+    # the wall's face is 2 m ahead of the car's front: it touches after 400 steps of 5 mm
+    wall = Obstacle("wall", "box", (0.3, 4.0), (4.6 + 0.15, 5.0, 0.0))
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (12.0, 8.0, 0.0)),), obstacles=(wall,))
+    physics = physics_for(scene)
+    plain = _drive(scene, physics, 600).valid_steps[0]
+    shared = _drive(scene, replace(physics, backoff_share=0.1), 600).valid_steps[0]
+    assert 390 <= plain <= 400  # 5 steps of back-off before the first touching step
+    assert shared == pytest.approx(plain - 0.1 * (plain + 5), abs=2)
+
+
+def test_robust_options_are_checked():
+    with pytest.raises(OptionsError, match="clearance"):
+        RobustOptions(clearance=-0.1)
+    with pytest.raises(OptionsError, match="worlds"):
+        RobustOptions(worlds=2.5)
+    with pytest.raises(OptionsError, match="goal_margin"):
+        RobustOptions(goal_margin=1.0)
+
+
+def test_the_goal_margin_ends_the_box_well_inside_the_goal():
+    scene = krex_scene(objects=(BOX,))
+    options = planner_options("hybrid", seed=1, time_limit=30.0)
+    solution = solve_robust(scene, options, robust=RobustOptions(goal_margin=0.5, worlds=0))
+    assert solution.solved
+    x, y = solution.replay.configs[-1][3:5]
+    assert math.hypot(x - 12.0, y - 5.0) <= 0.25  # half the 0.5 m radius
+    physics = solution.document["planner"]["physics"]
+    assert physics["clearance"] == 0.05 and physics["backoff_share"] == 0.1
+
+
+def test_the_chosen_solution_is_scored_on_its_own_worlds():
+    scene = krex_scene(objects=(BOX,))
+    options = planner_options("hybrid", seed=2, time_limit=30.0)
+    solution = solve_robust(scene, options, robust=RobustOptions(worlds=8))
+    assert solution.solved
+    st = solution.stats
+    assert st.robust_worlds == 8 and st.robust_solutions >= 1
+    # replayed again in the same 8 worlds, drawn independently here, the path scores what the planner says
+    edges = [list(e.actions) for e in solution.result.edges]
+    starts = [solution.result.start] + [e.config for e in solution.result.edges[:-1]]
+    draws = draw_worlds(scene, scene.uncertainty, 8, SELECTION_SEED + 2)
+    with Ensemble(scene, solution.robot, draws, physics_for(scene)) as ensemble:
+        assert count_successes(ensemble, edges, starts) == st.robust_successes
+
+
+def test_a_start_close_to_a_wall_lowers_the_clearance():
+    # the car's side is 2 cm from a wall: a 5 cm clearance would make its start invalid
+    wall = Obstacle("wall", "box", (4.0, 0.3), (2.0, 5.4 + 0.02 + 0.15, 0.0))
+    scene = krex_scene(objects=(BOX,), obstacles=(wall,))
+    options = planner_options("hybrid", seed=0, time_limit=30.0)
+    solution = solve_robust(scene, options, robust=RobustOptions(worlds=0))
+    clearance = solution.document["planner"]["physics"]["clearance"]
+    assert 0.0 < clearance < 0.02
+    assert solution.solved
+
+
+def test_cli_plan_robust_and_replay(tmp_path, capsys):
+    scene_file = tmp_path / "scene.toml"
+    scene_file.write_text(scene_toml(krex_scene(objects=(BOX,))))
+    out = tmp_path / "p.json"
+    code, stdout, _ = run_cli(capsys, "plan", str(scene_file), "--robust", "--seed", "3", "--out", str(out), "--quiet")
+    assert code == 0, stdout
+    doc = json.loads(out.read_text())
+    assert doc["planner"]["robust"]["worlds"] == 16
+    assert doc["stats"]["robust_worlds"] == 16
+    code, _, _ = run_cli(capsys, "replay", str(out))
+    assert code == 0
+    code, stdout, _ = run_cli(capsys, "robustness", str(out), "--trials", "4")
+    assert code == 0 and "/4 perturbed worlds" in stdout
+
+
+def test_retired_goal_nodes_are_never_nearest():
+    scene = krex_scene(objects=(BOX,))
+    robot = make_robot(scene, 0.01)
+    search = Search(scene, robot, None, planner_options("hybrid"))
+    tree = search.new_tree(np.array([2.0, 5.0, 0.0, 6.0, 5.0, 0.0]))
+    near = tree.add(np.array([11.0, 5.0, 0.0, 12.0, 5.0, 0.0]), 0, ())
+    query = np.array([11.0, 5.0, 0.0, 12.0, 5.0, 0.0])
+    assert tree.nearest(query) == near
+    _retire(tree, near)
+    assert tree.nearest(query) == 0
