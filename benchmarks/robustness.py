@@ -9,7 +9,8 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - goal: margins and the goal margin;
 - robust: `plan --robust` (margins, goal margin, selection over 16 worlds of its own);
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
-  --replan`) in the first `--closed-worlds` of the same worlds.
+  --replan`) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
+  in every world, so it is made once; its time counts in every world's plan time).
 
 One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
@@ -53,6 +54,20 @@ def planner_for(variant: str):
     return lambda scene, options, physics, start: solve_robust(scene, options, physics, robust, start=start)
 
 
+def _first_plan_once(plan):
+    """`plan`, but the plan from the scene's start (the same in every world) is made once and reused."""
+    first = {}
+
+    def cached(scene, options, physics, start):
+        if start is not None:
+            return plan(scene, options, physics, start)
+        if "solution" not in first:
+            first["solution"] = plan(scene, options, physics, None)
+        return first["solution"]
+
+    return cached
+
+
 def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
     """One row: plan with the variant, then its open-loop success (or closed-loop execution)."""
     scene = load_scene(scene_name)
@@ -60,12 +75,14 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
     options = planner_options("hybrid", seed=seed, time_limit=args.time_limit)
     row: dict = {"scene": scene_name, "seed": seed, "variant": variant, "world_seed": args.world_seed}
     if variant.startswith("closed-"):
-        plan = planner_for(variant[len("closed-") :])
+        plan = _first_plan_once(planner_for(variant[len("closed-") :]))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed)
         outcomes = []
         for draw in draws:
             t0 = time.perf_counter()
-            run = execute(scene, options, draw, replan=True, physics=physics, planner=plan)
+            run = execute(
+                scene, options, draw, replan=True, physics=physics, planner=plan, replan_time_limit=args.replan_limit
+            )
             info = run.document["execution"]
             outcomes.append(
                 {
@@ -156,6 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--closed-worlds", type=int, default=20)
     parser.add_argument("--world-seed", type=int, default=0)
     parser.add_argument("--time-limit", type=float, default=60.0)
+    parser.add_argument("--replan-limit", type=float, default=20.0, help="s per replan in closed-loop runs")
     parser.add_argument("--out", type=Path)
     parser.add_argument("--summary", type=Path)
     args = parser.parse_args(argv)

@@ -15,7 +15,7 @@ from rearrange.ensemble import Ensemble, draw_worlds
 from rearrange.options import OptionsError
 from rearrange.planner import Search, planner_options
 from rearrange.robots import Action, make_robot
-from rearrange.robust import SELECTION_SEED, RobustOptions, _retire, solve_robust
+from rearrange.robust import SELECTION_SEED, RobustOptions, _retire_subtree, solve_robust
 from rearrange.robustness import count_successes
 from rearrange.scene import MovableObject, Obstacle
 from rearrange.world import World, physics_for
@@ -90,11 +90,13 @@ def test_the_chosen_solution_is_scored_on_its_own_worlds():
     solution = solve_robust(scene, options, robust=RobustOptions(worlds=8))
     assert solution.solved
     st = solution.stats
-    assert st.robust_worlds == 8 and st.robust_solutions >= 1
-    # replayed again in the same 8 worlds, drawn independently here, the path scores what the planner says
+    assert st.robust_solutions >= 1
+    # replayed again in the worlds it was scored on (4 or all 8), drawn independently here, the path scores
+    # what the planner says
+    assert st.robust_worlds in (4, 8)
     edges = [list(e.actions) for e in solution.result.edges]
     starts = [solution.result.start] + [e.config for e in solution.result.edges[:-1]]
-    draws = draw_worlds(scene, scene.uncertainty, 8, SELECTION_SEED + 2)
+    draws = draw_worlds(scene, scene.uncertainty, st.robust_worlds, SELECTION_SEED + 2)
     with Ensemble(scene, solution.robot, draws, physics_for(scene)) as ensemble:
         assert count_successes(ensemble, edges, starts) == st.robust_successes
 
@@ -118,20 +120,45 @@ def test_cli_plan_robust_and_replay(tmp_path, capsys):
     assert code == 0, stdout
     doc = json.loads(out.read_text())
     assert doc["planner"]["robust"]["worlds"] == 16
-    assert doc["stats"]["robust_worlds"] == 16
+    assert doc["stats"]["robust_worlds"] in (8, 16)
     code, _, _ = run_cli(capsys, "replay", str(out))
     assert code == 0
     code, stdout, _ = run_cli(capsys, "robustness", str(out), "--trials", "4")
     assert code == 0 and "/4 perturbed worlds" in stdout
 
 
-def test_retired_goal_nodes_are_never_nearest():
+def test_a_retired_subtree_is_never_nearest():
     scene = krex_scene(objects=(BOX,))
     robot = make_robot(scene, 0.01)
     search = Search(scene, robot, None, planner_options("hybrid"))
     tree = search.new_tree(np.array([2.0, 5.0, 0.0, 6.0, 5.0, 0.0]))
-    near = tree.add(np.array([11.0, 5.0, 0.0, 12.0, 5.0, 0.0]), 0, ())
-    query = np.array([11.0, 5.0, 0.0, 12.0, 5.0, 0.0])
-    assert tree.nearest(query) == near
-    _retire(tree, near)
-    assert tree.nearest(query) == 0
+    middle = tree.add(np.array([8.0, 5.0, 0.0, 9.0, 5.0, 0.0]), 0, ())
+    below = tree.add(np.array([11.0, 5.0, 0.0, 12.0, 5.0, 0.0]), middle, ())
+    beside = tree.add(np.array([8.0, 2.0, 0.0, 9.0, 2.0, 0.0]), 0, ())
+    assert tree.nearest(np.array([11.0, 5.0, 0.0, 12.0, 5.0, 0.0])) == below
+    _retire_subtree(tree, middle)
+    assert tree.nearest(np.array([11.0, 5.0, 0.0, 12.0, 5.0, 0.0])) == beside
+    assert tree.nearest(np.array([8.0, 5.0, 0.0, 9.0, 5.0, 0.0])) in (0, beside)
+
+
+def test_controls_that_end_early_give_up_the_share_too():
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (12.0, 8.0, 0.0)),))
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+
+    class EndsEarly:
+        """100 steps asked for, but the plan ends after 60 (as an arm's does at a joint limit)."""
+
+        steps = 100
+
+        def __init__(self, rows):
+            self._rows = rows
+
+        def segment(self, begin, end):
+            return self._rows[begin : min(end, 60)]
+
+    start = np.array([2.0, 5.0, 0.0, 12.0, 8.0, 0.0])
+    rows = robot.controls([Action("random", {"v": 0.5, "steer": 0.0}, 100)], start[:3])
+    for share, kept in ((0.0, 60), (0.1, 54)):
+        with World(scene, robot, replace(physics, backoff_share=share)) as world:
+            assert world.simulate(start[None], [EndsEarly(rows)]).valid_steps[0] == kept

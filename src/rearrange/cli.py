@@ -147,6 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="drift (m) of an object or the robot from its predicted place that triggers a check (default 0.02)",
     )
     p.add_argument("--max-replans", type=_count("--max-replans", 0), default=5, help="at most this many (default 5)")
+    p.add_argument(
+        "--replan-time-limit",
+        type=_positive_float("--replan-time-limit"),
+        help="seconds per replan (default: --time-limit)",
+    )
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="planner seed (default 0)")
     p.add_argument(
@@ -490,6 +495,7 @@ def cmd_execute(args) -> int:
         replan=args.replan,
         tolerance=args.tolerance,
         max_replans=args.max_replans,
+        replan_time_limit=args.replan_time_limit,
         physics=physics,
         planner=planner,
         log=log,

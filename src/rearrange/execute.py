@@ -67,14 +67,16 @@ def execute(
     replan: bool = False,
     tolerance: float = 0.02,
     max_replans: int = 5,
+    replan_time_limit: float | None = None,
     physics: PhysicsOptions | None = None,
     planner: Planner | None = None,
     log: Callable[[str], None] | None = None,
 ) -> Execution:
     """Plan `scene` with `options` from its start, then execute the plan in the world `draw` (see the
     module's docstring), replanning if `replan` when the observed state drifts more than `tolerance` metres
-    from the prediction and the rest of the plan no longer reaches the goal, at most `max_replans` times.
-    `planner` plans from a start (default `pipeline.solve`); `log` receives a line per event."""
+    from the prediction and the rest of the plan no longer reaches the goal, at most `max_replans` times,
+    each with `replan_time_limit` seconds (default: the options' time limit). `planner` plans from a start
+    (default `pipeline.solve`); `log` receives a line per event."""
     physics = physics or physics_for(scene)
     planner = planner or _default_planner
     say = log or (lambda line: None)
@@ -119,7 +121,8 @@ def execute(
                 elif len(replans) < max_replans:
                     why = problem if remaining else "the plan is done but a goal condition does not hold"
                     seed = options.seed + 1000 * (len(replans) + 1)
-                    new = planner(scene, replace(options, seed=seed), physics, observed)
+                    limit = replan_time_limit or options.time_limit
+                    new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed)
                     plan_seconds += new.stats.plan_time
                     replans.append(
                         {

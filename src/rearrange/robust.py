@@ -12,15 +12,19 @@ Two techniques, each optional:
   radius inside the goal disk, so small end errors leave it in the goal.
 - Selection over an ensemble. Every solution the search finds is replayed open-loop in `worlds` perturbed
   worlds (`rearrange.ensemble`, drawn with a seed of their own, so not the worlds an evaluation uses); a
-  solution that succeeds in at least `accept` of them is taken at once, otherwise the search goes on (the
-  goal node is retired from the nearest-neighbour queries so the tree grows elsewhere) for at most
-  `extra_time` times the time the first solution took, and the best solution found is returned.
+  solution that succeeds in at least `accept` of them is taken at once, otherwise the search goes on for at
+  most `extra_time` times the time the first solution took, and the solution with the best success rate is
+  returned. A solution is scored on half of the worlds first, and on the other half only if it can still be
+  accepted. When it is rejected, the part of the tree that made it fragile is retired from the nearest-
+  neighbour queries, so the tree grows elsewhere: the subtree of the edge where most worlds had an invalid
+  step, or, if most worlds failed a goal condition instead, the goal node.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 
@@ -31,7 +35,7 @@ from rearrange.options import OptionsError, PlannerOptions
 from rearrange.pipeline import Solution, finish
 from rearrange.planner import Edge, PlanResult, Progress, Search, Tree, extend
 from rearrange.robots import Robot, make_robot
-from rearrange.robustness import count_successes
+from rearrange.robustness import WorldOutcome, path_outcomes
 from rearrange.scene import Scene
 from rearrange.world import PhysicsOptions, World, physics_for
 
@@ -131,12 +135,14 @@ def _search(
     stats = search.stats
     tree = search.new_tree(start)
     best_gap = search.goal_gap(np.asarray(start, float))
-    ensemble = None
+    stages: list[Ensemble] = []
     if robust.worlds:
         draws = draw_worlds(scene, scene.uncertainty, robust.worlds, SELECTION_SEED + options.seed)
-        ensemble = Ensemble(scene, robot, draws, true_physics)
+        half = robust.worlds // 2 if robust.worlds >= 4 else robust.worlds
+        stages = [Ensemble(scene, robot, part, true_physics) for part in (draws[:half], draws[half:]) if part]
+    allowed = robust.worlds - math.ceil(robust.accept * robust.worlds - 1e-9)  # failures an accepted path may have
     chosen: list[Edge] | None = None
-    chosen_score = -1
+    chosen_rate, chosen_score, chosen_worlds = -1.0, 0, 0
     first_time: float | None = None
     found = 0
     score_time = 0.0
@@ -145,8 +151,8 @@ def _search(
     last_report = -1.0
     try:
         if best_gap == 0.0:  # the start is in the goal: the empty path succeeds wherever the start is possible
-            chosen, chosen_score = [], robust.worlds
-        while chosen is None or (ensemble is not None and chosen_score < robust.accept * robust.worlds):
+            chosen, chosen_rate = [], 1.0
+        while chosen is None or (stages and chosen_worlds - chosen_score > allowed):
             elapsed = time.perf_counter() - t_start
             if elapsed >= options.time_limit:
                 break
@@ -172,27 +178,36 @@ def _search(
             if first_time is None:
                 first_time = time.perf_counter() - t_start
             edges = [Edge(tree.edges[i], tree.configs[i].copy()) for i in tree.path_to(step.goal_node)[1:]]
-            if ensemble is None:
+            if not stages:
                 chosen = edges
                 break
             t0 = time.perf_counter()
             starts = [np.asarray(start, float)] + [e.config for e in edges[:-1]]
-            score = count_successes(ensemble, [list(e.actions) for e in edges], starts)
+            actions = [list(e.actions) for e in edges]
+            outcomes: list[WorldOutcome] = []
+            for ensemble in stages:
+                outcomes += path_outcomes(ensemble, actions, starts)
+                if sum(not o.success for o in outcomes) > allowed:
+                    break  # it cannot be accepted: the rest of the worlds would not change that
             score_time += time.perf_counter() - t0
-            if score > chosen_score:
-                chosen, chosen_score = edges, score
-            _retire(tree, step.goal_node)
+            score = sum(o.success for o in outcomes)
+            rate = score / len(outcomes)
+            if rate > chosen_rate or (rate == chosen_rate and len(outcomes) > chosen_worlds):
+                chosen, chosen_rate, chosen_score, chosen_worlds = edges, rate, score, len(outcomes)
+            if len(outcomes) - score > allowed:
+                path = tree.path_to(step.goal_node)
+                _retire_subtree(tree, path[1 + _fragile_edge(outcomes, edges)] if len(path) > 1 else step.goal_node)
     finally:
-        if ensemble is not None:
+        for ensemble in stages:
             ensemble.close()
     stats.plan_time = time.perf_counter() - t_start
     stats.nodes = tree.size
     stats.best_distance = best_gap
     stats.robust_solutions = found
     stats.robust_first_time = first_time
-    if ensemble is not None:
-        stats.robust_successes = max(chosen_score, 0) if chosen is not None else None
-        stats.robust_worlds = robust.worlds
+    if stages:
+        stats.robust_successes = chosen_score if chosen else None
+        stats.robust_worlds = chosen_worlds if chosen else None
         stats.robust_score_time = score_time
     if progress is not None:
         progress(Progress(stats.plan_time, stats.iterations, tree.size, best_gap))
@@ -207,7 +222,31 @@ def _search(
     )
 
 
-def _retire(tree: Tree, node: int) -> None:
-    """Keep `node` out of the tree's nearest-neighbour queries (a goal node whose path was not good enough)."""
-    tree.points[node] = _RETIRED
-    tree.sqnorms[node] = float(tree.points[node] @ tree.points[node])
+def _fragile_edge(outcomes: list[WorldOutcome], edges: list[Edge]) -> int:
+    """The index of the edge where most worlds had an invalid step, or of the last edge if more worlds failed
+    a goal condition (or had an impossible start) than any one edge's steps."""
+    first_action = np.cumsum([0] + [len(e.actions) for e in edges])
+    invalid = [
+        int(np.searchsorted(first_action, o.action, side="right")) - 1 for o in outcomes if o.failure == "invalid"
+    ]
+    others = sum(not o.success and o.failure != "invalid" for o in outcomes)
+    if invalid:
+        edge, count = Counter(invalid).most_common(1)[0]
+        if count >= others:
+            return edge
+    return len(edges) - 1
+
+
+def _retire_subtree(tree: Tree, node: int) -> None:
+    """Keep `node` and every node below it out of the tree's nearest-neighbour queries."""
+    if node <= 0:
+        return
+    n = tree.size
+    below = np.zeros(n, bool)
+    below[node] = True
+    parents = tree.parents[:n]
+    for i in range(node + 1, n):  # a child is always added after its parent
+        below[i] = below[parents[i]]
+    index = np.flatnonzero(below)
+    tree.points[index] = _RETIRED
+    tree.sqnorms[index] = (tree.points[index] ** 2).sum(axis=1)

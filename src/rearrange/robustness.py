@@ -35,6 +35,7 @@ __all__ = [
     "count_successes",
     "evaluate",
     "goal_conditions",
+    "path_outcomes",
     "success_interval",
 ]
 
@@ -236,11 +237,18 @@ def evaluate(
     )
 
 
-def count_successes(ensemble: Ensemble, edges: list[list[Action]], planned_starts: list[np.ndarray]) -> int:
-    """In how many of the ensemble's worlds the path succeeds (an impossible start counts as a failure);
-    `planned_starts[e]` is where the plan expected edge e to start."""
+def path_outcomes(
+    ensemble: Ensemble, edges: list[list[Action]], planned_starts: list[np.ndarray]
+) -> list[WorldOutcome]:
+    """The path's outcome in each of the ensemble's worlds; `planned_starts[e]` is where the plan expected
+    edge e to start."""
     outcomes, _ = _evaluate_group(ensemble, edges, ensemble.layout, planned_starts)
-    return sum(o.success for o in outcomes)
+    return outcomes
+
+
+def count_successes(ensemble: Ensemble, edges: list[list[Action]], planned_starts: list[np.ndarray]) -> int:
+    """In how many of the ensemble's worlds the path succeeds (an impossible start counts as a failure)."""
+    return sum(o.success for o in path_outcomes(ensemble, edges, planned_starts))
 
 
 def _evaluate_group(

@@ -313,6 +313,7 @@ class World:
         history: list[tuple[int, np.ndarray]] = []  # (first step, full states) of each chunk, for the back-off
         pieces: list[np.ndarray] = []
         valid_steps, reason = None, 0
+        ended_early = False
         offset, chunk = 0, opts.first_chunk_steps
         while offset < length:
             if deadline is not None and time.perf_counter() >= deadline:
@@ -323,6 +324,7 @@ class World:
             if ctrl.shape[1] < n:  # the controls end early (an arm's plan that fails part-way)
                 n = ctrl.shape[1]
                 length = offset + n
+                ended_early = True
                 if n == 0:
                     break
             out_state, out_sensor = self._rollout(lane, state, ctrl)
@@ -348,6 +350,11 @@ class World:
             offset += n
         if valid_steps is None:  # no invalid step: all of them are kept
             valid_steps = offset
+            if ended_early and opts.backoff_share > 0 and offset > 0:
+                # the plan ended at the edge of what it can do: give up the share there too
+                valid_steps = max(0, offset - round(opts.backoff_share * offset))
+                if valid_steps > 0:
+                    last_valid = _state_at(history, valid_steps - 1)
         qpos = np.concatenate(pieces)[:valid_steps] if pieces else np.empty((0, self.nq))
         if valid_steps == 0:
             return _Outcome(0, reason, False, None, qpos)
