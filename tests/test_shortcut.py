@@ -226,7 +226,7 @@ def test_a_benchmark_run_records_the_first_and_final_cost_and_the_best_cost_over
     assert on["solved"] and off["solved"]
     assert off["stats"]["cost_before"] == off["stats"]["cost_after"] == pytest.approx(off["stats"]["path_duration"])
     assert "shortcut_time" not in off["stats"]
-    costs = [s[4] for s in on["progress"] if len(s) > 4]
+    costs = [s[4] for s in on["progress"] if len(s) > 4 and s[4] is not None]  # the search's rows have no cost
     assert costs[0] == on["stats"]["cost_before"] and costs[-1] == on["stats"]["cost_after"]
     assert all(b <= a for a, b in zip(costs, costs[1:]))
     db = tmp_path / "r.db"

@@ -141,6 +141,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-tree", metavar="TREE", help="write the search tree here (.npz), for `view --tree` and `render --tree`"
     )
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument(
+        "--robust",
+        action="store_true",
+        help="plan for the scene's [uncertainty]: margins to obstacles and bounds, and the best of the "
+        "solutions found, scored open-loop in perturbed worlds",
+    )
 
     p = sub.add_parser("shortcut", help="shorten a solved path file; the result replays to the goal too")
     p.add_argument("path")
@@ -166,6 +172,50 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
     p.add_argument("path")
     _scene_argument(p)
+
+    p = sub.add_parser(
+        "robustness", help="replay a path open-loop in worlds drawn from its scene's [uncertainty]: its success rate"
+    )
+    p.add_argument("path")
+    p.add_argument("--trials", type=_count("--trials", 1), default=100, help="perturbed worlds (default 100)")
+    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="seed of the worlds drawn (default 0)")
+    p.add_argument("--out", help="write the report JSON here")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+
+    p = sub.add_parser(
+        "execute",
+        help="plan, then execute the plan edge by edge in a true world drawn from the scene's [uncertainty]; "
+        "exit 0 only if every goal condition holds at the end",
+    )
+    p.add_argument("scene")
+    p.add_argument("--world-seed", type=_count("--world-seed", 0), required=True, help="seed of the true world")
+    p.add_argument(
+        "--replan",
+        action="store_true",
+        help="replan from the observed state when it drifts from the prediction and the plan no longer reaches the goal",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=_positive_float("--tolerance"),
+        default=0.02,
+        help="drift (m) of an object or the robot from its predicted place that triggers a check (default 0.02)",
+    )
+    p.add_argument("--max-replans", type=_count("--max-replans", 0), default=5, help="at most this many (default 5)")
+    p.add_argument(
+        "--replan-time-limit",
+        type=_positive_float("--replan-time-limit"),
+        help="seconds per replan (default: --time-limit)",
+    )
+    p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
+    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="planner seed (default 0)")
+    p.add_argument(
+        "--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds per plan (default 60)"
+    )
+    p.add_argument("--threads", type=_count("--threads", 1), help="roll-out threads of the planner (default 2)")
+    p.add_argument("--robust", action="store_true", help="plan and replan with `plan --robust`")
+    p.add_argument("--out", help="write the execution JSON here (a path file of the executed trajectory)")
+    p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
 
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
@@ -294,6 +344,8 @@ def main(argv: list[str] | None = None) -> int:
             "plan": cmd_plan,
             "shortcut": cmd_shortcut,
             "replay": cmd_replay,
+            "robustness": cmd_robustness,
+            "execute": cmd_execute,
             "render": cmd_render,
             "view": cmd_view,
             "scenes": cmd_scenes,
@@ -371,15 +423,22 @@ def cmd_plan(args) -> int:
         physics = replace(physics, nthread=args.threads)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        solution = solve(
-            scene,
-            options,
-            physics,
-            progress=on_progress,
-            should_stop=lambda: bool(interrupted),
-            shortcut=shortcut,
-            shortcut_progress=_shortcut_display(show, args.cost),
-        )
+        if args.robust:
+            from rearrange.robust import solve_robust
+
+            solution = solve_robust(
+                scene, options, physics, progress=on_progress, should_stop=lambda: bool(interrupted)
+            )
+        else:
+            solution = solve(
+                scene,
+                options,
+                physics,
+                progress=on_progress,
+                should_stop=lambda: bool(interrupted),
+                shortcut=shortcut,
+                shortcut_progress=_shortcut_display(show, args.cost),
+            )
     finally:
         signal.signal(signal.SIGINT, previous)
         if show:
@@ -531,6 +590,105 @@ def cmd_replay(args) -> int:
         return EXIT_SOLVED
     print(f"{args.path}: replay fails: {result.problem}")
     return EXIT_UNSOLVED
+
+
+def _physics_of(doc: dict):
+    """The physics settings a path was planned with (the defaults for any the file does not name)."""
+    from rearrange.world import PhysicsOptions
+
+    settings = doc["planner"].get("physics", {})
+    if not isinstance(settings, dict):
+        settings = {}
+    return PhysicsOptions(**{k: v for k, v in settings.items() if k in PhysicsOptions.__dataclass_fields__})
+
+
+def cmd_robustness(args) -> int:
+    from rearrange.path import edges_from_document, read_path, write_text
+    from rearrange.robots import make_robot
+    from rearrange.robustness import evaluate
+
+    _check_output(args.out, "--out", (".json",))
+    doc = read_path(args.path)
+    scene = _scene_of(doc, args.path)
+    if not doc["solved"] or not doc["actions"]:
+        raise BadInput(f"{args.path}: solved: the path is not a solution, so there is nothing to replay")
+    physics = _physics_of(doc)
+    robot = make_robot(scene, physics.timestep)
+    edges = edges_from_document(doc, scene, args.path, robot)
+    show = not args.quiet and sys.stderr.isatty()
+
+    def on_progress(done: int, total: int) -> None:
+        if show:
+            print(f"\r  {done}/{total} worlds", end="", file=sys.stderr, flush=True)
+
+    try:
+        report = evaluate(scene, edges, args.trials, args.seed, physics=physics, robot=robot, progress=on_progress)
+    finally:
+        if show:
+            print(file=sys.stderr)
+    if args.out:
+        import json
+
+        out = report.to_json() | {"path": args.path}
+        write_text(json.dumps(out, indent=1) + "\n", args.out)
+    print(report.summary())
+    return EXIT_SOLVED
+
+
+def cmd_execute(args) -> int:
+    from rearrange.ensemble import draw_worlds
+    from rearrange.execute import execute
+    from rearrange.loader import load_scene
+    from rearrange.path import write_path
+    from rearrange.planner import planner_options
+    from rearrange.world import physics_for
+
+    scene = load_scene(args.scene)
+    _check_output(args.out, "--out", (".json",))
+    _check_output(args.render, "--render", (".png", ".gif"))
+    options = planner_options(args.planner, seed=args.seed, time_limit=args.time_limit)
+    physics = physics_for(scene)
+    if args.threads is not None:
+        physics = replace(physics, nthread=args.threads)
+    draw = draw_worlds(scene, scene.uncertainty, 1, args.world_seed)[0]
+
+    def log(line: str) -> None:
+        if not args.quiet:
+            print(f"  {line}", file=sys.stderr)
+
+    planner = None
+    if args.robust:
+        from rearrange.robust import solve_robust
+
+        def planner(scene, options, physics, start):
+            return solve_robust(scene, options, physics, start=start)
+
+    result = execute(
+        scene,
+        options,
+        draw,
+        replan=args.replan,
+        tolerance=args.tolerance,
+        max_replans=args.max_replans,
+        replan_time_limit=args.replan_time_limit,
+        physics=physics,
+        planner=planner,
+        log=log,
+    )
+    doc = result.document
+    if args.out:
+        write_path(doc, args.out)
+    info = doc["execution"]
+    verdict = "every goal condition holds" if result.goal_reached else f"failed: {result.failure}"
+    print(
+        f"{scene.name}: world {args.world_seed}: {verdict} ({info['edges_executed']} edges executed, "
+        f"{len(result.replans)} replans, {info['plan_time']:.2f} s planning)"
+    )
+    if args.render and doc["trajectory"]:
+        from rearrange.viz import render
+
+        render(scene, doc, args.render)
+    return EXIT_SOLVED if result.goal_reached else EXIT_UNSOLVED
 
 
 def cmd_render(args) -> int:

@@ -30,6 +30,7 @@ from rearrange.scene import (
     RobotSpec,
     Scene,
     SceneError,
+    Uncertainty,
     clip_text,
     describe_value,
     footprint_inside,
@@ -40,12 +41,24 @@ from rearrange.scene import (
 
 __all__ = ["load_scene", "parse_scene"]
 
-_TOP_KEYS = ("name", "description", "tags", "world", "robot", "objects", "obstacles", "goal", "goals", "keep_clear")
+_TOP_KEYS = (
+    "name", "description", "tags", "world", "robot", "objects", "obstacles", "goal", "goals", "keep_clear",
+    "uncertainty",
+)  # fmt: skip
 _TOP_REQUIRED = ("name", "world", "robot")
 _BODY_KEYS = ("name", "shape", "size", "pose")
 _OBJECT_KEYS = (*_BODY_KEYS, "mass")
 _GOAL_KEYS = ("object", "center", "radius", "region", "yaw", "yaw_tolerance")
 _KEEP_CLEAR_KEYS = ("center", "radius", "region", "objects")
+# [uncertainty] keys and the largest value each may take: a standard deviation of more than a metre or half a
+# turn is a typo, and a relative spread of 1 or more would make a mass, a resistance or a speed non-positive.
+_UNCERTAINTY_LIMITS = {
+    "object_position": (1.0, "m", True),
+    "object_yaw": (math.pi, "rad", True),
+    "mass": (1.0, "", False),
+    "friction": (1.0, "", False),
+    "actuation": (1.0, "", False),
+}
 
 
 def load_scene(name_or_path: str) -> Scene:
@@ -100,6 +113,7 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
     goals, keep_clear = _parse_conditions(check, doc, objects, obstacles, bounds)
 
     _check_start(check, bounds, robot, objects, obstacles)
+    uncertainty = _parse_uncertainty(check, doc.get("uncertainty", {}))
     return Scene(
         name=name,
         description=description,
@@ -111,6 +125,7 @@ def parse_scene(doc: dict, source: str = "<memory>") -> Scene:
         keep_clear=keep_clear,
         tags=tags,
         source=source,
+        uncertainty=uncertainty,
     )
 
 
@@ -262,6 +277,25 @@ def _parse_conditions(
 
 def _region_within(inner: Region, outer: Region) -> bool:
     return inner.within(outer)
+
+
+def _parse_uncertainty(check: Checker, table: object) -> Uncertainty:
+    """The `[uncertainty]` table: every key optional (defaults in `Uncertainty`), each a number >= 0 below its
+    limit (`_UNCERTAINTY_LIMITS`)."""
+    table = check.table("uncertainty", table)
+    check.keys("uncertainty", table, tuple(_UNCERTAINTY_LIMITS), ())
+    values = {}
+    for key, (limit, unit, inclusive) in _UNCERTAINTY_LIMITS.items():
+        if key not in table:
+            continue
+        path = f"uncertainty.{key}"
+        value = check.number(path, table[key])
+        below = value <= limit if inclusive else value < limit
+        if value < 0 or not below:
+            bracket = "]" if inclusive else ")"
+            check.fail(path, f"must be in [0, {limit:g}{' ' + unit if unit else ''}{bracket}, got {value!r}")
+        values[key] = value
+    return Uncertainty(**values)
 
 
 def _check_start(

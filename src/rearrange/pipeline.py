@@ -24,7 +24,7 @@ from rearrange.shortcut import ShortcutOptions, ShortcutProgress, ShortcutResult
 from rearrange.shortcut import shortcut as shorten
 from rearrange.world import PhysicsOptions, World, physics_for
 
-__all__ = ["Solution", "solve"]
+__all__ = ["Solution", "finish", "solve"]
 
 
 @dataclass
@@ -53,22 +53,54 @@ def solve(
     should_stop: Callable[[], bool] | None = None,
     shortcut: ShortcutOptions | None = None,
     shortcut_progress: Callable[[ShortcutProgress], None] | None = None,
+    start: np.ndarray | None = None,
 ) -> Solution:
-    """Plan `scene` with `options`, verify a found path by replay in a fresh world, shorten a verified path
-    with `shortcut` options (if given, for at most its budget and never past `options.time_limit` from the
-    call), and build the path document. One robot serves the planning world, the verification, the
-    shortcutter and the document."""
+    """Plan `scene` with `options` from `start` (default: the scene's start configuration), verify a found
+    path by replay in a fresh world, shorten a verified path with `shortcut` options (if given, for at most
+    its budget and never past `options.time_limit` from the call), and build the path document. One robot
+    serves the planning world, the verification, the shortcutter and the document."""
     t_start = time.perf_counter()
     physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
-        start = world.start_config()
+        start = world.start_config() if start is None else np.array(start, float)
         planner = plan_baseline if options.name.startswith("ompl-") else plan_with
         if options.name == "sequential":
             from rearrange.sequential import plan_sequentially
 
             planner = plan_sequentially
         result = planner(scene, robot, world, start, options, progress, should_stop)
+    return finish(
+        scene,
+        options,
+        physics,
+        robot,
+        start,
+        result,
+        shortcut=shortcut,
+        shortcut_progress=shortcut_progress,
+        deadline=t_start + options.time_limit,
+        should_stop=should_stop,
+    )
+
+
+def finish(
+    scene: Scene,
+    options: PlannerOptions,
+    physics: PhysicsOptions,
+    robot: Robot,
+    start: np.ndarray,
+    result: PlanResult,
+    planner_extra: dict | None = None,
+    *,
+    shortcut: ShortcutOptions | None = None,
+    shortcut_progress: Callable[[ShortcutProgress], None] | None = None,
+    deadline: float | None = None,
+    should_stop: Callable[[], bool] | None = None,
+) -> Solution:
+    """A search's result as a `Solution`: a found path verified by replay from `start` in a fresh world,
+    shortened with `shortcut` options if given (never past `deadline`, a `time.perf_counter()` value), the
+    path's statistics, and the path document (whose `planner` object gets `planner_extra`'s keys too)."""
     stats = result.stats
     stats.physics_share = stats.physics_time / stats.plan_time if stats.plan_time > 0 else 0.0
     checked = None
@@ -98,7 +130,7 @@ def solve(
             shortcut,
             physics,
             verified=checked,
-            deadline=t_start + options.time_limit,
+            deadline=deadline if deadline is not None else time.perf_counter() + shortcut.time_budget,
             should_stop=should_stop,
             progress=shortcut_progress,
         )
@@ -109,7 +141,7 @@ def solve(
         stats.cost_after = shortened.cost_after
         stats.shortcuts_tried = shortened.tried
         stats.shortcuts_kept = shortened.kept
-    planner_doc = options.to_json() | {"physics": asdict(physics)}
+    planner_doc = options.to_json() | {"physics": asdict(physics)} | (planner_extra or {})
     if shortcut is not None:
         planner_doc["shortcut"] = asdict(shortcut)
     document = path_document(

@@ -15,6 +15,7 @@ stored with velocities zero.
 
 from __future__ import annotations
 
+import copy
 import functools
 import logging
 import math
@@ -32,7 +33,7 @@ from rearrange.scene import Disk, Scene
 from rearrange.state import StateLayout
 from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
 
-__all__ = ["INVALID_REASONS", "PhysicsOptions", "Rollouts", "World", "physics_for"]
+__all__ = ["INVALID_REASONS", "PhysicsOptions", "Rollouts", "World", "perturbed_model", "physics_for"]
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,13 @@ class PhysicsOptions:
     first_chunk_steps: int = 25
     chunk_steps: int = 200
     backoff_time: float = 0.05  # a truncated candidate ends this long before its first invalid step
+    # ... and also gives up this share of the steps it took before it (a robust plan's margin for a robot that
+    # runs faster than commanded: its overshoot grows with the distance travelled)
+    backoff_share: float = 0.0
     max_penetration: float = 0.02  # m; deeper contact is physically infeasible
+    # m; a robot closer than this to a static obstacle counts as touching it, and a footprint closer than this
+    # to the world bounds as leaving them (a planning margin for robust plans; 0 is the physical rule)
+    clearance: float = 0.0
     nthread: int = 2
     solver_iterations: int = 20
     ls_iterations: int = 10
@@ -58,7 +65,7 @@ class PhysicsOptions:
 
     @property
     def backoff_steps(self) -> int:
-        # at most one chunk back, which `World.simulate` relies on
+        # at most one chunk back, as it was when a roll-out kept only its last chunk
         return min(self.first_chunk_steps, self.chunk_steps, max(0, round(self.backoff_time / self.timestep)))
 
 
@@ -161,6 +168,26 @@ class World:
         states = np.repeat(self._template[None], len(configs), axis=0)  # half the time of np.tile
         states[:, self._qpos_slice] = configs
         return states
+
+    # -- for roll-outs of other models of the same layout (rearrange.ensemble) ----------------------
+    @property
+    def checks(self) -> StepChecks:
+        """The validity check's constants for this model (`rearrange.validity.first_invalid_steps`)."""
+        return self._checks
+
+    @property
+    def nstate(self) -> int:
+        """Length of a full-physics state vector (time, qpos, qvel, ...)."""
+        return self._nstate
+
+    def rest_states(self, configs: np.ndarray) -> np.ndarray:
+        """Full-physics states (n, nstate) at rest at time 0 in the configurations `configs` (n, nq), the
+        states every candidate starts from."""
+        return self._full_states(np.atleast_2d(configs))
+
+    def configs_of(self, states: np.ndarray) -> np.ndarray:
+        """The configurations (qpos) inside full-physics states (..., nstate)."""
+        return states[..., self._qpos_slice]
 
     def render_frames(self, configs: np.ndarray, width: int = 640, height: int = 480) -> list[np.ndarray]:
         """RGB images of the given configurations from MuJoCo's own renderer, looking down on the bounds at
@@ -282,9 +309,10 @@ class World:
         length = source.steps
         state = self._full_states(start[None])
         last_valid = state[0]
-        previous = state[0, None]  # the last chunk's states, for a back-off that reaches into it
+        history: list[tuple[int, np.ndarray]] = []  # (first step, full states) of each chunk, for the back-off
         pieces: list[np.ndarray] = []
         valid_steps, reason = None, 0
+        ended_early = False
         offset, chunk = 0, opts.first_chunk_steps
         while offset < length:
             if deadline is not None and time.perf_counter() >= deadline:
@@ -295,6 +323,7 @@ class World:
             if ctrl.shape[1] < n:  # the controls end early (an arm's plan that fails part-way)
                 n = ctrl.shape[1]
                 length = offset + n
+                ended_early = True
                 if n == 0:
                     break
             out_state, out_sensor = self._rollout(lane, state, ctrl)
@@ -306,19 +335,25 @@ class World:
                 # Truncate a little before the first invalid step, so the robot has room to stop while
                 # settling without touching what it was about to hit.
                 pieces.append(out[: first[0], self._qpos_slice])
-                valid_steps = max(0, offset + int(first[0]) - opts.backoff_steps)
+                invalid = offset + int(first[0])
+                valid_steps = max(0, invalid - opts.backoff_steps - round(opts.backoff_share * invalid))
                 reason = int(why[0])
-                if valid_steps > offset:
-                    last_valid = out[valid_steps - offset - 1]
-                elif valid_steps > 0:  # inside the previous chunk (backoff <= chunk length)
-                    last_valid = previous[valid_steps - 1 - (offset - len(previous))]
+                if valid_steps > 0:
+                    history.append((offset, out))
+                    last_valid = _state_at(history, valid_steps - 1)
                 break
             pieces.append(out[:, self._qpos_slice])
-            last_valid = previous_end = out[n - 1]
-            state, previous = previous_end[None], out
+            history.append((offset, out))
+            last_valid = out[n - 1]
+            state = last_valid[None]
             offset += n
         if valid_steps is None:  # no invalid step: all of them are kept
             valid_steps = offset
+            if ended_early and opts.backoff_share > 0 and offset > 0:
+                # the plan ended at the edge of what it can do: give up the share there too
+                valid_steps = max(0, offset - round(opts.backoff_share * offset))
+                if valid_steps > 0:
+                    last_valid = _state_at(history, valid_steps - 1)
         qpos = np.concatenate(pieces)[:valid_steps] if pieces else np.empty((0, self.nq))
         if valid_steps == 0:
             return _Outcome(0, reason, False, None, qpos)
@@ -376,6 +411,7 @@ class World:
             band_sensor = int(self.model.sensor(band.sensor).adr[0]) + band.component
             band_center, band_tolerance = band.center, band.tolerance
         b = self.scene.bounds
+        c = self.options.clearance
         return StepChecks(
             timestep=self.options.timestep,
             dof=self.robot_dof,
@@ -383,7 +419,7 @@ class World:
             obstacle_sensor=int(self.model.sensor("robot_obstacle").adr[0]),
             distance_sensor=int(self.model.sensor("min_distance").adr[0]),
             max_penetration=self.options.max_penetration,
-            bounds=np.array([b.x[0], b.x[1], b.y[0], b.y[1]], float),
+            bounds=np.array([b.x[0] + c, b.x[1] - c, b.y[0] + c, b.y[1] - c], float),
             footprint_columns=np.array(columns, np.int64),
             footprint_sizes=np.array(sizes, float).reshape(-1, 3),
             joint_low=np.asarray(limits.joint_low, float),
@@ -404,6 +440,14 @@ class _Lane:
     pool: mujoco.rollout.Rollout
     spans: list[tuple[float, float]] = field(default_factory=list)
     steps: int = 0
+
+
+def _state_at(history: list[tuple[int, np.ndarray]], step: int) -> np.ndarray:
+    """The full state after step `step` of a roll-out, from its chunks (first step, states)."""
+    for first, states in reversed(history):
+        if first <= step:
+            return states[step - first]
+    raise IndexError(step)
 
 
 def _covered_seconds(spans: list[tuple[float, float]]) -> float:
@@ -490,12 +534,36 @@ def _region_sites(scene: Scene, z0: float) -> str:
     return "\n".join(sites)
 
 
+def perturbed_model(
+    model: mujoco.MjModel, scene: Scene, mass_scale: np.ndarray, resistance_scale: np.ndarray
+) -> mujoco.MjModel:
+    """A copy of a scene's model (from `build_mjcf`) with object i's mass and inertia scaled by
+    `mass_scale[i]` and the damping and dry friction of its planar joints by `mass_scale[i] *
+    resistance_scale[i]`: they are proportional to the mass in `build_mjcf`, and the second factor spreads
+    the sliding resistance itself. The model's derived constants are recomputed. Scales of exactly 1 give a
+    model equal to `model` in every field."""
+    out = copy.deepcopy(model)
+    for i in range(len(scene.objects)):
+        body = out.body(f"object_{i}").id
+        out.body_mass[body] *= mass_scale[i]
+        out.body_inertia[body] *= mass_scale[i]
+        for axis in ("x", "y", "yaw"):
+            dof = out.joint(f"object_{i}_{axis}").dofadr[0]
+            out.dof_damping[dof] *= mass_scale[i] * resistance_scale[i]
+            out.dof_frictionloss[dof] *= mass_scale[i] * resistance_scale[i]
+    mujoco.mj_setConst(out, mujoco.MjData(out))
+    return out
+
+
 def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     """The scene's MJCF: the robot's fragment, planar objects, static obstacles in one body, sensors."""
     z0 = robot.surface_height
     hh = robot.object_half_height
     # All static obstacles are geoms of one jointless body, so one contact sensor between the robot's
-    # subtree and that body reports any robot-obstacle contact inside the batched roll-out.
+    # subtree and that body reports any robot-obstacle contact inside the batched roll-out. A clearance is
+    # MuJoCo's contact gap: pairs closer than it are detected as inactive contacts (no force), which the
+    # sensor counts too.
+    gap = {"gap": repr(options.clearance)} if options.clearance > 0 else {}
     obstacles = "\n".join(
         "      "
         + _geom(
@@ -506,13 +574,15 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
             pos=f"{o.pose[0]!r} {o.pose[1]!r} {z0 + hh!r}",
             euler=f"0 0 {o.pose[2]!r}",
             rgba="0.1 0.1 0.1 1",
+            **gap,
         )
         for i, o in enumerate(scene.obstacles)
     )
     objects = []
     for i, o in enumerate(scene.objects):
         # Quasistatic objects: damping and dry friction scaled with mass, so a pushed object stops
-        # within a few millimetres of the robot stopping (see the physics notes).
+        # within a few millimetres of the robot stopping (see the physics notes); `perturbed_model` relies on
+        # this proportionality.
         damp, loss = 50.0 * o.mass, 5.0 * o.mass
         objects.append(
             f'    <body name="object_{i}" pos="0 0 {z0 + hh!r}">\n'
