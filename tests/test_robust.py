@@ -101,6 +101,15 @@ def test_the_chosen_solution_is_scored_on_its_own_worlds():
         assert count_successes(ensemble, edges, starts) == st.robust_successes
 
 
+def test_the_same_seed_gives_the_same_robust_plan():
+    scene = krex_scene(objects=(BOX,), obstacles=(Obstacle("wall", "box", (0.3, 3.0), (9.0, 6.0, 0.0)),))
+    options = planner_options("hybrid", seed=4, time_limit=30.0)
+    robust = RobustOptions(worlds=4, accept=1.0, extra_search=2.0)
+    one, other = (solve_robust(scene, options, robust=robust) for _ in range(2))
+    assert one.document["actions"] == other.document["actions"]
+    assert one.stats.iterations == other.stats.iterations
+
+
 def test_a_start_close_to_a_wall_lowers_the_clearance():
     # the car's side is 2 cm from a wall: a 5 cm clearance would make its start invalid
     wall = Obstacle("wall", "box", (4.0, 0.3), (2.0, 5.4 + 0.02 + 0.15, 0.0))

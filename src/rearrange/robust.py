@@ -13,8 +13,8 @@ Two techniques, each optional:
 - Selection over an ensemble. Every solution the search finds is replayed open-loop in `worlds` perturbed
   worlds (`rearrange.ensemble`, drawn with a seed of their own, so not the worlds an evaluation uses); a
   solution that succeeds in at least `accept` of them is taken at once, otherwise the search goes on for at
-  most `extra_time` times the time the first solution took, and the solution with the best success rate is
-  returned. A solution is scored on half of the worlds first, and on the other half only if it can still be
+  most `extra_search` times the extensions the first solution took (a count, so the plan is the same from
+  the same seed however fast the machine is), and the solution with the best success rate is returned. A solution is scored on half of the worlds first, and on the other half only if it can still be
   accepted. When it is rejected, the part of the tree that made it fragile is retired from the nearest-
   neighbour queries, so the tree grows elsewhere: the subtree of the edge where most worlds had an invalid
   step, or, if most worlds failed a goal condition instead, the goal node.
@@ -54,7 +54,7 @@ class RobustOptions:
     goal_margin: float = 0.3  # share of the goal radius
     worlds: int = 16  # selection worlds; 0 turns selection off
     accept: float = 0.9  # share of the selection worlds a solution must succeed in to be taken at once
-    extra_time: float = 1.0  # search on for at most this multiple of the time to the first solution
+    extra_search: float = 1.0  # search on for at most this multiple of the extensions to the first solution
 
     def __post_init__(self) -> None:
         limits = (("clearance", 0.0, 1.0), ("backoff_share", 0.0, 0.9), ("goal_margin", 0.0, 0.9), ("accept", 0.0, 1.0))
@@ -64,9 +64,9 @@ class RobustOptions:
                 raise OptionsError(key, f"must be a number in [{low:g}, {high:g}], got {value!r}")
         if isinstance(self.worlds, bool) or not isinstance(self.worlds, int) or self.worlds < 0:
             raise OptionsError("worlds", f"must be a whole number >= 0, got {self.worlds!r}")
-        value = self.extra_time
+        value = self.extra_search
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
-            raise OptionsError("extra_time", f"must be a finite number >= 0, got {value!r}")
+            raise OptionsError("extra_search", f"must be a finite number >= 0, got {value!r}")
 
 
 def robust_physics(physics: PhysicsOptions, robust: RobustOptions) -> PhysicsOptions:
@@ -144,6 +144,7 @@ def _search(
     chosen: list[Edge] | None = None
     chosen_rate, chosen_score, chosen_worlds = -1.0, 0, 0
     first_time: float | None = None
+    first_iterations = 0
     found = 0
     score_time = 0.0
     samples: list[np.ndarray] = []
@@ -156,7 +157,7 @@ def _search(
             elapsed = time.perf_counter() - t_start
             if elapsed >= options.time_limit:
                 break
-            if first_time is not None and elapsed >= first_time * (1.0 + robust.extra_time):
+            if first_time is not None and stats.iterations >= math.ceil(first_iterations * (1.0 + robust.extra_search)):
                 break
             if options.max_iterations is not None and stats.iterations >= options.max_iterations:
                 break
@@ -177,6 +178,7 @@ def _search(
             found += 1
             if first_time is None:
                 first_time = time.perf_counter() - t_start
+                first_iterations = stats.iterations
             edges = [Edge(tree.edges[i], tree.configs[i].copy()) for i in tree.path_to(step.goal_node)[1:]]
             if not stages:
                 chosen = edges
