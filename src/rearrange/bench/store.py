@@ -18,6 +18,11 @@ Arena shows every `runs` column as a benchmark attribute): `rearrange_meta` (key
 (runid, note). Each run is committed as soon as it is stored (WAL journal, busy timeout), and a unique index
 on (experimentid, plannerid, trial, seed) makes resuming safe.
 
+Several benchmarks may share one database: opening waits for another process's locks (switching a new file
+to WAL fails at once, without waiting, while another connection is creating it, so the whole open is retried
+until `OPEN_TIMEOUT`), and the schema is created with `IF NOT EXISTS` in one write transaction, so two
+processes creating it at once both succeed.
+
 A file that is not an SQLite database, or an SQLite database with other tables and no `rearrange_meta`,
 is refused with a one-line `BenchError` before anything is written to it.
 """
@@ -29,8 +34,10 @@ import datetime
 import json
 import os
 import platform
+import random
 import socket
 import sqlite3
+import time
 import urllib.parse
 from enum import IntEnum
 from pathlib import Path
@@ -40,6 +47,7 @@ from rearrange.bench.spec import BenchError
 __all__ = [
     "ENUM_COLUMNS",
     "EXPERIMENT_COLUMNS",
+    "OPEN_TIMEOUT",
     "PLANNER_CONFIG_COLUMNS",
     "PROGRESS_PROPERTIES",
     "RUN_PROPERTIES",
@@ -51,6 +59,30 @@ __all__ = [
 
 SCHEMA_VERSION = "1"
 _SQLITE_MAGIC = b"SQLite format 3\x00"
+OPEN_TIMEOUT = 30.0  # s: how long opening a database waits for other processes' locks
+_BUSY_CODES = (5, 6)  # SQLITE_BUSY, SQLITE_LOCKED (primary codes; extended ones add bits above 0xff)
+
+
+def _is_busy(exc: BaseException) -> bool:
+    """Whether an sqlite3 error means another connection holds a lock (worth waiting and trying again)."""
+    code = getattr(exc, "sqlite_errorcode", None)
+    return isinstance(exc, sqlite3.OperationalError) and code is not None and code & 0xFF in _BUSY_CODES
+
+
+def _retry_busy(attempt, timeout: float):
+    """`attempt()`, tried again after a short random pause while it fails with a busy or locked database,
+    until `timeout` seconds have passed (then the last error is raised)."""
+    deadline = time.monotonic() + timeout
+    pause = 0.005
+    while True:
+        try:
+            return attempt()
+        except sqlite3.OperationalError as exc:
+            if not _is_busy(exc) or time.monotonic() >= deadline:
+                raise
+        # random pauses, so two processes that collided do not collide again in step
+        time.sleep(min(pause * (0.5 + random.random()), max(0.0, deadline - time.monotonic())))
+        pause = min(2 * pause, 0.25)
 
 
 class Status(IntEnum):
@@ -176,8 +208,9 @@ def _inspect(path: Path, create: bool) -> bool:
     if magic != _SQLITE_MAGIC:
         raise BenchError(f"{path}: not an SQLite database; refusing to touch it")
     uri = f"file:{urllib.parse.quote(str(path.resolve()))}?mode=ro"
-    try:
-        conn = sqlite3.connect(uri, uri=True)
+
+    def read_tables() -> tuple[set[str], str | None]:
+        conn = sqlite3.connect(uri, uri=True, timeout=OPEN_TIMEOUT)
         try:
             tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
             tables = {t for t in tables if not t.startswith("sqlite_")}
@@ -185,8 +218,12 @@ def _inspect(path: Path, create: bool) -> bool:
             if "rearrange_meta" in tables:
                 row = conn.execute("SELECT value FROM rearrange_meta WHERE key = 'schema'").fetchone()
                 version = row[0] if row else None
+            return tables, version
         finally:
             conn.close()
+
+    try:
+        tables, version = _retry_busy(read_tables, OPEN_TIMEOUT)
     except sqlite3.DatabaseError as exc:
         raise BenchError(f"{path}: unreadable SQLite database ({exc})") from None
     if "rearrange_meta" in tables:
@@ -238,21 +275,35 @@ class Store:
         """Open for writing (creating the schema in a new file) or, with `readonly`, only for reading."""
         path = Path(path)
         ours = _inspect(path, create=not readonly)
-        try:
+
+        def attempt() -> Store:
             if readonly:
                 conn = sqlite3.connect(
-                    f"file:{urllib.parse.quote(str(path.resolve()))}?mode=ro", uri=True, isolation_level=None
+                    f"file:{urllib.parse.quote(str(path.resolve()))}?mode=ro",
+                    uri=True,
+                    isolation_level=None,
+                    timeout=OPEN_TIMEOUT,
                 )
             else:
-                conn = sqlite3.connect(path, timeout=30, isolation_level=None)
-                conn.execute("PRAGMA journal_mode = WAL")
-            conn.execute("PRAGMA busy_timeout = 30000")
-            conn.execute("PRAGMA foreign_keys = ON")
-            conn.row_factory = sqlite3.Row
-            store = cls(conn, path, readonly)
-            if not readonly:
-                store._create_schema(new=not ours)
-            return store
+                conn = sqlite3.connect(path, timeout=OPEN_TIMEOUT, isolation_level=None)
+            try:
+                conn.execute(f"PRAGMA busy_timeout = {int(OPEN_TIMEOUT * 1000)}")
+                # WAL is stored in the file: switch only a file not yet in it (the switch does not wait for
+                # locks, see the module's docstring)
+                if not readonly and conn.execute("PRAGMA journal_mode").fetchone()[0] != "wal":
+                    conn.execute("PRAGMA journal_mode = WAL")
+                conn.execute("PRAGMA foreign_keys = ON")
+                conn.row_factory = sqlite3.Row
+                store = cls(conn, path, readonly)
+                if not readonly:
+                    store._create_schema(new=not ours)
+                return store
+            except BaseException:
+                conn.close()
+                raise
+
+        try:
+            return _retry_busy(attempt, OPEN_TIMEOUT)
         except sqlite3.Error as exc:
             raise BenchError(f"{path}: cannot open the database ({exc})") from None
 
