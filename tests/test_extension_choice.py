@@ -1,0 +1,255 @@
+"""The extension step against hand-built batches whose answer is known, and the planner's random choices
+(p_rand, goal bias, transit and target shares) within binomial bounds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import krex_scene
+from rearrange import planner_options
+from rearrange.planner import closest_candidate, draw_candidates, plan_with, sample_configuration
+from rearrange.robots import make_robot, start_configuration
+from rearrange.scene import MovableObject
+from rearrange.world import Rollouts
+
+
+def batch(ends, ok, valid_steps=None, qpos=None):
+    """A hand-built roll-out batch: candidate i ends at `ends[i]` (valid if `ok[i]`)."""
+    ends = np.asarray(ends, float)
+    n = len(ends)
+    valid_steps = np.asarray(valid_steps if valid_steps is not None else [10 * bool(k) for k in ok], int)
+    if qpos is None:
+        qpos = [np.repeat(ends[i][None], max(int(valid_steps[i]), 1), axis=0) for i in range(n)]
+    return Rollouts(
+        valid_steps=valid_steps,
+        reason=np.array([0 if k else 1 for k in ok]),
+        ok=np.asarray(ok, bool),
+        end=ends,
+        qpos=qpos,
+        steps_simulated=int(valid_steps.sum()),
+        physics_seconds=0.0,
+        thread_seconds=0.0,
+    )
+
+
+def identity(configs):
+    return np.asarray(configs, float)
+
+
+def test_the_valid_candidate_nearest_x_rand_is_chosen_not_the_first():
+    ends = [[5.0, 5.0], [2.1, 2.0], [1.0, 9.0], [2.4, 2.3], [3.0, 3.0]]
+    x_rand = np.array([2.0, 2.0])
+    # candidate 1 is nearest of all but invalid; of the valid ones 3 is nearest (0.5 away), 4 next (1.41)
+    assert closest_candidate(identity, batch(ends, [True, False, True, True, True]), x_rand) == 3
+    assert closest_candidate(identity, batch(ends, [True, True, True, True, True]), x_rand) == 1
+    assert closest_candidate(identity, batch(ends, [True, False, True, False, True]), x_rand) == 4
+    assert closest_candidate(identity, batch(ends, [False] * 5), x_rand) is None
+
+
+def test_the_choice_is_made_in_the_metric_it_is_given():
+    ends = [[0.0, 3.0], [2.0, 0.0]]  # from x_rand = (0, 0): 3 along y, 2 along x
+    x_rand = np.zeros(2)
+    assert closest_candidate(identity, batch(ends, [True, True]), x_rand) == 1
+    assert closest_candidate(lambda c: c * [1.0, 0.1], batch(ends, [True, True]), x_rand) == 0  # y counts little
+
+
+class ScriptedWorld:
+    """A propagator that answers each batch with the next hand-built roll-outs, and records what it got."""
+
+    reason_names = ("ok", "obstacle", "bounds", "penetration", "unstable", "robot")
+
+    def __init__(self, *answers):
+        self.answers = list(answers)
+        self.batches = []
+
+    def simulate(self, starts, controls, deadline=None):
+        self.batches.append([c.steps if hasattr(c, "steps") else len(c) for c in controls])
+        return self.answers.pop(0)
+
+
+GOAL = (12.0, 5.0)
+
+
+def planned(world, keep="nearest", goal_test="end", k=5, max_iterations=1):
+    """One extension of the robot-centric planner (every candidate a random control) on `world`."""
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    start = start_configuration(scene, robot)
+    options = planner_options(
+        "robot-centric", seed=3, k=k, keep=keep, goal_test=goal_test, goal_bias=0.0, max_iterations=max_iterations
+    )
+    return plan_with(scene, robot, world, start, options), start
+
+
+def config(car, box):
+    return [*car, *box, 0.0]
+
+
+FAR = config((1000.0, 1000.0, 0.0), (1000.0, 1000.0))  # nearer to no x_rand in the bounds than anything inside
+
+
+@pytest.mark.parametrize("keep", ["nearest", "valid"])
+def test_the_plan_takes_the_candidate_nearest_x_rand_and_cuts_it_where_it_became_invalid(keep):
+    at_goal = config((10.5, 5.0, 0.0), GOAL)
+    world = ScriptedWorld(batch([FAR, at_goal, FAR, at_goal, FAR], [True, False, True, True, True], [40, 0, 40, 7, 40]))
+    result, start = planned(world, keep=keep)
+    assert result.solved and len(result.edges) == 1
+    (edge,) = result.edges
+    assert edge.config == pytest.approx(at_goal)
+    assert sum(a.steps for a in edge.actions) == 7  # cut after its 7 valid steps
+    assert {a.type for a in edge.actions} == {"random"}
+    assert result.stats["truncated_candidates"] == 1 and result.stats["discarded_candidates"] == 1
+    assert result.stats["nodes"] == 2  # the goal node ends the search before the others join
+
+
+def test_keep_valid_adds_every_valid_candidate_that_moved_and_keep_nearest_only_one():
+    scene = krex_scene()
+    still = start_configuration(scene, make_robot(scene, 0.01))  # x_near: the tree's only node
+    far = [config((1000.0 + d, 1000.0, 0.0), (1000.0, 1000.0)) for d in range(3)]
+    # the candidate that stays where it started is the only one inside the bounds, so it is the nearest
+    for keep, nodes in (("nearest", 2), ("valid", 1 + 1 + 3)):
+        world = ScriptedWorld(batch([far[0], still, far[1], FAR, far[2]], [True, True, True, False, True]))
+        result, _ = planned(world, keep=keep)
+        assert not result.solved
+        assert result.stats["nodes"] == nodes, keep
+        assert result.stats["best_distance"] == pytest.approx(5.5)  # the box at x = 6, the goal disk from 11.5
+    # a candidate that did not move joins the tree only if it is the chosen one
+    world = ScriptedWorld(batch([still, still, far[0], still], [True, True, True, True]))
+    result, _ = planned(world, keep="valid", k=4)
+    assert result.stats["nodes"] == 1 + 1 + 1
+
+
+def test_a_candidate_that_passes_through_the_goal_wins_and_is_cut_where_it_enters():
+    # Candidate 1 is the nearest; candidate 3 ends past the goal but passes through it at its 4th step. With
+    # goal_test "all" the planner takes 3, cut after those 4 steps, and rolls the cut out again to check it.
+    passing = np.array([config((9.0 + 0.1 * t, 5.0, 0.0), (10.9 + 0.2 * t, 5.0)) for t in range(10)])
+    nearest = config((4.0, 5.0, 0.0), (6.0, 5.0))
+    ends = [FAR, nearest, FAR, passing[-1], FAR]
+    qpos = [np.array([e]) for e in ends[:3]] + [passing, np.array([FAR])]
+    cut_end = config((9.3, 5.0, 0.0), GOAL)
+    world = ScriptedWorld(
+        batch(ends, [True, True, True, True, True], [1, 1, 1, 10, 1], qpos),
+        batch([cut_end], [True], [4]),
+    )
+    result, _ = planned(world, goal_test="all")
+    assert result.solved and len(result.edges) == 1
+    assert result.edges[0].config == pytest.approx(cut_end)
+    assert sum(a.steps for a in result.edges[0].actions) == 4
+    assert world.batches[1] == [4]  # the cut candidate alone, 4 steps
+
+    # with the paper's rule (the goal test at the chosen candidate's end) the nearest one is taken instead
+    world = ScriptedWorld(batch(ends, [True, True, True, True, True], [1, 1, 1, 10, 1], qpos))
+    result, _ = planned(world, goal_test="end")
+    assert not result.solved and result.stats["nodes"] == 2
+
+
+def test_an_extension_with_no_valid_candidate_adds_nothing():
+    world = ScriptedWorld(batch([FAR] * 5, [False] * 5), batch([FAR] * 5, [False] * 5))
+    result, _ = planned(world, max_iterations=2)
+    assert not result.solved
+    assert result.stats["nodes"] == 1 and result.stats["failed_extensions"] == 2
+    assert result.stats["candidates"] == 10 and result.stats["discarded_candidates"] == 10
+
+
+def binomial_bounds(n, p, sigmas=5.0):
+    sd = math.sqrt(n * p * (1 - p))
+    return n * p - sigmas * sd, n * p + sigmas * sd
+
+
+def two_box_scene():
+    return krex_scene(
+        objects=(
+            MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),
+            MovableObject("other", "cylinder", (0.3,), (8.0, 2.0, 0.0), 5.0),
+        )
+    )
+
+
+@pytest.mark.parametrize("p_rand", [0.0, 0.3, 1.0])
+def test_the_share_of_random_candidates_is_p_rand(p_rand):
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(5)
+    options = planner_options("hybrid", p_rand=p_rand)
+    x_near = start_configuration(scene, robot)
+    total = random = 0
+    for _ in range(300):
+        x_rand = sample_configuration(rng, robot, scene, 0.0, 0)
+        candidates, n_random = draw_candidates(rng, robot, scene, x_near, x_rand, 0, options)
+        assert len(candidates) == 10  # k
+        assert n_random == sum(len(c) == 1 and c[0].type == "random" for c in candidates)
+        total += len(candidates)
+        random += n_random
+    low, high = binomial_bounds(3000, p_rand)
+    assert low <= random <= high
+
+
+def test_primitive_candidates_are_transits_and_pushes_in_the_set_shares():
+    # transit_probability 0.2; a push aims at the goal's object with probability 0.7, else at a uniformly
+    # chosen object (this one again half the time): 0.7 + 0.3 / 2 = 0.85 of the pushes
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(6)
+    options = planner_options("object-centric")
+    x_near = start_configuration(scene, robot)
+    transits = pushes = target_pushes = 0
+    for _ in range(300):
+        x_rand = sample_configuration(rng, robot, scene, 0.0, 0)
+        candidates, n_random = draw_candidates(rng, robot, scene, x_near, x_rand, 0, options)
+        assert n_random == 0
+        for c in candidates:
+            if c and c[-1].type == "push":
+                pushes += 1
+                target_pushes += c[-1].object == "box"
+                assert [a.type for a in c[:-1]] in (["transit"], [])
+            elif c:
+                transits += 1
+                assert [a.type for a in c] == ["transit"]
+    n = transits + pushes
+    assert n >= 2990  # an empty candidate needs x_rand on x_near
+    low, high = binomial_bounds(n, 0.2)
+    assert low <= transits <= high
+    low, high = binomial_bounds(pushes, 0.85)
+    assert low <= target_pushes <= high
+
+
+def test_goal_biased_samples_put_the_goal_object_uniformly_in_the_goal_disk():
+    # With goal bias 0.3 the box lands in the goal disk (radius 0.5 in 15 x 10 m) by the bias or by chance:
+    # 0.3 + 0.7 * pi 0.5^2 / 150 = 0.30367 of the samples. Uniform over the disk: half of those within
+    # 0.5 / sqrt(2) of the centre.
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(7)
+    n = 4000
+    samples = np.array([sample_configuration(rng, robot, scene, 0.3, 0) for _ in range(n)])
+    assert samples.shape == (n, 3 + 3 * 2)
+    distance = np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 5.0)
+    inside = distance <= 0.5
+    low, high = binomial_bounds(n, 0.30367)
+    assert low <= inside.sum() <= high
+    low, high = binomial_bounds(int(inside.sum()), 0.5)
+    assert low <= np.sum(distance <= 0.5 / math.sqrt(2)) <= high
+    # everything else uniform over the bounds and the circle
+    for column, (lo, hi) in ((0, (0, 15)), (1, (0, 10)), (6, (0, 15)), (7, (0, 10))):
+        values = samples[:, column]
+        assert values.min() >= lo and values.max() <= hi
+        low, high = binomial_bounds(n, 0.5)
+        assert low <= np.sum(values < (lo + hi) / 2) <= high
+    for column in (2, 5, 8):  # headings
+        assert samples[:, column].min() >= -math.pi and samples[:, column].max() <= math.pi
+        assert low <= np.sum(samples[:, column] < 0) <= high
+    # the other object is never biased
+    assert np.sum(np.hypot(samples[:, 6] - 12.0, samples[:, 7] - 5.0) <= 0.5) < 40
+
+
+def test_no_goal_bias_places_the_goal_object_in_the_disk_only_by_chance():
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(8)
+    samples = np.array([sample_configuration(rng, robot, scene, 0.0, 0) for _ in range(4000)])
+    inside = np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 5.0) <= 0.5
+    low, high = binomial_bounds(4000, math.pi * 0.25 / 150)
+    assert max(low, 0) <= inside.sum() <= high
