@@ -3,6 +3,7 @@ hanging runs, resume after a kill, the Dask executor, the report's statistics, a
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -226,6 +227,7 @@ def test_database_has_the_planner_arena_schema(small_db):
 
 @pytest.mark.parametrize("stop", ["SIGKILL", "SIGINT"])
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
+    TRIALS = 5
     db = tmp_path / "resume.db"
     argv = [
         sys.executable,
@@ -237,7 +239,7 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
         "--planners",
         QUICK,
         "--trials",
-        "4",
+        str(TRIALS),
         "--time-limit",
         "20",
         "--workers",
@@ -246,37 +248,42 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
         str(db),
         "--quiet",
     ]
-    first = subprocess.Popen(
-        argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-    )
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            if db.exists():
-                try:
-                    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as conn:
-                        if conn.execute("SELECT count(*) FROM runs").fetchone()[0] >= 1:
-                            break
-                except sqlite3.OperationalError:  # schema not created yet
-                    pass
-            time.sleep(0.05)
-        if stop == "SIGKILL":
-            os.killpg(first.pid, signal.SIGKILL)  # the bench and its worker processes, at once
-        else:
-            os.kill(first.pid, signal.SIGINT)  # Ctrl-C: the bench stops its workers and exits 130
-    finally:
-        code = first.wait(timeout=60)
-    assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130)
+
+    def stored() -> int:
+        try:
+            with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.1)) as conn:
+                return conn.execute("SELECT count(*) FROM runs").fetchone()[0]
+        except sqlite3.Error:  # no file or no schema yet, or busy for a moment
+            return 0
+
+    # Each run is a new worker process (seconds, more on a loaded machine), so the bench is stopped while it
+    # still has runs to do: the test waits for the first stored run, not for a fixed time.
+    with open(tmp_path / "first.err", "w+") as err:
+        first = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
+        try:
+            deadline = time.monotonic() + 240
+            while time.monotonic() < deadline and first.poll() is None and stored() < 1:
+                time.sleep(0.05)
+            running = first.poll() is None
+            if stop == "SIGKILL":
+                os.killpg(first.pid, signal.SIGKILL)  # the bench and its worker processes, at once
+            else:
+                os.kill(first.pid, signal.SIGINT)  # Ctrl-C: the bench stops its workers and exits 130
+        finally:
+            code = first.wait(timeout=120)
+        err.seek(0)
+        assert running, f"the bench ended before a stored run was seen (exit {code}): {err.read()}"
+        assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130), err.read()
     with sqlite3.connect(db) as conn:
         before = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
-    assert 1 <= len(before) < 4
-    second = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert 1 <= len(before) < TRIALS
+    second = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=240)
     assert second.returncode == 0, second.stderr
-    assert f"{len(before)} already stored, {4 - len(before)} run now" in second.stdout
+    assert f"{len(before)} already stored, {TRIALS - len(before)} run now" in second.stdout
     with sqlite3.connect(db) as conn:
         after = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
         trials = [r[0] for r in conn.execute("SELECT trial FROM runs")]
-    assert sorted(trials) == [0, 1, 2, 3]
+    assert sorted(trials) == list(range(TRIALS))
     assert after[: len(before)] == before  # the runs stored before the kill are untouched
 
 
@@ -346,15 +353,16 @@ def test_crashing_and_hanging_runs_are_recorded_and_the_rest_complete(tmp_path, 
     db = tmp_path / "faults.db"
     request = BenchmarkRequest((scene,), (parse_planner_spec(QUICK),), trials=5, time_limit=1.0, seed=0)
     t0 = time.monotonic()
-    summary = run_benchmark(request, db, LocalExecutor(3, grace=6.0))  # room for a slow start on a busy machine
-    assert summary.ran == 5 and time.monotonic() - t0 < 40
+    # 12 s of grace: room for a worker's start on a loaded machine (imports alone take seconds there)
+    summary = run_benchmark(request, db, LocalExecutor(3, grace=12.0))
+    assert summary.ran == 5 and time.monotonic() - t0 < 90
     with Store.open(db, readonly=True) as store:
         runs = {r["trial"]: r for r in store.runs()}
     assert runs[0]["status_name"] in ("EXACT_SOLUTION", "TIMEOUT") and not runs[0]["killed"]
     assert runs[0]["iterations"] is not None
     assert runs[1]["status_name"] == "CRASH" and "SIGKILL" in runs[1]["note"] and not runs[1]["killed"]
     assert runs[2]["status_name"] == "TIMEOUT" and runs[2]["killed"] and runs[2]["solved"] == 0
-    assert 7.0 <= runs[2]["wall_time"] < 20  # killed at time limit + grace
+    assert 13.0 <= runs[2]["wall_time"] < 40  # killed at time limit + grace
     assert runs[3]["status_name"] == "CRASH" and "RuntimeError" in runs[3]["note"]
     assert runs[4]["status_name"] == "CRASH" and "SIGSEGV" in runs[4]["note"]
 

@@ -161,10 +161,15 @@ def test_python_dash_m_entry_point():
 
 
 def test_ctrl_c_during_plan_writes_the_json_and_exits_130(tmp_path):
+    import os
+    import pty
     import signal
     import time
 
     out = tmp_path / "p.json"
+    # stderr on a terminal, so the plan shows its progress line: Ctrl-C comes once the planner is running
+    # (however long the start takes on a loaded machine), not after a fixed time
+    master, slave = pty.openpty()
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -180,13 +185,22 @@ def test_ctrl_c_during_plan_writes_the_json_and_exits_130(tmp_path):
             str(out),
         ],
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=slave,
         text=True,
     )
-    time.sleep(3.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 130, err
+    os.close(slave)
+    seen = b""
+    deadline = time.monotonic() + 120
+    try:
+        while b"iterations" not in seen and time.monotonic() < deadline:
+            seen += os.read(master, 4096)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    finally:
+        os.close(master)
+    assert b"iterations" in seen
+    assert proc.returncode == 130
     doc = json.loads(out.read_text())
     assert doc["solved"] is False and doc["stats"]["interrupted"] is True
     assert doc["stats"]["plan_time"] < 30
