@@ -3,20 +3,22 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
 
 from conftest import krex_scene
 from rearrange import planner_options
-from rearrange.planner import closest_candidate, draw_candidates, plan_with, sample_configuration
+from rearrange.planner import MetricWeights, closest_candidate, draw_candidates, plan_with, sample_configuration
 from rearrange.robots import make_robot, start_configuration
 from rearrange.scene import MovableObject
 from rearrange.world import Rollouts
 
 
-def batch(ends, ok, valid_steps=None, qpos=None):
+def batch(ends, ok, valid_steps=None, qpos=None, reasons=None, seconds=(0.0, 0.0)):
     """A hand-built roll-out batch: candidate i ends at `ends[i]` (valid if `ok[i]`)."""
     ends = np.asarray(ends, float)
     n = len(ends)
@@ -25,13 +27,13 @@ def batch(ends, ok, valid_steps=None, qpos=None):
         qpos = [np.repeat(ends[i][None], max(int(valid_steps[i]), 1), axis=0) for i in range(n)]
     return Rollouts(
         valid_steps=valid_steps,
-        reason=np.array([0 if k else 1 for k in ok]),
+        reason=np.array(reasons if reasons is not None else [0 if k else 1 for k in ok]),
         ok=np.asarray(ok, bool),
         end=ends,
         qpos=qpos,
         steps_simulated=int(valid_steps.sum()),
-        physics_seconds=0.0,
-        thread_seconds=0.0,
+        physics_seconds=seconds[0],
+        thread_seconds=seconds[1],
     )
 
 
@@ -54,6 +56,8 @@ def test_the_choice_is_made_in_the_metric_it_is_given():
     x_rand = np.zeros(2)
     assert closest_candidate(identity, batch(ends, [True, True]), x_rand) == 1
     assert closest_candidate(lambda c: c * [1.0, 0.1], batch(ends, [True, True]), x_rand) == 0  # y counts little
+    # nearest by difference, not by anything else: x_rand on the second of two ends
+    assert closest_candidate(identity, batch([[0.0, 0.0], [3.0, 3.0]], [True, True]), np.array([3.0, 3.0])) == 1
 
 
 class ScriptedWorld:
@@ -67,21 +71,32 @@ class ScriptedWorld:
 
     def simulate(self, starts, controls, deadline=None):
         self.batches.append([c.steps if hasattr(c, "steps") else len(c) for c in controls])
-        return self.answers.pop(0)
+        self.lazy = all(hasattr(c, "segment") for c in controls)
+        self.deadline = deadline
+        answer = self.answers.pop(0)
+        return answer(self.batches[-1]) if callable(answer) else answer
 
 
 GOAL = (12.0, 5.0)
 
 
-def planned(world, keep="nearest", goal_test="end", k=5, max_iterations=1):
+def planned(world, keep="nearest", goal_test="end", k=5, max_iterations=1, scene=None, **extra):
     """One extension of the robot-centric planner (every candidate a random control) on `world`."""
-    scene = krex_scene()
+    scene = scene or krex_scene()
     robot = make_robot(scene, 0.01)
     start = start_configuration(scene, robot)
     options = planner_options(
-        "robot-centric", seed=3, k=k, keep=keep, goal_test=goal_test, goal_bias=0.0, max_iterations=max_iterations
+        "robot-centric",
+        seed=3,
+        k=k,
+        keep=keep,
+        goal_test=goal_test,
+        goal_bias=0.0,
+        max_iterations=max_iterations,
+        **{key: value for key, value in extra.items() if key not in ("progress", "should_stop")},
     )
-    return plan_with(scene, robot, world, start, options), start
+    hooks = {key: extra[key] for key in ("progress", "should_stop") if key in extra}
+    return plan_with(scene, robot, world, start, options, **hooks), start
 
 
 def config(car, box):
@@ -253,3 +268,147 @@ def test_no_goal_bias_places_the_goal_object_in_the_disk_only_by_chance():
     inside = np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 5.0) <= 0.5
     low, high = binomial_bounds(4000, math.pi * 0.25 / 150)
     assert max(low, 0) <= inside.sum() <= high
+
+
+ROBOT_ONLY = MetricWeights(robot=1.0, robot_heading=0.0, objects=0.0, object_heading=0.0, target=0.0)
+
+
+def test_the_search_counts_what_it_did():
+    # Three extensions of five random candidates each, the first always chosen (the only car in the bounds).
+    # Batch 1: candidates 1 (obstacle) and 2 (bounds) discarded, 0 and 3 cut at an obstacle; batch 2: 4
+    # discarded (robot), 0 cut; batch 3: all whole.
+    def first(lengths):
+        steps = [7, 0, 0, 20, 20]
+        return batch(
+            [config((5.0, 5.0, 0.0), (6.0, 5.0)), FAR, FAR, FAR, FAR],
+            [True, False, False, True, True],
+            steps,
+            reasons=[1, 1, 2, 1, 0],
+            seconds=(0.25, 0.375),
+        )
+
+    def second(lengths):
+        steps = [3, 1, 1, lengths[3], 0]
+        return batch(
+            [config((6.0, 5.0, 0.0), (7.0, 5.0)), FAR, FAR, FAR, FAR],
+            [True, True, True, True, False],
+            steps,
+            reasons=[1, 0, 0, 0, 5],
+            seconds=(0.5, 0.625),
+        )
+
+    def third(lengths):
+        return batch([config((7.0, 5.0, 0.0), (7.0, 5.0)), FAR, FAR, FAR, FAR], [True] * 5, lengths)
+
+    world = ScriptedWorld(first, second, third)
+    reports = []
+    result, _ = planned(world, keep="nearest", max_iterations=3, progress=reports.append, weights=ROBOT_ONLY)
+    stats = result.stats
+    assert not result.solved
+    assert stats["iterations"] == 3 and stats["candidates"] == 15
+    assert stats["random_candidates"] == 15 and stats["primitive_candidates"] == 0
+    assert stats["discarded_candidates"] == 3 and stats["failed_extensions"] == 0
+    assert stats["truncated_candidates"] == 2  # candidate 0 twice (a random action is 50 steps or more)
+    assert stats["invalid_reasons"] == {"obstacle": 4, "bounds": 1, "robot": 1}  # cut ones count too
+    assert stats["physics_steps"] == (7 + 20 + 20) + (3 + 1 + 1 + world.batches[1][3]) + sum(world.batches[2])
+    assert stats["physics_time"] == pytest.approx(0.75) and stats["physics_thread_time"] == pytest.approx(1.0)
+    assert stats["nodes"] == 4 and stats["best_distance"] == pytest.approx(12.0 - 7.0 - 0.5)
+    assert world.lazy  # the car makes its controls lazily
+    assert world.deadline is not None and 0 < world.deadline - time.perf_counter() <= 60.0
+    # progress: at the start (iteration 0, the root alone) and at the end (what the stats say)
+    assert reports[0].iterations == 0 and reports[0].nodes == 1 and reports[0].best_distance == pytest.approx(5.5)
+    assert reports[0].elapsed >= 0.0
+    last = reports[-1]
+    assert (last.iterations, last.nodes, last.best_distance) == (3, 4, pytest.approx(4.5))
+    assert last.elapsed == stats["plan_time"]
+
+
+def test_the_search_stops_at_its_time_limit_or_when_asked():
+    result, _ = planned(ScriptedWorld(), time_limit=0.0, max_iterations=None)
+    assert not result.solved and result.stats["iterations"] == 0 and result.stats["nodes"] == 1
+    calls = []
+    world = ScriptedWorld(*[batch([FAR] * 5, [False] * 5)] * 3)
+    result, _ = planned(world, max_iterations=None, should_stop=lambda: calls.append(1) or len(calls) > 3)
+    assert result.stats["iterations"] == 3 and not result.solved
+
+
+def test_a_valid_candidate_beside_the_chosen_one_that_reaches_the_goal_ends_the_search():
+    # Only the robot's position counts: the chosen candidate is the one whose car stays in the bounds; another
+    # (its car far off) pushed the box into the goal, and with keep "valid" it joins the tree and solves.
+    at_goal_far = config((1000.0, 1000.0, 0.0), GOAL)
+    chosen = config((3.0, 5.0, 0.0), (6.0, 5.0))
+    world = ScriptedWorld(batch([FAR, chosen, at_goal_far, FAR, FAR], [True] * 5))
+    result, _ = planned(world, keep="valid", goal_test="chosen", weights=ROBOT_ONLY)
+    assert result.solved and len(result.edges) == 1
+    assert result.edges[0].config == pytest.approx(at_goal_far)
+
+
+def test_with_the_goal_test_at_the_end_a_candidate_passing_through_the_goal_is_not_cut():
+    passing = np.array([config((9.0 + 0.1 * t, 5.0, 0.0), (10.9 + 0.2 * t, 5.0)) for t in range(10)])
+    ends = [FAR, passing[-1], FAR, FAR, FAR]
+    qpos = [np.array([FAR]), passing, *[np.array([FAR])] * 3]
+    world = ScriptedWorld(batch(ends, [True] * 5, [1, 10, 1, 1, 1], qpos))
+    result, _ = planned(world, goal_test="end", weights=ROBOT_ONLY)
+    assert not result.solved and len(world.batches) == 1  # no second roll-out of a cut candidate
+    world = ScriptedWorld(
+        batch(ends, [True] * 5, [1, 10, 1, 1, 1], qpos), batch([config((9.3, 5.0, 0.0), GOAL)], [True], [4])
+    )
+    result, _ = planned(world, goal_test="chosen", weights=ROBOT_ONLY)
+    assert result.solved and world.batches[1] == [4]
+
+
+def test_the_goal_test_reads_the_goal_object_wherever_it_is_in_the_configuration():
+    # the goal's object is the second of two: its columns are 6 and 7 of (car x, y, yaw, other x, y, yaw, box ...)
+    scene = krex_scene(
+        objects=(
+            MovableObject("other", "cylinder", (0.3,), (3.0, 8.0, 0.0), 5.0),
+            MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),
+        )
+    )
+    box_at_goal = [5.0, 5.0, 0.0, 3.0, 8.0, 0.0, 12.2, 5.1, 0.0]
+    other_at_goal = [5.0, 5.0, 0.0, 12.0, 5.0, 0.0, 6.0, 5.0, 0.0]
+    for end, solved in ((box_at_goal, True), (other_at_goal, False)):
+        world = ScriptedWorld(batch([end], [True]))
+        result, _ = planned(world, scene=scene, k=1)
+        assert result.solved is solved
+        expected = 0.0 if solved else 12.0 - 6.0 - 0.5
+        assert result.stats["best_distance"] == pytest.approx(expected)
+    moved = dataclasses.replace(
+        scene, objects=(scene.objects[0], dataclasses.replace(scene.objects[1], pose=(11.6, 5.0, 0.0)))
+    )
+    result, _ = planned(ScriptedWorld(), scene=moved, max_iterations=0)
+    assert result.solved and result.edges == []
+
+
+def test_noisy_primitives_aim_near_x_rand_and_push_from_behind_the_object():
+    # The default noise: 0.1 m on target positions, 0.15 rad on transit headings. A push starts on the ray
+    # from the pushed object through its (noisy) target, behind the object.
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(9)
+    options = planner_options("object-centric")
+    x_near = start_configuration(scene, robot)
+    transit_errors, push_errors = [], []
+    for _ in range(300):
+        x_rand = sample_configuration(rng, robot, scene, 0.0, 0)
+        candidates, _ = draw_candidates(rng, robot, scene, x_near, x_rand, 0, options)
+        for c in candidates:
+            if c and c[-1].type == "transit":
+                target = np.array(c[-1].params["target"])
+                heading = (target[2] - x_rand[2] + math.pi) % (2 * math.pi) - math.pi
+                transit_errors.append([*(target[:2] - x_rand[:2]), heading])
+            elif c:
+                push = c[-1]
+                i = 0 if push.object == "box" else 1
+                pose = x_near[3 + 3 * i : 5 + 3 * i]
+                start, aim = np.array(push.params["start"][:2]), np.array(push.params["target"])
+                push_errors.append(aim - x_rand[3 + 3 * i : 5 + 3 * i])
+                ray = (aim - pose) / np.linalg.norm(aim - pose)
+                behind = pose - start
+                assert abs(ray[0] * behind[1] - ray[1] * behind[0]) < 1e-6  # on the ray's line
+                assert behind @ ray > 0.5  # behind the object, the car's front and a standoff away
+    transit_errors, push_errors = np.array(transit_errors), np.array(push_errors)
+    assert transit_errors[:, :2].std(axis=0) == pytest.approx([0.1, 0.1], rel=0.25)
+    assert transit_errors[:, 2].std() == pytest.approx(0.15, rel=0.25)
+    assert push_errors.std(axis=0) == pytest.approx([0.1, 0.1], rel=0.15)
+    assert np.abs(push_errors.mean(axis=0)).max() < 0.02

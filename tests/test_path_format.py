@@ -1,0 +1,155 @@
+"""The path JSON of a hand-made path: action timing, trajectory samples, wrapped headings, a lossless round
+trip through the file, and one-line errors for broken files."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import stat
+
+import pytest
+
+from conftest import krex_scene
+from rearrange.path import PathFormatError, edges_from_document, path_document, read_path, replay, write_path
+from rearrange.planner import Edge
+from rearrange.robots import Action, make_robot, start_configuration
+from rearrange.scene import MovableObject
+
+
+def drive(v, seconds, steer=0.0):
+    return Action("random", {"v": v, "steer": steer}, int(round(seconds / 0.01)))
+
+
+# The car starts heading 3.0 rad and turns left at 0.5 tan(0.6) / 0.8 = 0.4276 rad/s: after 1 s its heading
+# has passed pi (3.43 rad), which the file writes wrapped to 3.43 - 2 pi = -2.86.
+EDGES = [[drive(0.5, 1.0, steer=0.6)], [drive(0.5, 0.5), drive(-0.2, 0.4)]]
+
+
+@pytest.fixture(scope="module")
+def document():
+    box = MovableObject("box", "box", (0.5, 0.5), (12.0, 8.5, 0.0), 10.0)  # out of the car's way
+    scene = krex_scene(robot=(7.0, 5.0, 3.0), objects=(box,))
+    robot = make_robot(scene, 0.01)
+    result = replay(scene, start_configuration(scene, robot), EDGES)
+    assert result.valid
+    edges = [Edge(tuple(actions), end) for actions, end in zip(EDGES, result.edge_ends)]
+    return scene, path_document(scene, {"name": "hand-made"}, {"iterations": 0}, False, edges, result), result
+
+
+def test_actions_carry_their_steps_durations_edges_and_start_times(document):
+    _, doc, _ = document
+    assert doc["format"] == "rearrange-path/1"
+    assert doc["planner"] == {"name": "hand-made"} and doc["stats"] == {"iterations": 0} and doc["solved"] is False
+    assert doc["scene"]["name"] == "test-scene"
+    actions = doc["actions"]
+    assert [a["type"] for a in actions] == ["random"] * 3
+    assert [a["steps"] for a in actions] == [100, 50, 40]
+    assert [a["duration"] for a in actions] == pytest.approx([1.0, 0.5, 0.4])
+    assert [a["edge"] for a in actions] == [0, 1, 1]
+    # each edge ends with 15 settle steps (0.15 s), which belong to its last action
+    assert [a["start_time"] for a in actions] == pytest.approx([0.0, 1.15, 1.65])
+    assert actions[1]["params"] == {"v": 0.5, "steer": 0.0}
+    assert all("object" not in a for a in actions)
+    # the first action ends heading 3.0 + 0.4276 = 3.4276 rad, written as 3.4276 - 2 pi
+    assert actions[0]["end_state"]["robot"][2] == pytest.approx(3.4276 - 2 * math.pi, abs=0.01)
+    assert set(actions[0]["end_state"]["objects"]) == {"box"}
+    assert actions[0]["end_state"]["objects"]["box"] == pytest.approx([12.0, 8.5, 0.0], abs=1e-6)
+
+
+def test_the_trajectory_is_sampled_at_20_hz_to_the_last_state_with_headings_wrapped(document):
+    _, doc, result = document
+    samples = doc["trajectory"]
+    steps = 100 + 15 + 50 + 40 + 15  # every step of both edges with their settles
+    assert len(result.configs) == steps + 1
+    assert [s["t"] for s in samples[:3]] == pytest.approx([0.0, 0.05, 0.1])  # every 5th step
+    assert samples[-1]["t"] == pytest.approx(steps * 0.01)
+    assert len(samples) == steps // 5 + 1
+    assert [s["action"] for s in samples[:2]] == [0, 0] and samples[-1]["action"] == 2
+    assert samples[0]["robot"] == pytest.approx([7.0, 5.0, 3.0])
+    assert all(-math.pi <= s["robot"][2] < math.pi for s in samples)
+    assert min(s["robot"][2] for s in samples) < -2.5  # past pi, wrapped
+    assert all(-math.pi <= s["objects"]["box"][2] < math.pi for s in samples)
+
+
+def test_the_file_round_trip_gives_back_the_same_actions(document, tmp_path):
+    scene, doc, _ = document
+    out = tmp_path / "deep" / "p.json"
+    write_path(doc, out)
+    assert json.loads(out.read_text()) == doc
+    assert [p.name for p in out.parent.iterdir()] == ["p.json"]  # no temporary file left
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
+    edges = edges_from_document(read_path(out), scene)
+    assert edges == EDGES
+    push = dict(doc, actions=[*doc["actions"][:1]])
+    push["actions"] = [
+        doc["actions"][0],
+        {"type": "push", "object": "box", "params": {"start": [1, 2, 3], "distance": 1.5}, "steps": 7, "edge": 1},
+    ]
+    (first,), (second,) = edges_from_document(push, scene)
+    assert second == Action("push", {"start": [1, 2, 3], "distance": 1.5}, 7, "box")
+
+
+def broken(doc, **changes):
+    return {**doc, **changes}
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"solved": "yes"}, "p.json: solved: must be a bool"),
+        ({"actions": {}}, "p.json: actions: must be a list"),
+        ({"scene": {"name": "x", "path": "x", "sha256": 1}}, "p.json: scene.sha256: must be a string"),
+        ({"stats": None}, "p.json: stats: must be a dict"),
+    ],
+)
+def test_a_broken_file_is_a_one_line_error_naming_the_field(document, tmp_path, change, message):
+    _, doc, _ = document
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps(broken(doc, **change)))
+    with pytest.raises(PathFormatError) as err:
+        read_path(path)
+    assert str(err.value).endswith(message) and "\n" not in str(err.value)
+
+
+def test_unreadable_and_non_json_files_are_one_line_errors(document, tmp_path):
+    _, doc, _ = document
+    with pytest.raises(PathFormatError, match=r"missing\.json: cannot read file"):
+        read_path(tmp_path / "missing.json")
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(PathFormatError, match=r"bad\.json: not valid JSON"):
+        read_path(tmp_path / "bad.json")
+    (tmp_path / "list.json").write_text("[]")
+    with pytest.raises(PathFormatError, match=r"list\.json: top level must be a JSON object"):
+        read_path(tmp_path / "list.json")
+    without = {k: v for k, v in doc.items() if k != "trajectory"}
+    (tmp_path / "short.json").write_text(json.dumps(without))
+    with pytest.raises(PathFormatError, match=r"short\.json: trajectory: missing"):
+        read_path(tmp_path / "short.json")
+
+
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        ("not an object", "actions[1]: must be an object"),
+        ({"type": "fly", "params": {}, "steps": 5, "edge": 0}, "actions[1].type: must be random, transit or push"),
+        ({"type": "random", "params": {"v": 0, "steer": 0}, "steps": 0, "edge": 0}, "actions[1].steps: must be a"),
+        ({"type": "random", "params": {"v": 0, "steer": 0}, "steps": True, "edge": 0}, "actions[1].steps: must be"),
+        ({"type": "random", "params": {"v": 0, "steer": 0}, "steps": 5, "edge": 2}, "actions[1].edge: must count"),
+        ({"type": "random", "params": {"v": 0, "steer": 0}, "steps": 5, "edge": False}, "actions[1].edge: must"),
+        ({"type": "random", "params": [], "steps": 5, "edge": 0}, "actions[1].params: must be an object"),
+        ({"type": "random", "params": {"v": 0}, "steps": 5, "edge": 1}, "actions[1].params: wrong or missing"),
+        (
+            {"type": "push", "object": "ball", "params": {"start": [0, 0, 0], "distance": 1}, "steps": 5, "edge": 1},
+            "actions[1].object: 'ball' is not an object of scene 'test-scene'",
+        ),
+    ],
+)
+def test_a_broken_action_is_a_one_line_error_naming_it(document, action, message):
+    scene, doc, _ = document
+    tampered = broken(doc, actions=[doc["actions"][0], action])
+    with pytest.raises(PathFormatError) as err:
+        edges_from_document(tampered, scene, source="p.json")
+    assert str(err.value).startswith("p.json: " + message)
