@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat pyproject.toml constraints.txt | cksum | cut -d' ' -f1)
 
-.PHONY: demo test lint install clean bench
+.PHONY: demo test lint install clean bench test-core mutation
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -30,5 +30,14 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest -q
 
+# The fast core subset (pytest -m core), the tests mutation testing runs.
+test-core: $(STAMP)
+	$(BIN)/python -m pytest -q -m core
+
+# Mutation testing of the core modules (slow: about an hour on one core; not part of `make test` or CI).
+# Writes the per-module scores into TESTING.md and mutants/summary.md.
+mutation: $(STAMP)
+	$(BIN)/python scripts/mutation.py --fresh --write TESTING.md
+
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache mutants

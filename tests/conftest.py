@@ -77,3 +77,34 @@ def run_cli(capsys, *argv):
 @pytest.fixture
 def scene_factory():
     return krex_scene
+
+
+# The `core` subset (`pytest -m core`): fast, in-process tests (each well under 2 s) of the core modules, which
+# mutation testing runs for every mutant (TESTING.md). Whole files, less the slow tests named here.
+CORE_FILES = {
+    "test_extension_choice.py",
+    "test_fuzz_scenes.py",
+    "test_goal_regions.py",
+    "test_herb.py",
+    "test_krex_rows.py",
+    "test_paper_numbers.py",
+    "test_path_format.py",
+    "test_planner.py",
+    "test_scene.py",
+    "test_stats_known.py",
+    "test_store_concurrency.py",
+    "test_validity.py",
+    "test_world.py",
+}
+NOT_CORE = {
+    "test_keep_valid_adds_every_valid_candidate_and_its_paths_still_replay",
+    "test_loader_accepts_or_rejects_with_one_line",
+    "test_mjcf_model_matches_the_kinematics",
+    "test_named_planners_differ_in_their_action_mix",
+}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if item.path.name in CORE_FILES and item.originalname not in NOT_CORE:
+            item.add_marker(pytest.mark.core)

@@ -112,8 +112,7 @@ def first_invalid_steps(
     )
 
 
-@njit(cache=True, nogil=True)
-def _first_invalid(
+def _first_invalid_steps_loop(
     initial_time,
     states,
     sensors,
@@ -184,6 +183,11 @@ def _first_invalid(
                 break
             previous_time = states[b, t, 0]
     return first, reason
+
+
+# Compiled by a call rather than a decorator, so mutation testing (which leaves decorated functions alone)
+# mutates the loop too, running it as Python with NUMBA_DISABLE_JIT=1 (TESTING.md).
+_first_invalid = njit(cache=True, nogil=True)(_first_invalid_steps_loop)
 
 
 @functools.cache
