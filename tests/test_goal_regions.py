@@ -71,14 +71,35 @@ def test_replay_after_physics_judges_the_settled_box_against_the_goal_circle(dis
         goal=("box", (12.0, 5.0), 0.5),
     )
     robot = make_robot(scene, 0.01)
-    result = replay(scene, start_configuration(scene, robot), [idle(), idle(0.3)])
+    result = replay(scene, start_configuration(scene, robot), [idle(), idle(0.3), idle(0.2) + idle(0.1)])
     assert result.valid and result.reached_goal is inside
-    assert len(result.edge_ends) == 2
+    assert len(result.edge_ends) == 3
     assert result.configs[-1][3] == pytest.approx(12.0 - distance, abs=1e-6)
-    # a configuration per step: the start, then each edge's 50 or 30 steps and its 15 settle steps
-    assert len(result.configs) == 1 + (50 + 15) + (30 + 15)
-    assert result.action_of_step[0] == 0 and result.action_of_step[-1] == 1
-    assert list(result.action_end_step) == [65, 110]
+    # a configuration per step: the start, then each edge's steps and its 15 settle steps
+    assert len(result.configs) == 1 + (50 + 15) + (30 + 15) + (20 + 10 + 15)
+    assert np.issubdtype(result.action_of_step.dtype, np.integer)
+    assert result.action_of_step[0] == 0 and result.action_of_step[-1] == 3
+    assert list(result.action_of_step[[1, 65, 66, 110, 111, 130, 131, 155]]) == [0, 0, 1, 1, 2, 2, 3, 3]
+    # each action ends at its last step; an edge's last action with the edge's settle
+    assert list(result.action_end_step) == [65, 110, 130, 155]
+
+
+def test_replay_judges_the_goal_object_wherever_it_is_in_the_configuration():
+    # the goal's object is the second one; the first sits in the goal disk and does not count
+    def scene_with(box_x):
+        return krex_scene(
+            objects=(
+                MovableObject("ring", "cylinder", (0.3,), (12.0, 5.0, 0.0), 5.0),
+                MovableObject("box", "box", (0.5, 0.5), (box_x, 8.0, 0.0), 10.0),
+            ),
+            goal=("box", (12.0, 8.0), 0.5),
+        )
+
+    for box_x, inside in ((12.4, True), (12.6, False)):
+        scene = scene_with(box_x)
+        robot = make_robot(scene, 0.01)
+        result = replay(scene, start_configuration(scene, robot), [idle(0.1)])
+        assert result.valid and result.reached_goal is inside
 
 
 def drive(v, seconds, steer=0.0):

@@ -26,10 +26,13 @@ def drive(v, seconds, steer=0.0):
 EDGES = [[drive(0.5, 1.0, steer=0.6)], [drive(0.5, 0.5), drive(-0.2, 0.4)]]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def document():
-    box = MovableObject("box", "box", (0.5, 0.5), (12.0, 8.5, 0.0), 10.0)  # out of the car's way
-    scene = krex_scene(robot=(7.0, 5.0, 3.0), objects=(box,))
+    # three objects out of the car's way, the goal's object in the middle
+    ring = MovableObject("ring", "cylinder", (0.3,), (13.0, 1.0, 0.0), 5.0)
+    box = MovableObject("box", "box", (0.5, 0.5), (12.0, 8.5, 0.0), 10.0)
+    can = MovableObject("can", "cylinder", (0.2,), (1.0, 9.0, 0.0), 2.0)
+    scene = krex_scene(robot=(7.0, 5.0, 3.0), objects=(ring, box, can))
     robot = make_robot(scene, 0.01)
     result = replay(scene, start_configuration(scene, robot), EDGES)
     assert result.valid
@@ -53,8 +56,11 @@ def test_actions_carry_their_steps_durations_edges_and_start_times(document):
     assert all("object" not in a for a in actions)
     # the first action ends heading 3.0 + 0.4276 = 3.4276 rad, written as 3.4276 - 2 pi
     assert actions[0]["end_state"]["robot"][2] == pytest.approx(3.4276 - 2 * math.pi, abs=0.01)
-    assert set(actions[0]["end_state"]["objects"]) == {"box"}
-    assert actions[0]["end_state"]["objects"]["box"] == pytest.approx([12.0, 8.5, 0.0], abs=1e-6)
+    objects = actions[0]["end_state"]["objects"]
+    assert list(objects) == ["ring", "box", "can"]
+    assert objects["ring"] == pytest.approx([13.0, 1.0, 0.0], abs=1e-6)
+    assert objects["box"] == pytest.approx([12.0, 8.5, 0.0], abs=1e-6)
+    assert objects["can"] == pytest.approx([1.0, 9.0, 0.0], abs=1e-6)
 
 
 def test_the_trajectory_is_sampled_at_20_hz_to_the_last_state_with_headings_wrapped(document):
@@ -67,6 +73,7 @@ def test_the_trajectory_is_sampled_at_20_hz_to_the_last_state_with_headings_wrap
     assert len(samples) == steps // 5 + 1
     assert [s["action"] for s in samples[:2]] == [0, 0] and samples[-1]["action"] == 2
     assert samples[0]["robot"] == pytest.approx([7.0, 5.0, 3.0])
+    assert samples[-1]["objects"]["can"] == pytest.approx([1.0, 9.0, 0.0], abs=1e-6)
     assert all(-math.pi <= s["robot"][2] < math.pi for s in samples)
     assert min(s["robot"][2] for s in samples) < -2.5  # past pi, wrapped
     assert all(-math.pi <= s["objects"]["box"][2] < math.pi for s in samples)
@@ -74,9 +81,11 @@ def test_the_trajectory_is_sampled_at_20_hz_to_the_last_state_with_headings_wrap
 
 def test_the_file_round_trip_gives_back_the_same_actions(document, tmp_path):
     scene, doc, _ = document
-    out = tmp_path / "deep" / "p.json"
+    out = tmp_path / "deep" / "er" / "p.json"
     write_path(doc, out)
     assert json.loads(out.read_text()) == doc
+    assert out.read_text().startswith('{\n "format": "rearrange-path/1",\n')  # one key a line
+    write_path(doc, out)  # again, into the folder that now exists
     assert [p.name for p in out.parent.iterdir()] == ["p.json"]  # no temporary file left
     umask = os.umask(0)
     os.umask(umask)
@@ -86,10 +95,12 @@ def test_the_file_round_trip_gives_back_the_same_actions(document, tmp_path):
     push = dict(doc, actions=[*doc["actions"][:1]])
     push["actions"] = [
         doc["actions"][0],
+        {"type": "transit", "params": {"target": [4, 5, 0.5]}, "steps": 1, "edge": 1},
         {"type": "push", "object": "box", "params": {"start": [1, 2, 3], "distance": 1.5}, "steps": 7, "edge": 1},
     ]
-    (first,), (second,) = edges_from_document(push, scene)
-    assert second == Action("push", {"start": [1, 2, 3], "distance": 1.5}, 7, "box")
+    (first,), (transit, push) = edges_from_document(push, scene)
+    assert transit == Action("transit", {"target": [4, 5, 0.5]}, 1)
+    assert push == Action("push", {"start": [1, 2, 3], "distance": 1.5}, 7, "box")
 
 
 def broken(doc, **changes):
