@@ -86,6 +86,7 @@ CORE_FILES = {
     "test_fuzz_scenes.py",
     "test_goal_regions.py",
     "test_herb.py",
+    "test_invalid_steps.py",
     "test_krex_rows.py",
     "test_paper_numbers.py",
     "test_path_format.py",
