@@ -3,11 +3,14 @@ advances too little, the box's footprint against every side of the bounds."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import numpy as np
 import pytest
 
-from test_validity import DT, check, rollout
+from rearrange.validity import INVALID_REASONS, first_invalid_steps
+from test_validity import CHECKS, DT, check, rollout
 
 
 @pytest.mark.parametrize("column", [1, 2, 3, 4, 5])  # the robot's two joints, then the box's x, y, yaw
@@ -43,3 +46,54 @@ def test_the_box_footprint_against_each_side_of_the_bounds(x, y, inside):
     states, sensors, controls = rollout()
     states[0, 3:, 3:5] = (x, y)
     assert check(states, sensors, controls) == ((-1, "ok") if inside else (3, "bounds"))
+
+
+def checks_with(**changes):
+    """The test model's checks with some fields changed."""
+    return dataclasses.replace(CHECKS, **changes)
+
+
+def check_with(checks, states, sensors, controls):
+    first, why = first_invalid_steps(checks, np.zeros(1), states, sensors, controls, np.array([states.shape[1]]))
+    return int(first[0]), INVALID_REASONS[int(why[0])]
+
+
+@pytest.mark.parametrize("x, inside", [(0.3, True), (0.29, False), (9.7, True), (9.71, False)])
+def test_a_cylinder_footprint_reaches_its_radius_every_way(x, inside):
+    cylinder = checks_with(footprint_sizes=np.array([[0.3, 0.0, 1.0]]))  # radius 0.3 m
+    states, sensors, controls = rollout()
+    states[0, 3:, 3:5] = (x, 2.5)
+    states[0, 3:, 5] = 1.0  # a cylinder's yaw does not matter
+    assert check_with(cylinder, states, sensors, controls) == ((-1, "ok") if inside else (3, "bounds"))
+
+
+@pytest.mark.parametrize("y, inside", [(0.5, True), (0.49, False), (4.5, True), (4.51, False)])
+def test_a_box_turned_a_quarter_reaches_its_half_length_across(y, inside):
+    # the 1 x 0.5 m box turned 90 degrees reaches 0.5 m along y
+    states, sensors, controls = rollout()
+    states[0, 3:, 3:6] = (5.0, y, math.pi / 2)
+    assert check(states, sensors, controls) == ((-1, "ok") if inside else (3, "bounds"))
+
+
+@pytest.mark.parametrize("q, valid", [(1.0, True), (1.001, False), (-1.0, True), (-1.001, False)])
+def test_a_joint_at_its_limit_is_valid_and_past_it_invalid_even_on_command(q, valid):
+    # the robot follows its command exactly, so only the joint limit [-1, 1] can make the step invalid
+    states, sensors, controls = rollout()
+    states[0, 3:, 2] = q
+    controls[0, 3:, 1] = q
+    assert check(states, sensors, controls) == ((-1, "ok") if valid else (3, "robot"))
+
+
+def test_a_banded_sensor_may_be_the_first_sensor():
+    banded_first = checks_with(band_sensor=0, obstacle_sensor=2)
+    states, sensors, controls = rollout()
+    sensors[0, :, 0] = 0.7  # the band's centre
+    sensors[0, :, 2] = 0.0  # no obstacle contact
+    assert check_with(banded_first, states, sensors, controls) == (-1, "ok")
+    sensors[0, 4, 0] = 0.75
+    assert check_with(banded_first, states, sensors, controls) == (4, "robot")
+    # no band at all: any value of that sensor is fine
+    states, sensors, controls = rollout()
+    sensors[0, :, 2] = 5.0
+    assert check(states, sensors, controls) == (0, "robot")
+    assert check_with(checks_with(band_sensor=-1), states, sensors, controls) == (-1, "ok")
