@@ -97,3 +97,13 @@ def test_a_banded_sensor_may_be_the_first_sensor():
     sensors[0, :, 2] = 5.0
     assert check(states, sensors, controls) == (0, "robot")
     assert check_with(checks_with(band_sensor=-1), states, sensors, controls) == (-1, "ok")
+
+
+@pytest.mark.parametrize("x, inside", [(9.5, True), (9.6, False), (0.4, False)])
+def test_bounds_whose_y_range_lies_beyond_the_x_range(x, inside):
+    # x in [0, 10], y in [20, 25]: each side is tested against its own bound
+    far = checks_with(bounds=np.array([0.0, 10.0, 20.0, 25.0]))
+    states, sensors, controls = rollout()
+    states[0, 3:, 3:5] = (x, 22.5)
+    states[0, :3, 3:5] = (5.0, 22.5)
+    assert check_with(far, states, sensors, controls) == ((-1, "ok") if inside else (3, "bounds"))
