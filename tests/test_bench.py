@@ -13,6 +13,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -256,24 +257,34 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
         except sqlite3.Error:  # no file or no schema yet, or busy for a moment
             return 0
 
+    def stop_after_the_first_run() -> tuple[int, str]:
+        """Start the bench, stop it once a run is stored; its exit code and stderr."""
+        with open(tmp_path / "first.err", "w+") as err:
+            first = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
+            try:
+                deadline = time.monotonic() + 240
+                while time.monotonic() < deadline and first.poll() is None and stored() < 1:
+                    time.sleep(0.05)
+                if stop == "SIGKILL":
+                    os.killpg(first.pid, signal.SIGKILL)  # the bench and its worker processes, at once
+                else:
+                    os.kill(first.pid, signal.SIGINT)  # Ctrl-C: the bench stops its workers and exits 130
+            finally:
+                code = first.wait(timeout=120)
+            err.seek(0)
+            return code, err.read()
+
     # Each run is a new worker process (seconds, more on a loaded machine), so the bench is stopped while it
-    # still has runs to do: the test waits for the first stored run, not for a fixed time.
-    with open(tmp_path / "first.err", "w+") as err:
-        first = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
-        try:
-            deadline = time.monotonic() + 240
-            while time.monotonic() < deadline and first.poll() is None and stored() < 1:
-                time.sleep(0.05)
-            running = first.poll() is None
-            if stop == "SIGKILL":
-                os.killpg(first.pid, signal.SIGKILL)  # the bench and its worker processes, at once
-            else:
-                os.kill(first.pid, signal.SIGINT)  # Ctrl-C: the bench stops its workers and exits 130
-        finally:
-            code = first.wait(timeout=120)
-        err.seek(0)
-        assert running, f"the bench ended before a stored run was seen (exit {code}): {err.read()}"
-        assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130), err.read()
+    # still has runs to do: the test waits for the first stored run, not for a fixed time. On a heavily
+    # loaded machine the bench can still finish every run before the signal lands; such an attempt shows
+    # nothing, and is made again on a new database.
+    for _ in range(3):
+        code, err = stop_after_the_first_run()
+        if not (code == 0 and stored() == TRIALS):
+            break
+        for suffix in ("", "-wal", "-shm"):
+            Path(f"{db}{suffix}").unlink(missing_ok=True)
+    assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130), err
     with sqlite3.connect(db) as conn:
         before = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
     assert 1 <= len(before) < TRIALS
