@@ -22,6 +22,8 @@ between the lines `<!-- mutation-summary -->` and `<!-- /mutation-summary -->`.
 from __future__ import annotations
 
 import argparse
+import difflib
+import functools
 import os
 import re
 import shutil
@@ -138,17 +140,36 @@ def function_of(name: str) -> str:
     return f"{module}.{local.strip('ǁ').replace('ǁ', '.')}"
 
 
+@functools.cache
+def mutant_source(module: str) -> list[str]:
+    """The lines of mutmut's copy of `module`, which holds every mutant as a function of its own."""
+    relative = Path("src", *module.split("."))
+    path = relative / "__init__.py" if (ROOT / relative).is_dir() else relative.with_suffix(".py")
+    return (home(module) / "mutants" / path).read_text().splitlines()
+
+
+def _function_block(lines: list[str], name: str) -> list[str]:
+    """The body of `def name(` in `lines` (up to the next line indented no deeper than the def)."""
+    for i, line in enumerate(lines):
+        if line.lstrip().startswith(f"def {name}("):
+            indent = len(line) - len(line.lstrip())
+            body = []
+            for later in lines[i + 1 :]:
+                if later.strip() and len(later) - len(later.lstrip()) <= indent and not later.lstrip().startswith(")"):
+                    break
+                body.append(later)
+            return body
+    return []
+
+
 def mutated_lines(name: str) -> list[str]:
-    """The lines the mutant adds, stripped (from `mutmut show`)."""
+    """The lines the mutant has that the original function has not, stripped."""
     module = module_of(name)
-    diff = subprocess.run(
-        [mutmut(), "show", name], cwd=home(module), env=environment(module), capture_output=True, text=True
-    ).stdout
-    return [
-        line[1:].strip()
-        for line in diff.splitlines()
-        if line.startswith("+") and not line.startswith("+++") and line[1:].strip()
-    ]
+    local = name[len(module) + 1 :]
+    original = local.rpartition("__mutmut_")[0] + "__mutmut_orig"
+    lines = mutant_source(module)
+    added = difflib.ndiff(_function_block(lines, original), _function_block(lines, local))
+    return [line[2:].strip() for line in added if line.startswith("+ ") and line[2:].strip()]
 
 
 def load_equivalents() -> list[dict]:
