@@ -91,6 +91,7 @@ CORE_FILES = {
     "test_paper_numbers.py",
     "test_path_format.py",
     "test_planner.py",
+    "test_planner_parts.py",
     "test_scene.py",
     "test_stats_known.py",
     "test_store_concurrency.py",

@@ -250,11 +250,17 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
         "--quiet",
     ]
 
+    problems = []  # why reading the database failed, for the message of a failure
+
     def stored() -> int:
+        # a read-write connection: a read-only one cannot open a WAL database whose -shm file is not there
+        if not db.exists():
+            return 0
         try:
-            with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.1)) as conn:
+            with contextlib.closing(sqlite3.connect(db, timeout=0.1)) as conn:
                 return conn.execute("SELECT count(*) FROM runs").fetchone()[0]
-        except sqlite3.Error:  # no file or no schema yet, or busy for a moment
+        except sqlite3.Error as exc:  # no schema yet, or busy for a moment
+            problems.append(str(exc))
             return 0
 
     def stop_after_the_first_run() -> tuple[int, str]:
@@ -284,7 +290,7 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
             break
         for suffix in ("", "-wal", "-shm"):
             Path(f"{db}{suffix}").unlink(missing_ok=True)
-    assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130), err
+    assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130), f"{err} (reads: {sorted(set(problems))})"
     with sqlite3.connect(db) as conn:
         before = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
     assert 1 <= len(before) < TRIALS

@@ -412,3 +412,28 @@ def test_noisy_primitives_aim_near_x_rand_and_push_from_behind_the_object():
     assert transit_errors[:, 2].std() == pytest.approx(0.15, rel=0.25)
     assert push_errors.std(axis=0) == pytest.approx([0.1, 0.1], rel=0.15)
     assert np.abs(push_errors.mean(axis=0)).max() < 0.02
+
+
+def test_a_cut_that_fails_on_its_second_roll_out_is_not_taken():
+    # the chosen candidate passes through the goal, but rolled out again cut short it is discarded: the plan
+    # keeps the whole candidate (ending past the goal) instead
+    passing = np.array([config((9.0 + 0.1 * t, 5.0, 0.0), (10.9 + 0.2 * t, 5.0)) for t in range(10)])
+    ends = [FAR, passing[-1], FAR, FAR, FAR]
+    qpos = [np.array([FAR]), passing, *[np.array([FAR])] * 3]
+    cut = batch([config((9.3, 5.0, 0.0), GOAL)], [False], [0])
+    world = ScriptedWorld(batch(ends, [True] * 5, [1, 10, 1, 1, 1], qpos), cut)
+    result, _ = planned(world, goal_test="chosen", weights=ROBOT_ONLY)
+    assert not result.solved and result.stats["nodes"] == 2
+    assert result.stats["best_distance"] == pytest.approx(10.9 + 1.8 - 12.0 - 0.5)
+
+
+def test_the_hybrid_planner_counts_random_and_primitive_candidates_apart():
+    world = ScriptedWorld(*[batch([FAR] * 10, [False] * 10)] * 3)
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    start = start_configuration(scene, robot)
+    options = planner_options("hybrid", seed=4, max_iterations=3, goal_bias=0.0)
+    stats = plan_with(scene, robot, world, start, options).stats
+    assert stats["candidates"] == 30
+    assert stats["random_candidates"] + stats["primitive_candidates"] == 30
+    assert 0 < stats["random_candidates"] < 30

@@ -164,3 +164,47 @@ def test_a_broken_action_is_a_one_line_error_naming_it(document, action, message
     with pytest.raises(PathFormatError) as err:
         edges_from_document(tampered, scene, source="p.json")
     assert str(err.value).startswith("p.json: " + message)
+
+
+def test_the_document_names_its_scene_and_a_push_its_object(document):
+    scene, doc, result = document
+    assert doc["scene"] == {"name": "test-scene", "path": "<memory>", "sha256": ""}
+    # the first action turned the car on a circle of radius 0.8 / tan(0.6) = 1.169356 m by 0.427586 rad (then
+    # it settled where it stopped): from (7, 5) heading 3.0 it ends at
+    r, turn = 1.169356, 0.427586
+    x = 7.0 + r * (math.sin(3.0 + turn) - math.sin(3.0))
+    y = 5.0 - r * (math.cos(3.0 + turn) - math.cos(3.0))
+    assert doc["actions"][0]["end_state"]["robot"][:2] == pytest.approx([x, y], abs=0.01)
+    # a push (a straight drive that names the box) from where the path ended
+    robot = make_robot(scene, 0.01)
+    pose = [float(v) for v in result.edge_ends[-1][:3]]
+    push = Action("push", {"start": pose, "distance": 0.2, "target": [0.0, 0.0]}, 40, "box")
+    edges = [*EDGES, [push]]
+    again = replay(scene, start_configuration(scene, robot), edges)
+    assert again.valid
+    planned = [Edge(tuple(actions), end) for actions, end in zip(edges, again.edge_ends)]
+    pushed = path_document(scene, {}, {}, False, planned, again)["actions"][-1]
+    assert pushed["type"] == "push" and pushed["object"] == "box"
+    assert pushed["end_state"]["robot"][:2] == pytest.approx(
+        [pose[0] + 0.2 * math.cos(pose[2]), pose[1] + 0.2 * math.sin(pose[2])], abs=0.01
+    )
+
+
+def test_a_document_without_a_replay_has_no_actions_or_trajectory(document):
+    scene, _, result = document
+    edges = [Edge(tuple(actions), end) for actions, end in zip(EDGES, result.edge_ends)]
+    doc = path_document(scene, {"name": "x"}, {"iterations": 3}, False, edges, None)
+    assert doc["actions"] == [] and doc["trajectory"] == [] and doc["stats"] == {"iterations": 3}
+
+
+def test_a_failed_write_leaves_neither_the_file_nor_a_temporary_one(tmp_path):
+    from rearrange.path import write_text
+
+    out = tmp_path / "p.json"
+    with pytest.raises(UnicodeEncodeError):
+        write_text("\udc80 cannot be encoded", out)
+    assert list(tmp_path.iterdir()) == []
+    write_text("old\n", out)
+    with pytest.raises(UnicodeEncodeError):
+        write_text("\udc80", out)
+    assert out.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["p.json"]
