@@ -149,16 +149,17 @@ def mutant_source(module: str) -> list[str]:
 
 
 def _function_block(lines: list[str], name: str) -> list[str]:
-    """The body of `def name(` in `lines` (up to the next line indented no deeper than the def)."""
+    """`def name(` in `lines` with its body (up to the next line indented no deeper than the def), the
+    function's name replaced by `NAME` so that two mutants of one function compare line by line."""
     for i, line in enumerate(lines):
         if line.lstrip().startswith(f"def {name}("):
             indent = len(line) - len(line.lstrip())
-            body = []
+            block = [line.replace(f"def {name}(", "def NAME(")]
             for later in lines[i + 1 :]:
                 if later.strip() and len(later) - len(later.lstrip()) <= indent and not later.lstrip().startswith(")"):
                     break
-                body.append(later)
-            return body
+                block.append(later)
+            return block
     return []
 
 

@@ -208,3 +208,9 @@ def test_a_failed_write_leaves_neither_the_file_nor_a_temporary_one(tmp_path):
     with pytest.raises(UnicodeEncodeError):
         write_text("\udc80", out)
     assert out.read_text() == "old\n" and [p.name for p in tmp_path.iterdir()] == ["p.json"]
+
+
+def test_errors_name_the_path_when_no_file_name_is_given(document):
+    scene, doc, _ = document
+    with pytest.raises(PathFormatError, match=r"^path: actions\[1\]: must be an object$"):
+        edges_from_document(broken(doc, actions=[doc["actions"][0], 7]), scene)

@@ -19,7 +19,7 @@ def test_named_planners_and_presets_and_their_errors():
     assert (planner_options("hybrid").p_rand, planner_options("hybrid").k) == (0.5, 10)
     assert planner_options("object-centric").p_rand == 0.0 and planner_options("robot-centric").p_rand == 1.0
     assert (planner_options("ompl-rrt").k, planner_options("ompl-kpiece").k) == (1, 1)  # one control an iteration
-    assert planner_options("hybrid", k=3).k == 3 and planner_options("hybrid").name == "hybrid"
+    assert planner_options("hybrid", k=3).k == 3 and planner_options("robot-centric").name == "robot-centric"
     paper = planner_options("hybrid", preset="paper")
     assert (paper.goal_test, paper.keep, paper.goal_bias, paper.preset) == ("end", "nearest", 0.0, "paper")
     assert planner_options("hybrid", preset="paper", goal_bias=0.2).goal_bias == 0.2  # overrides win
