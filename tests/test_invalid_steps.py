@@ -107,3 +107,20 @@ def test_bounds_whose_y_range_lies_beyond_the_x_range(x, inside):
     states[0, 3:, 3:5] = (x, 22.5)
     states[0, :3, 3:5] = (5.0, 22.5)
     assert check_with(far, states, sensors, controls) == ((-1, "ok") if inside else (3, "bounds"))
+
+
+def test_the_quick_enclosing_circle_test_never_accepts_a_corner_outside():
+    # turned 45 degrees the 1 x 0.5 m box reaches (0.5 + 0.25) / sqrt(2) = 0.530 m each way: 0.51 m from
+    # the edge is outside, though its half length (0.5 m) is not
+    states, sensors, controls = rollout()
+    states[0, 3:, 3:6] = (9.49, 2.5, math.pi / 4)
+    assert check(states, sensors, controls) == (3, "bounds")
+    states[0, 3:, 3] = 9.46
+    assert check(states, sensors, controls) == (-1, "ok")
+
+
+def test_a_cylinder_a_tenth_of_a_nanometre_outside_is_outside():
+    cylinder = checks_with(footprint_sizes=np.array([[0.3, 0.0, 1.0]]))
+    states, sensors, controls = rollout()
+    states[0, 3:, 3:5] = (0.3 - 1e-10, 2.5)
+    assert check_with(cylinder, states, sensors, controls) == (3, "bounds")
