@@ -116,8 +116,8 @@ def test_the_plan_takes_the_candidate_nearest_x_rand_and_cuts_it_where_it_became
     assert edge.config == pytest.approx(at_goal)
     assert sum(a.steps for a in edge.actions) == 7  # cut after its 7 valid steps
     assert {a.type for a in edge.actions} == {"random"}
-    assert result.stats["truncated_candidates"] == 1 and result.stats["discarded_candidates"] == 1
-    assert result.stats["nodes"] == 2  # the goal node ends the search before the others join
+    assert result.stats.truncated_candidates == 1 and result.stats.discarded_candidates == 1
+    assert result.stats.nodes == 2  # the goal node ends the search before the others join
 
 
 def test_keep_valid_adds_every_valid_candidate_that_moved_and_keep_nearest_only_one():
@@ -129,12 +129,12 @@ def test_keep_valid_adds_every_valid_candidate_that_moved_and_keep_nearest_only_
         world = ScriptedWorld(batch([far[0], still, far[1], FAR, far[2]], [True, True, True, False, True]))
         result, _ = planned(world, keep=keep)
         assert not result.solved
-        assert result.stats["nodes"] == nodes, keep
-        assert result.stats["best_distance"] == pytest.approx(5.5)  # the box at x = 6, the goal disk from 11.5
+        assert result.stats.nodes == nodes, keep
+        assert result.stats.best_distance == pytest.approx(5.5)  # the box at x = 6, the goal disk from 11.5
     # a candidate that did not move joins the tree only if it is the chosen one
     world = ScriptedWorld(batch([still, still, far[0], still], [True, True, True, True]))
     result, _ = planned(world, keep="valid", k=4)
-    assert result.stats["nodes"] == 1 + 1 + 1
+    assert result.stats.nodes == 1 + 1 + 1
 
 
 def test_a_candidate_that_passes_through_the_goal_wins_and_is_cut_where_it_enters():
@@ -158,15 +158,15 @@ def test_a_candidate_that_passes_through_the_goal_wins_and_is_cut_where_it_enter
     # with the paper's rule (the goal test at the chosen candidate's end) the nearest one is taken instead
     world = ScriptedWorld(batch(ends, [True, True, True, True, True], [1, 1, 1, 10, 1], qpos))
     result, _ = planned(world, goal_test="end")
-    assert not result.solved and result.stats["nodes"] == 2
+    assert not result.solved and result.stats.nodes == 2
 
 
 def test_an_extension_with_no_valid_candidate_adds_nothing():
     world = ScriptedWorld(batch([FAR] * 5, [False] * 5), batch([FAR] * 5, [False] * 5))
     result, _ = planned(world, max_iterations=2)
     assert not result.solved
-    assert result.stats["nodes"] == 1 and result.stats["failed_extensions"] == 2
-    assert result.stats["candidates"] == 10 and result.stats["discarded_candidates"] == 10
+    assert result.stats.nodes == 1 and result.stats.failed_extensions == 2
+    assert result.stats.candidates == 10 and result.stats.discarded_candidates == 10
 
 
 def binomial_bounds(n, p, sigmas=5.0):
@@ -303,7 +303,7 @@ def test_the_search_counts_what_it_did():
     world = ScriptedWorld(first, second, third)
     reports = []
     result, _ = planned(world, keep="nearest", max_iterations=3, progress=reports.append, weights=ROBOT_ONLY)
-    stats = result.stats
+    stats = result.stats.to_json()
     assert not result.solved
     assert stats["iterations"] == 3 and stats["candidates"] == 15
     assert stats["random_candidates"] == 15 and stats["primitive_candidates"] == 0
@@ -325,11 +325,11 @@ def test_the_search_counts_what_it_did():
 
 def test_the_search_stops_at_its_time_limit_or_when_asked():
     result, _ = planned(ScriptedWorld(), time_limit=0.0, max_iterations=None)
-    assert not result.solved and result.stats["iterations"] == 0 and result.stats["nodes"] == 1
+    assert not result.solved and result.stats.iterations == 0 and result.stats.nodes == 1
     calls = []
     world = ScriptedWorld(*[batch([FAR] * 5, [False] * 5)] * 3)
     result, _ = planned(world, max_iterations=None, should_stop=lambda: calls.append(1) or len(calls) > 3)
-    assert result.stats["iterations"] == 3 and not result.solved
+    assert result.stats.iterations == 3 and not result.solved
 
 
 def test_a_valid_candidate_beside_the_chosen_one_that_reaches_the_goal_ends_the_search():
@@ -372,7 +372,7 @@ def test_the_goal_test_reads_the_goal_object_wherever_it_is_in_the_configuration
         result, _ = planned(world, scene=scene, k=1)
         assert result.solved is solved
         expected = 0.0 if solved else 12.0 - 6.0 - 0.5
-        assert result.stats["best_distance"] == pytest.approx(expected)
+        assert result.stats.best_distance == pytest.approx(expected)
     moved = dataclasses.replace(
         scene, objects=(scene.objects[0], dataclasses.replace(scene.objects[1], pose=(11.6, 5.0, 0.0)))
     )
@@ -423,8 +423,8 @@ def test_a_cut_that_fails_on_its_second_roll_out_is_not_taken():
     cut = batch([config((9.3, 5.0, 0.0), GOAL)], [False], [0])
     world = ScriptedWorld(batch(ends, [True] * 5, [1, 10, 1, 1, 1], qpos), cut)
     result, _ = planned(world, goal_test="chosen", weights=ROBOT_ONLY)
-    assert not result.solved and result.stats["nodes"] == 2
-    assert result.stats["best_distance"] == pytest.approx(10.9 + 1.8 - 12.0 - 0.5)
+    assert not result.solved and result.stats.nodes == 2
+    assert result.stats.best_distance == pytest.approx(10.9 + 1.8 - 12.0 - 0.5)
 
 
 def test_the_hybrid_planner_counts_random_and_primitive_candidates_apart():
@@ -433,7 +433,7 @@ def test_the_hybrid_planner_counts_random_and_primitive_candidates_apart():
     robot = make_robot(scene, 0.01)
     start = start_configuration(scene, robot)
     options = planner_options("hybrid", seed=4, max_iterations=3, goal_bias=0.0)
-    stats = plan_with(scene, robot, world, start, options).stats
+    stats = plan_with(scene, robot, world, start, options).stats.to_json()
     assert stats["candidates"] == 30
     assert stats["random_candidates"] + stats["primitive_candidates"] == 30
     assert 0 < stats["random_candidates"] < 30

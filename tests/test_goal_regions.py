@@ -15,6 +15,11 @@ from rearrange.path import replay
 from rearrange.robots import Action, make_robot, start_configuration
 from rearrange.scene import MovableObject, bundled_scene_names
 
+# the paper's scenes: one disk goal each (the bundled multi-goal, keep-clear, hard and pusher scenes are tested apart)
+PAPER_SCENES = [
+    n for n in bundled_scene_names() if n.split("-")[0] in ("krex", "herb") and n.split("-")[1] in ("easy", "difficult")
+]
+
 MARGIN = 1e-3  # m inside or outside the goal circle
 DIRECTIONS = (0.0, 2.0, 4.0)  # rad, where on the circle the object is put
 
@@ -33,7 +38,7 @@ def on_circle(scene, distance, angle):
     return cx + distance * math.cos(angle), cy + distance * math.sin(angle)
 
 
-@pytest.mark.parametrize("name", bundled_scene_names())
+@pytest.mark.parametrize("name", PAPER_SCENES)
 def test_replay_accepts_the_goal_object_just_inside_and_refuses_it_just_outside(name):
     scene = load_scene(name)
     robot = make_robot(scene, 0.01)
@@ -48,7 +53,7 @@ def test_replay_accepts_the_goal_object_just_inside_and_refuses_it_just_outside(
             assert (result.problem == "") is inside
 
 
-@pytest.mark.parametrize("name", bundled_scene_names())
+@pytest.mark.parametrize("name", PAPER_SCENES)
 def test_the_planner_stops_at_once_only_when_the_goal_object_starts_inside(name):
     scene = load_scene(name)
     r = scene.goal.radius
@@ -56,7 +61,7 @@ def test_the_planner_stops_at_once_only_when_the_goal_object_starts_inside(name)
         moved = with_target_at(scene, on_circle(scene, distance, 1.0))
         solution = solve(moved, planner_options("hybrid", seed=0, max_iterations=0, time_limit=10))
         assert solution.solved is inside and solution.result.edges == []
-        assert solution.result.stats["best_distance"] == pytest.approx(0.0 if inside else MARGIN, abs=1e-9)
+        assert solution.result.stats.best_distance == pytest.approx(0.0 if inside else MARGIN, abs=1e-9)
 
 
 def idle(seconds=0.5):
@@ -123,7 +128,7 @@ def test_a_path_that_touches_a_wall_is_invalid_and_cut_just_before_the_car_reach
     kept = int(result.problem.split("invalid at step ")[1].split()[0])
     assert 450 - 5 - 2 <= kept <= 450 - 5 + 1
     steps = [Action("random", {"v": 0.5, "steer": 0.0}, n) for n in (kept, kept + 5 + 3)]
-    assert replay(scene, start, [[steps[0]]]).problem == "the goal object does not end in the goal region"
+    assert replay(scene, start, [[steps[0]]]).problem == "goal conditions not met at the end: box in disk (12, 1) r 0.5"
     assert "(obstacle)" in replay(scene, start, [[steps[1]]]).problem
     # a path whose first edge is fine and whose second touches the wall names the second
     two = replay(scene, start, [drive(0.5, 1.0), drive(0.5, 5.0)])

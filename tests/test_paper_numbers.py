@@ -14,6 +14,11 @@ from rearrange.robots import Action, make_robot
 from rearrange.scene import bundled_scene_names
 from rearrange.world import World
 
+# the paper's scenes: one disk goal each (the bundled multi-goal, keep-clear, hard and pusher scenes are tested apart)
+PAPER_SCENES = [
+    n for n in bundled_scene_names() if n.split("-")[0] in ("krex", "herb") and n.split("-")[1] in ("easy", "difficult")
+]
+
 DT = 0.01  # s, the car's physics time step
 
 
@@ -133,7 +138,7 @@ def test_transit_and_push_primitives_drive_at_half_a_metre_per_second(tmp_path):
     assert actions[1].params["distance"] == pytest.approx(2.05)
 
 
-@pytest.mark.parametrize("name", bundled_scene_names())
+@pytest.mark.parametrize("name", PAPER_SCENES)
 def test_bundled_scenes_have_the_papers_goal_radius_and_world(name):
     scene = load_scene(name)
     if scene.robot.type == "krex":

@@ -28,9 +28,9 @@ def test_named_planners_and_presets_and_their_errors():
         planner_options("fast")
     with pytest.raises(ValueError, match=r"^unknown preset 'quick' \(known: default, paper\)$"):
         planner_options("hybrid", preset="quick")
-    with pytest.raises(ValueError, match=r"^goal_test must be one of all, chosen, end$"):
+    with pytest.raises(ValueError, match=r"^goal_test must be one of all, chosen, end, got 'never'$"):
         planner_options("hybrid", goal_test="never")
-    with pytest.raises(ValueError, match=r"^keep must be one of valid, nearest$"):
+    with pytest.raises(ValueError, match=r"^keep must be one of valid, nearest, got 'all'$"):
         planner_options("hybrid", keep="all")
     assert planner_options("hybrid", keep="nearest").keep == "nearest"
     assert planner_options("hybrid", goal_test="chosen").goal_test == "chosen"
@@ -121,4 +121,4 @@ def test_a_result_reports_its_start():
     result = plan_with(scene, robot, Never(), start, planner_options("hybrid"))
     assert result.solved and result.edges == []
     assert result.start == pytest.approx([2.0, 5.0, 0.0, 6.0, 5.0, 0.0])
-    assert result.stats["nodes"] == 1 and result.stats["best_distance"] == 0.0
+    assert result.stats.nodes == 1 and result.stats.best_distance == 0.0

@@ -53,9 +53,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 class OptionsError(ValueError):
     """A planner option out of its range; `field` names the option, `str(err)` is one line."""
 
-    def __init__(self, field_name: str, problem: str):
+    def __init__(self, field_name: str, problem: str, bare: bool = False):
         self.field = field_name
-        super().__init__(f"{field_name} {problem}")
+        super().__init__(problem if bare else f"{field_name} {problem}")
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class PlannerOptions:
     goal_bias: float = 0.3
     time_limit: float = 60.0  # s of planning
     seed: int = 0
-    max_iterations: int | None = None  # extensions; None: only the time limit stops the search
+    max_iterations: int | None = None  # extensions (0: only the start is tested); None: only the time limit
     transit_probability: float = 0.2  # share of primitive candidates that are a transit (the rest push)
     target_probability: float = 0.7  # share of pushes aimed at the goal's object
     # share of those pushes of the goal's object aimed at a point of the goal instead of its pose in x_rand,
@@ -118,12 +118,12 @@ class PlannerOptions:
                 raise OptionsError(key, f"must be a number in [0, 1], got {value!r}")
         if not _whole(self.k) or self.k < 1:
             raise OptionsError("k", f"must be a whole number >= 1, got {self.k!r}")
-        if not _real(self.time_limit) or math.isnan(self.time_limit) or self.time_limit <= 0:
-            raise OptionsError("time_limit", f"must be a positive number of seconds, got {self.time_limit!r}")
+        if not _real(self.time_limit) or math.isnan(self.time_limit) or self.time_limit < 0:
+            raise OptionsError("time_limit", f"must be a number of seconds >= 0, got {self.time_limit!r}")
         if not _whole(self.seed) or self.seed < 0:
             raise OptionsError("seed", f"must be a whole number >= 0, got {self.seed!r}")
-        if self.max_iterations is not None and (not _whole(self.max_iterations) or self.max_iterations < 1):
-            raise OptionsError("max_iterations", f"must be a whole number >= 1, got {self.max_iterations!r}")
+        if self.max_iterations is not None and (not _whole(self.max_iterations) or self.max_iterations < 0):
+            raise OptionsError("max_iterations", f"must be a whole number >= 0, got {self.max_iterations!r}")
         for key, choices in (("goal_test", GOAL_TESTS), ("keep", KEEP), ("preset", tuple(PRESETS))):
             if getattr(self, key) not in choices:
                 raise OptionsError(key, f"must be one of {', '.join(choices)}, got {getattr(self, key)!r}")
@@ -147,9 +147,9 @@ def planner_options(name: str = "hybrid", preset: str = "default", **overrides: 
     """Options of a named planner (hybrid, object-centric, robot-centric, or an ompl- baseline), starting
     from the `PRESETS` entry `preset`, with any field overridden. Raises `OptionsError`."""
     if name not in PLANNERS:
-        raise OptionsError("planner", f"must be one of {', '.join(PLANNERS)}, got {name!r}")
+        raise OptionsError("planner", f"unknown planner {name!r} (known: {', '.join(PLANNERS)})", bare=True)
     if preset not in PRESETS:
-        raise OptionsError("preset", f"must be one of {', '.join(PRESETS)}, got {preset!r}")
+        raise OptionsError("preset", f"unknown preset {preset!r} (known: {', '.join(PRESETS)})", bare=True)
     for key in overrides:
         if key not in _FIELDS or key in ("name", "preset"):
             raise OptionsError(key, "is not a planner option")
