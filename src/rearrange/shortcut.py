@@ -25,13 +25,13 @@ only the moves that led to it count as kept.
 An edge whose end already meets the goal ends the path there.
 
 Costs: "duration" (the path's execution time, settles included) or "length" (the distance the robot's
-trace point travels, `robot.trace_points`). Schedules: "local" sweeps every pair (i, i + stride) with
-strides 1, 2, 4, ... then resteers and merges every edge, round after round, and stops when a whole round
-keeps nothing; "random" draws moves and pairs uniformly until `RANDOM_PATIENCE` draws in a row keep
-nothing, then merges. Every random choice
-comes from one `np.random.Generator` seeded by `ShortcutOptions.seed`, and every move is a function of the
-path it is tried on, so the same seed and the same number of tries give the same path; only a time budget
-that runs out first makes the result depend on the machine's speed.
+trace point travels, `robot.trace_points`). Schedules: "local" tries every connection to the path's end,
+then every pair (i, i + stride) for strides 1, 2, 4, ..., then resteers every edge, round after round, and
+stops when a whole round keeps nothing; "random" draws moves and pairs uniformly until `RANDOM_PATIENCE`
+draws in a row keep nothing. Both end with the merges and the trim. Every random choice comes from one
+`np.random.Generator` seeded by `ShortcutOptions.seed`, and every move is a function of the path it is
+tried on, so the same seed and the same number of tries give the same path; only a time budget that runs
+out first makes the result depend on the machine's speed.
 """
 
 from __future__ import annotations
@@ -550,11 +550,17 @@ class _Shortcutter:
 
     # -- schedules -------------------------------------------------------------------------------------------
     def local_moves(self) -> Iterator[tuple]:
-        """Rounds of: every pair (i, i + stride) for strides 1, 2, 4, ..., i from the path's end back to its
-        start (a move leaves the path before i as it was, and the tries near the end, with little left to
-        roll out after them, cost least); then resteer every edge. Ends after a round that kept nothing."""
+        """Rounds of: every pair (i, end), i from the path's end back to its start (a connection to the end
+        leaves nothing to roll out again after it, so it costs little and gains most); every pair
+        (i, i + stride) for strides 1, 2, 4, ..., again from the end back (a move leaves the path before i as
+        it was, and the tries near the end, with little left to roll out after them, cost least); then
+        resteer every edge. Ends after a round that kept nothing."""
         while True:
             kept = self.kept
+            i = len(self.path.edges) - 1
+            while i >= 0:  # connections to the end first: nothing after them to roll out again
+                yield ("pair", i, len(self.path.edges))
+                i = min(i, len(self.path.edges)) - 1
             stride = 1
             while stride <= len(self.path.edges):
                 i = len(self.path.edges) - stride
