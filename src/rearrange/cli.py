@@ -457,6 +457,8 @@ def cmd_shortcut(args) -> int:
         "shortcuts_tried": result.tried,
         "shortcuts_kept": result.kept,
     }
+    if interrupted:
+        stats["interrupted"] = True
     planner = dict(doc["planner"]) | {"shortcut": asdict(options), "physics": asdict(physics)}
     out = path_document(scene, planner, stats, True, result.edges, result.replay, robot)
     write_path(out, args.out)
