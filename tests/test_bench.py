@@ -263,10 +263,23 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
             problems.append(str(exc))
             return 0
 
+    def ctrl_c_as_in_a_terminal() -> None:
+        # A child inherits blocked and ignored signals; the test process may have SIGINT blocked or ignored
+        # by a library loaded earlier in the suite. In a terminal, Ctrl-C reaches the bench: make it so here.
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     def stop_after_the_first_run() -> tuple[int, str]:
         """Start the bench, stop it once a run is stored; its exit code and stderr."""
         with open(tmp_path / "first.err", "w+") as err:
-            first = subprocess.Popen(argv, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
+            first = subprocess.Popen(
+                argv,
+                cwd=tmp_path,
+                start_new_session=True,
+                stdout=subprocess.DEVNULL,
+                stderr=err,
+                preexec_fn=ctrl_c_as_in_a_terminal,
+            )
             try:
                 deadline = time.monotonic() + 240
                 while time.monotonic() < deadline and first.poll() is None and stored() < 1:
@@ -290,7 +303,8 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
             break
         for suffix in ("", "-wal", "-shm"):
             Path(f"{db}{suffix}").unlink(missing_ok=True)
-    assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130), f"{err} (reads: {sorted(set(problems))})"
+    status = [line for line in Path("/proc/self/status").read_text().splitlines() if line.startswith("Sig")]
+    assert code == (-signal.SIGKILL if stop == "SIGKILL" else 130), f"{err} (reads: {sorted(set(problems))}; {status})"
     with sqlite3.connect(db) as conn:
         before = conn.execute("SELECT * FROM runs ORDER BY id").fetchall()
     assert 1 <= len(before) < TRIALS
