@@ -92,6 +92,7 @@ CORE_FILES = {
     "test_path_format.py",
     "test_planner.py",
     "test_planner_parts.py",
+    "test_robot_parts.py",
     "test_scene.py",
     "test_stats_known.py",
     "test_store_concurrency.py",
