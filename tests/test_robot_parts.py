@@ -69,5 +69,5 @@ def test_parameter_checks_refuse_unknown_action_types_and_bad_numbers():
 def test_an_unknown_robot_type_is_a_one_line_error_naming_the_known_ones():
     scene = krex_scene()
     odd = dataclasses.replace(scene, robot=dataclasses.replace(scene.robot, type="wheel"))
-    with pytest.raises(ValueError, match=r"^unknown robot type 'wheel' \(known: krex, herb\)$"):
+    with pytest.raises(ValueError, match=r"^unknown robot type 'wheel' \(known: krex, herb, pusher\)$"):
         make_robot(odd, 0.01)
