@@ -27,7 +27,21 @@ def planned(tmp_path_factory):
     from rearrange.cli import main
 
     code = main(
-        ["plan", SCENE, "--seed", SEED, "--threads", "1", "--quiet", "--out", str(path), "--save-tree", str(tree)]
+        [
+            "plan",
+            SCENE,
+            "--seed",
+            SEED,
+            "--threads",
+            "1",
+            "--quiet",
+            "--shortcut",
+            "0",
+            "--out",
+            str(path),
+            "--save-tree",
+            str(tree),
+        ]
     )
     assert code == 0
     return json.loads(path.read_text()), tree, folder
