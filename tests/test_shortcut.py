@@ -93,19 +93,22 @@ def test_the_same_seed_and_tries_give_the_same_path(robot):
 
 
 def test_the_time_budget_and_the_deadline_are_honoured(robot):
-    edges = detour_path(robot, wiggles=12)  # 24 useless edges: more work than the budget allows
+    edges = detour_path(robot, wiggles=12)  # 24 useless edges
     start = start_configuration(SCENE, robot)
     checked = replay(SCENE, start, edges, PHYSICS, robot)
+    whole = shortcut(SCENE, robot, start, edges, ShortcutOptions(time_budget=60.0), PHYSICS, verified=checked)
+    assert whole.converged
+    budget = whole.time / 3  # a third of what the whole work took
     t0 = time.perf_counter()
-    result = shortcut(SCENE, robot, start, edges, ShortcutOptions(time_budget=0.5), PHYSICS, verified=checked)
-    assert time.perf_counter() - t0 < 0.5 + 0.25
-    assert result.time < 0.5 + 0.25 and not result.converged
+    result = shortcut(SCENE, robot, start, edges, ShortcutOptions(time_budget=budget), PHYSICS, verified=checked)
+    assert time.perf_counter() - t0 < budget + 0.25
+    assert result.time < budget + 0.25 and not result.converged and result.tried < whole.tried
     assert result.replay.reached_goal and result.cost_after <= result.cost_before
     t0 = time.perf_counter()
     result = shortcut(
-        SCENE, robot, start, edges, ShortcutOptions(time_budget=100.0), PHYSICS, verified=checked, deadline=t0 + 0.4
+        SCENE, robot, start, edges, ShortcutOptions(time_budget=100.0), PHYSICS, verified=checked, deadline=t0 + budget
     )
-    assert time.perf_counter() - t0 < 0.4 + 0.25 and result.replay.reached_goal
+    assert time.perf_counter() - t0 < budget + 0.25 and not result.converged and result.replay.reached_goal
 
 
 def test_a_path_that_does_not_reach_the_goal_is_refused(robot):
