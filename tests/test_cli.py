@@ -56,7 +56,19 @@ def test_the_plan_does_not_depend_on_the_roll_out_threads(tmp_path, capsys):
     docs = []
     for threads in ("1", "2"):
         path = tmp_path / f"p{threads}.json"
-        code, _, _ = run(capsys, "plan", "krex-easy-2", "--seed", "105285406", "--threads", threads, "--out", str(path))
+        code, _, _ = run(
+            capsys,
+            "plan",
+            "krex-easy-2",
+            "--seed",
+            "105285406",
+            "--threads",
+            threads,
+            "--shortcut",
+            "0",
+            "--out",
+            str(path),
+        )
         assert code == 0
         docs.append(json.loads(path.read_text()))
     assert docs[0]["actions"] == docs[1]["actions"] and docs[0]["trajectory"] == docs[1]["trajectory"]
