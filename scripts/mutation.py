@@ -93,7 +93,7 @@ def run_module(module: str, survivors: bool = False) -> None:
     `module.xǁClassǁmethod__mutmut_N` for methods), or with `survivors` those not killed before."""
     names = [f"{module}.x*"]
     if survivors:
-        names = [name for name, status in results(module).items() if status not in KILLED]
+        names = [name for name, status in results(module).items() if status not in KILLED and not is_equivalent(name)]
         if not names:
             print(f"mutation: {module}: no survivors to run again", flush=True)
             return
@@ -181,6 +181,12 @@ def load_equivalents() -> list[dict]:
         if not {"function", "line", "why"} <= set(e):
             sys.exit(f"{EQUIVALENTS}: every [[equivalent]] needs function, line and why: {e}")
     return entries
+
+
+def is_equivalent(name: str) -> bool:
+    """Whether the mutant is listed in scripts/mutation_equivalents.toml (by function and mutated line)."""
+    listed = {re.sub(r"\s+", " ", e["line"]).strip() for e in load_equivalents() if e["function"] == function_of(name)}
+    return bool(listed) and any(re.sub(r"\s+", " ", line) in listed for line in mutated_lines(name))
 
 
 def summarise(statuses: dict[str, str], modules: list[str]) -> tuple[str, list[str]]:
