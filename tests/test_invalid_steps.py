@@ -112,11 +112,12 @@ def test_bounds_whose_y_range_lies_beyond_the_x_range(x, inside):
 def test_the_quick_enclosing_circle_test_never_accepts_a_corner_outside():
     # turned 45 degrees the 1 x 0.5 m box reaches (0.5 + 0.25) / sqrt(2) = 0.530 m each way: 0.51 m from
     # the edge is outside, though its half length (0.5 m) is not
+    checks = checks_with()  # made here, so that the test sees how the checks are built
     states, sensors, controls = rollout()
     states[0, 3:, 3:6] = (9.49, 2.5, math.pi / 4)
-    assert check(states, sensors, controls) == (3, "bounds")
+    assert check_with(checks, states, sensors, controls) == (3, "bounds")
     states[0, 3:, 3] = 9.46
-    assert check(states, sensors, controls) == (-1, "ok")
+    assert check_with(checks, states, sensors, controls) == (-1, "ok")
 
 
 def test_a_cylinder_a_tenth_of_a_nanometre_outside_is_outside():
