@@ -34,6 +34,7 @@ from rearrange.bench.spec import (
 )
 from rearrange.bench.stats import censored_time, compare_times, format_p, success_curve, success_rate
 from rearrange.bench.store import Status, Store
+from rearrange.loader import load_scene
 
 # Column lists of OMPL's benchmark database, as created by OMPL's scripts/ompl_benchmark_statistics.py and
 # read by Planner Arena (plannerarena/database.py: runs.columns[3:] are the attributes, experiments.columns[12:]
@@ -428,6 +429,41 @@ def test_bench_cli_bad_input_exits_2(tmp_path, capsys):
     code, _, err = cli(capsys, "bench", "--scenes", "krex-easy-1", "--db", db, "--trials", "0")
     assert code == 2 and "--trials" in err
     assert not os.path.exists(db)
+
+
+def test_resume_accepts_a_reworded_scene_and_refuses_a_changed_problem(tmp_path, capsys):
+    scene = tmp_path / "open.toml"
+    base = (
+        'name = "open"\ndescription = "a box ahead"\n[world]\nbounds = { x = [0.0, 15.0], y = [0.0, 10.0] }\n'
+        '[robot]\ntype = "krex"\npose = [2.0, 5.0, 0.0]\n'
+        '[[objects]]\nname = "box"\nshape = "box"\nsize = [0.5, 0.5]\npose = [6.0, 5.0, 0.0]\nmass = 10.0\n'
+        '[goal]\nobject = "box"\ncenter = [12.0, 5.0]\nradius = 0.5\n'
+    )
+    db = tmp_path / "r.db"
+
+    def bench(text, trials):
+        scene.write_text(text)
+        argv = ["--scenes", str(scene), "--planners", QUICK, "--db", str(db), "--experiment", "e"]
+        return cli(capsys, "bench", *argv, "--trials", str(trials), "--time-limit", "5")
+
+    assert bench(base, 1)[0] == 0
+    # the problem's hash as databases of earlier versions stored it for this problem (krex-easy-1's), so that
+    # their studies resume
+    assert load_scene(scene).problem_sha256 == "7baba9fd1106eae25d8615860bee1c1c2b93833f4fc3a505b188b1283294afd4"
+    # new words, and the default distribution stated outright: the same problem, so the runs resume
+    default_uncertainty = (
+        "[uncertainty]\nobject_position = 0.01\nobject_yaw = 0.035\nmass = 0.2\nfriction = 0.2\nactuation = 0.05\n"
+    )
+    reworded = base.replace("a box ahead", "one push") + default_uncertainty
+    assert bench(reworded, 2)[0] == 0
+    for changed in (
+        base.replace("pose = [6.0, 5.0, 0.0]", "pose = [6.5, 5.0, 0.0]"),
+        base + "[uncertainty]\nmass = 0.5\n",
+    ):
+        code, _, err = bench(changed, 3)
+        assert code == 2 and "scene file has changed" in err and len(err.strip().splitlines()) == 1
+    with contextlib.closing(sqlite3.connect(db)) as conn:
+        assert conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 2
 
 
 @pytest.mark.parametrize("kind", ["text", "foreign-sqlite", "garbled-sqlite"])

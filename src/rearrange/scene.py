@@ -311,6 +311,10 @@ class Scene:
         doc = asdict(self)
         for key in ("name", "description", "tags", "source", "sha256"):
             del doc[key]
+        if self.uncertainty == Uncertainty():
+            # the default distribution hashes as a scene that states none, so that runs stored before the
+            # table existed still match their scene
+            del doc["uncertainty"]
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode()).hexdigest()
 
 
