@@ -168,7 +168,7 @@ class NoOpOrStep:
 
     reason_names = World.reason_names
 
-    def simulate(self, starts, controls, deadline=None):
+    def simulate(self, starts, controls, deadline=None, clock=None):
         start, rows = np.array(starts[0], float), controls[0]
         forward = rows[0, 3] > 0  # the car's commanded x velocity at heading 0
         end = start.copy()

@@ -466,6 +466,36 @@ def test_resume_accepts_a_reworded_scene_and_refuses_a_changed_problem(tmp_path,
         assert conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 2
 
 
+def test_a_study_on_the_cpu_clock_resumes_only_on_that_clock_and_says_so(tmp_path, capsys):
+    db = str(tmp_path / "cpu.db")
+    argv = ["bench", "--scenes", "krex-easy-1", "--planners", QUICK, "--db", db, "--time-limit", "5", "--quiet"]
+    assert cli(capsys, *argv, "--trials", "1", "--clock", "cpu")[0] == 0
+    code, _, err = cli(capsys, *argv, "--trials", "2")  # the wall clock, the default
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "timed on the cpu clock" in err and "--clock cpu" in err
+    assert cli(capsys, *argv, "--trials", "2", "--clock", "cpu")[0] == 0
+    with contextlib.closing(sqlite3.connect(db)) as conn:
+        assert conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 2
+    assert cli(capsys, "report", db, "--out", str(tmp_path / "rep"))[0] == 0
+    assert "Times are CPU seconds" in (tmp_path / "rep" / "report.md").read_text()
+    assert reproduce_command("krex-easy-1", "hybrid", 7, 60.0, "cpu").endswith("--time-limit 60 --clock cpu")
+
+
+def test_cpu_seconds_count_work_and_not_sleep():
+    from rearrange.bench.runner import cpu_seconds
+
+    before = cpu_seconds(os.getpid())
+    if before is None:
+        pytest.skip("no /proc on this system")
+    time.sleep(0.3)
+    slept = cpu_seconds(os.getpid())
+    t0 = time.process_time()
+    while time.process_time() - t0 < 0.3:
+        pass
+    worked = cpu_seconds(os.getpid())
+    assert slept - before < 0.1 and 0.2 < worked - slept < 0.6
+
+
 @pytest.mark.parametrize("kind", ["text", "foreign-sqlite", "garbled-sqlite"])
 def test_a_corrupt_or_foreign_database_is_refused_and_left_unchanged(tmp_path, capsys, kind):
     db = tmp_path / "results.db"

@@ -69,7 +69,7 @@ class ScriptedWorld:
         self.answers = list(answers)
         self.batches = []
 
-    def simulate(self, starts, controls, deadline=None):
+    def simulate(self, starts, controls, deadline=None, clock=None):
         self.batches.append([c.steps if hasattr(c, "steps") else len(c) for c in controls])
         self.lazy = all(hasattr(c, "segment") for c in controls)
         self.deadline = deadline
@@ -330,6 +330,30 @@ def test_the_search_stops_at_its_time_limit_or_when_asked():
     world = ScriptedWorld(*[batch([FAR] * 5, [False] * 5)] * 3)
     result, _ = planned(world, max_iterations=None, should_stop=lambda: calls.append(1) or len(calls) > 3)
     assert result.stats.iterations == 3 and not result.solved
+
+
+class SleepyWorld(ScriptedWorld):
+    """A propagator whose every roll-out takes 0.1 s of wall time and no CPU time, and whose candidates all
+    end invalid at once; it records the clock it was given."""
+
+    def simulate(self, starts, controls, deadline=None, clock=None):
+        self.clock = clock
+        time.sleep(0.1)
+        return batch([FAR] * len(controls), [False] * len(controls))
+
+
+@pytest.mark.parametrize("clock", ["wall", "cpu"])
+def test_the_time_limit_is_measured_on_the_chosen_clock(clock):
+    # 20 extensions sleep 2 s in all: on the wall clock a 0.45 s limit stops the search after at most 5 of them; on
+    # the CPU clock the sleeps do not count, so it runs all 20 (each costs far less than 0.45 s / 20 of CPU)
+    world = SleepyWorld()
+    result, _ = planned(world, time_limit=0.45, max_iterations=20, clock=clock)
+    if clock == "wall":
+        assert 1 <= result.stats.iterations <= 5 and result.stats.plan_time >= 0.45
+        assert world.clock is time.perf_counter
+    else:
+        assert result.stats.iterations == 20 and result.stats.plan_time < 0.45
+        assert world.clock is time.process_time
 
 
 def test_a_valid_candidate_beside_the_chosen_one_that_reaches_the_goal_ends_the_search():

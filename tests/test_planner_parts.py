@@ -110,7 +110,7 @@ class Never:
 
     reason_names = ("ok",)
 
-    def simulate(self, starts, controls, deadline=None):
+    def simulate(self, starts, controls, deadline=None, clock=None):
         raise AssertionError("no extension expected")
 
 

@@ -328,7 +328,8 @@ def plan_baseline(
     `max_iterations` propagations or `should_stop()` (OMPL checks these once per iteration)."""
     if options.name not in BASELINES:
         raise ValueError(f"unknown baseline {options.name!r} (known: {', '.join(BASELINES)})")
-    t_start = time.perf_counter()
+    now = options.now
+    t_start = now()
     start = np.asarray(start, float)
     layout = _Layout(scene, robot)
     controls = _Controls(robot)
@@ -340,7 +341,7 @@ def plan_baseline(
         stats.iterations = stats.candidates
         stats.nodes = nodes
         stats.best_distance = 0.0 if solved else prop.best
-        stats.plan_time = time.perf_counter() - t_start
+        stats.plan_time = now() - t_start
         if progress is not None:
             progress(Progress(stats.plan_time, stats.iterations, nodes, stats.best_distance))
         return PlanResult(solved, start, edges, stats)
@@ -396,7 +397,7 @@ def plan_baseline(
         last_report = [-1.0]
 
         def terminate() -> bool:
-            elapsed = time.perf_counter() - t_start
+            elapsed = now() - t_start
             if progress is not None and elapsed - last_report[0] >= 0.25:
                 last_report[0] = elapsed
                 progress(Progress(elapsed, stats.candidates, len(prop.nodes), prop.best))

@@ -81,6 +81,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from rearrange.options import CLOCKS
     from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions
     from rearrange.shortcut import COSTS, DEFAULT_BUDGET, SCHEDULES
 
@@ -103,6 +104,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="share of the goal object's pushes aimed at the goal instead of x_rand (default 0, the paper's rule)",
     )
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
+    p.add_argument(
+        "--clock",
+        choices=list(CLOCKS),
+        help="what --time-limit and the reported times measure: 'wall' seconds (default) or the planning "
+        "process's 'cpu' seconds",
+    )
     p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
     p.add_argument(
         "--preset",
@@ -298,6 +305,8 @@ def _scene_argument(p: argparse.ArgumentParser) -> None:
 
 
 def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
+    from rearrange.options import CLOCKS
+
     p.add_argument(
         "--trials", type=_count("--trials", 1), default=trials, help=f"runs per scene and planner (default {trials})"
     )
@@ -305,6 +314,14 @@ def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
         "--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds per run (default 60)"
     )
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="base seed; each run's seed derives from it")
+    p.add_argument(
+        "--clock",
+        choices=list(CLOCKS),
+        default="wall",
+        help="what the time limit and the stored times measure: 'wall' seconds (default) or each run's 'cpu' "
+        "seconds, which other work on the machine does not inflate (a run then stops where it would on an idle "
+        "machine); part of the experiment",
+    )
     p.add_argument("--workers", type=_count("--workers", 1), help="runs at a time (default: the number of CPUs)")
     p.add_argument(
         "--threads",
@@ -394,7 +411,7 @@ def cmd_plan(args) -> int:
     if args.save_tree and args.planner.startswith("ompl-"):
         raise BadInput(f"--save-tree: the OMPL baseline {args.planner} keeps no tree that can be saved")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    for key in ("p_rand", "k", "goal_bias", "goal_push", "max_iterations", "goal_test", "keep", "preset"):
+    for key in ("p_rand", "k", "goal_bias", "goal_push", "max_iterations", "goal_test", "keep", "preset", "clock"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)

@@ -7,12 +7,15 @@ and the benchmark's planner specs, so a bad value raises the same `OptionsError`
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any
 
 from rearrange.robots import PrimitiveNoise
 
 __all__ = [
+    "CLOCKS",
     "GOAL_TESTS",
     "KEEP",
     "PLANNERS",
@@ -25,6 +28,10 @@ __all__ = [
 
 GOAL_TESTS = ("all", "chosen", "end")
 KEEP = ("valid", "nearest")
+# What the time limit and every reported time are measured in. "wall": seconds on the wall clock, as the
+# user waits; "cpu": seconds of the planning process's CPU time (all its threads), which other work on a
+# shared machine does not inflate, so runs on a loaded machine stop where an idle machine's would.
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
 
 # The paper's three planners differ only in p_rand. The "ompl-" names are peer baselines, OMPL's control
 # planners on the same physics (rearrange.baselines): random controls only, one per iteration (p_rand 1, k 1).
@@ -108,6 +115,7 @@ class PlannerOptions:
     weights: MetricWeights = field(default_factory=MetricWeights)
     noise: PrimitiveNoise = field(default_factory=PrimitiveNoise)
     preset: str = "default"  # the `PRESETS` entry the options started from
+    clock: str = "wall"  # what `time_limit` and the reported times measure: a `CLOCKS` name
 
     def __post_init__(self) -> None:
         if self.name not in PLANNERS:
@@ -124,12 +132,22 @@ class PlannerOptions:
             raise OptionsError("seed", f"must be a whole number >= 0, got {self.seed!r}")
         if self.max_iterations is not None and (not _whole(self.max_iterations) or self.max_iterations < 0):
             raise OptionsError("max_iterations", f"must be a whole number >= 0, got {self.max_iterations!r}")
-        for key, choices in (("goal_test", GOAL_TESTS), ("keep", KEEP), ("preset", tuple(PRESETS))):
+        for key, choices in (
+            ("goal_test", GOAL_TESTS),
+            ("keep", KEEP),
+            ("preset", tuple(PRESETS)),
+            ("clock", tuple(CLOCKS)),
+        ):
             if getattr(self, key) not in choices:
                 raise OptionsError(key, f"must be one of {', '.join(choices)}, got {getattr(self, key)!r}")
 
     def to_json(self) -> dict:
         return asdict(self)
+
+    @property
+    def now(self) -> Callable[[], float]:
+        """The clock the time limit is measured on (`clock`): seconds, from an arbitrary origin."""
+        return CLOCKS[self.clock]
 
 
 def _real(value: object) -> bool:

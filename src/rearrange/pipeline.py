@@ -59,7 +59,7 @@ def solve(
     path by replay in a fresh world, shorten a verified path with `shortcut` options (if given, for at most
     its budget and never past `options.time_limit` from the call), and build the path document. One robot
     serves the planning world, the verification, the shortcutter and the document."""
-    t_start = time.perf_counter()
+    t_start = options.now()
     physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
@@ -99,7 +99,7 @@ def finish(
     should_stop: Callable[[], bool] | None = None,
 ) -> Solution:
     """A search's result as a `Solution`: a found path verified by replay from `start` in a fresh world,
-    shortened with `shortcut` options if given (never past `deadline`, a `time.perf_counter()` value), the
+    shortened with `shortcut` options if given (never past `deadline`, a value of `options.now()`), the
     path's statistics, and the path document (whose `planner` object gets `planner_extra`'s keys too)."""
     stats = result.stats
     stats.physics_share = stats.physics_time / stats.plan_time if stats.plan_time > 0 else 0.0
@@ -130,9 +130,10 @@ def finish(
             shortcut,
             physics,
             verified=checked,
-            deadline=deadline if deadline is not None else time.perf_counter() + shortcut.time_budget,
+            deadline=deadline if deadline is not None else options.now() + shortcut.time_budget,
             should_stop=should_stop,
             progress=shortcut_progress,
+            clock=options.now,
         )
         edges, final = shortened.edges, shortened.replay
         stats.shortcut_time = shortened.time

@@ -75,7 +75,13 @@ class Propagator(Protocol):
 
     reason_names: tuple[str, ...]
 
-    def simulate(self, starts: np.ndarray, controls: list, deadline: float | None = None) -> Any: ...
+    def simulate(
+        self,
+        starts: np.ndarray,
+        controls: list,
+        deadline: float | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> Any: ...
 
 
 @dataclass(frozen=True)
@@ -104,7 +110,8 @@ class PlanResult:
 @dataclass
 class Search:
     """Everything one search needs besides the tree: the problem, the robot, the propagator, the options,
-    the metric, and the statistics it adds to. `deadline` is a `time.perf_counter()` value or None."""
+    the metric, and the statistics it adds to. `deadline` is a value of the options' clock
+    (`options.now()`) or None."""
 
     scene: Scene
     robot: Robot
@@ -160,7 +167,7 @@ class Search:
         """Roll the candidates out from `x_near` (controls made lazily where the robot can) and count it."""
         make = getattr(self.robot, "lazy_controls", self.robot.controls)
         controls = [make(c, self.layout.robot(x_near)) for c in candidates]
-        out = self.propagator.simulate(x_near[None], controls, self.deadline)
+        out = self.propagator.simulate(x_near[None], controls, self.deadline, clock=self.options.now)
         self.stats.physics_steps += out.steps_simulated
         self.stats.physics_time += out.physics_seconds
         self.stats.physics_thread_time += out.thread_seconds
@@ -281,7 +288,8 @@ def plan_with(
     """Grow the hybrid RRT from `start` until a node's goal object lies in the goal region, the time limit,
     `max_iterations`, or `should_stop()` (checked between extensions)."""
     rng = np.random.default_rng(options.seed)
-    t_start = time.perf_counter()
+    now = options.now
+    t_start = now()
     search = Search(scene, robot, propagator, options, deadline=t_start + options.time_limit)
     stats = search.stats
     tree = search.new_tree(start)
@@ -296,7 +304,7 @@ def plan_with(
     sample_times: list[float] = []
     arm_log = _ArmLog(search) if search.policy is not None and search.policy.adaptive else None
     while goal_node < 0:
-        elapsed = time.perf_counter() - t_start
+        elapsed = now() - t_start
         if arm_log is not None:
             arm_log.sample(elapsed)
         if elapsed >= options.time_limit:
@@ -312,7 +320,7 @@ def plan_with(
         if step.expired:  # the time limit passed mid-extension: drop it
             break
         samples.append(step.x_rand)
-        sample_times.append(time.perf_counter() - t_start)
+        sample_times.append(now() - t_start)
         for node in step.added:
             gap = search.goal_gap(tree.configs[node])
             if gap < best:
@@ -326,7 +334,7 @@ def plan_with(
         if step.goal_node is not None:
             goal_node = step.goal_node
 
-    stats.plan_time = time.perf_counter() - t_start
+    stats.plan_time = now() - t_start
     if arm_log is not None:
         arm_log.sample(stats.plan_time, last=True)
     stats.nodes = tree.size

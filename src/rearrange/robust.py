@@ -23,7 +23,6 @@ Two techniques, each optional:
 from __future__ import annotations
 
 import math
-import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
@@ -128,7 +127,8 @@ def _search(
 ) -> PlanResult:
     """`planner.plan_with`'s loop, with every solution scored on the selection worlds."""
     rng = np.random.default_rng(options.seed)
-    t_start = time.perf_counter()
+    now = options.now
+    t_start = now()
     inner = replace(scene, goals=tuple(_shrunk(g, robust.goal_margin) for g in scene.goals))
     search = Search(inner, robot, world, options, deadline=t_start + options.time_limit)
     stats = search.stats
@@ -153,7 +153,7 @@ def _search(
         if best_gap == 0.0:  # the start is in the goal: the empty path succeeds wherever the start is possible
             chosen, chosen_rate = [], 1.0
         while chosen is None or (stages and chosen_worlds - chosen_score > allowed):
-            elapsed = time.perf_counter() - t_start
+            elapsed = now() - t_start
             if elapsed >= options.time_limit:
                 break
             if first_time is not None and stats.iterations >= math.ceil(first_iterations * (1.0 + robust.extra_search)):
@@ -169,20 +169,20 @@ def _search(
             if step.expired:
                 break
             samples.append(step.x_rand)
-            sample_times.append(time.perf_counter() - t_start)
+            sample_times.append(now() - t_start)
             for node in step.added:
                 best_gap = min(best_gap, search.goal_gap(tree.configs[node]))
             if step.goal_node is None:
                 continue
             found += 1
             if first_time is None:
-                first_time = time.perf_counter() - t_start
+                first_time = now() - t_start
                 first_iterations = stats.iterations
             edges = [Edge(tree.edges[i], tree.configs[i].copy()) for i in tree.path_to(step.goal_node)[1:]]
             if not stages:
                 chosen = edges
                 break
-            t0 = time.perf_counter()
+            t0 = now()
             starts = [np.asarray(start, float)] + [e.config for e in edges[:-1]]
             actions = [list(e.actions) for e in edges]
             outcomes: list[WorldOutcome] = []
@@ -190,7 +190,7 @@ def _search(
                 outcomes += path_outcomes(ensemble, actions, starts)
                 if sum(not o.success for o in outcomes) > allowed:
                     break  # it cannot be accepted: the rest of the worlds would not change that
-            score_time += time.perf_counter() - t0
+            score_time += now() - t0
             score = sum(o.success for o in outcomes)
             rate = score / len(outcomes)
             if rate > chosen_rate or (rate == chosen_rate and len(outcomes) > chosen_worlds):
@@ -201,7 +201,7 @@ def _search(
     finally:
         for ensemble in stages:
             ensemble.close()
-    stats.plan_time = time.perf_counter() - t_start
+    stats.plan_time = now() - t_start
     stats.nodes = tree.size
     stats.best_distance = best_gap
     stats.robust_solutions = found

@@ -8,7 +8,6 @@ other. A later goal's pushes may undo an earlier one; the verification then repo
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -32,7 +31,8 @@ def plan_sequentially(
 ) -> PlanResult:
     """Plan each goal condition alone (object goals, then keep-clear regions) from the end of the previous
     one's path, sharing the time limit and `max_iterations`; solved when every part was."""
-    t_start = time.perf_counter()
+    now = options.now
+    t_start = now()
     conditions = [replace(scene, goals=(g,), keep_clear=()) for g in scene.goals]
     conditions += [replace(scene, goals=(), keep_clear=(k,)) for k in scene.keep_clear]
     total = PlanStats()
@@ -40,7 +40,7 @@ def plan_sequentially(
     current = np.asarray(start, float)
     solved = True
     for i, part in enumerate(conditions):
-        left = options.time_limit - (time.perf_counter() - t_start)
+        left = options.time_limit - (now() - t_start)
         iterations = None if options.max_iterations is None else options.max_iterations - total.iterations
         if left <= 0 or (iterations is not None and iterations < 1):
             solved = False
@@ -55,7 +55,7 @@ def plan_sequentially(
         edges += result.edges
         if result.edges:
             current = result.edges[-1].config
-    total.plan_time = time.perf_counter() - t_start
+    total.plan_time = now() - t_start
     return PlanResult(solved, np.asarray(start, float), edges if solved else [], total)
 
 

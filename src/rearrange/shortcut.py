@@ -201,9 +201,10 @@ class _Shortcutter:
         options: ShortcutOptions,
         deadline: float,
         should_stop: Callable[[], bool] | None,
+        clock: Callable[[], float] = time.perf_counter,
     ):
         self.scene, self.robot, self.world, self.physics, self.options = scene, robot, world, physics, options
-        self.deadline = deadline
+        self.deadline, self.clock = deadline, clock
         self.should_stop = should_stop
         self.search = Search(scene, robot, world, PlannerOptions())  # the goal test
         self.layout = StateLayout(robot.dof, len(scene.objects))
@@ -285,7 +286,7 @@ class _Shortcutter:
         step is invalid."""
         steps = sum(a.steps for a in actions)
         controls = self.make_controls(list(actions), self.layout.robot(start))
-        out = self.world.simulate(start[None], [controls], self.deadline - self.reserve())
+        out = self.world.simulate(start[None], [controls], self.deadline - self.reserve(), clock=self.clock)
         self.sim_steps += out.steps_simulated
         self.sim_seconds += out.thread_seconds
         if out.expired:
@@ -610,14 +611,14 @@ class _Shortcutter:
 
     # -- the loop --------------------------------------------------------------------------------------------
     def out_of_time(self) -> bool:
-        return time.perf_counter() + self.reserve() >= self.deadline
+        return self.clock() + self.reserve() >= self.deadline
 
     def polish_due(self, t0: float) -> bool:
         """Whether the schedule must give way to the polish: `POLISH_SHARE` of the time or tries are left."""
         tries = self.options.max_tries
         if tries is not None and self.tried >= (1.0 - POLISH_SHARE) * tries:
             return True
-        return time.perf_counter() >= t0 + (1.0 - POLISH_SHARE) * (self.deadline - t0)
+        return self.clock() >= t0 + (1.0 - POLISH_SHARE) * (self.deadline - t0)
 
     def run(self, path: _Path, progress: Callable[[ShortcutProgress], None] | None, t0: float) -> tuple[bool, bool]:
         """Try the schedule's moves, then the polish's, until the polish ends (True if the schedule had ended
@@ -632,7 +633,7 @@ class _Shortcutter:
                 return False, False
             if self.should_stop is not None and self.should_stop():
                 return False, True
-            elapsed = time.perf_counter() - t0
+            elapsed = self.clock() - t0
             if progress is not None and elapsed - last_report >= 0.25:
                 last_report = elapsed
                 progress(ShortcutProgress(elapsed, self.tried, self.kept, self.path.cost))
@@ -646,7 +647,7 @@ class _Shortcutter:
                 continue
             try:
                 if self.try_move(move):
-                    self.history.append((time.perf_counter() - t0, self.path.cost))
+                    self.history.append((self.clock() - t0, self.path.cost))
             except _OutOfTime:
                 return False, False
 
@@ -678,7 +679,7 @@ class _Shortcutter:
         for n, k in enumerate(order):
             if self.accepted[k].cost >= self.accepted[0].cost:
                 break
-            if n > 0 and time.perf_counter() >= self.deadline:
+            if n > 0 and self.clock() >= self.deadline:
                 break
             checked = self.verify(self.accepted[k])
             if checked is not None:
@@ -713,14 +714,15 @@ def shortcut(
     deadline: float | None = None,
     should_stop: Callable[[], bool] | None = None,
     progress: Callable[[ShortcutProgress], None] | None = None,
+    clock: Callable[[], float] = time.perf_counter,
 ) -> ShortcutResult:
     """Shorten a solved path (`edges` from `start`) for at most `options.time_budget` seconds and never past
-    `deadline` (a `time.perf_counter()` value). `verified` is the path's fresh-world replay if already made.
+    `deadline`, both measured on `clock` (the wall clock unless given). `verified` is the path's fresh-world replay if already made.
     Raises ValueError if the path does not replay to the goal. The result's path replays to the goal in a
     fresh World, bit for bit, and costs no more than the given one."""
     options = options or ShortcutOptions()
     physics = physics or physics_for(scene)
-    t0 = time.perf_counter()
+    t0 = clock()
     end = t0 + options.time_budget
     if deadline is not None:
         end = min(end, deadline)
@@ -730,7 +732,7 @@ def shortcut(
     if not checked.reached_goal:
         raise ValueError(f"the path does not reach the goal ({checked.problem})")
     with World(scene, robot, physics) as world:
-        sc = _Shortcutter(scene, robot, world, physics, options, end, should_stop)
+        sc = _Shortcutter(scene, robot, world, physics, options, end, should_stop, clock)
         path = _initial_path(sc, start, edges, checked)
         sc.accepted.append(path)
         sc.history.append((0.0, path.cost))
@@ -745,7 +747,7 @@ def shortcut(
         best.cost,
         sc.tried,
         k,
-        time.perf_counter() - t0,
+        clock() - t0,
         sc.history[: k + 1],
         converged and k == len(sc.accepted) - 1,
         interrupted,

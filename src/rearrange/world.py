@@ -21,6 +21,7 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -218,7 +219,13 @@ class World:
         return frames
 
     # -- roll-out ------------------------------------------------------------------------------------
-    def simulate(self, starts: np.ndarray, controls: list, deadline: float | None = None) -> Rollouts:
+    def simulate(
+        self,
+        starts: np.ndarray,
+        controls: list,
+        deadline: float | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> Rollouts:
         """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`. A
         candidate's controls may also be lazy: an object with `steps` (its length) and `segment(begin, end)`
         (its rows begin..end-1), asked only for the rows the roll-out reaches; fewer rows than asked end the
@@ -228,8 +235,8 @@ class World:
         invalid step, then settles with the robot held where it stands. Each candidate is rolled out in
         chunks (`first_chunk_steps`, doubling up to `chunk_steps`) by one of the world's `nthread` roll-out
         threads, which take the candidates longest first; the outcome does not depend on the thread or the
-        batch. If `time.perf_counter()` passes `deadline` between chunks, the batch is abandoned: `expired` is
-        set and every candidate discarded.
+        batch. If `clock()` (the wall clock unless given) passes `deadline` between chunks, the batch is
+        abandoned: `expired` is set and every candidate discarded.
         """
         batch = len(controls)
         starts = np.atleast_2d(np.asarray(starts, float))
@@ -250,7 +257,7 @@ class World:
                 for i in queue:
                     if stop.is_set():
                         return
-                    outcome = self._roll_out_one(lane, starts[i], sources[i], deadline)
+                    outcome = self._roll_out_one(lane, starts[i], sources[i], deadline, clock)
                     if outcome is None:
                         expired = True
                         stop.set()
@@ -302,7 +309,9 @@ class World:
             thread_seconds,
         )
 
-    def _roll_out_one(self, lane: _Lane, start: np.ndarray, source, deadline: float | None) -> _Outcome | None:
+    def _roll_out_one(
+        self, lane: _Lane, start: np.ndarray, source, deadline: float | None, clock: Callable[[], float]
+    ) -> _Outcome | None:
         """One candidate's roll-out on one thread: chunks until its end or its first invalid step, then the
         settle. None if the deadline passed between chunks."""
         opts = self.options
@@ -315,7 +324,7 @@ class World:
         ended_early = False
         offset, chunk = 0, opts.first_chunk_steps
         while offset < length:
-            if deadline is not None and time.perf_counter() >= deadline:
+            if deadline is not None and clock() >= deadline:
                 return None
             n = min(chunk, length - offset)
             chunk = min(2 * chunk, opts.chunk_steps)

@@ -32,6 +32,9 @@ class BenchmarkRequest:
     seed: int = 0
     label: str | None = None  # --experiment: prefixes the experiment names
     physics_threads: int = 1  # roll-out threads per run; results do not depend on it, only speed
+    # what the time limit and the stored times measure (`options.CLOCKS`); part of the experiment, since a
+    # run's outcome depends on it
+    clock: str = "wall"
 
 
 @dataclass
@@ -77,6 +80,7 @@ def plan_runs(request: BenchmarkRequest) -> list[RunSpec]:
                         run_seed(request.seed, scene.name, planner.name, trial),
                         request.time_limit,
                         request.physics_threads,
+                        request.clock,
                     )
                 )
     return runs
@@ -93,6 +97,7 @@ def _setup(scene: Scene, request: BenchmarkRequest) -> dict:
         "problem_sha256": scene.problem_sha256,
         "description": scene.description,
         "run_seeds": "sha256(base seed, scene, planner spec, trial)",
+        "clock": request.clock,
     }
 
 

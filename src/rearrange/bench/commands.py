@@ -73,6 +73,7 @@ def cmd_bench(args) -> int:
         args.seed,
         _label(args.experiment),
         _physics_threads(args),
+        args.clock,
     )
     Store.check(args.db)  # a refused database costs no cluster start-up
     with _executor(args) as executor, Store.open(args.db) as store:
@@ -121,6 +122,7 @@ def cmd_experiment(args) -> int:
                 _label(args.experiment) or "goal-count",
                 Display(quiet=args.quiet),
                 _physics_threads(args),
+                args.clock,
             )
     else:
         from rearrange.bench.display import Display
@@ -143,6 +145,7 @@ def cmd_experiment(args) -> int:
                 _label(args.experiment) or "p-rand",
                 Display(quiet=args.quiet),
                 _physics_threads(args),
+                args.clock,
             )
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0

@@ -175,6 +175,7 @@ def p_rand_success(
     label: str = "p-rand",
     display=None,
     physics_threads: int = 1,
+    clock: str = "wall",
 ) -> list[Path]:
     """Benchmark `hybrid:p_rand=V` for each value (resuming what `db` holds), then write `p_rand.csv`
     (success rate at the time limit per scene and value) and `p_rand.png` (one curve per scene)."""
@@ -184,7 +185,7 @@ def p_rand_success(
             raise BenchError(f"--values: p_rand must be in [0, 1], got {v:g}")
     out = _out_dir(out)
     specs = tuple(PlannerSpec("hybrid", (("p_rand", v),)) for v in values)
-    request = BenchmarkRequest(tuple(scenes), specs, trials, time_limit, seed, label, physics_threads)
+    request = BenchmarkRequest(tuple(scenes), specs, trials, time_limit, seed, label, physics_threads, clock)
     run_benchmark(request, db, executor, display)
     with Store.open(db, readonly=True) as store:
         runs = store.runs(label)
@@ -273,6 +274,7 @@ def goal_count(
     label: str = "goal-count",
     display=None,
     physics_threads: int = 1,
+    clock: str = "wall",
 ) -> list[Path]:
     """Benchmark the planners on the goal-count family (its scenes written to `out/scenes/`), resuming what
     `db` holds, then write `goal_count.csv` (per goal count and planner: runs, solved within the limit,
@@ -291,7 +293,7 @@ def goal_count(
         if not path.exists() or path.read_text() != text:
             atomic_write_text(path, text)
         scenes.append(load_scene(str(path)))
-    request = BenchmarkRequest(tuple(scenes), tuple(planners), trials, time_limit, seed, label, physics_threads)
+    request = BenchmarkRequest(tuple(scenes), tuple(planners), trials, time_limit, seed, label, physics_threads, clock)
     run_benchmark(request, db, executor, display)
     with Store.open(db, readonly=True) as store:
         runs = store.runs(label)

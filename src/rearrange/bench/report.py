@@ -517,6 +517,8 @@ def write_report(
         "both tests' assumptions when many runs hit the limit (a cell of runs all at the limit has no "
         "variance, and the limit is not a plan time), so read its p-values as a comparison with the paper's.",
         "",
+        _clock_sentence({r["setup"].get("clock", "wall") for r in runs}),
+        "",
     ]
 
     group_pairs: dict[str, list[_Pair]] = {}
@@ -679,7 +681,13 @@ def write_report(
         ]
         rows = []
         for r in bad[:50]:
-            command = reproduce_command(r["setup"].get("source", r["scene"]), r["planner"], r["seed"], r["timelimit"])
+            command = reproduce_command(
+                r["setup"].get("source", r["scene"]),
+                r["planner"],
+                r["seed"],
+                r["timelimit"],
+                r["setup"].get("clock", "wall"),
+            )
             note = (r["note"] or "").replace("|", "/").replace("\n", " ")
             rows.append([r["experiment"], r["planner"], r["trial"], r["status_name"], note[:200], f"`{command}`"])
         md += [_table(["scene", "planner", "trial", "status", "note", "repeat with"], rows), ""]
@@ -690,6 +698,21 @@ def write_report(
     atomic_write_text(report, "\n".join(md))
     written.append(report)
     return written
+
+
+def _clock_sentence(clocks: set[str]) -> str:
+    """What the report's times measure, from the experiments' clocks (`rearrange bench --clock`)."""
+    if clocks == {"cpu"}:
+        return (
+            "Times are CPU seconds of each run's planning process (`--clock cpu`): the time limit stopped a run "
+            "after that much CPU time, so other work on the machine did not shorten its budget."
+        )
+    if clocks == {"wall"}:
+        return "Times are wall-clock seconds (`--clock wall`): a loaded machine makes them longer."
+    return (
+        "The experiments differ in their clock: some times are wall-clock seconds and some CPU seconds "
+        "(`--clock`); compare planners only within one clock."
+    )
 
 
 def _p_clause(p: float | None) -> str:

@@ -8,6 +8,8 @@ the pipes of at most N children at once and classifies each run:
 - the child sent an error (an exception in the run): CRASH, with the message as the run's note;
 - the pipe closed with no outcome (the child died: SIGKILL, segfault, out of memory): CRASH;
 - the child outlived `time_limit + grace` seconds: killed with SIGKILL and recorded as TIMEOUT (`killed`).
+  On the cpu clock those are seconds of the child's CPU time (read from /proc where there is one), with a
+  backstop of `CPU_CLOCK_WALL_FACTOR` times as many wall seconds for a child blocked without using the CPU.
 
 `LocalExecutor` runs children on this machine. `DaskExecutor` sends each run to a Dask `distributed`
 cluster through its concurrent.futures executor; the task there (`run_isolated`) again runs the run in a
@@ -36,6 +38,17 @@ from rearrange.bench.worker import read_message
 __all__ = ["DaskExecutor", "LocalExecutor", "default_grace", "make_executor", "run_isolated"]
 
 OnDone = Callable[[RunSpec, dict], None]
+CPU_CLOCK_WALL_FACTOR = 10.0
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """CPU seconds (user + system) that process `pid` has used so far, from /proc; None where there is none."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            after_name = f.read().rsplit(b")", 1)[1].split()  # the name, in parentheses, may hold spaces
+    except OSError:
+        return None
+    return (int(after_name[11]) + int(after_name[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
 
 
 def default_grace(time_limit: float) -> float:
@@ -76,7 +89,9 @@ class _Child:
     def __init__(self, spec: RunSpec, grace: float):
         self.spec = spec
         self.started = time.monotonic()
-        self.deadline = self.started + spec.time_limit + grace
+        self.limit = spec.time_limit + grace
+        self.on_cpu = spec.clock == "cpu"
+        self.deadline = self.started + self.limit * (CPU_CLOCK_WALL_FACTOR if self.on_cpu else 1.0)
         self.grace = grace
         self._buffer = b""
         self._stderr = tempfile.TemporaryFile()
@@ -119,11 +134,22 @@ class _Child:
             return None if message is None else self._finished(message)
         return self._crashed(None)  # end of file with no (complete) outcome: the child died
 
+    def overdue(self, now: float) -> bool:
+        """Whether the child has outlived its time limit and grace (on the run's clock) or its deadline."""
+        if now >= self.deadline:
+            return True
+        if not self.on_cpu:
+            return False
+        used = cpu_seconds(self.proc.pid)
+        return used is not None and used >= self.limit
+
     def expired(self) -> dict:
         """Kill a child that outlived its deadline."""
+        used = cpu_seconds(self.proc.pid) if self.on_cpu else None
         self.kill()
         wall = time.monotonic() - self.started
-        note = f"killed after {wall:.1f} s (time limit {self.spec.time_limit:g} s + grace {self.grace:g} s)"
+        spent = f"{wall:.1f} s" if used is None else f"{used:.1f} s of CPU time ({wall:.1f} s)"
+        note = f"killed after {spent} (time limit {self.spec.time_limit:g} s + grace {self.grace:g} s)"
         return _outcome(Status.TIMEOUT, wall, killed=True, note=note)
 
     def kill(self) -> None:
@@ -226,7 +252,7 @@ class LocalExecutor:
                     if outcome is not None:
                         retire(child, outcome)
                 now = time.monotonic()
-                for child in [c for c in alive.values() if now >= c.deadline]:
+                for child in [c for c in alive.values() if c.overdue(now)]:
                     retire(child, child.expired())
                 if on_tick is not None:
                     on_tick()

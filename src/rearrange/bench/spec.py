@@ -105,10 +105,10 @@ class PlannerSpec:
             return self.base
         return self.base + ":" + ",".join(f"{k}={_number_text(v)}" for k, v in self.overrides)
 
-    def options(self, seed: int, time_limit: float) -> PlannerOptions:
-        """The full planner options of one run."""
+    def options(self, seed: int, time_limit: float, clock: str = "wall") -> PlannerOptions:
+        """The full planner options of one run, its time limit measured on `clock` (`options.CLOCKS`)."""
         planner: dict[str, Any] = {k: v for k, v in self.overrides if k not in SHORTCUT_KEYS}
-        return planner_options(self.base, **planner, seed=seed, time_limit=time_limit)
+        return planner_options(self.base, **planner, seed=seed, time_limit=time_limit, clock=clock)
 
     def shortcut(self, seed: int) -> ShortcutOptions | None:
         """The shortcutter's options of one run (its seed the run's), None if the spec turns it off."""
@@ -119,10 +119,10 @@ class PlannerSpec:
         return options if options.time_budget > 0 else None
 
     def settings(self) -> dict:
-        """Every planner option except the per-run seed and the per-experiment time limit, and the
-        shortcutter's options (None when it is off) without the seed."""
+        """Every planner option except the per-run seed and the per-experiment time limit and clock, and
+        the shortcutter's options (None when it is off) without the seed."""
         doc = self.options(0, 1.0).to_json()
-        del doc["seed"], doc["time_limit"]
+        del doc["seed"], doc["time_limit"], doc["clock"]
         shortcut = self.shortcut(0)
         doc["shortcut"] = None if shortcut is None else {k: v for k, v in asdict(shortcut).items() if k != "seed"}
         return doc
@@ -238,9 +238,10 @@ class RunSpec:
     seed: int
     time_limit: float
     physics_threads: int = 1  # roll-out threads inside the run (workers x threads = cores)
+    clock: str = "wall"  # what `time_limit` measures (`options.CLOCKS`): the wall clock or the run's CPU time
 
     def options(self) -> PlannerOptions:
-        return self.planner.options(self.seed, self.time_limit)
+        return self.planner.options(self.seed, self.time_limit, self.clock)
 
     def shortcut(self) -> ShortcutOptions | None:
         """The shortcutter's options of this run (None: off)."""
@@ -250,7 +251,7 @@ class RunSpec:
         return f"{self.scene.name} / {self.planner.name} / trial {self.trial} (seed {self.seed})"
 
 
-def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: float) -> str:
+def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: float, clock: str = "wall") -> str:
     """The `rearrange plan` command that repeats one run (keys `plan` has no flag for become a comment)."""
     spec = parse_planner_spec(planner)
     flags = {
@@ -275,7 +276,7 @@ def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: fl
         str(seed),
         "--time-limit",
         _number_text(float(time_limit)),
-    ]
+    ] + (["--clock", clock] if clock != "wall" else [])
     for key, value in spec.overrides:
         if key in flags:
             parts += [flags[key], _number_text(value)]

@@ -412,6 +412,12 @@ class Store:
                     f"{self.path}: experiment {name!r}: the scene file has changed since its runs were "
                     "stored (sha256 differs); use another --experiment label or database"
                 )
+            stored_clock, clock = before.get("clock", "wall"), setup.get("clock", "wall")
+            if stored_clock != clock:
+                raise BenchError(
+                    f"{self.path}: experiment {name!r}: its runs were timed on the {stored_clock} clock, not the "
+                    f"{clock} clock; use --clock {stored_clock}, or another --experiment label or database"
+                )
             if runcount > (row["runcount"] or 0):
                 self.conn.execute("UPDATE experiments SET runcount = ? WHERE id = ?", (runcount, row["id"]))
             return int(row["id"])
