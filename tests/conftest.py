@@ -112,3 +112,26 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if item.path.name in CORE_FILES and item.originalname not in NOT_CORE:
             item.add_marker(pytest.mark.core)
+
+
+def push_then_plan(target=(12.0, 5.0)):
+    """A planner for `rearrange.execute.execute`: its first plan is the straight push of the box from the
+    scene's start to `target`; a replan (from a start) plans with `pipeline.solve`."""
+    import numpy as np
+
+    from rearrange.path import replay
+    from rearrange.pipeline import Solution, solve
+    from rearrange.planner import Edge, PlanResult, PlanStats
+    from rearrange.robots import make_robot, start_configuration
+
+    def planner(scene, options, physics, start):
+        if start is not None:
+            return solve(scene, options, physics, start=start)
+        robot = make_robot(scene, physics.timestep)
+        config = start_configuration(scene, robot)
+        actions = robot.push(np.random.default_rng(0), config[:3], 0, config[3:6], np.array(target, float), None)
+        checked = replay(scene, config, [actions], physics, robot)
+        result = PlanResult(True, config, [Edge(tuple(actions), checked.edge_ends[0])], PlanStats())
+        return Solution(True, {}, result, checked, robot)
+
+    return planner

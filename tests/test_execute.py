@@ -9,13 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from conftest import krex_scene, run_cli, scene_toml
+from conftest import krex_scene, push_then_plan, run_cli, scene_toml
 from rearrange.ensemble import Draw
 from rearrange.execute import execute
-from rearrange.path import replay
-from rearrange.pipeline import Solution, solve
-from rearrange.planner import Edge, PlanResult, PlanStats, planner_options
-from rearrange.robots import make_robot, start_configuration
+from rearrange.planner import planner_options
 from rearrange.scene import MovableObject, Obstacle
 
 BOX = MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0)
@@ -27,16 +24,7 @@ def _world(offset=(0.0, 0.0, 0.0), mass=1.0) -> Draw:
     return Draw(0, 0, np.array([offset], float), np.array([mass]), np.ones(1), 0.0)
 
 
-def _fixed_push_then_solve(scene, options, physics, start):
-    """The first plan is the straight push of the box from the scene's start to (12, 5); replans plan."""
-    if start is not None:
-        return solve(scene, options, physics, start=start)
-    robot = make_robot(scene, physics.timestep)
-    config = start_configuration(scene, robot)
-    actions = robot.push(np.random.default_rng(0), config[:3], 0, config[3:6], np.array([12.0, 5.0]), None)
-    checked = replay(scene, config, [actions], physics, robot)
-    result = PlanResult(True, config, [Edge(tuple(actions), checked.edge_ends[0])], PlanStats())
-    return Solution(True, {}, result, checked, robot)
+_fixed_push_then_solve = push_then_plan()  # the first plan pushes the box straight to (12, 5); replans plan
 
 
 def _box_end(execution) -> tuple[float, float]:
@@ -66,6 +54,14 @@ def test_a_box_far_from_where_the_plan_expects_it_is_missed_open_loop_and_reache
     first = closed.replans[0]
     assert first["before_edge"] == 0 and first["drift"] == pytest.approx(0.9, abs=1e-6) and first["solved"]
     assert math.dist(_box_end(closed), (12.0, 5.0)) <= 0.5
+    # each plan keeps what it predicted: the first, the box pushed from (6, 5) to the goal; the replan's,
+    # from where the box really was
+    predicted = closed.document["execution"]["initial_plan"]["path"]["trajectory"]
+    assert predicted[0]["t"] == 0.0 and predicted[0]["objects"]["box"][:2] == pytest.approx([6.0, 5.0])
+    assert math.dist(predicted[-1]["objects"]["box"][:2], (12.0, 5.0)) < 0.5
+    replanned = first["path"]["trajectory"]
+    assert replanned[0]["t"] == 0.0 and replanned[0]["objects"]["box"][:2] == pytest.approx([6.0, 5.9], abs=1e-3)
+    assert len(first["path"]["actions"]) >= 1 and replanned[-1]["t"] > 0
 
 
 def test_an_impossible_true_start_is_a_failure_without_execution():

@@ -51,7 +51,9 @@ def _default_planner(scene: Scene, options: PlannerOptions, physics: PhysicsOpti
 class Execution:
     """What happened: the edges executed in the true world, every replan, and whether every goal condition
     holds at the end. `document` is the JSON that `rearrange execute` writes (a path document of the
-    executed trajectory, so `rearrange render` draws it, with the execution's own keys added)."""
+    executed trajectory, so `rearrange render` draws it, with the execution's own keys added; each plan
+    followed, the first and every replan's, keeps its actions and predicted trajectory under `path`, so that
+    `rearrange view` draws them beside the executed one)."""
 
     goal_reached: bool
     failure: str
@@ -133,6 +135,7 @@ def execute(
                             "plan_time": new.stats.plan_time,
                             "seed": seed,
                             "edges": len(new.result.edges) if new.solved else 0,
+                            "path": _plan_path(scene, new, robot),
                         }
                     )
                     say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
@@ -200,7 +203,12 @@ def execute(
         "uncertainty": asdict(scene.uncertainty),
         "replan": replan,
         "tolerance": tolerance,
-        "initial_plan": {"solved": first.solved, "plan_time": first.stats.plan_time, "edges": len(first.result.edges)},
+        "initial_plan": {
+            "solved": first.solved,
+            "plan_time": first.stats.plan_time,
+            "edges": len(first.result.edges),
+            "path": _plan_path(scene, first, robot),
+        },
         "replans": replans,
         "plan_time": plan_seconds,
         "wall_time": time.perf_counter() - t0,
@@ -210,6 +218,15 @@ def execute(
         "conditions": [asdict(c) for c in conditions],
     }
     return Execution(reached, failure, document, replans)
+
+
+def _plan_path(scene: Scene, solution: Solution, robot) -> dict:
+    """A plan as the viewer draws it: its actions and the trajectory it predicts (its nominal replay from where
+    it started, times from 0), as in a path document; empty when the plan was not found."""
+    if not solution.solved or solution.replay is None:
+        return {"actions": [], "trajectory": []}
+    doc = path_document(scene, {}, {}, True, list(solution.result.edges), solution.replay, robot)
+    return {"actions": doc["actions"], "trajectory": doc["trajectory"]}
 
 
 def _steps_of(solution: Solution) -> list[tuple[list[Action], np.ndarray]]:
