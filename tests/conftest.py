@@ -135,3 +135,27 @@ def push_then_plan(target=(12.0, 5.0)):
         return Solution(True, {}, result, checked, robot)
 
     return planner
+
+
+def replanned_execution(folder) -> tuple[str, str]:
+    """(scene file, execution file) of an execution that replans once, deterministically: the first plan pushes
+    the box only to (9, 5), short of the goal at (12, 5), in a true world equal to the nominal one; when it
+    has run out, the planner plans the rest from where the execution stands."""
+    import numpy as np
+
+    from rearrange.ensemble import Draw
+    from rearrange.execute import execute
+    from rearrange.loader import load_scene
+    from rearrange.path import write_path
+    from rearrange.planner import planner_options
+
+    scene_file = folder / "scene.toml"
+    scene_file.write_text(scene_toml(krex_scene()) + "[uncertainty]\n")
+    scene = load_scene(str(scene_file))
+    world = Draw(0, 0, np.zeros((1, 3)), np.ones(1), np.ones(1), 0.0)
+    options = planner_options("hybrid", seed=0, time_limit=30.0, max_iterations=2000)
+    run = execute(scene, options, world, replan=True, planner=push_then_plan((9.0, 5.0)))
+    assert run.goal_reached and len(run.replans) == 1, (run.failure, run.replans)
+    out = folder / "execution.json"
+    write_path(run.document, out)
+    return str(scene_file), str(out)

@@ -269,3 +269,69 @@ def test_play_advances_at_the_chosen_speed_and_pause_stops(browser, planned):
     browser.pump(0.3)
     assert browser.evaluate(now) == paused
     assert browser.evaluate("document.getElementById('play').textContent") == "Play"
+
+
+@pytest.fixture(scope="module")
+def executed(tmp_path_factory):
+    """(execution document, page file) of an execution that replans once (`conftest.replanned_execution`)."""
+    from conftest import replanned_execution
+
+    folder = tmp_path_factory.mktemp("execution")
+    _, path = replanned_execution(folder)
+    page = folder / "e.html"
+    assert main(["view", path, str(page)]) == 0
+    return json.loads(open(path).read()), page
+
+
+def _display(browser: Browser, element_id: str) -> str:
+    return browser.evaluate(f"document.getElementById({json.dumps(element_id)}).getAttribute('display')")
+
+
+def test_an_execution_is_drawn_beside_its_plans_with_its_replan_marked(browser, executed):
+    doc, page = executed
+    events = _open(browser, page)
+    assert events.exceptions == [] and events.console_errors == []
+    assert events.requests == [file_url(page)] and events.blocked == []
+    traj = doc["trajectory"]
+    (replan,) = doc["execution"]["replans"]
+    # the replan came when the first plan (edge 0) had run out: at the start of edge 1, where edge 0 ended
+    t_replan = next(a for a in doc["actions"] if a["edge"] == 1)["start_time"]
+    x_replan, y_replan, _ = [a for a in doc["actions"] if a["edge"] == 0][-1]["end_state"]["robot"]
+    mark = browser.evaluate(
+        "(() => { const c = document.querySelector('#replan-mark-1 circle');"
+        " return [Number(c.getAttribute('cx')), Number(c.getAttribute('cy'))]; })()"
+    )
+    np.testing.assert_allclose(mark, [x_replan, y_replan], atol=1e-3)
+    tip = browser.evaluate("document.getElementById('replan-mark-1').dataset.tip")
+    assert f"t = {t_replan:.2f} s" in tip and "the plan ran out" in tip
+    # on the timeline, at the replan's share of the whole
+    left = browser.evaluate("document.getElementById('replan-tick-1').style.left")
+    assert float(left.rstrip("%")) == pytest.approx(100 * t_replan / traj[-1]["t"], abs=0.5)
+    verdict = browser.evaluate("document.getElementById('verdict').textContent")
+    assert "every goal condition holds" in verdict and "1 replan" in verdict
+
+    before = [s for s in traj if 0 < s["t"] < t_replan]
+    after = [s for s in traj if s["t"] > t_replan]
+    for sample in (before[len(before) // 2], after[len(after) // 2]):
+        _set_slider(browser, "time", sample["t"])
+        x, y, yaw = sample["robot"]
+        body = _points(browser, "robot-0-0")
+        assert _same_polygon(body, _box_corners(x, y, yaw, CAR_LENGTH / 2, CAR_WIDTH / 2)), (sample["t"], body)
+        bx, by, byaw = sample["objects"]["box"]
+        assert _same_polygon(_points(browser, "object-0-0"), _box_corners(bx, by, byaw, BOX_HALF, BOX_HALF))
+        # the first plan's ghost until the replan, the replan's after it
+        first_shown = sample["t"] < t_replan
+        assert _display(browser, "traj-1-robot") == ("inline" if first_shown else "none")
+        assert _display(browser, "traj-2-robot") == ("none" if first_shown else "inline")
+
+    # the replan's ghost is drawn at the pose its plan predicts, on the executed time axis
+    plan = replan["path"]["trajectory"]
+    sample = plan[len(plan) // 2]
+    _set_slider(browser, "time", t_replan + sample["t"])
+    x, y, yaw = sample["robot"]
+    ghost = _points(browser, "robot-2-0")
+    assert _same_polygon(ghost, _box_corners(x, y, yaw, CAR_LENGTH / 2, CAR_WIDTH / 2), tol=3e-3), ghost
+    # clicking the replan in the list goes to it
+    browser.evaluate("document.querySelector('#replans li').click()")
+    assert float(browser.evaluate("document.getElementById('scene').dataset.time")) == pytest.approx(t_replan, abs=1e-3)
+    assert browser.events.exceptions == [] and browser.events.requests == [file_url(page)]

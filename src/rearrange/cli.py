@@ -229,10 +229,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tree", help="draw the search tree saved by `plan --save-tree` beneath the path (PNG only)")
     _scene_argument(p)
 
-    p = sub.add_parser("view", help="write an interactive viewer page (HTML) of a path file, and its search tree")
-    p.add_argument("path")
+    p = sub.add_parser(
+        "view",
+        help="write an interactive viewer page (HTML) of a path file or an execution file, with its search tree "
+        "and robustness",
+        description="A path file (`plan --out`) shows the planned path; an execution file (`execute --out`) shows "
+        "the executed trajectory with each plan it followed beside it, its replans marked and its verdict.",
+    )
+    p.add_argument("path", help="a path file, or an execution file written by `rearrange execute --out`")
     p.add_argument("out", help="the page to write (.html); it opens from a file, offline")
     p.add_argument("--tree", help="overlay the search tree saved by `plan --save-tree`")
+    p.add_argument(
+        "--robustness",
+        metavar="REPORT",
+        help="show the success rate of `rearrange robustness PATH --out REPORT` and where its worlds failed",
+    )
     _scene_argument(p)
 
     p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
@@ -736,16 +747,30 @@ def _tree_of(path: str | None, scene):
 
 
 def cmd_view(args) -> int:
-    from rearrange.path import edges_from_document, read_path
+    from rearrange.path import edges_from_document, read_json_object, read_path
     from rearrange.view import write_page
+    from rearrange.view_results import check_execution, check_robustness, is_execution
 
     _check_output(args.out, "view", (".html", ".htm"))
     doc = read_path(args.path)
     scene = _scene_of(doc, args.path, args.scene)
     edges_from_document(doc, scene, args.path)  # reject actions that do not fit the scene
+    executed = is_execution(doc)
+    if executed:
+        check_execution(doc, scene, args.path)
     tree = _tree_of(args.tree, scene)
-    write_page(scene, doc, args.out, tree=tree)
+    report = None
+    if args.robustness is not None:
+        if executed:
+            raise BadInput(f"--robustness: {args.path} is an execution; a robustness report goes with the path file")
+        report = read_json_object(args.robustness)
+        check_robustness(report, scene, doc, args.robustness, args.path)
+    write_page(scene, doc, args.out, tree=tree, robustness=report)
     extra = f", tree of {tree.size} nodes" if tree is not None else ""
+    if executed:
+        extra += f", {len(doc['execution']['replans'])} replans"
+    if report is not None:
+        extra += f", robustness over {report['valid_worlds']} worlds"
     print(f"wrote {args.out} ({len(doc['trajectory'])} samples, {len(doc['actions'])} actions{extra})")
     return EXIT_SOLVED
 

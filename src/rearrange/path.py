@@ -39,6 +39,7 @@ __all__ = [
     "Replay",
     "edges_from_document",
     "path_document",
+    "read_json_object",
     "read_path",
     "replay",
     "scene_of_document",
@@ -277,8 +278,8 @@ def write_text(text: str, out: str | Path) -> None:
         raise
 
 
-def read_path(path: str | Path) -> dict:
-    """Load and shape-check a path JSON file; raises PathFormatError with a one-line message."""
+def read_json_object(path: str | Path) -> dict:
+    """Load a JSON file whose top level is an object; raises PathFormatError with a one-line message."""
     name = str(path)
     try:
         doc = json.loads(Path(path).read_text())
@@ -288,6 +289,13 @@ def read_path(path: str | Path) -> dict:
         raise PathFormatError(f"{name}: not valid JSON ({exc})") from None
     if not isinstance(doc, dict):
         raise PathFormatError(f"{name}: top level must be a JSON object")
+    return doc
+
+
+def read_path(path: str | Path) -> dict:
+    """Load and shape-check a path JSON file; raises PathFormatError with a one-line message."""
+    name = str(path)
+    doc = read_json_object(path)
     for key, kind in (
         ("solved", bool),
         ("scene", dict),

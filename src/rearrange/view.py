@@ -10,8 +10,9 @@ All geometry is computed here and embedded as JSON; the page's JavaScript only i
 polygons, polylines and circles. The robot is drawn from its module's own outline and traced point
 (`Robot.outline`, `Robot.trace_point`), so this module knows no robot type.
 
-The page draws a list of trajectories (today one, the planned path), so that a second one (for example an
-executed trajectory beside the planned one) can be added to the data without changing the page.
+The page draws a list of trajectories: the planned path, or for an execution file (`rearrange execute`) the
+executed trajectory first and then each plan it followed as a ghost on the same time axis, with the replans
+marked (`rearrange.view_results`). A robustness report adds its success rate and where its worlds failed.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ __all__ = [
     "ACTION_COLORS",
     "RobotView",
     "ViewPart",
+    "action_name",
     "iframe",
     "page_data",
     "page_html",
@@ -187,6 +189,11 @@ def _title(scene: Scene, doc: dict) -> str:
     return f"{scene.name} \u00b7 {planner} \u00b7 {outcome}"
 
 
+def _execution_title(scene: Scene, execution: dict) -> str:
+    verdict = "every goal condition holds" if execution["goalReached"] else "failed"
+    return f"{scene.name} \u00b7 executed in world {execution['world']} \u00b7 {verdict}"
+
+
 def _extent(scene: Scene, trajectories: list[dict], tree: dict | None) -> list[float]:
     """[x0, x1, y0, y1]: the bounds, grown to hold every robot part (an arm's base stands off the table) and
     the robot's point at every tree node (an arm's hand may reach beyond the table)."""
@@ -199,11 +206,38 @@ def _extent(scene: Scene, trajectories: list[dict], tree: dict | None) -> list[f
     return [float(v) for v in (x0, x1, y0, y1)]
 
 
-def page_data(scene: Scene, doc: dict, tree: SearchTree | None = None) -> dict:
-    """Everything the page draws, as JSON-able data (geometry in world metres, times in seconds)."""
+def _plan_trajectories(scene: Scene, plans: list) -> list[dict]:
+    """The plans an execution followed, as ghost trajectories on the executed time axis: each shown from the
+    time it took over until the next one did."""
+    out = []
+    for i, plan in enumerate(plans):
+        tr = _trajectory(scene, plan.doc, plan.label)
+        if tr is None:
+            continue
+        tr["t"] = _r(np.asarray(tr["t"]) + plan.start, TIME_DECIMALS)
+        until = round(plans[i + 1].start, TIME_DECIMALS) if i + 1 < len(plans) else None
+        tr |= {"style": "planned", "window": [round(plan.start, TIME_DECIMALS), until]}
+        tr["actions"] = [action_name(a) for a in plan.doc.get("actions") or []]
+        out.append(tr)
+    return out
+
+
+def action_name(a: dict) -> str:
+    """An action of a path document as a short name: its type, and the object it pushes."""
+    return f"{a.get('type', '?')} {a['object']}" if a.get("object") else str(a.get("type", "?"))
+
+
+def page_data(scene: Scene, doc: dict, tree: SearchTree | None = None, robustness: dict | None = None) -> dict:
+    """Everything the page draws, as JSON-able data (geometry in world metres, times in seconds). `doc` is a
+    path document or an execution document (`rearrange.execute`: its plans are drawn beside the executed
+    trajectory, its replans marked); `robustness` is a robustness report of the path (`rearrange.robustness`)."""
+    from rearrange.view_results import execution_data, is_execution, robustness_data
+
     stats = doc.get("stats") or {}
-    planned = _trajectory(scene, doc, "planned")
-    trajectories = [planned] if planned else []
+    executed = is_execution(doc)
+    execution, plans = execution_data(scene, doc) if executed else (None, [])
+    main = _trajectory(scene, doc, "executed" if executed else "planned")
+    trajectories = [main] if main else []
     if not trajectories:  # no path: still show where the robot starts
         start = make_robot(scene).start_config(scene)[None]
         view = robot_view(scene, start)
@@ -220,6 +254,7 @@ def page_data(scene: Scene, doc: dict, tree: SearchTree | None = None) -> dict:
         for o in trajectories[0]["objects"]:  # a single frame: the shape's points are that frame's
             if o["shape"] == "polygon":
                 o["points"] = [o["points"]]
+    trajectories += _plan_trajectories(scene, plans)
     robot_parts = [
         {"name": p.name, "closed": p.closed, "width": p.width, "fill": p.fill, "joints": p.joints}
         for p in robot_view(scene, make_robot(scene).start_config(scene)[None]).parts
@@ -242,7 +277,7 @@ def page_data(scene: Scene, doc: dict, tree: SearchTree | None = None) -> dict:
     tree_data = _tree_data(scene, tree) if tree is not None else None
     extent = _extent(scene, trajectories, tree_data)
     return {
-        "title": _title(scene, doc),
+        "title": _execution_title(scene, execution) if execution else _title(scene, doc),
         "scene": {"name": scene.name, "description": scene.description, "extent": extent},
         "bounds": [scene.bounds.x[0], scene.bounds.x[1], scene.bounds.y[0], scene.bounds.y[1]],
         "colors": ACTION_COLORS,
@@ -258,6 +293,8 @@ def page_data(scene: Scene, doc: dict, tree: SearchTree | None = None) -> dict:
         "stats": {k: stats[k] for k in stat_keys if isinstance(stats.get(k), (int, float))},
         "solved": bool(doc.get("solved")),
         "tree": tree_data,
+        "execution": execution,
+        "robustness": robustness_data(scene, robustness) if robustness is not None else None,
     }
 
 
@@ -272,9 +309,10 @@ def _sha256(text: str) -> str:
     return "sha256-" + base64.b64encode(hashlib.sha256(text.encode("utf-8")).digest()).decode("ascii")
 
 
-def page_html(scene: Scene, doc: dict, tree: SearchTree | None = None) -> str:
-    """The self-contained HTML page of `doc` (a path document) on `scene`, with `tree` overlaid if given."""
-    data = page_data(scene, doc, tree)
+def page_html(scene: Scene, doc: dict, tree: SearchTree | None = None, robustness: dict | None = None) -> str:
+    """The self-contained HTML page of `doc` (a path or execution document) on `scene`, with `tree` and the
+    robustness report `robustness` overlaid if given."""
+    data = page_data(scene, doc, tree, robustness)
     script, style = _asset("viewer.js"), _asset("viewer.css")
     # `<`, `>` and `&` escaped so that no text in the data can end the script element early.
     payload = json.dumps(data, separators=(",", ":"), allow_nan=False)
@@ -292,11 +330,13 @@ def page_html(scene: Scene, doc: dict, tree: SearchTree | None = None) -> str:
     return re.sub(r"\{\{(CSP|TITLE|STYLE|DATA|SCRIPT)\}\}", lambda m: fill[m.group(1)], _asset("viewer.html"))
 
 
-def write_page(scene: Scene, doc: dict, out: str | os.PathLike, tree: SearchTree | None = None) -> None:
+def write_page(
+    scene: Scene, doc: dict, out: str | os.PathLike, tree: SearchTree | None = None, robustness: dict | None = None
+) -> None:
     """Write the viewer page of `doc` to `out`, atomically."""
     from rearrange.path import write_text
 
-    write_text(page_html(scene, doc, tree), Path(out))
+    write_text(page_html(scene, doc, tree, robustness), Path(out))
 
 
 def iframe(page: str, height: int = 720) -> str:

@@ -23,6 +23,10 @@
     "keep-clear": { fill: "rgba(215, 48, 39, 0.12)", stroke: "#d73027", dash: "5 3" },
   };
   const RANDOM_DASH = "6 3";
+  const PLAN_COLOR = "#2166ac"; // the plans an execution followed, drawn as ghosts
+  const PLAN_DASH = "4 3";
+  const REPLAN_FILL = "#ffd92f";
+  const FAIL_COLOR = "#d7191c";
 
   // --- helpers ----------------------------------------------------------------------------------------
   function el(tag, attrs, parent) {
@@ -96,7 +100,7 @@
   svg.setAttribute("viewBox", [ex0 - pad, -(ey1 + pad), ex1 - ex0 + 2 * pad, ey1 - ey0 + 2 * pad].join(" "));
   const world = el("g", { id: "world", transform: "scale(1,-1)" }, svg); // y up, as in the PNG
   const layers = {};
-  for (const name of ["static", "traces", "objects", "robot"]) {
+  for (const name of ["static", "traces", "objects", "robot", "marks"]) {
     layers[name] = el("g", { id: "layer-" + name }, world);
   }
 
@@ -126,17 +130,29 @@
   const duration = Math.max(0, ...D.trajectories.map((tr) => tr.t[tr.t.length - 1]));
   const jointRadius = 0.006 * span;
 
+  // a group of trajectory k in a layer (a plan's ghost, an outline, is drawn over the executed trajectory)
+  function group(layer, k, what, ghost, attrs) {
+    return el("g", { id: "traj-" + k + "-" + what, class: ghost ? "ghost" : null, ...attrs }, layer);
+  }
+
   const drawn = D.trajectories.map((tr, k) => {
-    const opacity = k === 0 ? 1 : 0.55;
+    const ghost = tr.style === "planned";
+    const opacity = k === 0 || ghost ? 1 : 0.55;
     // the robot's path, one polyline per action so that each can be coloured and hovered
-    const traces = el("g", { class: "traces", opacity: opacity }, layers.traces);
+    const traces = group(layers.traces, k, "traces", ghost, { class: "traces", opacity: ghost ? 0.7 : opacity });
     const n = tr.t.length;
     let begin = 0;
     for (let i = 1; i <= n; i++) {
       if (i < n && tr.action[i] === tr.action[begin]) continue;
       const a = D.actions[tr.action[begin]];
       const flat = tr.point.slice(2 * Math.max(0, begin - 1), 2 * i);
-      if (flat.length >= 4) {
+      if (flat.length >= 4 && ghost) {
+        const line = nonScaling(el("polyline", { points: pointsText(flat), fill: "none", stroke: PLAN_COLOR, "stroke-width": 1.5, "stroke-dasharray": PLAN_DASH, "stroke-linejoin": "round", class: "trace planned" }, traces));
+        const hit = nonScaling(el("polyline", { points: line.getAttribute("points"), fill: "none", stroke: "transparent", "stroke-width": 9, class: "hit" }, traces));
+        const name = (tr.actions || [])[tr.action[begin]];
+        hit.dataset.tip = tr.name + (name ? ": " + name + " (its action " + (tr.action[begin] + 1) + ")" : "") + ", from t = " + secs(tr.window[0]);
+        hit.dataset.seek = String(tr.t[Math.max(0, begin - 1)]);
+      } else if (flat.length >= 4) {
         const type = a ? a.type : "none";
         const line = nonScaling(
           el("polyline", { points: pointsText(flat), fill: "none", stroke: COLORS[type] || COLORS.none, "stroke-width": 2, "stroke-dasharray": type === "random" ? RANDOM_DASH : null, "stroke-linejoin": "round", class: "trace " + type }, traces),
@@ -153,45 +169,59 @@
       for (let i = 2; i < c.length; i += 2) moved = Math.max(moved, Math.abs(c[i] - c[0]) + Math.abs(c[i + 1] - c[1]));
       if (moved < 1e-3) continue;
       const target = D.objects.find((x) => x.name === o.name)?.target;
-      const e = nonScaling(el("polyline", { points: pointsText(c), fill: "none", stroke: target ? TARGET : OTHER, "stroke-width": 1.2, opacity: 0.8, class: "object-trace" }, traces));
-      e.dataset.tip = "trace of " + o.name;
+      const e = nonScaling(el("polyline", { points: pointsText(c), fill: "none", stroke: ghost ? PLAN_COLOR : target ? TARGET : OTHER, "stroke-width": 1.2, "stroke-dasharray": ghost ? PLAN_DASH : null, opacity: 0.8, class: "object-trace" }, traces));
+      e.dataset.tip = "trace of " + o.name + (ghost ? " in the " + tr.name : "");
     }
     // the moving objects and the robot
+    const objectLayer = group(layers.objects, k, "objects", ghost);
+    const robotLayer = group(layers.robot, k, "robot", ghost);
     const objects = tr.objects.map((o, j) => {
       const target = D.objects.find((x) => x.name === o.name)?.target;
-      const attrs = { id: "object-" + k + "-" + j, fill: target ? TARGET : OTHER, "fill-opacity": 0.9, stroke: "#000", "stroke-width": 0.8, opacity: opacity, class: "object" };
-      const e = o.shape === "circle" ? el("circle", { ...attrs, r: o.r }, layers.objects) : el("polygon", attrs, layers.objects);
-      nonScaling(e).dataset.tip = o.name;
+      const attrs = ghost
+        ? { id: "object-" + k + "-" + j, fill: "none", stroke: PLAN_COLOR, "stroke-width": 1.2, "stroke-dasharray": PLAN_DASH, class: "object planned" }
+        : { id: "object-" + k + "-" + j, fill: target ? TARGET : OTHER, "fill-opacity": 0.9, stroke: "#000", "stroke-width": 0.8, opacity: opacity, class: "object" };
+      const e = o.shape === "circle" ? el("circle", { ...attrs, r: o.r }, objectLayer) : el("polygon", attrs, objectLayer);
+      nonScaling(e).dataset.tip = o.name + (ghost ? " where the " + tr.name + " expects it" : "");
       e.dataset.name = o.name;
       return e;
     });
     const parts = D.robot.parts.map((p, j) => {
       const attrs = {
         id: "robot-" + k + "-" + j,
-        fill: p.closed && p.fill ? ROBOT_FILL : "none",
-        stroke: ROBOT_EDGE,
-        "stroke-width": p.width,
+        fill: p.closed && p.fill && !ghost ? ROBOT_FILL : "none",
+        stroke: ghost ? PLAN_COLOR : ROBOT_EDGE,
+        "stroke-width": ghost ? Math.min(p.width, 2) : p.width,
+        "stroke-dasharray": ghost ? PLAN_DASH : null,
         "stroke-linejoin": "round",
         "stroke-linecap": "round",
         opacity: opacity,
-        class: "robot " + p.name,
+        class: "robot " + p.name + (ghost ? " planned" : ""),
       };
-      const e = nonScaling(el(p.closed ? "polygon" : "polyline", attrs, layers.robot));
-      e.dataset.tip = "robot: " + p.name;
+      const e = nonScaling(el(p.closed ? "polygon" : "polyline", attrs, robotLayer));
+      e.dataset.tip = (ghost ? tr.name + ": robot " : "robot: ") + p.name;
       e.dataset.part = p.name;
       const joints = [];
       if (p.joints) {
-        const g = el("g", { id: "robot-" + k + "-" + j + "-joints", class: "joints", opacity: opacity }, layers.robot);
-        for (let v = 0; v < tr.robot[j][0].length / 2; v++) joints.push(el("circle", { r: jointRadius, fill: ROBOT_FILL, stroke: ROBOT_EDGE, "stroke-width": 1 }, g));
+        const g = el("g", { id: "robot-" + k + "-" + j + "-joints", class: "joints", opacity: opacity }, robotLayer);
+        for (let v = 0; v < tr.robot[j][0].length / 2; v++) joints.push(el("circle", { r: jointRadius, fill: ghost ? "none" : ROBOT_FILL, stroke: ghost ? PLAN_COLOR : ROBOT_EDGE, "stroke-width": 1 }, g));
         joints.forEach(nonScaling);
       }
       return { e, joints };
     });
-    return { tr, objects, parts };
+    return { tr, objects, parts, shown: [objectLayer, robotLayer], traces: ghost ? traces : null };
   });
+  // a plan's trace is shown while the plan is followed, or always with "every plan"
+  const everyPlan = $("show-every-plan");
+  $("plans-toggle").hidden = !D.trajectories.some((tr) => tr.style === "planned");
 
   function drawAt(t) {
-    for (const { tr, objects, parts } of drawn) {
+    for (const { tr, objects, parts, shown, traces } of drawn) {
+      // a plan is shown from the time it took over until the next one did
+      const w = tr.window;
+      const visible = !w || (t >= w[0] && (w[1] === null || t < w[1]));
+      for (const g of shown) g.setAttribute("display", visible ? "inline" : "none");
+      if (traces) traces.setAttribute("display", visible || everyPlan.checked ? "inline" : "none");
+      if (!visible) continue;
       const [i, f] = locate(tr.t, t);
       tr.objects.forEach((o, j) => {
         if (o.shape === "circle") {
@@ -229,6 +259,102 @@
     timeline.appendChild(b);
     return b;
   });
+
+  // --- an execution's replans and failure, a robustness report's failed worlds ---------------------------
+  const X = D.execution;
+  const R = D.robustness;
+  const markSize = 0.012 * span;
+  function label(text, x, y, parent) {
+    // text is drawn upright in the y-up world: flip it back
+    const e = el("text", { transform: "translate(" + round4(x) + "," + round4(y) + ") scale(1,-1)", "font-size": round4(1.6 * markSize), "text-anchor": "middle", "dominant-baseline": "central", class: "mark-label" }, parent);
+    e.textContent = text;
+    return e;
+  }
+  function cross(x, y, d, attrs, parent) {
+    return nonScaling(el("path", { d: "M" + round4(x - d) + "," + round4(y - d) + "L" + round4(x + d) + "," + round4(y + d) + "M" + round4(x - d) + "," + round4(y + d) + "L" + round4(x + d) + "," + round4(y - d), fill: "none", ...attrs }, parent));
+  }
+  function timelineTick(id, t, cls, tip) {
+    const b = document.createElement("div");
+    b.id = id;
+    b.className = "tick " + cls;
+    b.style.left = (duration > 0 ? (100 * t) / duration : 0) + "%";
+    b.dataset.tip = tip;
+    timeline.appendChild(b);
+    return b;
+  }
+  if (X) {
+    const marks = el("g", { id: "replan-marks" }, layers.marks);
+    const list = $("replans");
+    for (const r of X.replans) {
+      timelineTick("replan-tick-" + r.n, r.time, "replan " + r.kind, r.text);
+      if (r.point) {
+        const g = el("g", { id: "replan-mark-" + r.n, class: "replan-mark " + r.kind }, marks);
+        nonScaling(el("circle", { cx: r.point[0], cy: r.point[1], r: markSize, fill: REPLAN_FILL, stroke: "#000", "stroke-width": 1.2 }, g));
+        label(String(r.n), r.point[0], r.point[1], g);
+        g.dataset.tip = r.text;
+        g.dataset.seek = String(r.time);
+        g.dataset.x = String(r.point[0]);
+        g.dataset.y = String(r.point[1]);
+        g.dataset.time = String(r.time);
+      }
+      const item = document.createElement("li");
+      item.textContent = r.text;
+      item.dataset.seek = String(r.time);
+      list.appendChild(item);
+    }
+    list.hidden = X.replans.length === 0;
+    list.addEventListener("click", (e) => {
+      const hit = e.target.closest("[data-seek]");
+      if (hit) {
+        pause();
+        setTime(Number(hit.dataset.seek));
+      }
+    });
+    if (X.failureMark && X.failureMark.point) {
+      const [fx, fy] = X.failureMark.point;
+      const g = el("g", { id: "failure-mark" }, layers.marks);
+      cross(fx, fy, markSize, { stroke: FAIL_COLOR, "stroke-width": 3 }, g);
+      g.dataset.tip = X.failure;
+      g.dataset.seek = String(X.failureMark.time);
+      timelineTick("failure-tick", X.failureMark.time, "failure", X.failure);
+    }
+    const verdict = $("verdict");
+    const how = X.replan ? "with replanning (tolerance " + X.tolerance + " m)" : "open loop (no replanning)";
+    const bits = ["executed in world " + X.world + " " + how + ": " + (X.goalReached ? "every goal condition holds" : "failed: " + X.failure)];
+    bits.push(X.edgesExecuted + " edges executed", X.replans.length + (X.replans.length === 1 ? " replan" : " replans"));
+    if (X.planTime !== null) bits.push(secs(X.planTime) + " planning");
+    verdict.textContent = bits.join("  \u00b7  ");
+    verdict.className = X.goalReached ? "ok" : "fail";
+    verdict.hidden = false;
+  }
+  if (R) {
+    const g = el("g", { id: "robustness-marks" }, layers.marks);
+    R.marks.forEach((m, i) => {
+      let e;
+      if (m.kind === "invalid") e = cross(m.point[0], m.point[1], 0.6 * markSize, { stroke: FAIL_COLOR, "stroke-width": 2, class: "failure invalid" }, g);
+      else e = nonScaling(el("circle", { cx: m.point[0], cy: m.point[1], r: 0.6 * markSize, fill: "none", stroke: "#e66101", "stroke-width": 2, class: "failure goal" }, g));
+      e.id = "world-failure-" + i;
+      e.dataset.tip = m.text;
+      if (m.time !== undefined) {
+        e.dataset.seek = String(m.time);
+        timelineTick("world-failure-tick-" + i, m.time, "world-failure", m.text);
+      }
+    });
+    const pct = (v) => (100 * v).toFixed(1) + "%";
+    const bits = [
+      "open loop in " + R.valid + " perturbed worlds (seed " + R.seed + "): " + R.successes + " reach the goal, " + pct(R.rate) + " (95% interval " + pct(R.interval[0]) + "\u2013" + pct(R.interval[1]) + ")",
+    ];
+    if (R.invalidStarts) bits.push(R.invalidStarts + " of " + R.trials + " drawn starts impossible");
+    const failed = Object.entries(R.byWhat).map(([k, v]) => k + " \u00d7" + v);
+    if (failed.length) bits.push("failed: " + failed.join(", "));
+    if (R.nominal) bits.push("nominal world: " + R.nominal);
+    const summary = $("robustness");
+    summary.textContent = bits.join("  \u00b7  ");
+    summary.hidden = false;
+    $("robustness-toggle").hidden = R.marks.length === 0;
+    $("show-failures").addEventListener("change", (e) => g.setAttribute("display", e.target.checked ? "inline" : "none"));
+  }
+
   let current = -1;
   const state = { t: 0, playing: false, speed: 4 };
 
@@ -317,6 +443,7 @@
     } else if (e.key === "ArrowRight" && !(e.target instanceof HTMLInputElement)) step(1);
     else if (e.key === "ArrowLeft" && !(e.target instanceof HTMLInputElement)) step(-1);
   });
+  everyPlan.addEventListener("change", () => drawAt(state.t));
   $("show-traces").addEventListener("change", (e) => layers.traces.setAttribute("display", e.target.checked ? "inline" : "none"));
 
   // tooltips: any element with data-tip
@@ -488,7 +615,8 @@
   const s = D.stats;
   const bits = [D.scene.description];
   if (s.iterations !== undefined) bits.push(s.iterations + " iterations, " + s.nodes + " nodes");
-  if (D.actions.length) bits.push(D.actions.length + " actions over " + secs(duration));
+  const main = D.trajectories[0];
+  if (D.actions.length) bits.push(D.actions.length + " actions over " + secs(main.t[main.t.length - 1]));
   $("summary").textContent = bits.filter(Boolean).join("  \u00b7  ");
   const legend = $("legend");
   function key(cls, label, color, dashed) {
@@ -506,8 +634,13 @@
   for (const kind of new Set(D.regions.map((r) => r.kind))) key(kind, kind === "goal" ? "goal region" : kind + " region");
   key("target", "goal object");
   if (D.objects.some((o) => !o.target)) key("other", "other objects");
-  key("robot", "robot");
+  key("robot", X ? "robot, as executed" : "robot");
   if (T) key("sample", "x_rand samples (robot, goal object)");
+  if (D.trajectories.some((tr) => tr.style === "planned")) key("planned", "plan followed (its prediction), shown from when it took over");
+  if (X && X.replans.length) key("replan", "replan (where the robot was, when)");
+  if (X && X.failureMark) key("failure", "where the execution failed");
+  if (R && R.marks.some((m) => m.kind === "invalid")) key("failure", "a world's invalid step (robot)");
+  if (R && R.marks.some((m) => m.kind === "goal")) key("goal-miss", "a world's goal object, where it ended");
 
   setTime(0);
   window.rearrangeViewer = { seek: setTime, play, pause, duration, drawTree, data: D };
