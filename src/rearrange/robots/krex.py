@@ -26,7 +26,6 @@ from ompl import base as ob
 
 from rearrange.robots import (
     Action,
-    ChainedControls,
     Outline,
     PrimitiveNoise,
     RobotLimits,
@@ -35,7 +34,8 @@ from rearrange.robots import (
     push_geometry,
 )
 from rearrange.robots.krex_rows import arc_rows, compile_rows, straight_rows, transit_rows
-from rearrange.scene import Bounds, Checker, RigidBody, Scene
+from rearrange.robots.planar import PlanarBase, planar_body_mjcf
+from rearrange.scene import Checker, RigidBody, Scene
 
 __all__ = ["KRex", "KRexSpec"]
 
@@ -69,7 +69,6 @@ class KRexSpec:
 
 
 CAR_MASS = 200.0
-KP, KV = 2e5, 2e4  # stiff enough that the car tracks its arc within millimetres while pushing (physics notes)
 DUBINS_SAMPLE_SPACING = 0.05  # m; the arc between samples deviates < 0.3 mm from its chord
 # Reeds–Shepp segments are found from OMPL's samples: labels (direction, turn) every this many metres, each
 # change of label located by bisection. A segment shorter than this may be missed; `steer` then checks where
@@ -78,17 +77,11 @@ RS_LABEL_SPACING = 0.02  # m
 STEER_TOLERANCE = (0.02, 0.02)  # m, rad
 
 
-class KRex:
+class KRex(PlanarBase):
     """The steered car. Its primitives and random actions become per-step controls (x, y, yaw, vx, vy, w)."""
 
     type = "krex"
-    default_timestep = 0.01
-    dof = 3
-    root_body = "robot"
-    surface_height = 0.0
     object_half_height = 0.25
-    angle_dims = (2,)
-    planar_base = True
     tracking_tolerance = 0.05  # m / rad; the car lags its arc by ~5 mm while pushing
 
     # -- scene file ----------------------------------------------------------------------------------
@@ -107,13 +100,7 @@ class KRex:
             check.fail("robot.max_steer", f"must be in (0, {MAX_STEER_LIMIT:g}) rad, got {dims['max_steer']!r}")
         return replace(KRexSpec(pose=(x, y, yaw)), **dims)
 
-    @classmethod
-    def start_footprint(cls, spec: KRexSpec) -> RigidBody:
-        return spec.footprint()
-
-    @classmethod
-    def check_start(cls, check: Checker, spec: KRexSpec, bounds: Bounds) -> None:
-        """Nothing beyond the footprint checks."""
+    spec: KRexSpec
 
     def __init__(self, scene: Scene, timestep: float):
         spec: KRexSpec = scene.robot  # type: ignore[assignment]
@@ -130,14 +117,6 @@ class KRex:
         compile_rows()
 
     # -- configuration -------------------------------------------------------------------------------
-    def start_config(self, scene: Scene) -> np.ndarray:
-        return np.array(self.spec.pose, float)
-
-    def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """Uniform poses over the bounds (position) and the circle (heading)."""
-        b = self.bounds
-        return np.column_stack([rng.uniform(*b.x, n), rng.uniform(*b.y, n), rng.uniform(-math.pi, math.pi, n)])
-
     def limits(self) -> RobotLimits:
         """The car's rectangle must stay inside the world bounds; its joints are free."""
         return RobotLimits(np.full(3, -np.inf), np.full(3, np.inf), footprint=self._half)
@@ -149,45 +128,16 @@ class KRex:
         body = np.array(box_corners(x, y, yaw, 2 * self._half[0], 2 * self._half[1]))
         return Outline(polygons=(body,), polylines=(np.array([(x, y), front]),))
 
-    def trace_point(self, config: np.ndarray) -> tuple[float, float]:
-        """The car's centre."""
-        return float(config[0]), float(config[1])
-
-    def trace_points(self, configs: np.ndarray) -> np.ndarray:
-        """The car's centre for each configuration, (n, 2)."""
-        return np.asarray(configs, float)[:, :2].copy()
-
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
         hl, hw = self._half
         hh = self.object_half_height
-        joints = "\n".join(
-            f'      <joint name="robot_{n}" type="{t}" axis="{a}"/>'
-            for n, t, a in (("x", "slide", "1 0 0"), ("y", "slide", "0 1 0"), ("yaw", "hinge", "0 0 1"))
-        )
-        return (
-            f'    <body name="robot" pos="0 0 {hh!r}">\n{joints}\n'
+        return planar_body_mjcf(
+            hh,
             f'      <geom name="car" type="box" size="{hl!r} {hw!r} {hh!r}" mass="{CAR_MASS!r}" rgba="0.9 0.5 0.1 1"/>\n'
             f'      <geom name="car_front" type="box" size="0.05 {hw * 0.6!r} 0.02" pos="{hl - 0.05!r} 0 {hh + 0.02!r}" '
-            f'contype="0" conaffinity="0" mass="0.1" rgba="0.2 0.2 0.2 1"/>\n'
-            f"    </body>"
+            f'contype="0" conaffinity="0" mass="0.1" rgba="0.2 0.2 0.2 1"/>\n',
         )
-
-    def mjcf_actuators(self, scene: Scene) -> str:
-        names = ("x", "y", "yaw")
-        pos = [f'    <position name="robot_{n}_pos" joint="robot_{n}" kp="{KP!r}"/>' for n in names]
-        vel = [f'    <velocity name="robot_{n}_vel" joint="robot_{n}" kv="{KV!r}"/>' for n in names]
-        return "\n".join(pos + vel)
-
-    def mjcf_obstacle_geoms(self, scene: Scene) -> str:
-        return ""
-
-    def mjcf_sensors(self, scene: Scene) -> str:
-        return ""
-
-    def hold_control(self, config: np.ndarray) -> np.ndarray:
-        """Controls that keep the car still where it is."""
-        return np.array([config[0], config[1], config[2], 0.0, 0.0, 0.0])
 
     # -- actions -------------------------------------------------------------------------------------
     def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]:
@@ -303,17 +253,6 @@ class KRex:
             kinds.append(labels[k])
         cuts.append(1.0)
         return [(d, turn, (cuts[i + 1] - cuts[i]) * total) for i, (d, turn) in enumerate(kinds)]
-
-    def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
-        """Per-step controls of a sequence of actions from the car's configuration `start`."""
-        lazy = self.lazy_controls(actions, start)
-        return lazy.segment(0, lazy.steps)
-
-    def lazy_controls(self, actions: list[Action], start: np.ndarray) -> ChainedControls:
-        """The same controls as `controls`, made only as far as a roll-out asks for them. In a cluttered scene
-        most candidates stop in their first chunk of steps, so a transit's Dubins curve is sampled only as
-        far as its rows need."""
-        return ChainedControls(self._track, actions, start, 6)
 
     def _track(self, action: Action, pose: np.ndarray):
         """One action's rows from the car's pose `pose` at its start."""

@@ -20,7 +20,6 @@ import numpy as np
 
 from rearrange.robots import (
     Action,
-    ChainedControls,
     Outline,
     PrimitiveNoise,
     RobotLimits,
@@ -29,13 +28,13 @@ from rearrange.robots import (
     push_geometry,
     support_distance,
 )
-from rearrange.scene import SHAPES, Bounds, Checker, RigidBody, Scene
+from rearrange.robots.planar import PlanarBase, planar_body_mjcf
+from rearrange.scene import SHAPES, Checker, RigidBody, Scene
 
 __all__ = ["Pusher", "PusherSpec"]
 
 _KEYS = ("type", "shape", "size", "pose", "max_speed", "max_turn_rate")
 PUSHER_MASS = 100.0  # kg
-KP, KV = 2e5, 2e4  # as the car's: a stiff kinematic drive
 HALF_HEIGHT = 0.1  # m, of the pusher and of every object and obstacle in its scenes
 RANDOM_DURATION = (0.5, 5.0)  # s
 
@@ -60,17 +59,11 @@ class PusherSpec:
         return f"{self.shape} {list(self.size)} at {list(self.pose)}, max speed {self.max_speed:g} m/s"
 
 
-class Pusher:
+class Pusher(PlanarBase):
     """The holonomic pusher. Per-step controls: position targets (x, y, yaw), then velocities (vx, vy, w)."""
 
     type = "pusher"
-    default_timestep = 0.01
-    dof = 3
-    root_body = "robot"
-    surface_height = 0.0
     object_half_height = HALF_HEIGHT
-    angle_dims = (2,)
-    planar_base = True
     tracking_tolerance = 0.05  # m / rad
 
     # -- scene file ----------------------------------------------------------------------------------
@@ -91,13 +84,7 @@ class Pusher:
         }
         return replace(PusherSpec(shape=shape, size=size, pose=(x, y, yaw)), **limits)
 
-    @classmethod
-    def start_footprint(cls, spec: PusherSpec) -> RigidBody:
-        return spec.footprint()
-
-    @classmethod
-    def check_start(cls, check: Checker, spec: PusherSpec, bounds: Bounds) -> None:
-        """Nothing beyond the footprint checks."""
+    spec: PusherSpec
 
     def __init__(self, scene: Scene, timestep: float):
         spec: PusherSpec = scene.robot  # type: ignore[assignment]
@@ -113,14 +100,6 @@ class Pusher:
         self._half = (hx, hy)
 
     # -- configuration -------------------------------------------------------------------------------
-    def start_config(self, scene: Scene) -> np.ndarray:
-        return np.array(self.spec.pose, float)
-
-    def sample_config(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """Uniform poses over the bounds (position) and the circle (heading)."""
-        b = self.bounds
-        return np.column_stack([rng.uniform(*b.x, n), rng.uniform(*b.y, n), rng.uniform(-math.pi, math.pi, n)])
-
     def limits(self) -> RobotLimits:
         """The pusher's footprint must stay inside the world bounds; its joints are free."""
         return RobotLimits(np.full(3, -np.inf), np.full(3, np.inf), footprint=self._half, footprint_round=self._round)
@@ -143,46 +122,14 @@ class Pusher:
         front = (x + math.cos(yaw) * reach, y + math.sin(yaw) * reach)
         return Outline(polygons=(body,), polylines=(np.array([(x, y), front]),))
 
-    def trace_point(self, config: np.ndarray) -> tuple[float, float]:
-        """The pusher's centre."""
-        return float(config[0]), float(config[1])
-
-    def trace_points(self, configs: np.ndarray) -> np.ndarray:
-        """The pusher's centre for each configuration, (n, 2)."""
-        return np.asarray(configs, float)[:, :2].copy()
-
     # -- model ---------------------------------------------------------------------------------------
     def mjcf_body(self, scene: Scene) -> str:
-        joints = "\n".join(
-            f'      <joint name="robot_{n}" type="{t}" axis="{a}"/>'
-            for n, t, a in (("x", "slide", "1 0 0"), ("y", "slide", "0 1 0"), ("yaw", "hinge", "0 0 1"))
-        )
         h = HALF_HEIGHT
         if self._round:
             geom = f'type="cylinder" size="{self.spec.size[0]!r} {h!r}"'
         else:
             geom = f'type="box" size="{self.spec.size[0] / 2!r} {self.spec.size[1] / 2!r} {h!r}"'
-        return (
-            f'    <body name="robot" pos="0 0 {h!r}">\n{joints}\n'
-            f'      <geom name="pusher" {geom} mass="{PUSHER_MASS!r}" rgba="0.9 0.5 0.1 1"/>\n'
-            f"    </body>"
-        )
-
-    def mjcf_actuators(self, scene: Scene) -> str:
-        names = ("x", "y", "yaw")
-        pos = [f'    <position name="robot_{n}_pos" joint="robot_{n}" kp="{KP!r}"/>' for n in names]
-        vel = [f'    <velocity name="robot_{n}_vel" joint="robot_{n}" kv="{KV!r}"/>' for n in names]
-        return "\n".join(pos + vel)
-
-    def mjcf_obstacle_geoms(self, scene: Scene) -> str:
-        return ""
-
-    def mjcf_sensors(self, scene: Scene) -> str:
-        return ""
-
-    def hold_control(self, config: np.ndarray) -> np.ndarray:
-        """Controls that keep the pusher still where it is."""
-        return np.array([config[0], config[1], config[2], 0.0, 0.0, 0.0])
+        return planar_body_mjcf(h, f'      <geom name="pusher" {geom} mass="{PUSHER_MASS!r}" rgba="0.9 0.5 0.1 1"/>\n')
 
     # -- actions -------------------------------------------------------------------------------------
     def random_actions(self, rng: np.random.Generator, n: int) -> list[Action]:
@@ -229,15 +176,6 @@ class Pusher:
         """Noise-free ways from pose `start` to `target`: the straight-line transit, already the shortest for a
         holonomic robot. Used by the shortcutter (`rearrange.shortcut`)."""
         return [self.transit(None, start, target, None)]
-
-    def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray:
-        """Per-step controls of a sequence of actions from the pose `start`."""
-        lazy = self.lazy_controls(actions, start)
-        return lazy.segment(0, lazy.steps)
-
-    def lazy_controls(self, actions: list[Action], start: np.ndarray) -> ChainedControls:
-        """The same controls as `controls`, made only as far as a roll-out asks for them."""
-        return ChainedControls(self._track, actions, start, 6)
 
     def params_valid(self, action_type: str, params: dict) -> bool:
         """Whether `params` (from a path file) carry what `controls` needs for this action type."""
