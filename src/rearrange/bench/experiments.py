@@ -193,15 +193,7 @@ def p_rand_success(
     rows = []
     for experiment, scene_name in names.items():
         for spec_name, v in by_spec.items():
-            rs = [
-                r
-                for r in runs
-                if r["experiment"] == experiment
-                and r["planner"] == spec_name
-                and r["timelimit"] == float(time_limit)
-                and r["experiment_seed"] == str(seed)
-                and r["trial"] < trials
-            ]
+            rs = _matching_runs(runs, experiment, spec_name, time_limit, trials, seed)
             solved = sum(1 for r in rs if r["solved"])
             rows.append(
                 {
@@ -232,6 +224,22 @@ def p_rand_success(
     ax.legend(fontsize=8)
     save_figure(fig, paths[1])
     return paths
+
+
+def _matching_runs(
+    runs: list[dict], experiment: str, planner: str, time_limit: float, trials: int, seed: int | None = None
+) -> list[dict]:
+    """The stored runs of one experiment and planner at `time_limit`, trials below `trials` only, and of
+    experiment seed `seed` only if one is given."""
+    return [
+        r
+        for r in runs
+        if r["experiment"] == experiment
+        and r["planner"] == planner
+        and r["timelimit"] == float(time_limit)
+        and (seed is None or r["experiment_seed"] == str(seed))
+        and r["trial"] < trials
+    ]
 
 
 def goal_count_scene_text(n: int) -> str:
@@ -299,12 +307,7 @@ def goal_count(
     for n, scene in zip(counts, scenes):
         experiment = experiment_name(scene.name, label)
         for spec in planners:
-            rs = [
-                r
-                for r in runs
-                if r["experiment"] == experiment and r["planner"] == spec.name and r["timelimit"] == float(time_limit)
-                and r["trial"] < trials
-            ]  # fmt: skip
+            rs = _matching_runs(runs, experiment, spec.name, time_limit, trials)
             times = sorted(float(r["time"]) for r in rs if r["solved"])
             rows.append(
                 {
