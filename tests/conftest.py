@@ -1,6 +1,9 @@
-"""Shared helpers: small KRex scenes built in code."""
+"""Shared helpers: small scenes built in code (the car's by default) and written as TOML."""
 
 from __future__ import annotations
+
+import dataclasses
+import json
 
 import pytest
 
@@ -9,19 +12,29 @@ from rearrange.scene import Bounds, Goal, MovableObject, Obstacle, Scene
 
 
 def krex_scene(
-    robot=(2.0, 5.0, 0.0), objects=None, obstacles=(), goal=("box", (12.0, 5.0), 0.5), name="test-scene"
+    robot=(2.0, 5.0, 0.0),
+    objects=None,
+    obstacles=(),
+    goal=("box", (12.0, 5.0), 0.5),
+    name="test-scene",
+    bounds=((0.0, 15.0), (0.0, 10.0)),
+    description="",
+    tags=(),
 ) -> Scene:
-    """A 15 x 10 m floor with the car and, by default, one 10 kg box straight ahead."""
+    """A 15 x 10 m floor with the car and, by default, one 10 kg box straight ahead. `robot` is the car's
+    start pose, or any robot's spec."""
     if objects is None:
         objects = (MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),)
+    spec = robot if hasattr(robot, "type") else KRexSpec(pose=tuple(robot))
     return Scene(
         name,
-        "",
-        Bounds((0.0, 15.0), (0.0, 10.0)),
-        KRexSpec(pose=tuple(robot)),
+        description,
+        Bounds(*bounds),
+        spec,
         tuple(objects),
         tuple(obstacles),
         (Goal.disk(goal[0], tuple(goal[1]), goal[2]),),
+        tags=tuple(tags),
     )
 
 
@@ -40,15 +53,23 @@ def sealing_walls() -> tuple[Obstacle, ...]:
 
 
 def scene_toml(scene: Scene) -> str:
-    """A KRex scene built in code as the TOML text a user would write, for tests of the command line."""
-    lines = [
-        f'name = "{scene.name}"',
+    """A scene built in code (one disk goal) as the TOML text a user would write: the robot's table holds its
+    type, its start and whatever differs from its spec's defaults."""
+    lines = [f'name = "{scene.name}"']
+    if scene.description:
+        lines.append(f"description = {json.dumps(scene.description)}")
+    if scene.tags:
+        lines.append(f"tags = {json.dumps(list(scene.tags))}")
+    lines += [
         "[world]",
         f"bounds = {{ x = {list(scene.bounds.x)}, y = {list(scene.bounds.y)} }}",
         "[robot]",
-        'type = "krex"',
-        f"pose = {list(scene.robot.pose)}",
+        f'type = "{scene.robot.type}"',
     ]
+    for f in dataclasses.fields(scene.robot):  # type: ignore[arg-type]
+        value = getattr(scene.robot, f.name)
+        if f.name != "type" and (f.default is dataclasses.MISSING or value != f.default):
+            lines.append(f"{f.name} = {json.dumps(list(value) if isinstance(value, tuple) else value)}")
     for table, bodies in (("objects", scene.objects), ("obstacles", scene.obstacles)):
         for b in bodies:
             lines += [

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from scipy import stats as scipy_stats
 
-from conftest import run_cli
+from conftest import krex_scene, run_cli, scene_toml
 from rearrange.bench.benchmark import BenchmarkRequest, run_benchmark
 from rearrange.bench.runner import LocalExecutor
 from rearrange.bench.spec import (
@@ -433,12 +433,7 @@ def test_bench_cli_bad_input_exits_2(tmp_path, capsys):
 
 def test_resume_accepts_a_reworded_scene_and_refuses_a_changed_problem(tmp_path, capsys):
     scene = tmp_path / "open.toml"
-    base = (
-        'name = "open"\ndescription = "a box ahead"\n[world]\nbounds = { x = [0.0, 15.0], y = [0.0, 10.0] }\n'
-        '[robot]\ntype = "krex"\npose = [2.0, 5.0, 0.0]\n'
-        '[[objects]]\nname = "box"\nshape = "box"\nsize = [0.5, 0.5]\npose = [6.0, 5.0, 0.0]\nmass = 10.0\n'
-        '[goal]\nobject = "box"\ncenter = [12.0, 5.0]\nradius = 0.5\n'
-    )
+    base = scene_toml(krex_scene(name="open", description="a box ahead"))
     db = tmp_path / "r.db"
 
     def bench(text, trials):

@@ -10,24 +10,9 @@ import time
 import pytest
 
 from conftest import krex_scene, run_cli, scene_toml, sealing_walls
+from rearrange.scene import MovableObject
 
-BAD_SCENE = """
-name = "bad"
-[world]
-bounds = { x = [0.0, 15.0], y = [0.0, 10.0] }
-[robot]
-type = "krex"
-pose = [2.0, 5.0, 0.0]
-[[objects]]
-name = "box"
-shape = "box"
-size = [0.5, -1.0]
-pose = [6.0, 5.0, 0.0]
-[goal]
-object = "box"
-center = [12.0, 5.0]
-radius = 0.5
-"""
+BAD_SCENE = scene_toml(krex_scene(objects=(MovableObject("box", "box", (0.5, -1.0), (6.0, 5.0, 0.0)),), name="bad"))
 
 
 run = run_cli

@@ -10,36 +10,22 @@ import tomllib
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import krex_scene, run_cli, scene_toml
 from rearrange.goals import GoalTest, footprint_in_region
 from rearrange.loader import parse_scene
 from rearrange.planner import sample_configuration
 from rearrange.robots import make_robot
-from rearrange.scene import Disk, Rectangle, SceneError
+from rearrange.scene import Disk, MovableObject, Rectangle, SceneError
 from rearrange.state import StateLayout
 
-BASE = tomllib.loads("""
-name = "goals-test"
-[world]
-bounds = { x = [0.0, 15.0], y = [0.0, 10.0] }
-[robot]
-type = "krex"
-pose = [2.0, 5.0, 0.0]
-[[objects]]
-name = "box"
-shape = "box"
-size = [0.5, 0.5]
-pose = [6.0, 3.0, 0.0]
-[[objects]]
-name = "crate"
-shape = "box"
-size = [0.5, 0.5]
-pose = [6.0, 7.0, 0.0]
-[[objects]]
-name = "can"
-shape = "cylinder"
-size = [0.2]
-pose = [9.0, 5.0, 0.0]
+OBJECTS = (
+    MovableObject("box", "box", (0.5, 0.5), (6.0, 3.0, 0.0)),
+    MovableObject("crate", "box", (0.5, 0.5), (6.0, 7.0, 0.0)),
+    MovableObject("can", "cylinder", (0.2,), (9.0, 5.0, 0.0)),
+)
+BASE = tomllib.loads(scene_toml(krex_scene(objects=OBJECTS, name="goals-test")))
+del BASE["goal"]
+BASE |= tomllib.loads("""
 [[goals]]
 object = "box"
 center = [12.0, 2.5]

@@ -9,37 +9,23 @@ import sqlite3
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import krex_scene, run_cli, scene_toml
 from rearrange.loader import load_scene, parse_scene
 from rearrange.robots import Action, make_robot
-from rearrange.scene import SceneError
+from rearrange.robots.pusher import PusherSpec
+from rearrange.scene import MovableObject, Obstacle, SceneError
 from rearrange.world import World
 
-SCENE = """
-name = "pusher-test"
-[world]
-bounds = { x = [0.0, 5.0], y = [0.0, 3.0] }
-[robot]
-type = "pusher"
-shape = "cylinder"
-size = [0.15]
-pose = [0.8, 1.5, 0.0]
-[[objects]]
-name = "box"
-shape = "box"
-size = [0.3, 0.3]
-pose = [2.0, 1.5, 0.0]
-mass = 5.0
-[[obstacles]]
-name = "post"
-shape = "box"
-size = [0.2, 0.2]
-pose = [0.8, 2.5, 0.0]
-[goal]
-object = "box"
-center = [4.0, 1.5]
-radius = 0.25
-"""
+SCENE = scene_toml(
+    krex_scene(
+        robot=PusherSpec(shape="cylinder", size=(0.15,), pose=(0.8, 1.5, 0.0)),
+        objects=(MovableObject("box", "box", (0.3, 0.3), (2.0, 1.5, 0.0), 5.0),),
+        obstacles=(Obstacle("post", "box", (0.2, 0.2), (0.8, 2.5, 0.0)),),
+        goal=("box", (4.0, 1.5), 0.25),
+        name="pusher-test",
+        bounds=((0.0, 5.0), (0.0, 3.0)),
+    )
+)
 
 
 def scene(**robot):

@@ -11,6 +11,7 @@ import tomllib
 
 import pytest
 
+from conftest import krex_scene, scene_toml, wall
 from rearrange.loader import load_scene, parse_scene
 from rearrange.robots.krex import KRexSpec
 from rearrange.scene import (
@@ -25,31 +26,14 @@ from rearrange.scene import (
     resolve_scene_path,
 )
 
-BASE = """\
-name = "krex-easy-1"
-description = "Box in open floor; push it to the goal."
-tags = ["easy"]
-[world]
-bounds = { x = [0.0, 15.0], y = [0.0, 10.0] }
-[robot]
-type = "krex"
-pose = [2.0, 5.0, 0.0]
-[[objects]]
-name = "box"
-shape = "box"
-size = [0.5, 0.5]
-pose = [6.0, 5.0, 0.0]
-mass = 10.0
-[[obstacles]]
-name = "wall"
-shape = "box"
-size = [0.3, 4.0]
-pose = [9.0, 5.0, 0.0]
-[goal]
-object = "box"
-center = [12.0, 5.0]
-radius = 0.5
-"""
+BASE = scene_toml(
+    krex_scene(
+        name="krex-easy-1",
+        description="Box in open floor; push it to the goal.",
+        tags=("easy",),
+        obstacles=(wall(9.0),),
+    )
+)
 
 DELETE = object()  # an edit value meaning "remove this key"
 BALL = {"name": "ball", "shape": "cylinder", "size": [0.3], "pose": [6.0, 8.0, 0.0]}

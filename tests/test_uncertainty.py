@@ -4,26 +4,11 @@ from __future__ import annotations
 
 import pytest
 
+from conftest import krex_scene, scene_toml
 from rearrange.loader import load_scene
 from rearrange.scene import SceneError, Uncertainty, bundled_scene_names
 
-BASE = """\
-name = "u"
-[world]
-bounds = { x = [0.0, 15.0], y = [0.0, 10.0] }
-[robot]
-type = "krex"
-pose = [2.0, 5.0, 0.0]
-[[objects]]
-name = "box"
-shape = "box"
-size = [0.5, 0.5]
-pose = [6.0, 5.0, 0.0]
-[goal]
-object = "box"
-center = [12.0, 5.0]
-radius = 0.5
-"""
+BASE = scene_toml(krex_scene(name="u"))
 
 
 def _load(tmp_path, table: str):
