@@ -227,29 +227,22 @@ def test_database_has_the_planner_arena_schema(small_db):
         assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
 
 
+def bench_argv(db, trials: int, *options: str) -> list[str]:
+    """The command line of a quiet bench of krex-easy-1 with the QUICK planner, 20 s a run, into `db`."""
+    head = [sys.executable, "-m", "rearrange", "bench", "--scenes", "krex-easy-1", "--planners", QUICK]
+    return head + ["--trials", str(trials), "--time-limit", "20", *options, "--db", str(db), "--quiet"]
+
+
+def start_bench(argv: list[str], cwd, stderr=subprocess.DEVNULL, **popen) -> subprocess.Popen:
+    """Start a bench in a session of its own (its workers in its process group), its output discarded."""
+    return subprocess.Popen(argv, cwd=cwd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=stderr, **popen)
+
+
 @pytest.mark.parametrize("stop", ["SIGKILL", "SIGINT"])
 def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
     TRIALS = 5
     db = tmp_path / "resume.db"
-    argv = [
-        sys.executable,
-        "-m",
-        "rearrange",
-        "bench",
-        "--scenes",
-        "krex-easy-1",
-        "--planners",
-        QUICK,
-        "--trials",
-        str(TRIALS),
-        "--time-limit",
-        "20",
-        "--workers",
-        "1",
-        "--db",
-        str(db),
-        "--quiet",
-    ]
+    argv = bench_argv(db, TRIALS, "--workers", "1")
 
     problems = []  # why reading the database failed, for the message of a failure
 
@@ -273,14 +266,7 @@ def test_resume_after_a_kill_loses_and_duplicates_nothing(tmp_path, stop):
     def stop_after_the_first_run() -> tuple[int, str]:
         """Start the bench, stop it once a run is stored; its exit code and stderr."""
         with open(tmp_path / "first.err", "w+") as err:
-            first = subprocess.Popen(
-                argv,
-                cwd=tmp_path,
-                start_new_session=True,
-                stdout=subprocess.DEVNULL,
-                stderr=err,
-                preexec_fn=ctrl_c_as_in_a_terminal,
-            )
+            first = start_bench(argv, tmp_path, stderr=err, preexec_fn=ctrl_c_as_in_a_terminal)
             try:
                 deadline = time.monotonic() + 240
                 while time.monotonic() < deadline and first.poll() is None and stored() < 1:
@@ -337,31 +323,8 @@ def group_workers(pgid):
 
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs /proc")
 def test_workers_exit_when_the_bench_dies(tmp_path):
-    argv = [
-        sys.executable,
-        "-m",
-        "rearrange",
-        "bench",
-        "--scenes",
-        "krex-easy-1",
-        "--planners",
-        QUICK,
-        "--trials",
-        "1",
-        "--time-limit",
-        "20",
-        "--db",
-        str(tmp_path / "o.db"),
-        "--quiet",
-    ]
-    bench = subprocess.Popen(
-        argv,
-        cwd=tmp_path,
-        start_new_session=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env={**os.environ, "REARRANGE_BENCH_FAULT": "hang@0"},
-    )
+    argv = bench_argv(tmp_path / "o.db", 1)
+    bench = start_bench(argv, tmp_path, env={**os.environ, "REARRANGE_BENCH_FAULT": "hang@0"})
     try:
         deadline = time.monotonic() + 30
         while not group_workers(bench.pid) and time.monotonic() < deadline:
