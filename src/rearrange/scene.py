@@ -167,6 +167,16 @@ class Rectangle:
     def center(self) -> tuple[float, float]:
         return (self.x[0] + self.x[1]) / 2, (self.y[0] + self.y[1]) / 2
 
+    @property
+    def size(self) -> tuple[float, float]:
+        """Width (along x) and height (along y)."""
+        return self.x[1] - self.x[0], self.y[1] - self.y[0]
+
+    def corners(self) -> list[tuple[float, float]]:
+        """The four corners, counter-clockwise from (x0, y0)."""
+        (x0, x1), (y0, y1) = self.x, self.y
+        return [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+
     def contains(self, x, y):
         """Whether points (x, y) lie in the rectangle, its edge included."""
         return (self.x[0] <= x) & (x <= self.x[1]) & (self.y[0] <= y) & (y <= self.y[1])

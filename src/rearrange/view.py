@@ -99,8 +99,7 @@ def robot_view(scene: Scene, q: np.ndarray, robot: Robot | None = None) -> Robot
 def _region(kind: str, label: str, region: Region) -> dict:
     if isinstance(region, Disk):
         return {"kind": kind, "label": label, "shape": "circle", "c": list(region.center), "r": region.radius}
-    (x0, x1), (y0, y1) = region.x, region.y
-    return {"kind": kind, "label": label, "shape": "polygon", "points": [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]}
+    return {"kind": kind, "label": label, "shape": "polygon", "points": [list(c) for c in region.corners()]}
 
 
 # --- data ----------------------------------------------------------------------------------------------

@@ -198,11 +198,11 @@ def _draw_static(ax: Axes, scene: Scene) -> None:
 def _region_patch(region: Region, **kw):
     if isinstance(region, Disk):
         return Circle(region.center, region.radius, **kw)
-    return Rectangle((region.x[0], region.y[0]), region.x[1] - region.x[0], region.y[1] - region.y[0], **kw)
+    return Rectangle((region.x[0], region.y[0]), *region.size, **kw)
 
 
 def _region_size(region: Region) -> float:
-    return region.radius if isinstance(region, Disk) else min(region.x[1] - region.x[0], region.y[1] - region.y[0]) / 2
+    return region.radius if isinstance(region, Disk) else min(region.size) / 2
 
 
 def _object_color(scene: Scene, name: str) -> str:

@@ -529,7 +529,8 @@ def _region_sites(scene: Scene, z0: float) -> str:
         if isinstance(region, Disk):
             shape = f'type="cylinder" size="{region.radius!r} 0.002"'
         else:
-            shape = f'type="box" size="{(region.x[1] - region.x[0]) / 2!r} {(region.y[1] - region.y[0]) / 2!r} 0.002"'
+            width, height = region.size
+            shape = f'type="box" size="{width / 2!r} {height / 2!r} 0.002"'
         sites.append(f'    <site name="{name}" {shape} pos="{cx!r} {cy!r} {z0 + 0.003!r}" rgba="{rgba}"/>')
     return "\n".join(sites)
 
