@@ -182,6 +182,7 @@ def execute(
         ends,
         [e.config for e in executed],
         physics.timestep,
+        layout,
     )
     planner_doc = options.to_json() | {"physics": asdict(physics)}
     stats = first.stats.to_json()

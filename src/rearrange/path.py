@@ -66,10 +66,11 @@ class Replay:
     action_end_step: list[int]
     edge_ends: list[np.ndarray]
     timestep: float
+    layout: StateLayout  # of each row of `configs`
 
     def conditions(self, scene: Scene) -> list[dict]:
         """Each goal condition of `scene` and whether it holds at the end of the replay."""
-        test = GoalTest(scene, StateLayout(self.configs.shape[1] - 3 * len(scene.objects), len(scene.objects)))
+        test = GoalTest(scene, self.layout)
         held = test.per_condition(self.configs[-1])
         return [{"condition": describe_condition(c), "holds": bool(h)} for c, h in zip(test.conditions, held)]
 
@@ -125,7 +126,9 @@ def replay(
     if valid and not reached:
         failed = [describe_condition(c) for c, h in zip(test.conditions, held) if not h]
         problem = "goal conditions not met at the end: " + "; ".join(failed)
-    return Replay(valid, reached, problem, all_configs, np.concatenate(owner), ends, edge_ends, physics.timestep)
+    return Replay(
+        valid, reached, problem, all_configs, np.concatenate(owner), ends, edge_ends, physics.timestep, layout
+    )
 
 
 def _wrap(a: float) -> float:
