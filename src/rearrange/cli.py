@@ -103,6 +103,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_number("--goal-push"),
         help="share of the goal object's pushes aimed at the goal instead of x_rand (default 0, the paper's rule)",
     )
+    p.add_argument(
+        "--turn-push",
+        type=_number("--turn-push"),
+        help="share of pushes of an object whose goal heading does not hold that push off its centre to turn it "
+        "toward that heading (default 0.5; 0 in the paper preset)",
+    )
     p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
     p.add_argument(
         "--clock",
@@ -422,7 +428,8 @@ def cmd_plan(args) -> int:
     if args.save_tree and args.planner.startswith("ompl-"):
         raise BadInput(f"--save-tree: the OMPL baseline {args.planner} keeps no tree that can be saved")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    for key in ("p_rand", "k", "goal_bias", "goal_push", "max_iterations", "goal_test", "keep", "preset", "clock"):
+    keys = ("p_rand", "k", "goal_bias", "goal_push", "turn_push", "max_iterations", "goal_test", "keep", "preset")
+    for key in (*keys, "clock"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)

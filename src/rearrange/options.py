@@ -53,7 +53,7 @@ PLANNERS = {
 # joins it, and x_rand is uniform (no goal bias).
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "paper": {"goal_test": "end", "keep": "nearest", "goal_bias": 0.0},
+    "paper": {"goal_test": "end", "keep": "nearest", "goal_bias": 0.0, "turn_push": 0.0},
 }
 
 
@@ -84,7 +84,7 @@ class MetricWeights:
     # the heading chord of an object whose goal has a heading)
 
 
-_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability", "goal_push")
+_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability", "goal_push", "turn_push")
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,10 @@ class PlannerOptions:
     # share of those pushes of the goal's object aimed at a point of the goal instead of its pose in x_rand,
     # so the goal is tried from every node the search extends (0: the paper's rule, no draw is made for it)
     goal_push: float = 0.0
+    # share of pushes of an object whose goal heading does not hold that turn it toward that heading: the
+    # line of the push moved sideways off the object's centre (`robots.push_geometry`). No draw is made for
+    # an object without a heading goal, or whose heading holds, so such scenes plan as with 0.
+    turn_push: float = 0.5
     # Where the goal test runs. "all": along every candidate of an extension, and one that reaches the goal
     # is taken instead of the nearest; "chosen": only along the candidate chosen as nearest to x_rand;
     # "end": only at the end of the chosen candidate, as the paper's Algorithm 3 tests the tree's nodes.

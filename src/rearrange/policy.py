@@ -245,8 +245,27 @@ def build_candidate(
         aim = goal_point(rng, scene, obj) if arm == PUSH_GOAL else layout.object_xy(x_rand, obj)
         if aim is None:  # an object with no goal of its own: toward its pose in x_rand
             aim = layout.object_xy(x_rand, obj)
+        turn = turning(rng, scene, obj, pose, options.turn_push)
+        if turn:
+            return robot.push(rng, layout.robot(x_near), obj, pose, aim, options.noise, turn=turn)
         return robot.push(rng, layout.robot(x_near), obj, pose, aim, options.noise)
     raise ValueError(f"unknown arm {arm!r} (object {obj!r})")
+
+
+def turning(rng: np.random.Generator, scene: Scene, obj: int, pose: np.ndarray, share: float) -> float:
+    """The sideways `turn` of a push of object `obj` at `pose` (see `robots.push_geometry`): with probability
+    `share`, when the object's goal has a heading that does not hold, a turn of U[0.2, 0.8] toward that
+    heading (the short way round); else 0. Draws nothing when there is no such heading or `share` is 0."""
+    if share <= 0.0:
+        return 0.0
+    name = scene.objects[obj].name
+    goal = next((g for g in scene.goals if g.object == name and g.yaw is not None), None)
+    if goal is None or goal.yaw is None or goal.yaw_tolerance is None:
+        return 0.0
+    error = math.remainder(goal.yaw - float(pose[2]), 2 * math.pi)
+    if abs(error) <= goal.yaw_tolerance or rng.random() >= share:
+        return 0.0
+    return math.copysign(rng.uniform(0.2, 0.8), error)
 
 
 def goal_point(rng: np.random.Generator, scene: Scene, obj: int) -> np.ndarray | None:

@@ -138,6 +138,7 @@ class Robot(Protocol):
         object_pose: np.ndarray,
         target_xy: np.ndarray,
         noise: PrimitiveNoise | None,
+        turn: float = 0.0,
     ) -> list[Action]: ...
     def controls(self, actions: list[Action], start: np.ndarray) -> np.ndarray: ...
     # Optional: `lazy_controls(actions, start)`, the same rows made only as far as a roll-out asks for them
@@ -271,11 +272,22 @@ def push_geometry(
     target_xy: np.ndarray,
     noise: PrimitiveNoise | None,
     pusher_reach: float,
+    *,
+    turn: float = 0.0,
+    pusher_half_width: float = 0.0,
 ) -> PushGeometry | None:
     """The push primitive's geometry, shared by every robot: the pose "behind" the object on the ray from
     the object through its (noisy) target, facing along the ray, with a noisy standoff and push distance.
     `pusher_reach` is how far the pusher's front is ahead of its reference point. None if the object is
-    already at the target."""
+    already at the target.
+
+    `turn` in [-1, 1] moves the push sideways so that it turns the object as it moves it. The pusher's
+    front is a flat face `pusher_half_width` (W) to either side of its centre line (0: a point contact). A
+    push turns an object only if its contact lies wholly to one side of the object's centre (a contact
+    across the centre can push it straight), so the push is moved by |turn| h + W, h the object's half-
+    extent across the ray: the front's near edge (or the point) meets the face |turn| h off the centre, to
+    the right (seen along the ray) for a positive turn, which turns the object counterclockwise, and to the
+    left for a negative one."""
     target = np.array(target_xy[:2], float)
     if noise is not None:
         target += rng.normal(0.0, noise.target_position, 2)
@@ -290,6 +302,10 @@ def push_geometry(
         distance *= rng.uniform(*noise.push_distance)
     back = support_distance(body, obj[2], u) + standoff + pusher_reach
     behind = np.array([obj[0] - u[0] * back, obj[1] - u[1] * back, math.atan2(u[1], u[0])])
+    if turn:
+        left = np.array([-u[1], u[0]])
+        shift = abs(turn) * support_distance(body, obj[2], left) + pusher_half_width
+        behind[:2] -= math.copysign(shift, turn) * left
     return PushGeometry(behind, distance + standoff, target)
 
 

@@ -512,11 +512,15 @@ class Herb:
             return []
         return [Action("transit", {"target": [float(g) for g in goal]}, steps)]
 
-    def push(self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None) -> list[Action]:
-        """Transit to a pose behind the object on the ray toward `target_xy`, palm facing the ray, then move
-        the EE straight along the ray."""
+    def push(
+        self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None, turn: float = 0.0
+    ) -> list[Action]:
+        """Transit to a pose behind the object on the ray toward `target_xy` (moved sideways by `turn`, see
+        `push_geometry`), palm facing the ray, then move the EE straight along the ray."""
         body = self.objects[object_index]
-        push = push_geometry(rng, body, object_pose, target_xy, noise, pusher_reach=PADDLE_FRONT)
+        push = push_geometry(
+            rng, body, object_pose, target_xy, noise, PADDLE_FRONT, turn=turn, pusher_half_width=PADDLE_HALF[1]
+        )
         if push is None:
             return []
         steps = self._line_steps(push.drive / EE_SPEED)

@@ -168,10 +168,15 @@ class KRex(PlanarBase):
             return []
         return [Action("transit", {"target": [float(g) for g in goal]}, steps)]
 
-    def push(self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None) -> list[Action]:
-        """Transit to a pose behind the object on the ray toward `target_xy`, then drive along the ray."""
+    def push(
+        self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None, turn: float = 0.0
+    ) -> list[Action]:
+        """Transit to a pose behind the object on the ray toward `target_xy` (moved sideways by `turn`, see
+        `push_geometry`), then drive along the ray."""
         body = self.objects[object_index]
-        push = push_geometry(rng, body, object_pose, target_xy, noise, pusher_reach=self._half[0])
+        push = push_geometry(
+            rng, body, object_pose, target_xy, noise, self._half[0], turn=turn, pusher_half_width=self._half[1]
+        )
         if push is None:
             return []
         steps = int(math.ceil(push.drive / self.speed / self.timestep))

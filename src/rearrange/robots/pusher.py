@@ -161,12 +161,16 @@ class Pusher(PlanarBase):
             return []
         return [Action("transit", {"target": [float(g) for g in goal]}, steps)]
 
-    def push(self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None) -> list[Action]:
-        """Transit to a pose behind the object on the ray toward `target_xy`, facing along it, then drive
-        straight along the ray."""
+    def push(
+        self, rng, start, object_index, object_pose, target_xy, noise: PrimitiveNoise | None, turn: float = 0.0
+    ) -> list[Action]:
+        """Transit to a pose behind the object on the ray toward `target_xy` (moved sideways by `turn`, see
+        `push_geometry`), facing along it, then drive straight along the ray."""
         body = self.objects[object_index]
         reach = support_distance(self._body, 0.0, np.array([1.0, 0.0]))  # the pusher's front, facing the ray
-        push = push_geometry(rng, body, object_pose, target_xy, noise, pusher_reach=reach)
+        # a round pusher touches a face at one point; a square one with its whole front
+        half_width = 0.0 if self._body.shape == "cylinder" else support_distance(self._body, 0.0, np.array([0.0, 1.0]))
+        push = push_geometry(rng, body, object_pose, target_xy, noise, reach, turn=turn, pusher_half_width=half_width)
         if push is None:
             return []
         steps = math.ceil(push.drive / self.speed / self.timestep)
