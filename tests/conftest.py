@@ -83,9 +83,12 @@ def scene_factory():
 # The `core` subset (`pytest -m core`): fast, in-process tests (each well under 2 s) of the core modules, which
 # mutation testing runs for every mutant (TESTING.md). Whole files, less the slow tests named here.
 CORE_FILES = {
+    "test_bench_spec.py",
     "test_extension_choice.py",
     "test_fuzz_scenes.py",
+    "test_goal_conditions.py",
     "test_goal_regions.py",
+    "test_goals.py",
     "test_herb.py",
     "test_invalid_steps.py",
     "test_krex_rows.py",
@@ -97,10 +100,15 @@ CORE_FILES = {
     "test_scene.py",
     "test_stats_known.py",
     "test_store_concurrency.py",
+    "test_store_rows.py",
+    "test_survival_known.py",
     "test_validity.py",
     "test_world.py",
 }
 NOT_CORE = {
+    "test_clearing_a_doorway_plans_and_replays",
+    "test_goal_samples_put_objects_in_their_regions_and_headings",
+    "test_two_goals_plan_replay_and_the_path_file_records_each_condition",
     "test_keep_valid_adds_every_valid_candidate_and_its_paths_still_replay",
     "test_loader_accepts_or_rejects_with_one_line",
     "test_mjcf_model_matches_the_kinematics",

@@ -36,6 +36,56 @@ def test_named_planners_and_presets_and_their_errors():
     assert planner_options("hybrid", goal_test="chosen").goal_test == "chosen"
 
 
+KNOWN_PLANNERS = "hybrid, object-centric, robot-centric, sequential, adaptive, ompl-rrt, ompl-kpiece, ompl-est"
+
+
+@pytest.mark.parametrize(
+    ("values", "field", "message"),
+    [
+        ({"name": "fast"}, "name", f"name must be one of {KNOWN_PLANNERS}, got 'fast'"),
+        ({"p_rand": 1.5}, "p_rand", "p_rand must be a number in [0, 1], got 1.5"),
+        ({"goal_bias": -0.1}, "goal_bias", "goal_bias must be a number in [0, 1], got -0.1"),
+        ({"transit_probability": True}, "transit_probability", "transit_probability must be a number in [0, 1], got True"),
+        ({"target_probability": "0.5"}, "target_probability", "target_probability must be a number in [0, 1], got '0.5'"),
+        ({"goal_push": 1.01}, "goal_push", "goal_push must be a number in [0, 1], got 1.01"),
+        ({"k": 0}, "k", "k must be a whole number >= 1, got 0"),
+        ({"k": 2.0}, "k", "k must be a whole number >= 1, got 2.0"),
+        ({"time_limit": -1.0}, "time_limit", "time_limit must be a number of seconds >= 0, got -1.0"),
+        ({"time_limit": math.nan}, "time_limit", "time_limit must be a number of seconds >= 0, got nan"),
+        ({"time_limit": "5"}, "time_limit", "time_limit must be a number of seconds >= 0, got '5'"),
+        ({"seed": -1}, "seed", "seed must be a whole number >= 0, got -1"),
+        ({"seed": 1.0}, "seed", "seed must be a whole number >= 0, got 1.0"),
+        ({"max_iterations": -1}, "max_iterations", "max_iterations must be a whole number >= 0, got -1"),
+        ({"max_iterations": 2.5}, "max_iterations", "max_iterations must be a whole number >= 0, got 2.5"),
+        ({"goal_test": "never"}, "goal_test", "goal_test must be one of all, chosen, end, got 'never'"),
+        ({"keep": "all"}, "keep", "keep must be one of valid, nearest, got 'all'"),
+        ({"preset": "quick"}, "preset", "preset must be one of default, paper, got 'quick'"),
+    ],
+)  # fmt: skip
+def test_each_option_out_of_range_names_its_field_in_one_line(values, field, message):
+    from rearrange.options import OptionsError, PlannerOptions
+
+    with pytest.raises(OptionsError) as caught:
+        PlannerOptions(**values)
+    assert (caught.value.field, str(caught.value)) == (field, message)
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides", "field", "message"),
+    [
+        ("fast", {}, "planner", f"unknown planner 'fast' (known: {KNOWN_PLANNERS})"),
+        ("hybrid", {"preset": "quick"}, "preset", "unknown preset 'quick' (known: default, paper)"),
+        ("hybrid", {"speed": 2.0}, "speed", "speed is not a planner option"),
+    ],
+)
+def test_planner_options_errors_name_the_planner_preset_or_key(name, overrides, field, message):
+    from rearrange.options import OptionsError
+
+    with pytest.raises(OptionsError) as caught:
+        planner_options(name, **overrides)
+    assert (caught.value.field, str(caught.value)) == (field, message)
+
+
 def two_object_scene():
     return krex_scene(
         objects=(

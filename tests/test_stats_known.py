@@ -10,7 +10,7 @@ import pytest
 from rearrange import load_scene
 from rearrange.bench.benchmark import BenchmarkRequest, plan_runs, run_benchmark
 from rearrange.bench.spec import PlannerSpec, run_seed
-from rearrange.bench.stats import censored_time, compare_times, success_curve, success_rate
+from rearrange.bench.stats import censored_time, compare_times, format_p, success_curve, success_rate
 from rearrange.bench.store import Status, Store
 
 # Two groups [1, 2, 3] and [4, 5, 6]: group means 2 and 5, grand mean 3.5, between-groups sum of squares
@@ -123,6 +123,45 @@ def test_censoring_counts_unsolved_runs_and_late_solutions_at_the_limit():
     assert censored_time(None, True, 10.0) == 10.0
     assert censored_time(math.inf, True, 10.0) == 10.0
     assert success_rate([], 0, 1.0) != success_rate([], 0, 1.0)  # NaN: no runs, no rate
+
+
+def test_success_rate_and_curve_count_a_solution_at_exactly_t_and_a_single_run():
+    assert success_rate([2.0], 1, 2.0) == 1.0  # solved at 2 s counts as solved within 2 s
+    assert success_rate([2.0, 3.0], 4, 2.5) == 0.25
+    assert math.isnan(success_rate([1.0], 0, 5.0))  # no runs: no rate, even with a solve time given
+    xs, ys = success_curve([2.0], 1, 5.0)
+    assert list(xs) == [0.0, 2.0, 5.0] and list(ys) == [0.0, 1.0, 1.0]
+    xs, ys = success_curve([], 0, 5.0)
+    assert list(xs) == [0.0, 5.0] and list(ys) == [0.0, 0.0]
+
+
+def test_comparison_notes_say_in_full_what_was_left_out_and_why_there_is_no_test():
+    one = compare_times({"a": [1.0, 2.0], "b": [3.0], "c": []})
+    assert one.planners == ["a"] and one.f is None and one.pairs == {}
+    assert one.note == "left out (fewer than 2 runs): b, c; fewer than 2 planners with at least 2 runs: no test"
+    assert compare_times({}).note == "fewer than 2 planners with at least 2 runs: no test"
+    flat = compare_times({"a": [6.0, 6.0], "b": [6.0, 6.0], "c": [2.0]})
+    assert flat.note == (
+        "left out (fewer than 2 runs): c; "
+        "no variance within any planner (e.g. every run censored at the limit): no test"
+    )
+    assert compare_times({"a": [6.0, 6.0], "b": [6.0, 6.0]}).note == (
+        "no variance within any planner (e.g. every run censored at the limit): no test"
+    )
+
+
+def test_an_undefined_statistic_is_none_not_nan():
+    result = compare_times({"a": [1.0, math.nan], "b": [2.0, 3.0]})
+    assert result.f is None and result.p is None and result.pairs == {("a", "b"): None}
+
+
+@pytest.mark.parametrize(
+    ("p", "text"),
+    [(None, "n/a"), (math.nan, "n/a"), (math.inf, "n/a"), (0.00005, "< 0.0001"), (0.0001, "0.0001"),
+     (0.012345, "0.0123"), (1.0, "1.0000")],
+)  # fmt: skip
+def test_format_p(p, text):
+    assert format_p(p) == text
 
 
 class ScriptedExecutor:
