@@ -3,15 +3,19 @@ footprints count as in a region, the gap to the goal, and where goal samples put
 
 from __future__ import annotations
 
+import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from conftest import krex_scene
 from rearrange.goals import GoalTest, describe_condition, footprint_in_region
+from rearrange.loader import parse_scene
 from rearrange.scene import Disk, Goal, KeepClear, Rectangle
 from rearrange.state import StateLayout
-from test_goals import config, scene_with
+from test_goals import BASE, config, scene_with
 
 BOX = (12.0, 2.5, 0.0)  # every condition of test_goals' scene met: the box in its disk, ...
 CRATE = (12.0, 7.5, 0.0)  # ... the crate in its rectangle at heading 0 (tolerance 0.3 rad) ...
@@ -46,6 +50,7 @@ def test_conditions_objects_and_counts():
     assert test.goal_objects == (0, 1) and test.condition_objects == (0, 1, 2)
     assert [type(c).__name__ for c in test.conditions] == ["Goal", "Goal", "KeepClear"]
     assert test.met(at(scene)) == 3
+    assert test.per_condition(at(scene, box=(9.0, 5.0, 0.0)))[2]  # only the can must leave the keep-clear disk
     assert test.met(at(scene, box=(6.0, 3.0, 0.0))) == 2
     assert test.met(at(scene, box=(6.0, 3.0, 0.0), can=(9.0, 5.0, 0.0))) == 1
     stack = np.stack([at(scene), at(scene, crate=(12.0, 7.5, 0.31))])
@@ -97,6 +102,8 @@ def test_the_gap_sums_distance_heading_and_keep_clear_depth():
         ("cylinder", (0.2,), (1.19, 0.0, 0.0), Disk((0.0, 0.0), 1.0), True),
         ("cylinder", (0.2,), (1.21, 0.0, 0.0), Disk((0.0, 0.0), 1.0), False),
         ("cylinder", (0.2,), (1.2, 0.0, 0.0), Disk((0.0, 0.0), 1.0), False),  # touching is outside
+        ("cylinder", (0.25,), (1.25, 0.5, 0.0), Rectangle((0.0, 1.0), (0.0, 1.0)), False),  # touching
+        ("box", (0.5, 0.5), (1.25, 0.0, 0.0), Disk((0.0, 0.0), 1.0), False),  # touching
         ("cylinder", (0.2,), (2.0, 2.0, 0.0), Rectangle((0.0, 1.0), (0.0, 1.0)), False),
         ("cylinder", (0.2,), (1.19, 0.5, 0.0), Rectangle((0.0, 1.0), (0.0, 1.0)), True),
         ("cylinder", (0.2,), (0.5, 1.21, 0.0), Rectangle((0.0, 1.0), (0.0, 1.0)), False),
@@ -188,3 +195,150 @@ def test_samples_of_unmet_conditions_keep_the_rest_at_the_anchor():
         test.sample(rng, objects, unmet=unmet)
         kept += objects[0].tolist() == start[0].tolist() or objects[1].tolist() == start[1].tolist()
     assert 0 < kept < 40
+
+
+def box_points(size, pose, n=60):
+    """Points filling a box footprint (an n x n grid over it, edges included), in the world frame."""
+    u, v = np.meshgrid(np.linspace(-size[0] / 2, size[0] / 2, n), np.linspace(-size[1] / 2, size[1] / 2, n))
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.stack([pose[0] + c * u - s * v, pose[1] + s * u + c * v], axis=-1).reshape(-1, 2)
+
+
+def test_footprints_in_regions_agree_with_points_filling_the_footprint():
+    # Random boxes and cylinders near random disks and rectangles; the answer from a grid of points over the
+    # footprint (in when a point lies 2 cm or more inside the region, out when every point is 2 cm or more
+    # outside it; poses in between are skipped).
+    rng = np.random.default_rng(4)
+    decided = {True: 0, False: 0}
+    for _ in range(1500):
+        cx, cy = rng.uniform(2.0, 8.0, 2)
+        if rng.random() < 0.5:
+            region = Disk((cx, cy), rng.uniform(0.2, 1.5))
+        else:
+            w, h = rng.uniform(0.2, 2.0, 2)
+            region = Rectangle((cx - w / 2, cx + w / 2), (cy - h / 2 + 0.3, cy + h / 2 + 0.3))
+        pose = (cx + rng.uniform(-1.8, 1.8), cy + rng.uniform(-1.8, 1.8), rng.uniform(-math.pi, math.pi))
+        if rng.random() < 0.3:
+            shape, size = "cylinder", (rng.uniform(0.1, 0.6),)
+            angles = np.linspace(0, 2 * math.pi, 240, endpoint=False)
+            radii = np.linspace(0.0, size[0], 40)
+            r, a = np.meshgrid(radii, angles)
+            points = np.stack([pose[0] + r * np.cos(a), pose[1] + r * np.sin(a)], axis=-1).reshape(-1, 2)
+        else:
+            shape, size = "box", (rng.uniform(0.1, 2.0), rng.uniform(0.1, 1.0))
+            points = box_points(size, pose)
+        if isinstance(region, Disk):
+            depth = region.radius - np.hypot(points[:, 0] - region.center[0], points[:, 1] - region.center[1])
+        else:
+            (x0, x1), (y0, y1) = region.x, region.y
+            inner = np.minimum(
+                np.minimum(points[:, 0] - x0, x1 - points[:, 0]), np.minimum(points[:, 1] - y0, y1 - points[:, 1])
+            )
+            outer = -np.hypot(np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0),
+                              np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0))  # fmt: skip
+            depth = np.where(inner > 0, inner, outer)
+        deepest = float(depth.max())
+        if abs(deepest) < 0.02:
+            continue
+        expected = deepest > 0
+        assert bool(footprint_in_region(shape, size, np.array(pose), region)) is expected, (shape, size, pose, region)
+        decided[expected] += 1
+    assert min(decided.values()) > 250
+
+
+def test_the_one_goal_shortcut_is_taken_only_for_one_goal_without_a_heading():
+    two = scene_with(
+        goals=[{"object": "box", "center": [12.0, 2.5], "radius": 0.5}, {"object": "can", "center": [3.0, 8.0], "radius": 0.5}],
+        keep_clear=None,
+    )  # fmt: skip
+    test = GoalTest(two, StateLayout(3, 3))
+    assert not test.holds(at(two))  # the box at its goal, the can not
+    assert test.holds(at(two, can=(3.0, 8.0, 0.0)))
+    headed = scene_with(
+        goals=[{"object": "crate", "center": [12.0, 7.5], "radius": 0.5, "yaw": 0.5, "yaw_tolerance": 0.25}],
+        keep_clear=None,
+    )
+    test = GoalTest(headed, StateLayout(3, 3))
+    assert not test.holds(at(headed, crate=(12.0, 7.5, 0.0))) and test.holds(at(headed, crate=(12.0, 7.5, 0.6)))
+    assert test.holds(at(headed, crate=(12.0, 7.5, 0.75)))  # exactly at the tolerance still holds
+    # 0.95 rad is 0.45 rad from the goal's 0.5, 0.2 rad beyond its tolerance
+    assert test.gap(at(headed, crate=(12.0, 7.5, 0.95))) == pytest.approx(0.1)
+    assert test.gap(at(headed, crate=(12.0, 7.5, 0.05))) == pytest.approx(0.1)
+
+
+def test_headings_are_sampled_across_the_tolerance_around_the_goal_heading():
+    scene = scene_with(
+        goals=[{"object": "crate", "center": [12.0, 7.5], "radius": 0.5, "yaw": 0.5, "yaw_tolerance": 0.25}]
+    )
+    test = GoalTest(scene, StateLayout(3, 3))
+    rng = np.random.default_rng(5)
+    headings = []
+    for _ in range(200):
+        objects = np.array([o.pose for o in scene.objects], float)
+        test.sample(rng, objects)
+        headings.append(objects[1, 2])
+    assert 0.25 <= min(headings) < 0.3 and 0.7 < max(headings) <= 0.75
+
+
+def test_a_keep_clear_region_moves_each_of_its_objects_across_the_whole_floor():
+    doc_clear = [{"region": {"x": [4.0, 10.0], "y": [2.0, 8.0]}}]  # holds the start of all three objects
+    scene = scene_with(keep_clear=doc_clear, goals=None)
+    test = GoalTest(scene, StateLayout(3, 3))
+    rng = np.random.default_rng(6)
+    moved = []
+    for _ in range(100):
+        objects = np.array([o.pose for o in scene.objects], float)
+        objects[0] = (12.0, 9.0, 0.0)  # the box starts clear of the region: only the others must move
+        test.sample(rng, objects)
+        assert objects[0].tolist() == [12.0, 9.0, 0.0]
+        assert all(
+            not footprint_in_region(o.shape, o.size, objects[i], test.clears[0].region)
+            for i, o in enumerate(scene.objects)
+        )
+        moved.append(objects[2, :2])
+    moved = np.array(moved)
+    # uniform over the 15 m x 10 m floor outside the region
+    assert moved[:, 0].min() < 2.0 and moved[:, 0].max() > 13.0 and moved[:, 1].min() < 1.5 and moved[:, 1].max() > 8.5
+
+
+def test_two_open_conditions_of_two_and_a_keep_clear_left_at_the_anchor():
+    two = scene_with(keep_clear=None)
+    test = GoalTest(two, StateLayout(3, 3))
+    rng = np.random.default_rng(7)
+    start = np.array([o.pose for o in two.objects], float)
+    anchor = start + 0.25
+    left = 0
+    for _ in range(100):
+        objects = start.copy()
+        test.sample(rng, objects, unmet=np.array([True, True]), anchor=anchor)
+        left += objects[0].tolist() == anchor[0].tolist() or objects[1].tolist() == anchor[1].tolist()
+    assert 60 < left < 90  # one of the two is left out unless both coins keep theirs: 3/4 of samples
+    scene, test = goal_test()
+    start = np.array([o.pose for o in scene.objects], float)
+    anchor = start + 0.25
+    anchored = 0
+    for _ in range(100):
+        objects = start.copy()
+        test.sample(rng, objects, unmet=np.array([True, False, True]), anchor=anchor)
+        anchored += objects[2].tolist() == anchor[2].tolist()  # the keep-clear condition left out
+    assert 20 < anchored < 60  # 3/8 of samples, as in test_samples_of_unmet_conditions_keep_the_rest_at_the_anchor
+
+
+def test_a_scene_without_conditions_holds_everywhere():
+    scene = replace(krex_scene(), goals=())
+    test = GoalTest(scene, StateLayout(3, 1))
+    assert test.per_condition(np.zeros((4, 6))).shape == (4, 0) and test.per_condition(np.zeros(6)).shape == (0,)
+    assert test.per_condition(np.zeros((4, 6))).dtype == bool
+    assert test.holds(np.zeros((4, 6))).tolist() == [True] * 4 and test.met(np.zeros(6)) == 0
+
+
+def test_the_gap_of_a_turned_box_in_a_keep_clear_region_counts_its_whole_reach():
+    doc = copy.deepcopy(BASE)
+    doc["objects"][0]["pose"] = [6.0, 3.0, 0.7]  # the box starts turned
+    doc["keep_clear"] = [{"region": {"x": [4.0, 8.0], "y": [1.0, 4.0]}, "objects": ["box"]}]
+    doc["goals"] = doc["goals"][1:]  # only the crate's goal, which at() meets
+    scene = parse_scene(doc, source="goals.toml")
+    test = GoalTest(scene, StateLayout(3, 3))
+    # the box's centre 1 m inside the region's nearest edge (y = 4), plus its half diagonal, whatever its heading
+    for yaw in (0.0, 0.7, 1.0):
+        assert test.gap(at(scene, box=(6.0, 3.0, yaw))) == pytest.approx(1.0 + 0.25 * math.sqrt(2))

@@ -8,6 +8,7 @@ import itertools
 import os
 import platform
 import sqlite3
+import threading
 
 import pytest
 
@@ -133,7 +134,7 @@ def test_experiments_are_found_again_by_name_limit_and_seed(tmp_path):
         0.0,
     )
     assert row["version"] == "rearrange 0.1.0" and row["setup"] == '{"sha256": "aa"}'
-    assert row["cpuinfo"] == _cpuinfo() and f"; {os.cpu_count()} logical CPUs; {platform.system()} " in row["cpuinfo"]
+    assert row["cpuinfo"].endswith(f"; {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}")
 
 
 def test_an_experiment_of_a_changed_scene_is_refused_unless_only_its_words_changed(tmp_path):
@@ -184,16 +185,68 @@ def test_runs_read_back_with_their_experiment_planner_status_name_and_label(tmp_
         p = store.planner("hybrid", {})
         store.add_run(a, p, "toy", 0, 1, {**SOLVED, "note": None})
         store.add_run(b, p, "toy", 0, 2, {"status": 99, "wall_time": 1.0, "note": "odd"})
+        store.add_run(a, p, "toy", 1, 3, {"status": int(Status.TIMEOUT), "wall_time": 6.5})
     with Store.open(path, readonly=True) as store:
         runs = store.runs()
         labelled, unlabelled = store.runs("L"), store.runs("M")
     assert [(r["experiment"], r["group"], r["status_name"], r["note"], r["planner"]) for r in runs] == [
         ("L/toy", "easy", "EXACT_SOLUTION", None, "hybrid"),
         ("toy", "all", "UNKNOWN", "odd", "hybrid"),
+        ("L/toy", "easy", "TIMEOUT", None, "hybrid"),
     ]
     assert runs[0]["setup"] == {"label": "L", "group": "easy"} and runs[1]["setup"] == {}
     assert runs[0]["timelimit"] == 6.0 and runs[0]["experiment_seed"] == "0"
-    assert [r["seed"] for r in labelled] == [1] and unlabelled == []
+    assert [r["seed"] for r in labelled] == [1, 3] and unlabelled == []
+
+
+def test_runs_of_an_experiment_with_a_broken_setup_read_as_no_setup_and_a_broken_table_is_an_error(tmp_path):
+    path = tmp_path / "r.db"
+    with Store.open(path) as store:
+        store.add_run(
+            store.experiment("toy", 6.0, 0, 1, {"group": "easy"}), store.planner("a", {}), "toy", 0, 1, SOLVED
+        )
+        store.conn.execute("UPDATE experiments SET setup = 'not json'")
+        runs = store.runs()
+        assert (runs[0]["setup"], runs[0]["group"]) == ({}, "all")
+        store.conn.execute("DROP TABLE run_notes")
+        with pytest.raises(BenchError) as caught:
+            store.runs()
+    assert str(caught.value) == f"{path}: cannot read the runs (no such table: run_notes)"
+
+
+class FakePath:
+    """Stands in for pathlib.Path in the store module: every file reads as `text` (or fails, if None)."""
+
+    text: str | None = None
+    read: list = []
+
+    def __init__(self, *parts):
+        self.name = "/".join(str(p) for p in parts)
+
+    def read_text(self):
+        self.read.append(self.name)
+        if self.text is None:
+            raise OSError("no such file")
+        return self.text
+
+
+@pytest.mark.parametrize(
+    ("text", "model"),
+    [
+        ("processor\t: 0\nvendor_id\t: Acme\nmodel name\t: Acme Fast: 9000 @ 3.0GHz \nmodel name\t: Other\n", "Acme Fast: 9000 @ 3.0GHz"),
+        ("processor\t: 0\nflags\t: fpu\n", None),  # no model name line
+        (None, None),  # no /proc/cpuinfo
+    ],
+)  # fmt: skip
+def test_the_cpu_description_names_the_first_model_the_cores_and_the_system(monkeypatch, text, model):
+    import rearrange.bench.store as store_module
+
+    monkeypatch.setattr(FakePath, "text", text)
+    monkeypatch.setattr(FakePath, "read", [])
+    monkeypatch.setattr(store_module, "Path", FakePath)
+    expected = model or platform.processor() or platform.machine()
+    assert _cpuinfo() == f"{expected}; {os.cpu_count()} logical CPUs; {platform.system()} {platform.release()}"
+    assert FakePath.read == ["/proc/cpuinfo"]
 
 
 def test_a_new_database_has_the_schema_the_status_names_and_our_marks(tmp_path):
@@ -231,7 +284,7 @@ def foreign(path, tables):
     """An SQLite file with these tables (with none: a table made and dropped, so the file is not empty)."""
     conn = sqlite3.connect(path)
     for t in tables or ["dropped"]:
-        conn.execute(f"CREATE TABLE {t} (x)")
+        conn.execute(f"CREATE TABLE {t}" if "(" in t else f"CREATE TABLE {t} (x)")
     if not tables:
         conn.execute("DROP TABLE dropped")
     conn.commit()
@@ -332,3 +385,102 @@ def test_busy_and_locked_databases_are_retried_and_other_errors_are_not():
     with pytest.raises(sqlite3.OperationalError):
         _retry_busy(failing(itertools.repeat(6)), 0.05)
     assert 2 <= len(tries) <= 20  # pauses from 5 ms, doubling: a handful of tries in 50 ms
+
+
+def test_sqlites_own_tables_do_not_count_as_foreign(tmp_path):
+    path = tmp_path / "r.db"
+    conn = sqlite3.connect(path)
+    conn.execute("CREATE TABLE a (id INTEGER PRIMARY KEY AUTOINCREMENT)")  # makes sqlite_sequence
+    conn.execute("INSERT INTO a DEFAULT VALUES")
+    conn.commit()
+    conn.close()
+    with pytest.raises(BenchError) as caught:
+        Store.open(path)
+    assert "other tables (a), not" in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    ("make", "error"),
+    [
+        (lambda p: p.write_bytes(_SQLITE_MAGIC + b"x" * 200), "{p}: unreadable SQLite database (file is not a database)"),
+        (lambda p: foreign(p, ["rearrange_meta (key, value)"]), "{p}: benchmark database schema None, this version reads '1'"),
+    ],
+)  # fmt: skip
+def test_broken_databases_are_one_line_errors(tmp_path, make, error):
+    path = tmp_path / "r.db"
+    make(path)
+    with pytest.raises(BenchError) as caught:
+        Store.open(path)
+    assert str(caught.value) == error.format(p=path)
+
+
+def test_reopening_keeps_who_created_the_database_and_a_blank_file_records_it(tmp_path):
+    path = tmp_path / "r.db"
+    Store.open(path).close()
+    conn = sqlite3.connect(path)
+    conn.execute("UPDATE rearrange_meta SET value = 'rearrange 0.0.1' WHERE key = 'created_by'")
+    conn.commit()
+    conn.close()
+    with Store.open(path) as store:
+        created = store.conn.execute("SELECT value FROM rearrange_meta WHERE key = 'created_by'").fetchone()[0]
+    assert created == "rearrange 0.0.1"
+    foreign(tmp_path / "blank.db", [])
+    with Store.open(tmp_path / "blank.db") as store:
+        created = store.conn.execute("SELECT value FROM rearrange_meta WHERE key = 'created_by'").fetchone()[0]
+    assert created == "rearrange 0.1.0"
+
+
+def test_a_readonly_open_leaves_the_journal_mode_alone(tmp_path):
+    path = tmp_path / "r.db"
+    Store.open(path).close()
+    conn = sqlite3.connect(path)
+    conn.execute("PRAGMA journal_mode = DELETE")
+    conn.close()
+    with Store.open(path, readonly=True) as store:
+        assert store.runs() == []
+    conn = sqlite3.connect(path)
+    assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    conn.close()
+
+
+def test_a_run_waits_for_another_writer_to_finish(tmp_path):
+    store, experiment, planner = new_store(tmp_path / "r.db")
+    other = sqlite3.connect(tmp_path / "r.db", isolation_level=None, check_same_thread=False)
+    other.execute("BEGIN IMMEDIATE")
+    timer = threading.Timer(0.3, lambda: other.execute("COMMIT"))
+    timer.start()
+    try:
+        with store:
+            assert store.add_run(experiment, planner, "toy", 0, 1, SOLVED) is not None
+    finally:
+        timer.join()
+        other.close()
+
+
+def test_setups_and_settings_are_stored_with_sorted_keys_and_odd_rows_are_tolerated(tmp_path):
+    with Store.open(tmp_path / "r.db") as store:
+        e = store.experiment("toy", 6.0, 0, 0, {"sha256": "aa", "group": "easy"})
+        p = store.planner("hybrid", {"p_rand": 0.5, "k": 3})
+        assert store.conn.execute("SELECT setup FROM experiments").fetchone()[0] == '{"group": "easy", "sha256": "aa"}'
+        assert store.conn.execute("SELECT settings FROM plannerConfigs").fetchone()[0] == '{"k": 3, "p_rand": 0.5}'
+        assert store.experiment("toy", 6.0, 0, 1, {}) == e  # a runcount of 0 is raised to 1
+        assert store.conn.execute("SELECT runcount FROM experiments").fetchone()[0] == 1
+        store.conn.execute("UPDATE experiments SET setup = '[1]'")  # a setup that is not a table
+        assert store.experiment("toy", 6.0, 0, 1, {"sha256": "bb"}) == e
+        # planner rows whose settings are broken are passed over; one without settings agrees with any
+        store.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES ('x', 'not json')")
+        store.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES ('x', '{\"k\": 1}')")
+        assert store.planner("x", {"k": 1, "p_rand": 0.5}) == p + 2
+        store.conn.execute("INSERT INTO plannerConfigs (name, settings) VALUES ('y', NULL)")
+        assert store.planner("y", {"k": 1}) == p + 3
+
+
+def test_a_run_without_a_wall_time_adds_none_and_a_failed_write_stores_nothing(tmp_path):
+    store, experiment, planner = new_store(tmp_path / "r.db")
+    with store:
+        store.add_run(experiment, planner, "toy", 0, 1, {"status": int(Status.TIMEOUT)})
+        assert store.conn.execute("SELECT totaltime FROM experiments").fetchone()[0] == 0.0
+        with pytest.raises(sqlite3.ProgrammingError):  # a progress sample of two values cannot be stored
+            store.add_run(experiment, planner, "toy", 1, 2, {**SOLVED, "progress": [(0.5, 3.0)]})
+        assert store.stored_runs() == {(experiment, planner, 0, 1)}
+        assert store.add_run(experiment, planner, "toy", 1, 2, SOLVED) is not None  # the store is still usable
