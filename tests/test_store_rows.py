@@ -47,6 +47,15 @@ SOLVED = {
 }
 
 
+def sql(path, *statements):
+    """Run statements on the file with plain sqlite3 (as another program would), committed."""
+    conn = sqlite3.connect(path)
+    for statement in statements:
+        conn.execute(statement)
+    conn.commit()
+    conn.close()
+
+
 def new_store(path):
     store = Store.open(path)
     experiment = store.experiment("toy", 6.0, 0, 3, {"scene": "toy", "sha256": "aa", "label": "L", "group": "easy"})
@@ -269,11 +278,7 @@ def test_a_new_database_has_the_schema_the_status_names_and_our_marks(tmp_path):
 def test_an_old_database_gets_the_columns_added_since(tmp_path):
     path = tmp_path / "r.db"
     Store.open(path).close()
-    conn = sqlite3.connect(path)
-    conn.execute("ALTER TABLE runs DROP COLUMN shortcuts_kept")
-    conn.execute("ALTER TABLE progress DROP COLUMN arm_probabilities")
-    conn.commit()
-    conn.close()
+    sql(path, "ALTER TABLE runs DROP COLUMN shortcuts_kept", "ALTER TABLE progress DROP COLUMN arm_probabilities")
     with Store.open(path) as store:
         runs = {r[1] for r in store.conn.execute("PRAGMA table_info(runs)")}
         progress = {r[1] for r in store.conn.execute("PRAGMA table_info(progress)")}
@@ -293,10 +298,7 @@ def foreign(path, tables):
 
 def old_schema(path):
     Store.open(path).close()
-    conn = sqlite3.connect(path)
-    conn.execute("UPDATE rearrange_meta SET value = '0' WHERE key = 'schema'")
-    conn.commit()
-    conn.close()
+    sql(path, "UPDATE rearrange_meta SET value = '0' WHERE key = 'schema'")
 
 
 @pytest.mark.parametrize(
@@ -417,10 +419,7 @@ def test_broken_databases_are_one_line_errors(tmp_path, make, error):
 def test_reopening_keeps_who_created_the_database_and_a_blank_file_records_it(tmp_path):
     path = tmp_path / "r.db"
     Store.open(path).close()
-    conn = sqlite3.connect(path)
-    conn.execute("UPDATE rearrange_meta SET value = 'rearrange 0.0.1' WHERE key = 'created_by'")
-    conn.commit()
-    conn.close()
+    sql(path, "UPDATE rearrange_meta SET value = 'rearrange 0.0.1' WHERE key = 'created_by'")
     with Store.open(path) as store:
         created = store.conn.execute("SELECT value FROM rearrange_meta WHERE key = 'created_by'").fetchone()[0]
     assert created == "rearrange 0.0.1"
@@ -433,9 +432,7 @@ def test_reopening_keeps_who_created_the_database_and_a_blank_file_records_it(tm
 def test_a_readonly_open_leaves_the_journal_mode_alone(tmp_path):
     path = tmp_path / "r.db"
     Store.open(path).close()
-    conn = sqlite3.connect(path)
-    conn.execute("PRAGMA journal_mode = DELETE")
-    conn.close()
+    sql(path, "PRAGMA journal_mode = DELETE")
     with Store.open(path, readonly=True) as store:
         assert store.runs() == []
     conn = sqlite3.connect(path)
