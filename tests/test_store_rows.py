@@ -481,3 +481,52 @@ def test_a_run_without_a_wall_time_adds_none_and_a_failed_write_stores_nothing(t
             store.add_run(experiment, planner, "toy", 1, 2, {**SOLVED, "progress": [(0.5, 3.0)]})
         assert store.stored_runs() == {(experiment, planner, 0, 1)}
         assert store.add_run(experiment, planner, "toy", 1, 2, SOLVED) is not None  # the store is still usable
+
+
+class FakeClock:
+    """Stands in for the time module in the store: time passes only by sleeping."""
+
+    def __init__(self):
+        self.now, self.sleeps = 0.0, []
+
+    def monotonic(self):
+        return self.now
+
+    def sleep(self, seconds):
+        self.sleeps.append(seconds)
+        self.now += seconds
+
+
+def test_a_busy_database_is_tried_again_after_pauses_that_double_up_to_a_quarter_second(monkeypatch):
+    import types
+
+    import rearrange.bench.store as store_module
+
+    clock = FakeClock()
+    monkeypatch.setattr(store_module, "time", clock)
+    monkeypatch.setattr(store_module, "random", types.SimpleNamespace(random=lambda: 0.25))  # pause x 0.75
+    tries = []
+
+    def busy():
+        tries.append(clock.now)
+        raise busy_error(5)
+
+    with pytest.raises(sqlite3.OperationalError):
+        _retry_busy(busy, 1.0)
+    # 5 ms doubling, capped at 0.25 s, each times 0.75: 0.00375 ... 0.12, then 0.1875 until the last pause
+    # ends exactly at the 1 s deadline, where the last try fails for good
+    steps = [0.00375, 0.0075, 0.015, 0.03, 0.06, 0.12, 0.1875, 0.1875, 0.1875, 0.1875]
+    assert clock.sleeps == pytest.approx([*steps, 1.0 - sum(steps)])
+    assert len(tries) == 12 and tries[-1] == pytest.approx(1.0)
+
+
+def test_a_schema_that_cannot_be_completed_is_a_one_line_error_and_leaves_the_file_as_it_was(tmp_path):
+    path = tmp_path / "r.db"
+    Store.open(path).close()
+    sql(path, "DROP TABLE progress", "CREATE VIEW progress AS SELECT 1 AS runid")  # no column can be added to it
+    with pytest.raises(BenchError) as caught:
+        Store.open(path)
+    assert str(caught.value) == f"{path}: cannot open the database (Cannot add a column to a view)"
+    conn = sqlite3.connect(path)
+    assert conn.execute("SELECT type FROM sqlite_master WHERE name = 'progress'").fetchone()[0] == "view"
+    conn.close()
