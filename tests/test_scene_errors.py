@@ -1,0 +1,84 @@
+"""Scene file mistakes of the keep-clear regions and the [uncertainty] table, each as its whole one-line error,
+and where a loaded scene says it came from."""
+
+from __future__ import annotations
+
+import copy
+import math
+import pathlib
+
+import pytest
+
+from conftest import krex_scene, scene_toml
+from rearrange.loader import load_scene, parse_scene
+from rearrange.scene import SceneError
+from test_goals import BASE
+
+KEEP_CLEAR_KEYS = "center, radius, region, objects"
+UNCERTAINTY_KEYS = "object_position, object_yaw, mass, friction, actuation"
+
+
+def with_changes(**changes):
+    doc = copy.deepcopy(BASE)
+    doc.update(changes)
+    return doc
+
+
+def clear(**table):
+    return {"keep_clear": [{"center": [9.0, 5.0], "radius": 1.0, **table}]}
+
+
+@pytest.mark.parametrize(
+    ("changes", "error"),
+    [
+        (clear(colour=1), f"keep_clear[0].colour: unknown key (known: {KEEP_CLEAR_KEYS})"),
+        ({"keep_clear": [{"radius": 1.0}]}, "keep_clear[0].center: missing required key (or give a rectangle as `region`)"),
+        (clear(objects=[]), "keep_clear[0].objects: must be a non-empty list of object names, got a list of 0 ([])"),
+        (clear(objects="can"), "keep_clear[0].objects: must be a non-empty list of object names, got a string ('can')"),
+        (clear(objects=["can", "can"]), "keep_clear[0].objects[1]: 'can' is listed twice"),
+        (clear(objects=["can", "lamp"]), "keep_clear[0].objects[1]: no movable object named 'lamp' (objects: box, crate, can)"),
+        ({"uncertainty": 3}, "uncertainty: must be a table, got 3"),
+        ({"uncertainty": {"wind": 1.0}}, f"uncertainty.wind: unknown key (known: {UNCERTAINTY_KEYS})"),
+        ({"uncertainty": {"object_position": 1.5}}, "uncertainty.object_position: must be in [0, 1 m], got 1.5"),
+        ({"uncertainty": {"object_position": -0.1}}, "uncertainty.object_position: must be in [0, 1 m], got -0.1"),
+        ({"uncertainty": {"object_yaw": 3.2}}, "uncertainty.object_yaw: must be in [0, 3.14159 rad], got 3.2"),
+        ({"uncertainty": {"mass": 1.0}}, "uncertainty.mass: must be in [0, 1), got 1.0"),
+        ({"uncertainty": {"friction": 1}}, "uncertainty.friction: must be in [0, 1), got 1.0"),
+        ({"uncertainty": {"actuation": "x"}}, "uncertainty.actuation: must be a number, got a string ('x')"),
+    ],
+)  # fmt: skip
+def test_each_keep_clear_and_uncertainty_mistake_is_its_own_one_line_error(changes, error):
+    with pytest.raises(SceneError) as caught:
+        parse_scene(with_changes(**changes), source="s.toml")
+    assert str(caught.value) == f"s.toml: {error}"
+
+
+def test_uncertainty_limits_are_inclusive_only_for_positions_and_headings():
+    doc = with_changes(uncertainty={"object_position": 1.0, "object_yaw": math.pi, "mass": 0.99, "friction": 0.0})
+    u = parse_scene(doc, source="s.toml").uncertainty
+    assert (u.object_position, u.object_yaw, u.mass, u.friction) == (1.0, math.pi, 0.99, 0.0)
+
+
+def test_a_loaded_scene_names_its_source_and_a_file_its_path(tmp_path):
+    assert load_scene("krex-easy-1").source == "krex-easy-1"  # a bundled scene by its name, valid anywhere
+    path = tmp_path / "mine.toml"
+    path.write_text(scene_toml(krex_scene(name="mine")))
+    scene = load_scene(str(path))
+    assert scene.source == str(path) and len(scene.sha256) == 64
+    path.write_text(scene_toml(krex_scene(name="mine")).replace("radius = 0.5", "radius = -1"))
+    with pytest.raises(SceneError) as caught:
+        load_scene(str(path))
+    assert str(caught.value).startswith(f"{path}: goal.radius: ")
+
+
+def test_a_scene_file_that_cannot_be_read_is_a_one_line_error(tmp_path, monkeypatch):
+    path = tmp_path / "locked.toml"
+    path.write_text(scene_toml(krex_scene()))
+
+    def refuse(self):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(pathlib.Path, "read_bytes", refuse)
+    with pytest.raises(SceneError) as caught:
+        load_scene(str(path))
+    assert str(caught.value) == f"{path}: cannot read file (Permission denied)"
