@@ -24,6 +24,12 @@ def with_changes(**changes):
     return doc
 
 
+def crate_goal(**changes):
+    """BASE's goals with the crate's (goals[1]: a rectangle, yaw 0 +- 0.3) changed; None removes a key."""
+    goal = {**BASE["goals"][1], **changes}
+    return {"goals": [BASE["goals"][0], {k: v for k, v in goal.items() if v is not None}]}
+
+
 def clear(**table):
     return {"keep_clear": [{"center": [9.0, 5.0], "radius": 1.0, **table}]}
 
@@ -37,6 +43,10 @@ def clear(**table):
         (clear(objects="can"), "keep_clear[0].objects: must be a non-empty list of object names, got a string ('can')"),
         (clear(objects=["can", "can"]), "keep_clear[0].objects[1]: 'can' is listed twice"),
         (clear(objects=["can", "lamp"]), "keep_clear[0].objects[1]: no movable object named 'lamp' (objects: box, crate, can)"),
+        (crate_goal(yaw="x"), "goals[1].yaw: must be a number, got a string ('x')"),
+        (crate_goal(yaw_tolerance=None), "goals[1].yaw_tolerance: required with yaw (rad)"),
+        (crate_goal(yaw=None), "goals[1].yaw_tolerance: given without yaw"),
+        (crate_goal(yaw_tolerance=3.5), "goals[1].yaw_tolerance: must be less than pi (any heading then holds), got 3.5"),
         ({"uncertainty": 3}, "uncertainty: must be a table, got 3"),
         ({"uncertainty": {"wind": 1.0}}, f"uncertainty.wind: unknown key (known: {UNCERTAINTY_KEYS})"),
         ({"uncertainty": {"object_position": 1.5}}, "uncertainty.object_position: must be in [0, 1 m], got 1.5"),
@@ -51,6 +61,19 @@ def test_each_keep_clear_and_uncertainty_mistake_is_its_own_one_line_error(chang
     with pytest.raises(SceneError) as caught:
         parse_scene(with_changes(**changes), source="s.toml")
     assert str(caught.value) == f"s.toml: {error}"
+
+
+@pytest.mark.parametrize("length", [70, 80, 81])
+def test_the_objects_a_goal_may_name_are_listed_up_to_80_characters(length):
+    doc = copy.deepcopy(BASE)
+    name = "n" * length
+    doc["objects"] = [{**BASE["objects"][0], "name": name}]
+    doc["goals"] = [BASE["goals"][0]]  # names "box", which is now called otherwise
+    del doc["keep_clear"]
+    shown = name if length <= 80 else name[:77] + "..."
+    with pytest.raises(SceneError) as caught:
+        parse_scene(doc, source="s.toml")
+    assert str(caught.value) == f"s.toml: goals[0].object: no movable object named 'box' (objects: {shown})"
 
 
 def test_uncertainty_limits_are_inclusive_only_for_positions_and_headings():
