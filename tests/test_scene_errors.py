@@ -43,6 +43,8 @@ def clear(**table):
         (clear(objects="can"), "keep_clear[0].objects: must be a non-empty list of object names, got a string ('can')"),
         (clear(objects=["can", "can"]), "keep_clear[0].objects[1]: 'can' is listed twice"),
         (clear(objects=["can", "lamp"]), "keep_clear[0].objects[1]: no movable object named 'lamp' (objects: box, crate, can)"),
+        (crate_goal(center=[12.0, 7.5]), "goals[1].center: give a disk (center, radius) or a rectangle (region), not both"),
+        (crate_goal(radius=0.5), "goals[1].radius: give a disk (center, radius) or a rectangle (region), not both"),
         (crate_goal(yaw="x"), "goals[1].yaw: must be a number, got a string ('x')"),
         (crate_goal(yaw_tolerance=None), "goals[1].yaw_tolerance: required with yaw (rad)"),
         (crate_goal(yaw=None), "goals[1].yaw_tolerance: given without yaw"),
