@@ -45,6 +45,21 @@ def clear(**table):
         (clear(objects=["can", "lamp"]), "keep_clear[0].objects[1]: no movable object named 'lamp' (objects: box, crate, can)"),
         (crate_goal(center=[12.0, 7.5]), "goals[1].center: give a disk (center, radius) or a rectangle (region), not both"),
         (crate_goal(radius=0.5), "goals[1].radius: give a disk (center, radius) or a rectangle (region), not both"),
+        (crate_goal(region=3), "goals[1].region: must be a table like { x = [1.0, 3.0], y = [7.0, 9.0] }, got 3"),
+        (crate_goal(region={"x": [11.0, 13.0]}), "goals[1].region.y: missing required key"),
+        (crate_goal(region={"x": [11.0], "y": [7.0, 8.0]}),
+         "goals[1].region.x: must be a list of 2 numbers [min, max], got a list of 1 ([11.0])"),
+        (crate_goal(region={"x": [13.0, 11.0], "y": [7.0, 8.0]}), "goals[1].region.x: min must be less than max, got [13, 11]"),
+        (crate_goal(region={"x": [11.0, 13.0], "y": [7.5, 7.5]}), "goals[1].region.y: min must be less than max, got [7.5, 7.5]"),
+        (crate_goal(region={"x": [14.0, 16.0], "y": [7.0, 8.0]}), "goals[1].region: the rectangle is not fully inside the world bounds"),
+        ({"goals": [{"object": "box", "radius": 0.5}]}, "goals[0].center: missing required key (or give a rectangle as `region`)"),
+        ({"goal": {"object": "box", "center": [12.0, 2.5], "radius": 0.5}}, "goals: give [goal] (one goal) or [[goals]] (several), not both"),
+        ({"goals": 3}, "goals: must be a list of tables ([[goals]]), got 3"),
+        ({"goals": [BASE["goals"][0], BASE["goals"][0]]}, "goals[1].object: 'box' already has a goal (goals[0])"),
+        ({"goals": [{"object": "box", "center": [9.0, 5.0], "radius": 0.3}], **clear(objects=["can", "box"])},
+         "goals[0]: the goal region of 'box' lies inside keep_clear[0], which 'box' must leave"),
+        ({"goals": [{"object": "box", "center": [9.0, 5.0], "radius": 0.3}], **clear()},
+         "goals[0]: the goal region of 'box' lies inside keep_clear[0], which 'box' must leave"),
         (crate_goal(yaw="x"), "goals[1].yaw: must be a number, got a string ('x')"),
         (crate_goal(yaw_tolerance=None), "goals[1].yaw_tolerance: required with yaw (rad)"),
         (crate_goal(yaw=None), "goals[1].yaw_tolerance: given without yaw"),
@@ -63,6 +78,23 @@ def test_each_keep_clear_and_uncertainty_mistake_is_its_own_one_line_error(chang
     with pytest.raises(SceneError) as caught:
         parse_scene(with_changes(**changes), source="s.toml")
     assert str(caught.value) == f"s.toml: {error}"
+
+
+def test_one_goal_given_as_a_table_is_named_goal_in_errors():
+    doc = with_changes(goal={"object": "box", "center": [9.0, 5.0], "radius": 0.3}, **clear())
+    del doc["goals"]
+    with pytest.raises(SceneError) as caught:
+        parse_scene(doc, source="s.toml")
+    assert (
+        str(caught.value) == "s.toml: goal: the goal region of 'box' lies inside keep_clear[0], which 'box' must leave"
+    )
+    doc["goal"] = {"object": "box", "center": [12.0, 2.5], "radius": 0.5}
+    assert [g.object for g in parse_scene(doc, source="s.toml").goals] == ["box"]
+
+
+def test_a_keep_clear_region_away_from_the_goals_of_its_objects_is_fine():
+    doc = with_changes(**clear(objects=["box", "can"]))  # the box's goal disk (12, 2.5) lies outside it
+    assert [k.objects for k in parse_scene(doc, source="s.toml").keep_clear] == [("box", "can")]
 
 
 @pytest.mark.parametrize("length", [70, 80, 81])
