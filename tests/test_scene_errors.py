@@ -60,6 +60,13 @@ def clear(**table):
          "goals[0]: the goal region of 'box' lies inside keep_clear[0], which 'box' must leave"),
         ({"goals": [{"object": "box", "center": [9.0, 5.0], "radius": 0.3}], **clear()},
          "goals[0]: the goal region of 'box' lies inside keep_clear[0], which 'box' must leave"),
+        ({"world": {"bounds": 3}}, "world.bounds: must be a table like { x = [0.0, 15.0], y = [0.0, 10.0] }, got 3"),
+        ({"world": {"bounds": {"x": [0.0], "y": [0.0, 10.0]}}},
+         "world.bounds.x: must be a list of 2 numbers [min, max], got a list of 1 ([0.0])"),
+        ({"objects": [{**BASE["objects"][0], "pose": [6.0, 3.0]}]},
+         "objects[0].pose: must be a list of 3 numbers [x, y, yaw], got a list of 2 ([6.0, 3.0])"),
+        ({"colour": "red"}, "colour: unknown key (known: name, description, tags, world, robot, objects, obstacles, goal, "
+         "goals, keep_clear, uncertainty)"),
         (crate_goal(yaw="x"), "goals[1].yaw: must be a number, got a string ('x')"),
         (crate_goal(yaw_tolerance=None), "goals[1].yaw_tolerance: required with yaw (rad)"),
         (crate_goal(yaw=None), "goals[1].yaw_tolerance: given without yaw"),
@@ -78,6 +85,16 @@ def test_each_keep_clear_and_uncertainty_mistake_is_its_own_one_line_error(chang
     with pytest.raises(SceneError) as caught:
         parse_scene(with_changes(**changes), source="s.toml")
     assert str(caught.value) == f"s.toml: {error}"
+
+
+def test_a_document_that_is_not_a_table_and_a_scene_without_objects():
+    with pytest.raises(SceneError) as caught:
+        parse_scene(3, source="s.toml")  # type: ignore[arg-type]
+    assert str(caught.value) == "s.toml: must be a table, got 3"
+    doc = with_changes(keep_clear=[{"region": {"x": [8.0, 10.0], "y": [4.0, 6.0]}}])
+    del doc["objects"], doc["goals"]
+    scene = parse_scene(doc, source="s.toml")
+    assert scene.objects == () and scene.goals == () and len(scene.keep_clear) == 1
 
 
 def test_one_goal_given_as_a_table_is_named_goal_in_errors():
