@@ -67,6 +67,10 @@ def clear(**table):
          "objects[0].pose: must be a list of 3 numbers [x, y, yaw], got a list of 2 ([6.0, 3.0])"),
         ({"colour": "red"}, "colour: unknown key (known: name, description, tags, world, robot, objects, obstacles, goal, "
          "goals, keep_clear, uncertainty)"),
+        ({"goals": [], "keep_clear": []}, "goal: missing required key: a scene needs [goal], [[goals]] or [[keep_clear]]"),
+        ({"keep_clear": 3}, "keep_clear: must be a list of tables ([[keep_clear]]), got 3"),
+        (crate_goal(yaw_tolerance=-0.1), "goals[1].yaw_tolerance: must be positive, got -0.1"),
+        (crate_goal(yaw_tolerance=math.pi), f"goals[1].yaw_tolerance: must be less than pi (any heading then holds), got {math.pi!r}"),
         (crate_goal(yaw="x"), "goals[1].yaw: must be a number, got a string ('x')"),
         (crate_goal(yaw_tolerance=None), "goals[1].yaw_tolerance: required with yaw (rad)"),
         (crate_goal(yaw=None), "goals[1].yaw_tolerance: given without yaw"),
@@ -139,6 +143,8 @@ def test_a_loaded_scene_names_its_source_and_a_file_its_path(tmp_path):
     path.write_text(scene_toml(krex_scene(name="mine")))
     scene = load_scene(str(path))
     assert scene.source == str(path) and len(scene.sha256) == 64
+    assert load_scene(f"{tmp_path}/./mine.toml").source == str(path)  # the path, tidied
+    assert parse_scene(copy.deepcopy(BASE), source="s.toml").source == "s.toml"
     path.write_text(scene_toml(krex_scene(name="mine")).replace("radius = 0.5", "radius = -1"))
     with pytest.raises(SceneError) as caught:
         load_scene(str(path))
