@@ -443,12 +443,12 @@ def test_on_the_cpu_clock_a_run_is_killed_once_its_cpu_time_passes_the_limit_and
     from rearrange.bench.runner import run_isolated
     from rearrange.bench.spec import RunSpec
 
-    # starting a worker (imports, model, compiled checks) alone costs well over a second of CPU
-    spec = RunSpec(resolve_scenes(["krex-easy-1"])[0], "e", parse_planner_spec(QUICK), 0, 0, 0.2, 1, "cpu")
-    outcome = run_isolated(spec, grace=0.3)
-    assert outcome["killed"] and Status(outcome["status"]) is Status.TIMEOUT
+    # starting a worker (the interpreter, numpy, MuJoCo, the model) alone costs far more than 0.2 s of CPU
+    spec = RunSpec(resolve_scenes(["krex-easy-1"])[0], "e", parse_planner_spec(QUICK), 0, 0, 0.1, 1, "cpu")
+    outcome = run_isolated(spec, grace=0.1)
+    assert outcome["killed"] and Status(outcome["status"]) is Status.TIMEOUT, outcome["note"]
     assert re.search(r"killed after [0-9.]+ s of CPU time", outcome["note"])
-    assert float(re.search(r"after ([0-9.]+) s of CPU", outcome["note"]).group(1)) >= 0.5
+    assert float(re.search(r"after ([0-9.]+) s of CPU", outcome["note"]).group(1)) >= 0.2
 
 
 def test_cpu_seconds_count_work_and_not_sleep():

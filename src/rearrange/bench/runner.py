@@ -39,6 +39,7 @@ __all__ = ["DaskExecutor", "LocalExecutor", "default_grace", "make_executor", "r
 
 OnDone = Callable[[RunSpec, dict], None]
 CPU_CLOCK_WALL_FACTOR = 10.0
+CPU_POLL = 0.1  # s between reads of the CPU time of children on the cpu clock
 
 
 def cpu_seconds(pid: int) -> float | None:
@@ -246,6 +247,8 @@ class LocalExecutor:
                     alive[child.fd] = child
                     selector.register(child.fd, selectors.EVENT_READ, child)
                 timeout = min(1.0, max(0.0, min(c.deadline for c in alive.values()) - time.monotonic()))
+                if any(c.on_cpu for c in alive.values()):
+                    timeout = min(timeout, CPU_POLL)
                 for key, _ in selector.select(timeout):
                     child = key.data
                     outcome = child.readable()
