@@ -246,9 +246,7 @@ def build_candidate(
         if aim is None:  # an object with no goal of its own: toward its pose in x_rand
             aim = layout.object_xy(x_rand, obj)
         turn = turning(rng, scene, obj, pose, options.turn_push)
-        if turn:
-            return robot.push(rng, layout.robot(x_near), obj, pose, aim, options.noise, turn=turn)
-        return robot.push(rng, layout.robot(x_near), obj, pose, aim, options.noise)
+        return robot.push(rng, layout.robot(x_near), obj, pose, aim, options.noise, turn=turn)
     raise ValueError(f"unknown arm {arm!r} (object {obj!r})")
 
 
