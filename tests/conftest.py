@@ -112,6 +112,7 @@ CORE_FILES = {
     "test_goals.py",
     "test_herb.py",
     "test_invalid_steps.py",
+    "test_krex.py",
     "test_krex_rows.py",
     "test_paper_numbers.py",
     "test_path_format.py",

@@ -48,6 +48,9 @@ def test_a_noisy_push_drives_its_distance_scaled_by_0_8_to_1_2_plus_a_standoff()
     assert plain.drive == pytest.approx(3.05)
     assert plain.behind == pytest.approx([6.0 - 0.25 - 0.05 - 0.6, 5.0, 0.0])
     assert push_geometry(rng, box, np.array([6.0, 5.0, 0.0]), np.array([6.0, 5.0]), None, 0.6) is None
+    # turned by 0.5 with a point contact (no pusher width given): a quarter of the box's width to the right
+    turned = push_geometry(rng, box, np.array([6.0, 5.0, 0.0]), np.array([9.0, 5.0]), None, 0.6, turn=0.5)
+    assert turned.behind == pytest.approx([5.1, 5.0 - 0.125, 0.0])
 
 
 def test_a_truncated_action_keeps_its_type_parameters_and_object():
