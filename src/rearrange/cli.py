@@ -428,8 +428,19 @@ def cmd_plan(args) -> int:
     if args.save_tree and args.planner.startswith("ompl-"):
         raise BadInput(f"--save-tree: the OMPL baseline {args.planner} keeps no tree that can be saved")
     overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    keys = ("p_rand", "k", "goal_bias", "goal_push", "turn_push", "max_iterations", "goal_test", "keep", "preset")
-    for key in (*keys, "clock"):
+    keys = (
+        "p_rand",
+        "k",
+        "goal_bias",
+        "goal_push",
+        "turn_push",
+        "max_iterations",
+        "goal_test",
+        "keep",
+        "preset",
+        "clock",
+    )
+    for key in keys:
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     options = planner_options(args.planner, **overrides)
