@@ -12,7 +12,6 @@ Every check raises `PathFormatError` with one line naming the file and the field
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +19,7 @@ import numpy as np
 
 from rearrange.execute import FORMAT as EXECUTION_FORMAT
 from rearrange.path import PathFormatError
-from rearrange.robots import Robot, make_robot
+from rearrange.robots import Robot, finite_number, make_robot
 from rearrange.robustness import FORMAT as ROBUSTNESS_FORMAT
 from rearrange.scene import Scene
 from rearrange.view import action_name, robot_view
@@ -43,10 +42,6 @@ def is_execution(doc: dict) -> bool:
     return doc.get("format") == EXECUTION_FORMAT or "execution" in doc
 
 
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def _integer(v) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
@@ -62,7 +57,7 @@ def _check_poses(objects, source: str, field: str, scene: Scene) -> None:
     names = set(scene.object_names())
     for name, pose in objects.items():
         _need(name in names, source, field, f"{name!r} is not an object of scene {scene.name!r}")
-        ok = isinstance(pose, list) and len(pose) == 3 and all(map(_number, pose))
+        ok = isinstance(pose, list) and len(pose) == 3 and all(map(finite_number, pose))
         _need(ok, source, f"{field}.{name}", "must be [x, y, yaw]")
 
 
@@ -71,10 +66,10 @@ def _check_trajectory(traj, source: str, field: str, scene: Scene, robot: Robot)
     for i, s in enumerate(traj):
         where = f"{field}[{i}]"
         _need(isinstance(s, dict), source, where, "must be an object")
-        _need(_number(s.get("t")), source, f"{where}.t", "must be a number")
+        _need(finite_number(s.get("t")), source, f"{where}.t", "must be a number")
         q = s.get("robot")
         _need(
-            isinstance(q, list) and len(q) == robot.dof and all(map(_number, q)),
+            isinstance(q, list) and len(q) == robot.dof and all(map(finite_number, q)),
             source,
             f"{where}.robot",
             f"must be {robot.dof} numbers (the robot of scene {scene.name!r})",
@@ -99,7 +94,7 @@ def check_execution(doc: dict, scene: Scene, source: str) -> None:
         ("goal_reached", isinstance(info.get("goal_reached"), bool), "true or false"),
         ("replan", isinstance(info.get("replan"), bool), "true or false"),
         ("failure", isinstance(info.get("failure"), str), "a string"),
-        ("tolerance", _number(info.get("tolerance")), "a number"),
+        ("tolerance", finite_number(info.get("tolerance")), "a number"),
         ("edges_executed", _integer(info.get("edges_executed")) and info["edges_executed"] >= 0, "a count"),
         ("replans", isinstance(info.get("replans"), list), "a list"),
         ("world", isinstance(info.get("world"), dict) and _integer(info["world"].get("seed")), "an object with a seed"),
@@ -127,7 +122,7 @@ def check_execution(doc: dict, scene: Scene, source: str) -> None:
             f"{where}.before_edge",
             f"must be an edge count from 0 to {info['edges_executed']}",
         )
-        _need(_number(r.get("drift")) and r["drift"] >= 0, source, f"{where}.drift", "must be a distance (m)")
+        _need(finite_number(r.get("drift")) and r["drift"] >= 0, source, f"{where}.drift", "must be a distance (m)")
         _need(isinstance(r.get("reason"), str), source, f"{where}.reason", "must be a string")
         _need(isinstance(r.get("solved"), bool), source, f"{where}.solved", "must be true or false")
         _check_plan(r.get("path"), source, f"{where}.path", scene, robot)
@@ -149,10 +144,10 @@ def _edge_start(doc: dict, edge: int) -> tuple[float, list[float] | None]:
     return t, q if isinstance(q, list) else None
 
 
-def _point(scene: Scene, q) -> list[float] | None:
-    if not q or len(q) != make_robot(scene).dof:
+def _point(scene: Scene, robot: Robot, q) -> list[float] | None:
+    if not q or len(q) != robot.dof:
         return None
-    p = robot_view(scene, np.array([q], float)).point[0]
+    p = robot_view(scene, np.array([q], float), robot).point[0]
     return [round(float(p[0]), 4), round(float(p[1]), 4)]
 
 
@@ -160,6 +155,7 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
     """The page's `execution` object (verdict, replans with when, where and why, the failure point) and the
     plans followed, each from the executed time it took over."""
     info = doc["execution"]
+    robot = make_robot(scene)
     tolerance = float(info["tolerance"])
     plans: list[PlanPiece] = []
     initial = (info.get("initial_plan") or {}).get("path")
@@ -175,13 +171,13 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
         outcome = (
             f"solved, {edges} edge{'' if edges == 1 else 's'}" if r["solved"] else "not solved: the old plan goes on"
         )
-        if _number(r.get("plan_time")):
+        if finite_number(r.get("plan_time")):
             outcome += f", {r['plan_time']:.2f} s"
         replans.append(
             {
                 "n": n,
                 "time": round(t, 3),
-                "point": _point(scene, q),
+                "point": _point(scene, robot, q),
                 "beforeEdge": r["before_edge"],
                 "kind": "ran-out" if ran_out else "drift",
                 "why": why,
@@ -199,7 +195,7 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
     failure_mark = None
     traj = doc["trajectory"]
     if failure.startswith("edge") and traj:  # an invalid step ended the execution where the trajectory ends
-        failure_mark = {"time": round(float(traj[-1]["t"]), 3), "point": _point(scene, traj[-1]["robot"])}
+        failure_mark = {"time": round(float(traj[-1]["t"]), 3), "point": _point(scene, robot, traj[-1]["robot"])}
     world = info["world"]
     data = {
         "world": world["seed"],
@@ -208,7 +204,7 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
         "goalReached": info["goal_reached"],
         "failure": failure,
         "edgesExecuted": info["edges_executed"],
-        "planTime": info.get("plan_time") if _number(info.get("plan_time")) else None,
+        "planTime": info.get("plan_time") if finite_number(info.get("plan_time")) else None,
         "startProblem": world.get("start_problem") or "",
         "replans": replans,
         "failureMark": failure_mark,
@@ -237,10 +233,10 @@ def check_robustness(report: dict, scene: Scene, doc: dict, source: str, path_so
     _need(
         report["successes"] <= report["valid_worlds"] <= report["trials"], source, "successes", "more than the worlds"
     )
-    _need(_number(report.get("success_rate")), source, "success_rate", "must be a number")
+    _need(finite_number(report.get("success_rate")), source, "success_rate", "must be a number")
     iv = report.get("interval")
     _need(
-        isinstance(iv, list) and len(iv) == 2 and all(map(_number, iv)) and 0 <= iv[0] <= iv[1] <= 1,
+        isinstance(iv, list) and len(iv) == 2 and all(map(finite_number, iv)) and 0 <= iv[0] <= iv[1] <= 1,
         source,
         "interval",
         "must be [low, high] within [0, 1]",
@@ -270,9 +266,12 @@ def check_robustness(report: dict, scene: Scene, doc: dict, source: str, path_so
             )
             p = w.get("where")
             _need(
-                isinstance(p, list) and len(p) == 2 and all(map(_number, p)), source, f"{where}.where", "must be [x, y]"
+                isinstance(p, list) and len(p) == 2 and all(map(finite_number, p)),
+                source,
+                f"{where}.where",
+                "must be [x, y]",
             )
-            _need(_number(w.get("time")), source, f"{where}.time", "must be a number")
+            _need(finite_number(w.get("time")), source, f"{where}.time", "must be a number")
         _check_poses(w.get("objects", {}), source, f"{where}.objects", scene)
 
 
@@ -293,7 +292,7 @@ def robustness_data(scene: Scene, report: dict) -> dict:
         elif w.get("failure") == "goal":
             gap = w.get("gap")
             text = f"world {w['world']}: {w.get('condition', 'a goal condition')} does not hold" + (
-                f" ({gap:.3f} m short)" if _number(gap) else ""
+                f" ({gap:.3f} m short)" if finite_number(gap) else ""
             )
             for name in goal_objects:
                 pose = (w.get("objects") or {}).get(name)
