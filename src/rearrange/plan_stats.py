@@ -41,7 +41,7 @@ class PlanStats:
     discarded_candidates: int = 0  # invalid at once, or unstable while settling
     truncated_candidates: int = 0  # chosen candidates cut at their first invalid step
     physics_steps: int = 0
-    physics_time: float = 0.0  # s of wall time with some roll-out thread inside MuJoCo
+    physics_time: float = 0.0  # s inside MuJoCo: wall time some roll-out thread was there, or their CPU time
     physics_thread_time: float = 0.0  # s inside MuJoCo, added up over the roll-out threads
     invalid_reasons: dict[str, int] = field(default_factory=dict)  # why candidates stopped early
     failed_extensions: int = 0  # extensions with no valid candidate

@@ -85,9 +85,11 @@ class Rollouts:
     configuration (velocities zero) and `qpos[i]` the configuration after every valid step (shape
     (valid_steps[i], nq)), then the settle.
 
-    `steps_simulated` counts the physics steps taken. `physics_seconds` is the wall time during which some
-    roll-out thread was inside MuJoCo; `thread_seconds` adds up each thread's own time there (it is
-    `physics_seconds` on one thread, and less than threads x wall time when threads wait or run Python).
+    `steps_simulated` counts the physics steps taken. On the wall clock, `physics_seconds` is the wall time
+    during which some roll-out thread was inside MuJoCo, and `thread_seconds` adds up each thread's own wall
+    time there (it is `physics_seconds` on one thread, and less than threads x wall time when threads wait or
+    run Python). On the CPU clock both are the CPU time the roll-out threads spent inside MuJoCo, added up
+    over the threads as the process's CPU time adds them, so that it is a share of the plan's CPU time.
     """
 
     valid_steps: np.ndarray
@@ -268,8 +270,10 @@ class World:
                 raise
 
         lanes = self._lanes[: max(1, min(len(self._lanes), len(order)))]
+        on_cpu_clock = clock is time.process_time
         for lane in lanes:
             lane.spans, lane.steps = [], 0
+            lane.clock = time.thread_time if on_cpu_clock else time.perf_counter
         helpers = [self._helpers.submit(work, lane) for lane in lanes[1:]] if self._helpers is not None else []
         try:
             work(lanes[0])
@@ -277,8 +281,8 @@ class World:
             for helper in helpers:
                 helper.result()  # waits for it, and raises what it raised
         spans = [span for lane in lanes for span in lane.spans]
-        physics_seconds = _covered_seconds(spans)
         thread_seconds = sum(end - begin for begin, end in spans)
+        physics_seconds = thread_seconds if on_cpu_clock else _covered_seconds(spans)
         steps_simulated = sum(lane.steps for lane in lanes)
         if expired:
             return Rollouts(
@@ -383,11 +387,11 @@ class World:
     def _rollout(self, lane: _Lane, initial: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One roll-out on `lane`'s thread of full-physics states `initial` (batch, nstate) under per-step
         controls `ctrl` (batch, steps, nu), from a cold solver warm-start; the states and sensor values after
-        every step. Records its span of wall time and its steps on the lane."""
+        every step. Records its span of time (on the lane's clock) and its steps on the lane."""
         batch, steps = ctrl.shape[:2]
         state = np.empty((batch, steps, self._nstate))
         sensordata = np.empty((batch, steps, self.model.nsensordata))
-        t0 = time.perf_counter()
+        t0 = lane.clock()
         # shapes are right by construction, so skip the wrapper's checks (a tenth of a millisecond a call)
         lane.pool.rollout(
             [self.model] * batch,
@@ -401,7 +405,7 @@ class World:
             state=state,
             sensordata=sensordata,
         )
-        lane.spans.append((t0, time.perf_counter()))
+        lane.spans.append((t0, lane.clock()))
         lane.steps += batch * steps
         return state, sensordata
 
@@ -442,13 +446,14 @@ class World:
 
 @dataclass
 class _Lane:
-    """A roll-out thread's own MuJoCo data and roll-out object, and its spans of wall time inside MuJoCo and
-    its steps in the current batch."""
+    """A roll-out thread's own MuJoCo data and roll-out object, and its spans of time inside MuJoCo and its
+    steps in the current batch. `clock` times the spans: the wall clock, or this thread's CPU time."""
 
     data: mujoco.MjData
     pool: mujoco.rollout.Rollout
     spans: list[tuple[float, float]] = field(default_factory=list)
     steps: int = 0
+    clock: Callable[[], float] = time.perf_counter
 
 
 def _state_at(history: list[tuple[int, np.ndarray]], step: int) -> np.ndarray:
