@@ -29,6 +29,7 @@ from rearrange.bench.atomic import atomic_write_text, save_figure
 from rearrange.bench.benchmark import BenchmarkRequest, experiment_name, run_benchmark
 from rearrange.bench.spec import BenchError, PlannerSpec
 from rearrange.bench.store import Store
+from rearrange.bench.survival import median_time, survival_data, wilson
 from rearrange.planner import Search, extend, planner_options, primitive_candidate, sample_configuration
 from rearrange.robots import make_robot
 from rearrange.scene import Scene
@@ -285,8 +286,11 @@ def goal_count(
     clock: str = "wall",
 ) -> list[Path]:
     """Benchmark the planners on the goal-count family (its scenes written to `out/scenes/`), resuming what
-    `db` holds, then write `goal_count.csv` (per goal count and planner: runs, solved within the limit,
-    median time of the solved runs) and `goal_count.png` (success and median time against the count)."""
+    `db` holds, then write `goal_count.csv` and `goal_count.png` (success and median time against the count).
+
+    Per goal count and planner the CSV holds the runs, those solved within the limit and that share with its
+    95% Wilson interval, the Kaplan–Meier median time (unsolved runs censored at the limit; inf when fewer
+    than half are solved) and, beside it, the median of the solved runs alone."""
     from rearrange.loader import load_scene
 
     counts = sorted(set(int(n) for n in counts))
@@ -310,15 +314,19 @@ def goal_count(
         experiment = experiment_name(scene.name, label)
         for spec in planners:
             rs = _matching_runs(runs, experiment, spec.name, time_limit, trials)
-            times = sorted(float(r["time"]) for r in rs if r["solved"])
+            times, events = survival_data(rs)
+            low, high = wilson(int(events.sum()), len(rs)) if rs else (math.nan, math.nan)
             rows.append(
                 {
                     "goals": n,
                     "planner": spec.name,
                     "runs": len(rs),
-                    "solved": len(times),
-                    "success_rate": len(times) / len(rs) if rs else float("nan"),
-                    "median_time_solved": float(np.median(times)) if times else float("nan"),
+                    "solved": int(events.sum()),
+                    "success_rate": float(events.mean()) if rs else math.nan,
+                    "success_low": low,
+                    "success_high": high,
+                    "median_time": median_time(times, events) if rs else math.nan,
+                    "median_time_solved": float(np.median(times[events])) if events.any() else math.nan,
                     "time_limit": time_limit,
                 }
             )
@@ -331,13 +339,19 @@ def goal_count(
     success, median = fig.subplots(1, 2)
     for spec in planners:
         rs = [r for r in rows if r["planner"] == spec.name]
-        success.plot([r["goals"] for r in rs], [100 * r["success_rate"] for r in rs], marker="o", label=spec.name)
-        median.plot([r["goals"] for r in rs], [r["median_time_solved"] for r in rs], marker="o", label=spec.name)
+        goals = [r["goals"] for r in rs]
+        rate = np.array([r["success_rate"] for r in rs])
+        bars = np.array([[r["success_rate"] - r["success_low"], r["success_high"] - r["success_rate"]] for r in rs])
+        success.errorbar(goals, 100 * rate, yerr=100 * bars.T, marker="o", capsize=3, label=spec.name)
+        # a median not reached within the limit is left out of the line
+        medians = [r["median_time"] if math.isfinite(r["median_time"]) else math.nan for r in rs]
+        median.plot(goals, medians, marker="o", label=spec.name)
     success.set_xlabel("goal objects")
-    success.set_ylabel(f"solved within {time_limit:g} s (%)")
+    success.set_ylabel(f"solved within {time_limit:g} s (%, 95% interval)")
     success.set_ylim(0, 102)
+    median.axhline(time_limit, color="0.6", linestyle="--", linewidth=1)
     median.set_xlabel("goal objects")
-    median.set_ylabel("median time of solved runs (s)")
+    median.set_ylabel("Kaplan–Meier median time (s)")
     for ax in (success, median):
         ax.set_xticks(counts)
         ax.grid(True, alpha=0.3)
