@@ -118,6 +118,33 @@ def test_bad_arguments_exit_2_with_a_one_line_error(argv, flag, tmp_path, monkey
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize(
+    "argv, line",
+    [
+        (
+            ["plan", "krex-easy-1", "--time-limit", "-5"],
+            "rearrange plan: argument --time-limit: must be a positive number, got '-5'",
+        ),
+        (
+            ["plan", "krex-easy-1", "--shortcut", "soon"],
+            "rearrange plan: argument --shortcut: must be a number of seconds, got 'soon'",
+        ),
+        (["plan", "krex-easy-1", "--seed", "-1"], "rearrange plan: argument --seed: must be at least 0, got '-1'"),
+        (["plan", "krex-easy-1", "--k", "two"], "rearrange plan: argument --k: must be a whole number, got 'two'"),
+        (
+            ["plan", "krex-easy-1", "--p-rand", "half"],
+            "rearrange plan: argument --p-rand: must be a number, got 'half'",
+        ),
+        (["bench", "--trials", "0", "--db", "b.db"], "rearrange bench: argument --trials: must be at least 1, got '0'"),
+    ],
+)
+def test_a_bad_flag_value_is_one_line_naming_the_flag_once(argv, line, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and err.strip() == line
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_replay_rejects_a_path_of_another_scene_or_a_tampered_action(tmp_path, capsys):
     path = tmp_path / "p.json"
     assert run(capsys, "plan", "krex-easy-1", "--out", str(path))[0] == 0

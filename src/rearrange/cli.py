@@ -20,56 +20,46 @@ class BadInput(Exception):
     """A user error; its message is printed as one line and the exit code is 2."""
 
 
-def _positive_float(flag: str):
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: must be a number, got {text!r}") from None
-        if not math.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"{flag}: must be a positive number, got {text!r}")
-        return value
-
-    return parse
+# argparse puts "argument --flag: " before these messages.
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
 
 
-def _number(flag: str):
+def _number(text: str) -> float:
     """A float; its range is the planner options' to check (`rearrange.options`)."""
-
-    def parse(text: str) -> float:
-        try:
-            return float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: must be a number, got {text!r}") from None
-
-    return parse
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
-def _seconds(flag: str):
+def _seconds(text: str) -> float:
     """A number of seconds >= 0 (0 turns the thing off)."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: must be a number of seconds, got {text!r}") from None
-        if not math.isfinite(value) or value < 0:
-            raise argparse.ArgumentTypeError(f"{flag}: must be a number of seconds >= 0, got {text!r}")
-        return value
-
-    return parse
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds >= 0, got {text!r}")
+    return value
 
 
-def _count(flag: str, minimum: int | None):
+def _count(minimum: int | None):
     """A whole number of at least `minimum` (None: any, left for the planner options to check)."""
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag}: must be a whole number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
         if minimum is not None and value < minimum:
-            raise argparse.ArgumentTypeError(f"{flag}: must be at least {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {text!r}")
         return value
 
     return parse
@@ -91,32 +81,32 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan a scene (a TOML file or a bundled scene name)")
     p.add_argument("scene")
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
-    p.add_argument("--p-rand", type=_number("--p-rand"), help="probability of a random action per candidate")
-    p.add_argument("--k", type=_count("--k", None), help=f"candidates per extension (default {PlannerOptions.k})")
+    p.add_argument("--p-rand", type=_number, help="probability of a random action per candidate")
+    p.add_argument("--k", type=_count(None), help=f"candidates per extension (default {PlannerOptions.k})")
     p.add_argument(
         "--goal-bias",
-        type=_number("--goal-bias"),
+        type=_number,
         help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})",
     )
     p.add_argument(
         "--goal-push",
-        type=_number("--goal-push"),
+        type=_number,
         help="share of the goal object's pushes aimed at the goal instead of x_rand (default 0, the paper's rule)",
     )
     p.add_argument(
         "--turn-push",
-        type=_number("--turn-push"),
+        type=_number,
         help="share of pushes of an object whose goal heading does not hold that push off its centre to turn it "
         "toward that heading (default 0.5; 0 in the paper preset)",
     )
-    p.add_argument("--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds (default 60)")
+    p.add_argument("--time-limit", type=_positive_float, default=60.0, help="seconds (default 60)")
     p.add_argument(
         "--clock",
         choices=list(CLOCKS),
         help="what --time-limit and the reported times measure: 'wall' seconds (default) or the planning "
         "process's 'cpu' seconds",
     )
-    p.add_argument("--max-iterations", type=_count("--max-iterations", 1))
+    p.add_argument("--max-iterations", type=_count(1))
     p.add_argument(
         "--preset",
         choices=list(PRESETS),
@@ -134,15 +124,15 @@ def build_parser() -> argparse.ArgumentParser:
         choices=KEEP,
         help="candidates that join the tree: every valid one (default) or only the one nearest x_rand (the paper)",
     )
-    p.add_argument("--seed", type=_count("--seed", 0), default=0)
+    p.add_argument("--seed", type=_count(0), default=0)
     p.add_argument(
         "--threads",
-        type=_count("--threads", 1),
+        type=_count(1),
         help="roll-out threads (default 2); the plan does not depend on it, only its speed",
     )
     p.add_argument(
         "--shortcut",
-        type=_seconds("--shortcut"),
+        type=_seconds,
         default=DEFAULT_BUDGET,
         help=f"seconds to shorten the path after the first solution, within the time limit (default "
         f"{DEFAULT_BUDGET:g}; 0: off)",
@@ -166,19 +156,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="write the shortened path JSON here")
     p.add_argument(
         "--time",
-        type=_seconds("--time"),
+        type=_seconds,
         default=DEFAULT_BUDGET,
         help=f"seconds to spend at most (default {DEFAULT_BUDGET:g})",
     )
     p.add_argument("--cost", choices=COSTS, default="duration", help="what to lower (default duration)")
     p.add_argument("--schedule", choices=SCHEDULES, default="local", help="order of the moves (default local)")
-    p.add_argument("--seed", type=_count("--seed", 0), default=0)
+    p.add_argument("--seed", type=_count(0), default=0)
     p.add_argument(
         "--tries",
-        type=_count("--tries", 0),
+        type=_count(0),
         help="moves to roll out at most (the result then does not depend on the machine's speed)",
     )
-    p.add_argument("--threads", type=_count("--threads", 1), help="roll-out threads (default: the path file's)")
+    p.add_argument("--threads", type=_count(1), help="roll-out threads (default: the path file's)")
     p.add_argument("--render", help="also draw the shortened path (PNG or GIF)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -190,8 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
         "robustness", help="replay a path open-loop in worlds drawn from its scene's [uncertainty]: its success rate"
     )
     p.add_argument("path")
-    p.add_argument("--trials", type=_count("--trials", 1), default=100, help="perturbed worlds (default 100)")
-    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="seed of the worlds drawn (default 0)")
+    p.add_argument("--trials", type=_count(1), default=100, help="perturbed worlds (default 100)")
+    p.add_argument("--seed", type=_count(0), default=0, help="seed of the worlds drawn (default 0)")
     p.add_argument("--out", help="write the report JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -201,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
         "exit 0 only if every goal condition holds at the end",
     )
     p.add_argument("scene")
-    p.add_argument("--world-seed", type=_count("--world-seed", 0), required=True, help="seed of the true world")
+    p.add_argument("--world-seed", type=_count(0), required=True, help="seed of the true world")
     p.add_argument(
         "--replan",
         action="store_true",
@@ -209,22 +199,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--tolerance",
-        type=_positive_float("--tolerance"),
+        type=_positive_float,
         default=0.02,
         help="drift (m) of an object or the robot from its predicted place that triggers a check (default 0.02)",
     )
-    p.add_argument("--max-replans", type=_count("--max-replans", 0), default=5, help="at most this many (default 5)")
+    p.add_argument("--max-replans", type=_count(0), default=5, help="at most this many (default 5)")
     p.add_argument(
         "--replan-time-limit",
-        type=_positive_float("--replan-time-limit"),
+        type=_positive_float,
         help="seconds per replan (default: --time-limit)",
     )
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
-    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="planner seed (default 0)")
-    p.add_argument(
-        "--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds per plan (default 60)"
-    )
-    p.add_argument("--threads", type=_count("--threads", 1), help="roll-out threads of the planner (default 2)")
+    p.add_argument("--seed", type=_count(0), default=0, help="planner seed (default 0)")
+    p.add_argument("--time-limit", type=_positive_float, default=60.0, help="seconds per plan (default 60)")
+    p.add_argument("--threads", type=_count(1), help="roll-out threads of the planner (default 2)")
     p.add_argument("--robust", action="store_true", help="plan and replan with `plan --robust`")
     p.add_argument("--out", help="write the execution JSON here (a path file of the executed trajectory)")
     p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")
@@ -285,7 +273,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--experiment", help="only the experiments with this label")
     p.add_argument(
         "--margin",
-        type=_positive_float("--margin"),
+        type=_positive_float,
         default=10.0,
         help="equivalence margin on success at the limit, percentage points (default 10)",
     )
@@ -295,9 +283,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = studies.add_parser("extension-distance", help="distance to x_rand vs k, random vs primitive (Fig. 4)")
     s.add_argument("scene")
     s.add_argument("--k", default="1,2,5,10,20", help="comma-separated candidate counts (default 1,2,5,10,20)")
-    s.add_argument("--pairs", type=_count("--pairs", 1), default=200, help="(x_near, x_rand) pairs (default 200)")
-    s.add_argument("--tree-size", type=_count("--tree-size", 1), default=200, help="tree nodes (default 200)")
-    s.add_argument("--seed", type=_count("--seed", 0), default=0)
+    s.add_argument("--pairs", type=_count(1), default=200, help="(x_near, x_rand) pairs (default 200)")
+    s.add_argument("--tree-size", type=_count(1), default=200, help="tree nodes (default 200)")
+    s.add_argument("--seed", type=_count(0), default=0)
     s.add_argument("--out", required=True, help="folder for the CSV and PNG")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s = studies.add_parser("p-rand", help="success rate at the time limit vs p_rand (Fig. 14)")
@@ -324,13 +312,9 @@ def _scene_argument(p: argparse.ArgumentParser) -> None:
 def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
     from rearrange.options import CLOCKS
 
-    p.add_argument(
-        "--trials", type=_count("--trials", 1), default=trials, help=f"runs per scene and planner (default {trials})"
-    )
-    p.add_argument(
-        "--time-limit", type=_positive_float("--time-limit"), default=60.0, help="seconds per run (default 60)"
-    )
-    p.add_argument("--seed", type=_count("--seed", 0), default=0, help="base seed; each run's seed derives from it")
+    p.add_argument("--trials", type=_count(1), default=trials, help=f"runs per scene and planner (default {trials})")
+    p.add_argument("--time-limit", type=_positive_float, default=60.0, help="seconds per run (default 60)")
+    p.add_argument("--seed", type=_count(0), default=0, help="base seed; each run's seed derives from it")
     p.add_argument(
         "--clock",
         choices=list(CLOCKS),
@@ -339,10 +323,10 @@ def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
         "seconds, which other work on the machine does not inflate (a run then stops where it would on an idle "
         "machine); part of the experiment",
     )
-    p.add_argument("--workers", type=_count("--workers", 1), help="runs at a time (default: the number of CPUs)")
+    p.add_argument("--workers", type=_count(1), help="runs at a time (default: the number of CPUs)")
     p.add_argument(
         "--threads",
-        type=_count("--threads", 1),
+        type=_count(1),
         help="roll-out threads per run (default: the CPUs shared out among the workers; one on Dask)",
     )
     p.add_argument(
@@ -354,7 +338,7 @@ def _bench_arguments(p: argparse.ArgumentParser, trials: int) -> None:
     p.add_argument("--scheduler", help="with --executor dask: the scheduler address (default: a LocalCluster)")
     p.add_argument(
         "--grace",
-        type=_positive_float("--grace"),
+        type=_positive_float,
         help="seconds past the time limit before a run is killed (default max(10, limit/2))",
     )
     p.add_argument("--quiet", action="store_true", help="no progress display")
