@@ -7,7 +7,15 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - nominal: `rearrange plan` as it is;
 - margins: clearance to obstacles and bounds, and the proportional back-off of truncated candidates;
 - goal: margins and the goal margin;
-- robust: `plan --robust` (margins, goal margin, selection over 16 worlds of its own);
+- select: goal, then every solution scored on 16 worlds of its own, one that succeeds in 90% of them taken,
+  else the search goes on for as many extensions again as the first solution took and the best is kept;
+- rejects: select, but searching on for at most 4 times the extensions to the first solution, up to 4
+  rejected solutions, chosen among by successive rejects with 64 world roll-outs;
+- funnel: select with the funnel test: the goal-reaching edge replayed from its parent node in 8 perturbed
+  worlds, ending in the goal in at least 6 of them;
+- aim: select with 30% of the goal object's pushes aimed at a point of the inner goal;
+- robust: `plan --robust` (`RobustOptions()`: aim and rejects together);
+- all: robust with the funnel test too;
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
   --replan`) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
   in every world, so it is made once; its time counts in every world's plan time).
@@ -16,7 +24,7 @@ One JSON line per (scene, seed, variant) is appended to `--out`, which is resume
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
 
     python benchmarks/robustness.py --scenes krex-easy-1,krex-easy-2 --seeds 0,1 \\
-        --variants nominal,margins,goal,robust --worlds 100 --out robustness.jsonl
+        --variants nominal,margins,goal,select,robust --worlds 100 --out robustness.jsonl
     python benchmarks/robustness.py --summary robustness.jsonl
 """
 
@@ -40,6 +48,9 @@ from rearrange.robustness import evaluate, success_interval
 from rearrange.world import physics_for
 
 ISSUE = {"friction": 0.0, "actuation": 0.0}  # the issue's first measurement: start poses and masses only
+# `plan --robust` before successive rejects and aimed pushes: 16-world selection, the search going on for as
+# many extensions again as the first solution took
+SELECT = RobustOptions(extra_search=1.0, solutions=0, goal_push=0.0)
 
 
 def planner_for(variant: str):
@@ -47,9 +58,14 @@ def planner_for(variant: str):
     if variant == "nominal":
         return lambda scene, options, physics, start: solve(scene, options, physics, start=start)
     robust = {
-        "margins": RobustOptions(goal_margin=0.0, worlds=0),
-        "goal": RobustOptions(worlds=0),
+        "margins": replace(SELECT, goal_margin=0.0, worlds=0),
+        "goal": replace(SELECT, worlds=0),
+        "select": SELECT,
+        "rejects": replace(SELECT, solutions=4, budget=64, extra_search=4.0),
+        "funnel": replace(SELECT, funnel=8, funnel_accept=0.75),
+        "aim": replace(SELECT, goal_push=0.3),
         "robust": RobustOptions(),
+        "all": RobustOptions(funnel=8, funnel_accept=0.75),
     }[variant]
     return lambda scene, options, physics, start: solve_robust(scene, options, physics, robust, start=start)
 
@@ -72,8 +88,14 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
     """One row: plan with the variant, then its open-loop success (or closed-loop execution)."""
     scene = load_scene(scene_name)
     physics = replace(physics_for(scene), nthread=1)
-    options = planner_options("hybrid", seed=seed, time_limit=args.time_limit)
-    row: dict = {"scene": scene_name, "seed": seed, "variant": variant, "world_seed": args.world_seed}
+    options = planner_options("hybrid", seed=seed, time_limit=args.time_limit, clock=args.clock)
+    row: dict = {
+        "scene": scene_name,
+        "seed": seed,
+        "variant": variant,
+        "world_seed": args.world_seed,
+        "clock": args.clock,
+    }
     if variant.startswith("closed-"):
         plan = _first_plan_once(planner_for(variant[len("closed-") :]))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed)
@@ -159,8 +181,11 @@ def summary(path: Path) -> None:
     print()
     for key, (succ, valid) in totals.items():
         low, high = success_interval(succ, valid)
+        variant = key.removesuffix("issue_")
+        median = statistics.median(r["plan_time"] for r in rows if r["variant"] == variant)
         print(
-            f"overall {key or 'nominal'}: {succ}/{valid} = {100 * succ / max(valid, 1):.1f}% ({100 * low:.1f}-{100 * high:.1f})"
+            f"overall {key}: {succ}/{valid} = {100 * succ / max(valid, 1):.1f}% ({100 * low:.1f}-{100 * high:.1f}),"
+            f" median plan time {median:.2f} s"
         )
 
 
@@ -168,11 +193,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", default="krex-easy-1,krex-easy-2,krex-easy-3,herb-easy-1,herb-easy-2,herb-easy-3")
     parser.add_argument("--seeds", default="0")
-    parser.add_argument("--variants", default="nominal,margins,goal,robust")
+    parser.add_argument("--variants", default="nominal,margins,goal,select,robust")
     parser.add_argument("--worlds", type=int, default=100)
     parser.add_argument("--closed-worlds", type=int, default=20)
     parser.add_argument("--world-seed", type=int, default=0)
     parser.add_argument("--time-limit", type=float, default=60.0)
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what plan times measure")
     parser.add_argument("--replan-limit", type=float, default=20.0, help="s per replan in closed-loop runs")
     parser.add_argument("--out", type=Path)
     parser.add_argument("--summary", type=Path)

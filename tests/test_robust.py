@@ -1,5 +1,5 @@
-"""Robust planning (`rearrange.robust`, `plan --robust`): margins in the validity check, the goal margin and
-selection over perturbed worlds."""
+"""Robust planning (`rearrange.robust`, `plan --robust`): margins in the validity check, the goal margin, the
+funnel test and selection over perturbed worlds (successive rejects among rejected solutions)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,14 @@ from rearrange.ensemble import Ensemble, draw_worlds
 from rearrange.options import OptionsError
 from rearrange.planner import Search, planner_options
 from rearrange.robots import Action, make_robot
-from rearrange.robust import SELECTION_SEED, RobustOptions, _retire_subtree, solve_robust
+from rearrange.robust import (
+    FUNNEL_SEED,
+    SELECTION_SEED,
+    RobustOptions,
+    _retire_subtree,
+    solve_robust,
+    successive_rejects,
+)
 from rearrange.robustness import count_successes
 from rearrange.scene import MovableObject, Obstacle
 from rearrange.world import World, physics_for
@@ -87,12 +94,12 @@ def test_the_goal_margin_ends_the_box_well_inside_the_goal():
 def test_the_chosen_solution_is_scored_on_its_own_worlds():
     scene = krex_scene(objects=(BOX,))
     options = planner_options("hybrid", seed=2, time_limit=30.0)
-    solution = solve_robust(scene, options, robust=RobustOptions(worlds=8))
+    solution = solve_robust(scene, options, robust=RobustOptions(worlds=8, solutions=0))
     assert solution.solved
     st = solution.stats
     assert st.robust_solutions >= 1
-    # replayed again in the worlds it was scored on (4 or all 8), drawn independently here, the path scores
-    # what the planner says
+    # without successive rejects, replayed again in the worlds it was scored on (4 or all 8), drawn
+    # independently here, the path scores what the planner says
     assert st.robust_worlds in (4, 8)
     edges = [list(e.actions) for e in solution.result.edges]
     starts = [solution.result.start] + [e.config for e in solution.result.edges[:-1]]
@@ -129,7 +136,8 @@ def test_cli_plan_robust_and_replay(tmp_path, capsys):
     assert code == 0, stdout
     doc = json.loads(out.read_text())
     assert doc["planner"]["robust"]["worlds"] == 16
-    assert doc["stats"]["robust_worlds"] in (8, 16)
+    assert doc["planner"]["robust"]["solutions"] == 4 and doc["planner"]["robust"]["budget"] == 64
+    assert doc["stats"]["robust_worlds"] >= 8
     code, _, _ = run_cli(capsys, "replay", str(out))
     assert code == 0
     code, stdout, _ = run_cli(capsys, "robustness", str(out), "--trials", "4")
@@ -171,3 +179,85 @@ def test_controls_that_end_early_give_up_the_share_too():
     for share, kept in ((0.0, 60), (0.1, 54)):
         with World(scene, robot, replace(physics, backoff_share=share)) as world:
             assert world.simulate(start[None], [EndsEarly(rows)]).valid_steps[0] == kept
+
+
+def _scripted(rates: list[float]):
+    """Arms that succeed on pull j iff (j * 7) % 10 < 10 * rate (each rate a multiple of 0.1): exactly
+    `rate` of every 10 consecutive pulls, the same whichever pulls are asked for; and the calls made."""
+    calls: list[tuple[int, int, int]] = []
+
+    def pull(arm: int, first: int, count: int) -> int:
+        calls.append((arm, first, count))
+        return sum((j * 7) % 10 < round(10 * rates[arm]) for j in range(first, first + count))
+
+    return pull, calls
+
+
+def test_successive_rejects_keeps_the_best_arm_and_spends_the_budget_by_phases():
+    pull, calls = _scripted([0.5, 0.9, 0.2, 0.7])
+    out = successive_rejects(pull, 4, 100)
+    assert out.chosen == 1
+    # logbar(4) = 1/2 + 1/2 + 1/3 + 1/4 = 19/12; n_k = ceil(96 / (19/12 (5 - k))): 16, 21, 31
+    assert sorted(out.pulls) == [16, 21, 31, 31]
+    assert out.pulls[2] == 16 and out.pulls[0] == 21  # the worst dropped first, then the next worst
+    assert out.spent == 99 <= 100
+    assert out.successes[1] == sum((j * 7) % 10 < 9 for j in range(31))
+    # every arm's pulls asked for once each, in order
+    for arm in range(4):
+        asked = [(first, count) for a, first, count in calls if a == arm]
+        assert [f for f, _ in asked] == [0, *np.cumsum([c for _, c in asked])[:-1].tolist()]
+
+
+def test_successive_rejects_counts_the_pulls_made_before():
+    pull, calls = _scripted([0.3, 0.6])
+    # logbar(2) = 1: n_1 = ceil((40 - 2) / 2) = 19; 8 pulls of each were made already
+    out = successive_rejects(pull, 2, 40, pulled=[8, 8], won=[2, 5])
+    assert out.pulls == [19, 19] and out.spent == 22
+    assert calls == [(0, 8, 11), (1, 8, 11)]
+    assert out.chosen == 1
+    assert out.successes[0] == 2 + sum((j * 7) % 10 < 3 for j in range(8, 19))
+
+
+def test_successive_rejects_drops_the_later_of_equal_arms():
+    pull, _ = _scripted([0.5, 0.5, 0.5])
+    assert successive_rejects(pull, 3, 30).chosen == 0
+    assert successive_rejects(pull, 1, 30).chosen == 0  # one arm: nothing to pull
+    assert successive_rejects(pull, 2, 1).pulls == [0, 0]  # a budget below the arms' count pulls nothing
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("solutions", -1), ("budget", 2.5), ("funnel", True), ("funnel_accept", 1.5), ("goal_push", -0.1)],
+)
+def test_the_selection_and_funnel_options_are_checked(key, value):
+    with pytest.raises(OptionsError, match=key) as err:
+        RobustOptions(**{key: value})
+    assert "\n" not in str(err.value)
+
+
+def test_successive_rejects_chooses_among_the_rejected_solutions_and_the_last_edge_funnels():
+    scene = krex_scene(objects=(BOX,), obstacles=(Obstacle("wall", "box", (0.3, 3.0), (9.0, 6.0, 0.0)),))
+    options = planner_options("hybrid", seed=0, time_limit=30.0)
+    robust = RobustOptions(
+        worlds=4, accept=1.0, extra_search=3.0, solutions=2, budget=20, funnel=4, funnel_accept=1.0, goal_push=0.0
+    )
+    solution = solve_robust(scene, options, robust=robust)
+    assert solution.solved
+    st = solution.stats
+    assert st.robust_solutions == 2  # both rejected (accept 1.0), so successive rejects chose between them
+    assert st.robust_worlds == 9  # two arms: logbar(2) = 1, n_1 = ceil((20 - 2) / 2)
+    edges = [list(e.actions) for e in solution.result.edges]
+    starts = [solution.result.start] + [e.config for e in solution.result.edges[:-1]]
+    draws = draw_worlds(scene, scene.uncertainty, 9, SELECTION_SEED + 0)
+    with Ensemble(scene, solution.robot, draws, physics_for(scene)) as ensemble:
+        assert count_successes(ensemble, edges, starts) == st.robust_successes
+    # the last edge, replayed from its start in the 4 funnel worlds with their object offsets, ends in the goal
+    parent = starts[-1]
+    draws = draw_worlds(scene, scene.uncertainty, 4, FUNNEL_SEED + 0)
+    with Ensemble(scene, solution.robot, draws, physics_for(scene)) as ensemble:
+        configs = np.repeat(parent[None], 4, axis=0)
+        configs[:, 3:6] += np.stack([d.offsets[0] for d in draws])
+        out = ensemble.run(np.arange(4), configs, edges[-1], planned=parent)
+    assert out.ok.all()
+    assert all(math.hypot(x - 12.0, y - 5.0) <= 0.5 for x, y in out.end[:, 3:5])
+    assert st.robust_funnel_rejects is not None

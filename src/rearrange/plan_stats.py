@@ -72,12 +72,14 @@ class PlanStats:
     arm_probabilities: list[list[float]] | None = None
     arm_candidates: dict[str, int] | None = None
     # robust planning (`rearrange.robust`): solutions found, how many of its selection worlds the chosen one
-    # succeeds in (of `robust_worlds`), s spent scoring solutions, s to the first solution
+    # succeeds in (of `robust_worlds`), s spent scoring solutions, s to the first solution, goal-reaching
+    # edges the funnel test turned down
     robust_solutions: int | None = None
     robust_successes: int | None = None
     robust_worlds: int | None = None
     robust_score_time: float | None = None
     robust_first_time: float | None = None
+    robust_funnel_rejects: int | None = None
 
     def count_invalid(self, reason: str) -> None:
         """One more candidate stopped early for `reason`."""

@@ -1,7 +1,7 @@
 """Robust planning (`rearrange plan --robust`): paths whose open-loop success over the scene's uncertainty is
 high.
 
-Two techniques, each optional:
+Techniques, each optional:
 
 - Margins in the validity check. A robot closer than `clearance` to a static obstacle counts as touching
   it, and a footprint closer than `clearance` to the world bounds as leaving them (`PhysicsOptions.clearance`,
@@ -10,37 +10,58 @@ Two techniques, each optional:
   by a share of the distance it travelled. Paths then keep away from walls instead of grazing them.
 - A goal margin. The search's goal test asks the goal object's centre to end `goal_margin` of the goal
   radius inside the goal disk, so small end errors leave it in the goal.
+- Pushes aimed at the goal. At least `goal_push` of the pushes of the goal's object aim at a point of the
+  inner goal (`PlannerOptions.goal_push`), so the goal is tried straight from the nodes the search extends,
+  with fewer pushes whose errors add up on the way.
+- A funnel test. A goal-reaching edge is replayed open-loop from its parent node in `funnel` perturbed
+  worlds (drawn with a seed of their own: the objects moved from the parent's poses by each world's start
+  offsets, their masses and resistance and the robot's speed perturbed); unless every goal condition holds
+  at its end in at least `funnel_accept` of them, the goal node is retired and the search goes on.
 - Selection over an ensemble. Every solution the search finds is replayed open-loop in `worlds` perturbed
   worlds (`rearrange.ensemble`, drawn with a seed of their own, so not the worlds an evaluation uses); a
   solution that succeeds in at least `accept` of them is taken at once, otherwise the search goes on for at
   most `extra_search` times the extensions the first solution took (a count, so the plan is the same from
-  the same seed however fast the machine is), and the solution with the best success rate is returned. A solution is scored on half of the worlds first, and on the other half only if it can still be
-  accepted. When it is rejected, the part of the tree that made it fragile is retired from the nearest-
-  neighbour queries, so the tree grows elsewhere: the subtree of the edge where most worlds had an invalid
-  step, or, if most worlds failed a goal condition instead, the goal node.
+  the same seed however fast the machine is). A solution is scored on half of the worlds first, and on the
+  other half only if it can still be accepted. When it is rejected, the part of the tree that made it
+  fragile is retired from the nearest-neighbour queries, so the tree grows elsewhere: the subtree of the
+  edge where most worlds had an invalid step, or, if most worlds failed a goal condition instead, the goal
+  node. Without `solutions`, the rejected solution with the best success rate is returned. With
+  `solutions` N, the search stops at N rejected solutions, and successive rejects (`successive_rejects`)
+  chooses among those it has: `budget` world roll-outs in all (those they were scored on included), spent
+  in rounds on the same further worlds for every solution still in, the worst dropped after each round.
 """
 
 from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
 from rearrange.ensemble import Ensemble, draw_worlds
+from rearrange.goals import GoalTest
 from rearrange.options import OptionsError, PlannerOptions
 from rearrange.pipeline import Solution, finish
 from rearrange.planner import Edge, PlanResult, Progress, Search, Tree, extend
-from rearrange.robots import Robot, make_robot
+from rearrange.robots import Action, Robot, make_robot
 from rearrange.robustness import WorldOutcome, path_outcomes
 from rearrange.scene import Disk, Goal, Rectangle, Scene
 from rearrange.world import PhysicsOptions, World, physics_for
 
-__all__ = ["SELECTION_SEED", "RobustOptions", "robust_physics", "solve_robust"]
+__all__ = [
+    "FUNNEL_SEED",
+    "SELECTION_SEED",
+    "Rejects",
+    "RobustOptions",
+    "robust_physics",
+    "solve_robust",
+    "successive_rejects",
+]
 
 SELECTION_SEED = 7_000_003  # selection worlds are drawn with this seed plus the planner's seed
+FUNNEL_SEED = 9_000_011  # and the funnel test's with this one
 _RETIRED = 1e9  # a retired node's embedding sits this far away, so no query finds it nearest
 
 
@@ -53,16 +74,30 @@ class RobustOptions:
     goal_margin: float = 0.3  # share of the goal radius
     worlds: int = 16  # selection worlds; 0 turns selection off
     accept: float = 0.9  # share of the selection worlds a solution must succeed in to be taken at once
-    extra_search: float = 1.0  # search on for at most this multiple of the extensions to the first solution
+    extra_search: float = 4.0  # search on for at most this multiple of the extensions to the first solution
+    solutions: int = 4  # rejected solutions to gather before successive rejects chooses among them (0: none)
+    budget: int = 64  # world roll-outs successive rejects spends over the gathered solutions, screening included
+    goal_push: float = 0.3  # at least this share of the goal object's pushes aim at a point of the inner goal
+    funnel: int = 0  # perturbed roll-outs of a goal-reaching edge from its parent node (0: no funnel test)
+    funnel_accept: float = 0.75  # share of them that must end with every goal condition holding
 
     def __post_init__(self) -> None:
-        limits = (("clearance", 0.0, 1.0), ("backoff_share", 0.0, 0.9), ("goal_margin", 0.0, 0.9), ("accept", 0.0, 1.0))
+        limits = (
+            ("clearance", 0.0, 1.0),
+            ("backoff_share", 0.0, 0.9),
+            ("goal_margin", 0.0, 0.9),
+            ("accept", 0.0, 1.0),
+            ("funnel_accept", 0.0, 1.0),
+            ("goal_push", 0.0, 1.0),
+        )
         for key, low, high in limits:
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
                 raise OptionsError(key, f"must be a number in [{low:g}, {high:g}], got {value!r}")
-        if isinstance(self.worlds, bool) or not isinstance(self.worlds, int) or self.worlds < 0:
-            raise OptionsError("worlds", f"must be a whole number >= 0, got {self.worlds!r}")
+        for key, least in (("worlds", 0), ("solutions", 0), ("budget", 0), ("funnel", 0)):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise OptionsError(key, f"must be a whole number >= {least}, got {value!r}")
         value = self.extra_search
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
             raise OptionsError("extra_search", f"must be a finite number >= 0, got {value!r}")
@@ -114,6 +149,86 @@ def _usable_clearance(scene: Scene, robot: Robot, physics: PhysicsOptions, start
     return 0.0
 
 
+@dataclass(eq=False)
+class _Candidate:
+    """A solution found and not accepted: its edges, and how it did in the selection worlds it ran in."""
+
+    edges: list[Edge]
+    starts: list[np.ndarray]
+    actions: list[list[Action]]
+    successes: int = 0
+    worlds: int = 0
+
+
+class _SelectionWorlds:
+    """The selection worlds, drawn on demand in ranges (world i of the seed is the same whatever is drawn),
+    and each range's `Ensemble`, kept for every solution scored on it."""
+
+    def __init__(self, scene: Scene, robot: Robot, physics: PhysicsOptions, seed: int):
+        self.scene, self.robot, self.physics, self.seed = scene, robot, physics, seed
+        self.ensembles: dict[tuple[int, int], Ensemble] = {}
+
+    def outcomes(self, candidate: _Candidate, first: int, count: int) -> list[WorldOutcome]:
+        """The candidate's outcomes in worlds `first` .. `first + count - 1`, counted into it."""
+        if count <= 0:
+            return []
+        key = (first, count)
+        if key not in self.ensembles:
+            draws = draw_worlds(self.scene, self.scene.uncertainty, count, self.seed, first)
+            self.ensembles[key] = Ensemble(self.scene, self.robot, draws, self.physics)
+        out = path_outcomes(self.ensembles[key], candidate.actions, candidate.starts)
+        candidate.successes += sum(o.success for o in out)
+        candidate.worlds += len(out)
+        return out
+
+    def close(self) -> None:
+        for ensemble in self.ensembles.values():
+            ensemble.close()
+
+
+@dataclass
+class Rejects:
+    """What `successive_rejects` did: the arm it chose, each arm's pulls and successes, and the pulls it made
+    (those made before it was called not included)."""
+
+    chosen: int
+    pulls: list[int]
+    successes: list[int]
+    spent: int
+
+
+def successive_rejects(
+    pull: Callable[[int, int, int], int],
+    arms: int,
+    budget: int,
+    pulled: Sequence[int] | None = None,
+    won: Sequence[int] | None = None,
+) -> Rejects:
+    """Successive rejects (Audibert and Bubeck 2010) over `arms` arms with `budget` pulls in all: in phase
+    k = 1 .. arms - 1 every arm still in is pulled up to n_k times in all, n_k = ceil((budget - arms) /
+    (logbar(arms) (arms + 1 - k))) with logbar(K) = 1/2 + sum_{i=2..K} 1/i, then the arm with the lowest
+    success rate is dropped (of equal ones, the highest index). `pull(arm, first, count)` pulls arm `arm` on
+    its pulls `first` .. `first + count - 1` (for selection: replays a solution in those worlds) and returns
+    how many succeeded; `pulled[i]` and `won[i]` count pulls made before (they count in the totals, and no
+    pull is made twice). Pulls total at most `budget` when no arm was pulled more than n_1 before."""
+    pulls = list(pulled) if pulled is not None else [0] * arms
+    successes = list(won) if won is not None else [0] * arms
+    alive = list(range(arms))
+    logbar = 0.5 + sum(1.0 / i for i in range(2, arms + 1))
+    spent = 0
+    for k in range(1, arms):
+        total = max(0, math.ceil((budget - arms) / (logbar * (arms + 1 - k)) - 1e-9))
+        for arm in alive:
+            extra = total - pulls[arm]
+            if extra > 0:
+                successes[arm] += pull(arm, pulls[arm], extra)
+                pulls[arm] += extra
+                spent += extra
+        rates = [(successes[a] / pulls[a] if pulls[a] else 0.0, -a) for a in alive]
+        alive.remove(-min(rates)[1])
+    return Rejects(alive[0], pulls, successes, spent)
+
+
 def _search(
     scene: Scene,
     robot: Robot,
@@ -125,23 +240,25 @@ def _search(
     progress: Callable[[Progress], None] | None,
     should_stop: Callable[[], bool] | None,
 ) -> PlanResult:
-    """`planner.plan_with`'s loop, with every solution scored on the selection worlds."""
+    """`planner.plan_with`'s loop, with every solution's last edge tested for funnelling and every solution
+    scored on the selection worlds."""
     rng = np.random.default_rng(options.seed)
     now = options.now
     t_start = now()
     inner = replace(scene, goals=tuple(_shrunk(g, robust.goal_margin) for g in scene.goals))
-    search = Search(inner, robot, world, options, deadline=t_start + options.time_limit)
+    aimed = replace(options, goal_push=max(options.goal_push, robust.goal_push))
+    search = Search(inner, robot, world, aimed, deadline=t_start + options.time_limit)
     stats = search.stats
     tree = search.new_tree(start)
     best_gap = search.goal_gap(np.asarray(start, float))
-    stages: list[Ensemble] = []
-    if robust.worlds:
-        draws = draw_worlds(scene, scene.uncertainty, robust.worlds, SELECTION_SEED + options.seed)
-        half = robust.worlds // 2 if robust.worlds >= 4 else robust.worlds
-        stages = [Ensemble(scene, robot, part, true_physics) for part in (draws[:half], draws[half:]) if part]
+    selection = _SelectionWorlds(scene, robot, true_physics, SELECTION_SEED + options.seed)
+    half = robust.worlds // 2 if robust.worlds >= 4 else robust.worlds
+    screen = [(0, half), (half, robust.worlds - half)] if robust.worlds else []
+    funnel = _Funnel(scene, robot, true_physics, robust, options.seed) if robust.funnel else None
     allowed = robust.worlds - math.ceil(robust.accept * robust.worlds - 1e-9)  # failures an accepted path may have
     chosen: list[Edge] | None = None
-    chosen_rate, chosen_score, chosen_worlds = -1.0, 0, 0
+    chosen_score, chosen_worlds = 0, 0
+    candidates: list[_Candidate] = []
     first_time: float | None = None
     first_iterations = 0
     found = 0
@@ -151,8 +268,8 @@ def _search(
     last_report = -1.0
     try:
         if best_gap == 0.0:  # the start is in the goal: the empty path succeeds wherever the start is possible
-            chosen, chosen_rate = [], 1.0
-        while chosen is None or (stages and chosen_worlds - chosen_score > allowed):
+            chosen = []
+        while chosen is None and (not robust.solutions or len(candidates) < robust.solutions):
             elapsed = now() - t_start
             if elapsed >= options.time_limit:
                 break
@@ -174,42 +291,57 @@ def _search(
                 best_gap = min(best_gap, search.goal_gap(tree.configs[node]))
             if step.goal_node is None:
                 continue
+            if funnel is not None:
+                t0 = now()
+                funnels = funnel.holds(tree.configs[step.near], tree.edges[step.goal_node])
+                score_time += now() - t0
+                if not funnels:
+                    _retire_subtree(tree, step.goal_node)
+                    continue
             found += 1
             if first_time is None:
                 first_time = now() - t_start
                 first_iterations = stats.iterations
             edges = [Edge(tree.edges[i], tree.configs[i].copy()) for i in tree.path_to(step.goal_node)[1:]]
-            if not stages:
+            if not screen:
                 chosen = edges
                 break
             t0 = now()
-            starts = [np.asarray(start, float)] + [e.config for e in edges[:-1]]
-            actions = [list(e.actions) for e in edges]
+            candidate = _Candidate(
+                edges, [np.asarray(start, float)] + [e.config for e in edges[:-1]], [list(e.actions) for e in edges]
+            )
             outcomes: list[WorldOutcome] = []
-            for ensemble in stages:
-                outcomes += path_outcomes(ensemble, actions, starts)
+            for first, count in screen:
+                outcomes += selection.outcomes(candidate, first, count)
                 if sum(not o.success for o in outcomes) > allowed:
                     break  # it cannot be accepted: the rest of the worlds would not change that
             score_time += now() - t0
-            score = sum(o.success for o in outcomes)
-            rate = score / len(outcomes)
-            if rate > chosen_rate or (rate == chosen_rate and len(outcomes) > chosen_worlds):
-                chosen, chosen_rate, chosen_score, chosen_worlds = edges, rate, score, len(outcomes)
-            if len(outcomes) - score > allowed:
-                path = tree.path_to(step.goal_node)
-                _retire_subtree(tree, path[1 + _fragile_edge(outcomes, edges)] if len(path) > 1 else step.goal_node)
+            if candidate.worlds - candidate.successes <= allowed:
+                chosen, chosen_score, chosen_worlds = edges, candidate.successes, candidate.worlds
+                break
+            candidates.append(candidate)
+            path = tree.path_to(step.goal_node)
+            _retire_subtree(tree, path[1 + _fragile_edge(outcomes, edges)] if len(path) > 1 else step.goal_node)
+        if chosen is None and candidates:
+            t0 = now()
+            pick = _choose(candidates, selection, robust)
+            score_time += now() - t0
+            chosen, chosen_score, chosen_worlds = pick.edges, pick.successes, pick.worlds
     finally:
-        for ensemble in stages:
-            ensemble.close()
+        selection.close()
+        if funnel is not None:
+            funnel.close()
     stats.plan_time = now() - t_start
     stats.nodes = tree.size
     stats.best_distance = best_gap
     stats.robust_solutions = found
     stats.robust_first_time = first_time
-    if stages:
+    if screen:
         stats.robust_successes = chosen_score if chosen else None
         stats.robust_worlds = chosen_worlds if chosen else None
         stats.robust_score_time = score_time
+    if funnel is not None:
+        stats.robust_funnel_rejects = funnel.rejects
     if progress is not None:
         progress(Progress(stats.plan_time, stats.iterations, tree.size, best_gap))
     return PlanResult(
@@ -221,6 +353,60 @@ def _search(
         np.array(samples).reshape(-1, search.layout.size),
         np.array(sample_times),
     )
+
+
+def _choose(candidates: list[_Candidate], selection: _SelectionWorlds, robust: RobustOptions) -> _Candidate:
+    """Among rejected solutions: with `solutions` set, the one successive rejects keeps with the budget; else
+    the best success rate in the worlds each ran in (of equal ones, the one scored on more worlds, then the
+    first found)."""
+    if robust.solutions and len(candidates) > 1:
+
+        def pull(arm: int, first: int, count: int) -> int:
+            before = candidates[arm].successes
+            selection.outcomes(candidates[arm], first, count)
+            return candidates[arm].successes - before
+
+        pulled = [c.worlds for c in candidates]
+        won = [c.successes for c in candidates]
+        for c in candidates:  # `successive_rejects` counts them from here on
+            c.worlds, c.successes = 0, 0
+        result = successive_rejects(pull, len(candidates), robust.budget, pulled, won)
+        for c, n, s in zip(candidates, result.pulls, result.successes):
+            c.worlds, c.successes = n, s
+        return candidates[result.chosen]
+    order = sorted(
+        range(len(candidates)),
+        key=lambda i: (-candidates[i].successes / candidates[i].worlds, -candidates[i].worlds, i),
+    )
+    return candidates[order[0]]
+
+
+class _Funnel:
+    """The funnel test of a goal-reaching edge: replayed open-loop from its parent node in `funnel` perturbed
+    worlds (the objects moved from the parent's poses by each world's start offsets, masses, resistance and
+    the robot's speed perturbed), it must end with every goal condition of the scene holding in
+    `funnel_accept` of them."""
+
+    def __init__(self, scene: Scene, robot: Robot, physics: PhysicsOptions, robust: RobustOptions, seed: int):
+        draws = draw_worlds(scene, scene.uncertainty, robust.funnel, FUNNEL_SEED + seed)
+        self.ensemble = Ensemble(scene, robot, draws, physics)
+        self.offsets = np.stack([d.offsets for d in draws])
+        self.goal_test = GoalTest(scene, self.ensemble.layout)
+        self.needed = math.ceil(robust.funnel_accept * robust.funnel - 1e-9)
+        self.rejects = 0
+
+    def holds(self, parent: np.ndarray, actions: tuple[Action, ...]) -> bool:
+        layout, n = self.ensemble.layout, len(self.ensemble)
+        configs = np.repeat(np.asarray(parent, float)[None], n, axis=0)
+        for k in range(n):
+            layout.objects(configs[k])[:] += self.offsets[k]
+        out = self.ensemble.run(np.arange(n), configs, list(actions), planned=np.asarray(parent, float))
+        ok = int((out.ok & self.goal_test.holds(out.end)).sum()) >= self.needed
+        self.rejects += not ok
+        return ok
+
+    def close(self) -> None:
+        self.ensemble.close()
 
 
 def _shrunk(goal: Goal, margin: float) -> Goal:
