@@ -157,8 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--robust",
         action="store_true",
-        help="plan for the scene's [uncertainty]: margins to obstacles and bounds, and the best of the "
-        "solutions found, scored open-loop in perturbed worlds",
+        help="plan for the scene's [uncertainty]: margins to obstacles and bounds, pushes aimed at the goal, "
+        "and the solution found that does best open-loop in perturbed worlds (successive rejects)",
     )
 
     p = sub.add_parser("shortcut", help="shorten a solved path file; the result replays to the goal too")
