@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -11,7 +12,7 @@ from conftest import krex_scene, wall
 from rearrange.planner import truncate
 from rearrange.robots import Action, make_robot
 from rearrange.scene import MovableObject
-from rearrange.world import PhysicsOptions, World
+from rearrange.world import PhysicsOptions, World, perturbed_model
 
 
 def drive(v: float, seconds: float, steer: float = 0.0) -> list[Action]:
@@ -293,3 +294,152 @@ def test_the_cars_lazy_controls_equal_its_controls_however_they_are_cut(seed):
         ends = [0] + [int(c) for c in cuts if c < lazy.steps] + [lazy.steps]
         rows = np.concatenate([lazy.segment(a, b) for a, b in zip(ends, ends[1:])])
         assert lazy.steps == len(whole) and np.array_equal(rows, whole)
+
+
+BOX_AND_CAN = (
+    MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),
+    MovableObject("can", "cylinder", (0.2,), (9.0, 3.0, 0.5), 4.0),
+)
+
+
+def test_object_poses_are_the_rows_of_every_object_in_one_or_many_configurations():
+    scene = krex_scene(objects=BOX_AND_CAN)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        start = world.start_config()
+        np.testing.assert_array_equal(world.object_poses(start), [[6.0, 5.0, 0.0], [9.0, 3.0, 0.5]])
+        moved = start + 1.0
+        np.testing.assert_array_equal(
+            world.object_poses(np.stack([start, moved])),
+            [[[6.0, 5.0, 0.0], [9.0, 3.0, 0.5]], [[7.0, 6.0, 1.0], [10.0, 4.0, 1.5]]],
+        )
+
+
+def test_rest_states_hold_the_configurations_at_time_zero_and_standing_still():
+    scene = krex_scene(objects=BOX_AND_CAN)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        start = world.start_config()  # 3 joints of the car and 3 numbers per object: 9 positions, 9 speeds
+        configs = np.stack([start, start + 0.25])
+        states = world.rest_states(configs)
+        assert states.shape == (2, world.nstate)
+        assert np.all(states[:, 0] == 0.0)  # time
+        np.testing.assert_array_equal(states[:, 1:10], configs)
+        assert np.all(states[:, 10:19] == 0.0)  # velocities
+        np.testing.assert_array_equal(world.configs_of(states), configs)
+        one = world.rest_states(start)  # a single configuration gives one row
+        assert one.shape == (1, world.nstate)
+        np.testing.assert_array_equal(one[0], states[0])
+
+
+def test_a_perturbed_model_scales_each_objects_mass_and_sliding_resistance():
+    scene = krex_scene(objects=BOX_AND_CAN)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        model = world.model
+        out = perturbed_model(model, scene, np.array([1.2, 0.5]), np.array([0.9, 2.0]))
+        box, can = out.body("object_0").id, out.body("object_1").id
+        assert out.body_mass[box] == pytest.approx(12.0) and out.body_mass[can] == pytest.approx(2.0)
+        np.testing.assert_allclose(out.body_inertia[box] / model.body_inertia[box], [1.2, 1.2, 1.2])
+        np.testing.assert_allclose(out.body_inertia[can] / model.body_inertia[can], [0.5, 0.5, 0.5])
+        # damping 50 kg/s and friction 5 N per kg along x and y, 2 and 1 per kg about yaw; the box's scaled by
+        # 1.2 * 0.9, the can's by 0.5 * 2 (unchanged)
+        expected = {
+            "object_0_x": (540.0, 54.0),
+            "object_0_y": (540.0, 54.0),
+            "object_0_yaw": (21.6, 10.8),
+            "object_1_x": (200.0, 20.0),
+            "object_1_y": (200.0, 20.0),
+            "object_1_yaw": (8.0, 4.0),
+        }
+        for joint, (damping, friction) in expected.items():
+            dof = out.joint(joint).dofadr[0]
+            assert out.dof_damping[dof] == pytest.approx(damping), joint
+            assert out.dof_frictionloss[dof] == pytest.approx(friction), joint
+        # derived constants recomputed: a free slide's inverse weight is 1 / mass
+        assert out.dof_invweight0[out.joint("object_0_x").dofadr[0]] == pytest.approx(1 / 12.0)
+        assert out.dof_invweight0[out.joint("object_1_y").dofadr[0]] == pytest.approx(1 / 2.0)
+        assert model.body_mass[box] == pytest.approx(10.0)  # the nominal model is left alone
+        assert model.dof_damping[model.joint("object_0_x").dofadr[0]] == pytest.approx(500.0)
+        same = perturbed_model(model, scene, np.ones(2), np.ones(2))
+        for field in ("body_mass", "body_inertia", "dof_damping", "dof_frictionloss", "dof_invweight0"):
+            np.testing.assert_array_equal(getattr(same, field), getattr(model, field), err_msg=field)
+
+
+class FakeRenderer:
+    """Stands in for `mujoco.Renderer`: records what it is given and returns a frame that numbers the call."""
+
+    made: list = []
+
+    def __init__(self, model, height, width):
+        self.size = (height, width)
+        self.scenes: list = []
+        self.closed = False
+        self.image = np.zeros((height, width, 3), np.uint8)
+        FakeRenderer.made.append(self)
+
+    def update_scene(self, data, camera):
+        body = data.model.body("object_0").id
+        self.scenes.append(
+            (
+                data.qpos.copy(),
+                data.xpos[body].copy(),
+                tuple(camera.lookat),
+                camera.distance,
+                camera.elevation,
+                camera.azimuth,
+            )
+        )
+
+    def render(self):
+        self.image[:] = len(self.scenes)  # the same buffer every time, as MuJoCo's renderer does
+        return self.image
+
+    def close(self):
+        self.closed = True
+
+
+def test_render_frames_poses_each_configuration_under_a_camera_over_the_bounds(monkeypatch):
+    monkeypatch.setattr("mujoco.Renderer", FakeRenderer)
+    FakeRenderer.made = []
+    scene = krex_scene(objects=BOX_AND_CAN, bounds=((1.0, 15.0), (-2.0, 10.0)))
+    with World(scene, make_robot(scene, 0.01)) as world:
+        start = world.start_config()
+        moved = start.copy()
+        moved[3:5] = (7.0, 4.0)  # the box
+        frames = world.render_frames(np.stack([start, moved]))
+        single = world.render_frames(start, width=32, height=24)
+    first, second = FakeRenderer.made
+    assert first.size == (480, 640) and second.size == (24, 32)
+    assert first.closed and second.closed
+    assert [f.shape for f in frames] == [(480, 640, 3), (480, 640, 3)] and single[0].shape == (24, 32, 3)
+    assert [int(f[0, 0, 0]) for f in frames] == [1, 2]  # each frame kept, not the renderer's buffer
+    assert len(first.scenes) == 2 and len(second.scenes) == 1
+    for (qpos, box, lookat, distance, elevation, azimuth), config in zip(first.scenes, (start, moved)):
+        np.testing.assert_array_equal(qpos, config)
+        np.testing.assert_allclose(box[:2], config[3:5])  # positions computed for the configuration
+        # the middle of x in [1, 15], y in [-2, 10] on the floor; 1.1 times the longer side (14 m) plus 0.5 m
+        assert lookat == (8.0, 4.0, 0.0)
+        assert distance == pytest.approx(15.9)
+        assert (elevation, azimuth) == (-55.0, 90.0)
+
+
+def test_render_frames_closes_its_renderer_when_posing_fails(monkeypatch):
+    monkeypatch.setattr("mujoco.Renderer", FakeRenderer)
+    FakeRenderer.made = []
+    scene = krex_scene()
+    with World(scene, make_robot(scene, 0.01)) as world, pytest.raises(ValueError):
+        world.render_frames(np.zeros((1, world.nq + 1)))  # one number too many for qpos
+    assert FakeRenderer.made[0].closed
+
+
+def test_render_frames_without_an_opengl_backend_says_what_to_install(monkeypatch):
+    def no_context(model, height, width):
+        raise mujoco.FatalError("gladLoadGL error")
+
+    monkeypatch.setattr("mujoco.Renderer", no_context)
+    scene = krex_scene()
+    with World(scene, make_robot(scene, 0.01)) as world, pytest.raises(RuntimeError) as caught:
+        world.render_frames(world.start_config())
+    assert str(caught.value) == (
+        "no OpenGL backend for MuJoCo's renderer (FatalError: gladLoadGL error); "
+        "install EGL or OSMesa and set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+    )
+    assert caught.value.__cause__ is None
