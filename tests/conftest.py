@@ -120,6 +120,7 @@ CORE_FILES = {
     "test_planner_parts.py",
     "test_robot_parts.py",
     "test_scene.py",
+    "test_scene_checks.py",
     "test_scene_errors.py",
     "test_stats_known.py",
     "test_store_concurrency.py",

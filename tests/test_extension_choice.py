@@ -12,10 +12,22 @@ import pytest
 
 from conftest import krex_scene
 from rearrange import planner_options
-from rearrange.planner import MetricWeights, closest_candidate, draw_candidates, plan_with, sample_configuration
+from rearrange.options import CLOCKS
+from rearrange.planner import (
+    MetricWeights,
+    Search,
+    closest_candidate,
+    draw_candidates,
+    plan_with,
+    primitive_candidate,
+    sample_configuration,
+)
+from rearrange.policy import ARMS
 from rearrange.robots import make_robot, start_configuration
 from rearrange.scene import MovableObject
 from rearrange.world import Rollouts
+from test_goals import config as goal_config
+from test_goals import scene_with
 
 
 def batch(ends, ok, valid_steps=None, qpos=None, reasons=None, seconds=(0.0, 0.0)):
@@ -461,3 +473,110 @@ def test_the_hybrid_planner_counts_random_and_primitive_candidates_apart():
     assert stats["candidates"] == 30
     assert stats["random_candidates"] + stats["primitive_candidates"] == 30
     assert 0 < stats["random_candidates"] < 30
+
+
+class NothingValid(ScriptedWorld):
+    """A propagator whose every candidate ends invalid at once."""
+
+    def simulate(self, starts, controls, deadline=None, clock=None):
+        return batch([FAR] * len(controls), [False] * len(controls))
+
+
+def test_the_adaptive_planner_logs_its_arm_probabilities_at_growing_intervals_and_at_the_end(monkeypatch):
+    ticks = iter(range(10_000))
+    monkeypatch.setitem(CLOCKS, "wall", lambda: next(ticks) / 3)  # a clock in thirds of a second
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    options = planner_options("adaptive", seed=2, k=3, max_iterations=12, goal_bias=0.0)
+    reports = []
+    result = plan_with(scene, robot, NothingValid(), start_configuration(scene, robot), options, reports.append)
+    stats = result.stats
+    assert stats.arm_names == list(ARMS)
+    rows = stats.arm_probabilities
+    # at 0 extensions, then each next at least 1.25 times the last (0, 1, 2, 3, 4, 5, 7, 9), then at the end (12)
+    assert [r[0] for r in rows] == [0, 1, 2, 3, 4, 5, 7, 9, 12]
+    times = [r[1] for r in rows]
+    assert times == sorted(times) and times[-1] == round(stats.plan_time, 4)
+    assert all(t in {round(n / 3, 4) for n in range(100)} for t in times)  # seconds to 4 decimals
+    for row in rows:
+        assert len(row) == 2 + len(ARMS)
+        assert all(p == round(p, 4) for p in row[2:]) and math.isclose(sum(row[2:]), 1.0, abs_tol=5e-4)
+    # progress shows the probabilities as they are at the end
+    assert reports[-1].arm_probabilities == pytest.approx(rows[-1][2:], abs=5e-5)
+    assert len(reports[-1].arm_probabilities) == len(ARMS)
+    fixed = plan_with(
+        scene,
+        robot,
+        NothingValid(),
+        start_configuration(scene, robot),
+        planner_options("hybrid", seed=2, k=3, max_iterations=2),
+        reports.append,
+    )
+    assert fixed.stats.arm_probabilities is None and reports[-1].arm_probabilities is None
+
+
+def test_a_primitive_candidate_is_a_transit_or_a_push_in_the_set_shares():
+    # transit_probability 0.2; a push aims at the target ("other", object 1) with probability 0.7, else at a
+    # uniformly chosen object (the target again half the time): 0.7 + 0.3 / 2 = 0.85 of the pushes
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(11)
+    options = planner_options("object-centric")
+    x_near = start_configuration(scene, robot)
+    transits = pushes = target_pushes = 0
+    for i in range(600):
+        x_rand = sample_configuration(rng, robot, scene, 0.0, 0)
+        target = (1, np.int64(1), [1])[i % 3]
+        candidate = primitive_candidate(rng, robot, scene, x_near, x_rand, target, options)
+        assert candidate
+        if candidate[-1].type == "push":
+            pushes += 1
+            target_pushes += candidate[-1].object == "other"
+            assert [a.type for a in candidate[:-1]] in (["transit"], [])
+        else:
+            transits += 1
+            assert [a.type for a in candidate] == ["transit"]
+    low, high = binomial_bounds(600, 0.2)
+    assert low <= transits <= high
+    low, high = binomial_bounds(pushes, 0.85)
+    assert low <= target_pushes <= high
+
+
+def three_goal_search(**changes):
+    scene = scene_with(**changes)
+    return Search(scene, make_robot(scene, 0.01), NothingValid(), planner_options("hybrid"))
+
+
+def test_pushes_aimed_at_the_goal_move_the_objects_of_the_unmet_conditions():
+    # objects box (0), crate (1), can (2); box in its disk, crate in its rectangle at yaw 0 +- 0.3, can clear of
+    # the disk (9, 5) r 1
+    search = three_goal_search()
+    scene = search.scene
+    met = {"box": (12.0, 2.5, 0.0), "crate": (12.0, 7.5, 0.0), "can": (9.0, 6.3, 0.0)}
+    assert search.push_targets(goal_config(scene, met)) == (0, 1, 2)  # all met: every condition's object
+    assert search.push_targets(goal_config(scene, {**met, "box": (6.0, 3.0, 0.0)})) == (0,)
+    assert search.push_targets(goal_config(scene, {**met, "crate": (12.0, 7.5, 0.5)})) == (1,)  # heading off
+    assert search.push_targets(goal_config(scene, {**met, "can": (9.0, 5.5, 0.0)})) == (2,)
+    assert search.push_targets(goal_config(scene, {**met, "can": (9.0, 5.5, 0.0), "crate": (6.0, 7.0, 0.0)})) == (
+        1,
+        2,
+    )
+    assert search.push_targets(goal_config(scene, {})) == (0, 1, 2)  # the start: nothing met
+    # a region both objects must keep clear of: the crate is pushed too when the can is in it
+    both = three_goal_search(keep_clear=[{"center": [9.0, 5.0], "radius": 1.0, "objects": ["can", "crate"]}])
+    assert both.push_targets(goal_config(both.scene, {**met, "can": (9.0, 5.5, 0.0)})) == (1, 2)
+    assert both.push_targets(goal_config(both.scene, {**met, "box": (6.0, 3.0, 0.0)})) == (0,)
+    # a region naming no object keeps every object out
+    anything = three_goal_search(keep_clear=[{"center": [9.0, 5.0], "radius": 1.0}])
+    assert anything.push_targets(goal_config(anything.scene, {**met, "can": (9.0, 5.5, 0.0)})) == (0, 1, 2)
+    assert anything.push_targets(goal_config(anything.scene, {**met, "crate": (12.0, 7.5, 0.5)})) == (1,)
+    # one object goal: its object, wherever the objects are
+    single = three_goal_search(keep_clear=[], goals=[{"object": "can", "center": [3.0, 3.0], "radius": 0.5}])
+    assert single.push_targets(goal_config(single.scene, met)) == (2,)
+    assert single.push_targets(goal_config(single.scene, {"can": (3.0, 3.0, 0.0)})) == (2,)
+
+
+def test_a_scene_without_conditions_lets_a_push_aim_at_any_object():
+    scene = dataclasses.replace(two_box_scene(), goals=())
+    search = Search(scene, make_robot(scene, 0.01), NothingValid(), planner_options("hybrid"))
+    assert search.push_targets(start_configuration(scene, make_robot(scene, 0.01))) == (0, 1)
