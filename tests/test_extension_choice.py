@@ -580,3 +580,56 @@ def test_a_scene_without_conditions_lets_a_push_aim_at_any_object():
     scene = dataclasses.replace(two_box_scene(), goals=())
     search = Search(scene, make_robot(scene, 0.01), NothingValid(), planner_options("hybrid"))
     assert search.push_targets(start_configuration(scene, make_robot(scene, 0.01))) == (0, 1)
+
+
+def boxes_along_x(xs):
+    return np.array([config((9.0 + 0.1 * t, 5.0, 0.0), (x, 5.0)) for t, x in enumerate(xs)])
+
+
+def test_a_candidate_in_the_goal_only_at_its_last_valid_step_is_not_rolled_out_again():
+    # the goal disk (12, 5) r 0.5: the box is in it only at the 10th and last valid step and has slid out
+    # when the candidate has settled; no cut can be shorter, so there is no second roll-out (the world
+    # has no second answer) and the whole candidate joins the tree
+    passing = boxes_along_x([10.0 + 0.1 * t for t in range(9)] + [11.6])
+    end = config((9.9, 5.0, 0.0), (11.4, 5.0))
+    qpos = [np.array([FAR]), passing, *[np.array([FAR])] * 3]
+    world = ScriptedWorld(batch([FAR, end, FAR, FAR, FAR], [True] * 5, [1, 10, 1, 1, 1], qpos))
+    result, _ = planned(world, goal_test="all")
+    assert not result.solved and result.stats.nodes == 2 and len(world.batches) == 1
+    assert result.stats.best_distance == pytest.approx(12.0 - 0.5 - 11.4)
+
+
+def test_a_candidate_in_the_goal_one_step_before_its_last_valid_step_is_cut_there():
+    # in the goal disk at the 9th of 10 valid steps only: cut after 9 steps and rolled out again
+    passing = boxes_along_x([10.0 + 0.1 * t for t in range(8)] + [11.6, 12.6])
+    qpos = [np.array([FAR]), passing, *[np.array([FAR])] * 3]
+    cut_end = config((9.8, 5.0, 0.0), (11.7, 5.0))
+    world = ScriptedWorld(
+        batch([FAR, passing[-1], FAR, FAR, FAR], [True] * 5, [1, 10, 1, 1, 1], qpos), batch([cut_end], [True], [9])
+    )
+    result, _ = planned(world, goal_test="all")
+    assert result.solved and world.batches[1] == [9]
+    assert sum(a.steps for a in result.edges[0].actions) == 9
+    assert result.edges[0].config == pytest.approx(cut_end)
+
+
+def test_draw_candidates_takes_its_targets_as_one_index_or_several():
+    # object-centric: every candidate a primitive; of the pushes 0.7 + 0.3 / 2 = 0.85 aim at the target
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(12)
+    options = planner_options("object-centric")
+    x_near = start_configuration(scene, robot)
+    pushes = target_pushes = 0
+    for i in range(60):
+        x_rand = sample_configuration(rng, robot, scene, 0.0, 0)
+        candidates, n_random = draw_candidates(
+            rng, robot, scene, x_near, x_rand, ([1], (1,), np.int64(1))[i % 3], options
+        )
+        assert n_random == 0 and len(candidates) == 10
+        for c in candidates:
+            if c and c[-1].type == "push":
+                pushes += 1
+                target_pushes += c[-1].object == "other"
+    low, high = binomial_bounds(pushes, 0.85)
+    assert pushes > 300 and low <= target_pushes <= high
