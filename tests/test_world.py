@@ -443,3 +443,16 @@ def test_render_frames_without_an_opengl_backend_says_what_to_install(monkeypatc
         "install EGL or OSMesa and set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
     )
     assert caught.value.__cause__ is None
+
+
+def test_each_candidate_of_a_batch_may_start_from_its_own_configuration():
+    # two cars 2 m apart across y, each driven 1 m straight ahead along +x (2 s at 0.5 m/s) from its own start
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        starts = np.array([[2.0, 5.0, 0.0], [2.0, 3.0, 0.0]])
+        controls = [robot.controls(drive(0.5, 2.0), s) for s in starts]
+        out = world.simulate(starts, controls)
+        assert out.ok.all()
+        np.testing.assert_allclose(out.end[:, :2], [[3.0, 5.0], [3.0, 3.0]], atol=0.01)
+        assert out.qpos[1][0][1] == pytest.approx(3.0, abs=1e-3)  # from its own start at once
