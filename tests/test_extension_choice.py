@@ -18,6 +18,7 @@ from rearrange.planner import (
     Search,
     closest_candidate,
     draw_candidates,
+    extend,
     plan_with,
     primitive_candidate,
     sample_configuration,
@@ -633,3 +634,89 @@ def test_draw_candidates_takes_its_targets_as_one_index_or_several():
                 target_pushes += c[-1].object == "other"
     low, high = binomial_bounds(pushes, 0.85)
     assert pushes > 300 and low <= target_pushes <= high
+
+
+class StandStill(ScriptedWorld):
+    """A propagator whose every candidate is valid and ends where it started."""
+
+    def simulate(self, starts, controls, deadline=None, clock=None):
+        self.batches.append([c.steps if hasattr(c, "steps") else len(c) for c in controls])
+        self.lazy = all(hasattr(c, "segment") for c in controls)
+        return batch([starts[0]] * len(controls), [True] * len(controls))
+
+
+def test_the_adaptive_planner_learns_from_valid_candidates():
+    # every candidate valid but going nowhere: each arm is rewarded 0 and pays its steps, so the bandit moves
+    # away from its prior; the tree grows by one node per extension
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    options = planner_options("adaptive", seed=5, k=4, max_iterations=6, goal_bias=0.0)
+    result = plan_with(scene, robot, StandStill(), start_configuration(scene, robot), options)
+    rows = result.stats.arm_probabilities
+    assert [r[0] for r in rows] == [0, 1, 2, 3, 4, 5, 6] and result.stats.nodes == 7
+    assert rows[-1][2:] != rows[0][2:]
+    assert sum(result.stats.arm_candidates.values()) == result.stats.candidates == 24
+
+
+def test_one_extension_reports_its_sample_node_candidates_and_roll_outs():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    answer = batch([FAR] * 3, [False] * 3)
+    search = Search(scene, robot, ScriptedWorld(answer), planner_options("robot-centric", k=3))
+    tree = search.new_tree(start_configuration(scene, robot))
+    x_rand = np.array([7.0, 2.0, 0.5, 9.0, 8.0, 0.0])
+    step = extend(search, tree, np.random.default_rng(0), x_rand=x_rand)
+    assert step.x_rand is x_rand and step.near == 0 and step.rollouts is answer
+    assert len(step.candidates) == 3 and all(len(c) == 1 and c[0].type == "random" for c in step.candidates)
+    assert (step.chosen, step.added, step.goal_node, step.expired) == (None, [], None, False)
+    # a batch abandoned at the deadline: the extension is marked expired and counts no candidate
+    late = dataclasses.replace(batch([FAR] * 3, [False] * 3), expired=True)
+    search.propagator = ScriptedWorld(late)
+    step = extend(search, tree, np.random.default_rng(0), x_rand=x_rand)
+    assert step.expired is True and step.added == [] and step.rollouts is late
+    assert search.stats.iterations == 2 and search.stats.candidates == 3 and tree.size == 1
+
+
+class EagerCar:
+    """The car without lazy controls: a robot that makes each candidate's rows at once."""
+
+    def __init__(self, car):
+        self._car = car
+
+    def __getattr__(self, name):
+        if name == "lazy_controls":
+            raise AttributeError(name)
+        return getattr(self._car, name)
+
+
+def test_a_robot_without_lazy_controls_gives_the_world_whole_arrays():
+    scene = krex_scene()
+    car = make_robot(scene, 0.01)
+    world = StandStill()
+    search = Search(scene, EagerCar(car), world, planner_options("robot-centric", k=3))
+    tree = search.new_tree(start_configuration(scene, car))
+    step = extend(search, tree, np.random.default_rng(1))
+    assert not world.lazy
+    assert world.batches[0] == [sum(a.steps for a in c) for c in step.candidates]
+
+
+def test_goal_biased_extensions_keep_the_objects_of_some_unmet_conditions_at_the_anchor():
+    # all three conditions unmet at the best node; each goal-biased sample keeps each one with probability
+    # 1/2 (at least one): the box's is left out, and the box stays at the anchor, with probability
+    # 1/2 * 3/4 + 1/8 * 2/3 = 11/24; otherwise it lands in its goal disk (12, 2.5) r 0.5
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    search = Search(scene, robot, NothingValid(), planner_options("robot-centric", k=1, goal_bias=1.0))
+    tree = search.new_tree(start_configuration(scene, robot))
+    search.unmet = np.array([True, True, True])
+    search.anchor = np.array([[1.5, 8.5, 0.25], [2.5, 8.5, 0.0], [3.5, 8.5, 0.0]])
+    rng = np.random.default_rng(8)
+    n, anchored = 400, 0
+    for _ in range(n):
+        box = extend(search, tree, rng).x_rand[3:6]
+        if np.array_equal(box, search.anchor[0]):
+            anchored += 1
+        else:
+            assert math.hypot(box[0] - 12.0, box[1] - 2.5) <= 0.5
+    low, high = binomial_bounds(n, 11 / 24)
+    assert low <= anchored <= high
