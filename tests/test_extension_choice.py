@@ -720,3 +720,25 @@ def test_goal_biased_extensions_keep_the_objects_of_some_unmet_conditions_at_the
             assert math.hypot(box[0] - 12.0, box[1] - 2.5) <= 0.5
     low, high = binomial_bounds(n, 11 / 24)
     assert low <= anchored <= high
+
+
+def test_each_node_records_the_extension_that_added_it():
+    # keep "valid": both valid candidates of each of two extensions join the tree (the third is discarded)
+    answer = batch([config((3.0, 4.0, 0.0), (6.0, 5.0)), config((3.5, 4.0, 0.0), (6.0, 5.0)), FAR], [True, True, False])
+    world = ScriptedWorld(answer, answer)
+    result, _ = planned(world, keep="valid", k=3, max_iterations=2)
+    tree = result.tree
+    assert tree.size == 5 and tree.extensions[: tree.size].tolist() == [-1, 0, 0, 1, 1]
+    # the chosen candidate of an extension is named by its index in the batch
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    near_x_rand = config((7.1, 2.0, 0.5), (6.0, 5.0))
+    answer = batch([FAR, config((3.0, 4.0, 0.0), (6.0, 5.0)), near_x_rand], [True, True, True])
+    search = Search(scene, robot, ScriptedWorld(answer), planner_options("robot-centric", k=3, keep="nearest"))
+    step = extend(
+        search,
+        search.new_tree(start_configuration(scene, robot)),
+        np.random.default_rng(0),
+        x_rand=np.array([7.0, 2.0, 0.5, 6.0, 5.0, 0.0]),
+    )
+    assert step.chosen == 2 and step.added == [1]
