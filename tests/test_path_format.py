@@ -214,3 +214,34 @@ def test_errors_name_the_path_when_no_file_name_is_given(document):
     scene, doc, _ = document
     with pytest.raises(PathFormatError, match=r"^path: actions\[1\]: must be an object$"):
         edges_from_document(broken(doc, actions=[doc["actions"][0], 7]), scene)
+
+
+def test_a_replay_on_a_coarser_time_step_is_timed_and_sampled_on_that_step(document):
+    # 0.025 s steps: 41 steps of driving are 1.025 s, the settle round(0.15 / 0.025) = 6 steps, and the
+    # trajectory takes every 1 / (20 Hz * 0.025 s) = 2nd of the 48 states, then the last one (47)
+    from rearrange.world import PhysicsOptions
+
+    scene, _, _ = document
+    robot = make_robot(scene, 0.025)
+    edges = [[Action("random", {"v": 0.5, "steer": 0.0}, 41)]]
+    result = replay(scene, start_configuration(scene, robot), edges, PhysicsOptions(timestep=0.025))
+    assert result.valid and result.timestep == 0.025 and len(result.configs) == 48
+    doc = path_document(scene, {}, {}, False, [Edge(tuple(edges[0]), result.edge_ends[0])], result)
+    assert doc["actions"][0]["duration"] == pytest.approx(1.025)
+    times = [s["t"] for s in doc["trajectory"]]
+    assert times == pytest.approx([0.025 * s for s in [*range(0, 47, 2), 47]])
+    # the car drove about 0.5 m/s * 1.025 s along its heading of 3 rad (at 0.01 s steps it would be 0.205 m)
+    assert doc["trajectory"][-1]["robot"][0] == pytest.approx(7.0 + 0.5125 * math.cos(3.0), abs=0.03)
+
+
+def test_a_file_is_written_through_a_temporary_file_beside_it(tmp_path, monkeypatch):
+    from rearrange.path import write_text
+
+    moves = []
+    real = os.replace
+    monkeypatch.setattr(os, "replace", lambda src, dst: moves.append((src, dst)) or real(src, dst))
+    out = tmp_path / "deep" / "p.json"
+    write_text("text\n", out)
+    ((src, dst),) = moves
+    assert os.path.dirname(src) == str(out.parent) and os.path.basename(src).startswith(".p.json.")
+    assert dst == out and out.read_text() == "text\n"
