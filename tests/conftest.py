@@ -118,6 +118,7 @@ CORE_FILES = {
     "test_path_format.py",
     "test_planner.py",
     "test_planner_parts.py",
+    "test_pusher_parts.py",
     "test_robot_parts.py",
     "test_scene.py",
     "test_scene_checks.py",
