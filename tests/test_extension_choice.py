@@ -742,3 +742,57 @@ def test_each_node_records_the_extension_that_added_it():
         x_rand=np.array([7.0, 2.0, 0.5, 6.0, 5.0, 0.0]),
     )
     assert step.chosen == 2 and step.added == [1]
+
+
+def test_a_search_weighs_the_headings_of_objects_with_a_heading_goal_as_targets():
+    # the crate's goal has a heading, the box's none: turning the crate round moves it 2 * target weight in
+    # the metric, the box 2 * object_heading
+    weights = MetricWeights(robot=1.0, robot_heading=0.5, objects=0.25, object_heading=0.125, target=2.0)
+    scene = scene_with()
+    search = Search(scene, make_robot(scene, 0.01), NothingValid(), planner_options("hybrid", weights=weights))
+    start = start_configuration(scene, search.robot)
+    crate_turned, box_turned = start.copy(), start.copy()
+    crate_turned[3 + 3 + 2] += math.pi
+    box_turned[3 + 2] += math.pi
+    a, b, c = search.embed(np.stack([start, crate_turned, box_turned]))
+    assert np.linalg.norm(b - a) == pytest.approx(4.0) and np.linalg.norm(c - a) == pytest.approx(0.25)
+    tree = search.new_tree(start.tolist())
+    assert tree.size == 1 and tree.parents[0] == -1 and tree.edges[0] == () and tree.path_to(0) == [0]
+    np.testing.assert_array_equal(tree.configs[0], start)
+
+
+def test_a_fresh_search_samples_every_condition_until_it_knows_which_are_unmet():
+    # no best node yet: every goal-biased sample puts the box in its disk and the crate in its rectangle
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    search = Search(scene, robot, NothingValid(), planner_options("robot-centric", k=1, goal_bias=1.0))
+    tree = search.new_tree(start_configuration(scene, robot))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x_rand = extend(search, tree, rng).x_rand
+        assert math.hypot(x_rand[3] - 12.0, x_rand[4] - 2.5) <= 0.5
+        assert 11.0 <= x_rand[6] <= 13.0 and 7.0 <= x_rand[7] <= 8.0
+    # unmet conditions but no anchor: the objects of those left out keep their uniform samples
+    search.unmet = np.array([True, True, True])
+    xs = np.array([extend(search, tree, rng).x_rand for _ in range(40)])
+    outside = np.hypot(xs[:, 3] - 12.0, xs[:, 4] - 2.5) > 0.5
+    assert 5 <= outside.sum() <= 35
+
+
+def test_the_plan_starts_from_the_conditions_its_start_meets():
+    # the box starts in its goal disk, the crate and the can do not meet theirs (3 conditions, 1 met): the
+    # goal-biased samples keep the box's condition, and keep each unmet one with probability 1/2 (at least
+    # one); the crate stays at its start (the anchor) when its condition is left out, 1/4 + 1/4 * 1/2 = 3/8
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    start = goal_config(scene, {"box": (12.0, 2.5, 0.0)})
+    reports = []
+    options = planner_options("robot-centric", k=1, goal_bias=1.0, max_iterations=200, seed=4)
+    result = plan_with(scene, robot, NothingValid(), start, options, reports.append)
+    assert (reports[0].conditions_met, reports[0].conditions) == (1, 3)
+    samples = result.samples
+    assert len(samples) == 200
+    assert np.all(np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 2.5) <= 0.5)
+    crate_at_start = np.all(samples[:, 6:9] == start[6:9], axis=1).sum()
+    low, high = binomial_bounds(200, 3 / 8)
+    assert low <= crate_at_start <= high
