@@ -796,3 +796,64 @@ def test_the_plan_starts_from_the_conditions_its_start_meets():
     crate_at_start = np.all(samples[:, 6:9] == start[6:9], axis=1).sum()
     low, high = binomial_bounds(200, 3 / 8)
     assert low <= crate_at_start <= high
+
+
+def first_valid(end):
+    """A propagator whose first batch has one valid candidate, ending at `end`, and whose later ones none."""
+
+    def answer(starts, controls, deadline=None, clock=None):
+        n, far = len(controls), np.full(len(end), 1000.0)
+        first = not world.batches
+        world.batches.append(n)
+        return batch([end, *[far] * (n - 1)], [first] + [False] * (n - 1)) if first else batch([far] * n, [False] * n)
+
+    world = ScriptedWorld()
+    world.simulate = answer
+    return world
+
+
+@pytest.mark.parametrize(("keep_clear", "met"), [(True, 2), (False, 1)])
+def test_the_plan_reports_the_conditions_met_at_its_best_node(keep_clear, met):
+    # box, crate and (with the keep-clear region) can: none met at the start; the one node the search adds
+    # has the box in its disk and the can clear, the crate still at its start
+    scene = scene_with() if keep_clear else scene_with(keep_clear=None)
+    robot = make_robot(scene, 0.01)
+    start = start_configuration(scene, robot)
+    node = goal_config(scene, {"box": (12.0, 2.5, 0.0), "can": (9.0, 6.3, 0.0)})
+    reports = []
+    options = planner_options("robot-centric", k=2, goal_bias=0.0, max_iterations=4, seed=1)
+    result = plan_with(scene, robot, first_valid(node), start, options, reports.append)
+    conditions = 3 if keep_clear else 2
+    assert (reports[0].conditions_met, reports[0].conditions) == (0, conditions)
+    assert (reports[-1].conditions_met, reports[-1].conditions) == (met, conditions)
+    assert reports[-1].arm_probabilities is None and not result.solved
+    # the search itself: its tree, its samples and the time each extension ended
+    assert result.tree.size == 2 and result.tree.configs[1] == pytest.approx(node)
+    assert result.samples.shape == (4, 3 + 3 * 3)
+    times = result.sample_times
+    assert len(times) == 4 and list(times) == sorted(times) and times[0] >= 0.0 and times[-1] <= result.stats.plan_time
+    assert result.start == pytest.approx(start) and result.edges == []
+
+
+def test_a_single_goal_plan_reports_whether_its_goal_is_met():
+    for end, solved in ((config((10.5, 5.0, 0.0), GOAL), True), (config((5.0, 5.0, 0.0), (7.0, 5.0)), False)):
+        reports = []
+        result, _ = planned(first_valid(end), max_iterations=2, progress=reports.append)
+        assert result.solved is solved
+        assert (reports[-1].conditions_met, reports[-1].conditions) == (int(solved), 1)
+        assert reports[0].conditions_met == 0
+
+
+def test_progress_comes_every_quarter_second_and_the_time_limit_is_inclusive(monkeypatch):
+    # a clock that advances 0.125 s each time it is read: the loop reads it twice per extension, so each
+    # extension starts exactly 0.25 s after the last and each one reports
+    ticks = iter(range(10_000))
+    monkeypatch.setitem(CLOCKS, "wall", lambda: next(ticks) * 0.125)
+    reports = []
+    planned(first_valid(FAR), max_iterations=4, progress=reports.append)
+    assert [r.elapsed for r in reports[:-1]] == [0.125, 0.375, 0.625, 0.875]
+    assert [r.iterations for r in reports] == [0, 1, 2, 3, 4]
+    # a clock that stands still: no time passes, so a time limit of 0 s has been reached at once
+    monkeypatch.setitem(CLOCKS, "wall", lambda: 5.0)
+    result, _ = planned(first_valid(FAR), max_iterations=3, time_limit=0.0)
+    assert result.stats.iterations == 0
