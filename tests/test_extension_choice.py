@@ -857,3 +857,20 @@ def test_progress_comes_every_quarter_second_and_the_time_limit_is_inclusive(mon
     monkeypatch.setitem(CLOCKS, "wall", lambda: 5.0)
     result, _ = planned(first_valid(FAR), max_iterations=3, time_limit=0.0)
     assert result.stats.iterations == 0
+
+
+def test_a_goal_biased_sample_leaves_some_unmet_conditions_at_the_anchor():
+    # sample_configuration on its own: all three conditions unmet, so the box's is left out (and the box put
+    # at the anchor) with probability 11/24, as in the search
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    anchor = np.array([[1.5, 8.5, 0.25], [2.5, 8.5, 0.0], [3.5, 8.5, 0.0]])
+    rng = np.random.default_rng(10)
+    unmet = np.array([True, True, True])
+    boxes = np.array(
+        [sample_configuration(rng, robot, scene, 1.0, unmet=unmet, anchor=anchor)[3:6] for _ in range(400)]
+    )
+    anchored = np.all(boxes == anchor[0], axis=1)
+    assert np.all(np.hypot(boxes[~anchored, 0] - 12.0, boxes[~anchored, 1] - 2.5) <= 0.5)
+    low, high = binomial_bounds(400, 11 / 24)
+    assert low <= anchored.sum() <= high
