@@ -245,3 +245,82 @@ def test_a_file_is_written_through_a_temporary_file_beside_it(tmp_path, monkeypa
     ((src, dst),) = moves
     assert os.path.dirname(src) == str(out.parent) and os.path.basename(src).startswith(".p.json.")
     assert dst == out and out.read_text() == "text\n"
+
+
+def scene_file_and_document(folder):
+    """A scene file in `folder`/scenes and a path document naming it as given."""
+    from conftest import scene_toml
+    from rearrange.loader import load_scene
+
+    scene_path = folder / "scenes" / "room.toml"
+    scene_path.parent.mkdir(parents=True)
+    scene_path.write_text(scene_toml(krex_scene(name="room")))
+    scene = load_scene(str(scene_path))
+    return scene_path, {"scene": {"name": "room", "path": str(scene_path), "sha256": scene.sha256}, "solved": False}
+
+
+def test_a_written_path_names_its_scene_file_relative_to_itself_and_absolutely(tmp_path):
+    scene_path, doc = scene_file_and_document(tmp_path)
+    out = tmp_path / "runs" / "one" / "p.json"
+    write_path(doc, out)
+    stored = json.loads(out.read_text())["scene"]
+    assert stored == {
+        "name": "room",
+        "path": "../../scenes/room.toml",
+        "sha256": doc["scene"]["sha256"],
+        "absolute_path": scene_path.resolve().as_posix(),
+    }
+    assert doc["scene"]["path"] == str(scene_path)  # the document itself is left alone
+    # a bundled scene's name, a scene built in memory and a document without a scene are written as they are
+    for scene in ({"name": "krex-easy-1", "path": "krex-easy-1", "sha256": "x"}, {"path": 3}, None):
+        other = {"solved": True} if scene is None else {"scene": scene}
+        write_path(other, tmp_path / "q.json")
+        assert json.loads((tmp_path / "q.json").read_text()) == other
+
+
+def test_the_scene_of_a_path_is_found_beside_it_in_the_working_directory_absolutely_or_by_name(tmp_path, monkeypatch):
+    from rearrange.path import scene_of_document
+
+    scene_path, doc = scene_file_and_document(tmp_path)
+    out = tmp_path / "runs" / "p.json"
+    write_path(doc, out)
+    stored = json.loads(out.read_text())
+    assert scene_of_document(stored, out).source == str(out.parent / "../scenes/room.toml")
+    # moved with its scene folder: the relative path still finds it; given relative to the working directory
+    monkeypatch.chdir(tmp_path)
+    as_given = {**stored, "scene": {**stored["scene"], "path": "scenes/room.toml"}}
+    assert scene_of_document(as_given, out).source == "scenes/room.toml"
+    # neither beside nor in the working directory: the absolute path
+    lost = {**stored, "scene": {**stored["scene"], "path": "gone/room.toml"}}
+    assert scene_of_document(lost, out).source == scene_path.resolve().as_posix()
+    # a bundled scene by its path, then by its name
+    from rearrange.loader import load_scene
+
+    easy = load_scene("krex-easy-1")
+    by_path = {"scene": {"name": "?", "path": "krex-easy-1", "sha256": easy.sha256}}
+    by_name = {"scene": {"name": "krex-easy-1", "path": "nowhere.toml", "sha256": easy.sha256}}
+    assert scene_of_document(by_path, out).name == "krex-easy-1" == scene_of_document(by_name, out).name
+
+
+def test_a_changed_or_missing_scene_is_a_one_line_error(tmp_path):
+    from rearrange.path import scene_of_document
+
+    scene_path, doc = scene_file_and_document(tmp_path)
+    changed = {"scene": {**doc["scene"], "sha256": "0" * 64}}
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(changed, "p.json")
+    assert str(caught.value) == (
+        f"p.json: scene.sha256: scene file {scene_path} has changed since this path was planned "
+        "(give the original with --scene FILE)"
+    )
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(changed, "p.json", override=str(scene_path))
+    assert str(caught.value) == f"p.json: scene.sha256: scene file {scene_path} has changed since this path was planned"
+    assert scene_of_document(doc, "p.json", override=str(scene_path)).name == "room"
+    missing = {"scene": {"name": "lost-room", "path": "nowhere/room.toml", "sha256": "0" * 64}}
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(missing, tmp_path / "p.json")
+    assert str(caught.value) == (
+        f"{tmp_path / 'p.json'}: scene.path: cannot find the scene 'nowhere/room.toml' (beside the path file, in the "
+        "working directory, nor a bundled 'lost-room'); give it with --scene FILE"
+    )
