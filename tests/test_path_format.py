@@ -8,6 +8,7 @@ import math
 import os
 import stat
 
+import numpy as np
 import pytest
 
 from conftest import krex_scene
@@ -324,3 +325,33 @@ def test_a_changed_or_missing_scene_is_a_one_line_error(tmp_path):
         f"{tmp_path / 'p.json'}: scene.path: cannot find the scene 'nowhere/room.toml' (beside the path file, in the "
         "working directory, nor a bundled 'lost-room'); give it with --scene FILE"
     )
+
+
+def test_a_replay_names_every_condition_its_end_misses_and_the_layout_of_its_rows():
+    from rearrange.state import StateLayout
+    from test_goals import scene_with
+
+    scene = scene_with()  # box, crate and can, none where its condition wants it at the start
+    result = replay(scene, start_configuration(scene, make_robot(scene, 0.01)), [])
+    assert result.valid and not result.reached_goal
+    assert result.problem == (
+        "goal conditions not met at the end: box in disk (12, 2.5) r 0.5; "
+        "crate in rectangle x [11, 13] y [7, 8] at yaw 0 ± 0.3 rad; disk (9, 5) r 1 clear of can"
+    )
+    assert result.layout == StateLayout(3, 3) and result.configs.shape == (1, 12)
+
+
+def test_at_20_hz_or_slower_steps_the_trajectory_keeps_every_state(document):
+    # 0.05 s steps are 20 Hz already: every one of a hand-made replay's 5 states is a sample
+    from rearrange.path import Replay
+    from rearrange.state import StateLayout
+
+    scene, _, _ = document
+    robot = make_robot(scene, 0.05)
+    start = start_configuration(scene, robot)
+    configs = np.tile(start, (5, 1))
+    result = Replay(True, False, "", configs, np.zeros(5, int), [4], [start], 0.05, StateLayout(3, 3))
+    action = Action("random", {"v": 0.0, "steer": 0.0}, 4)
+    doc = path_document(scene, {}, {}, False, [Edge((action,), start)], result, robot)
+    assert [s["t"] for s in doc["trajectory"]] == pytest.approx([0.0, 0.05, 0.1, 0.15, 0.2])
+    assert doc["actions"][0]["duration"] == pytest.approx(0.2)
