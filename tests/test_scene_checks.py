@@ -7,15 +7,20 @@ import math
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import krex_scene
 from rearrange.scene import (
+    Bounds,
     Checker,
+    Disk,
     Goal,
     KeepClear,
     Rectangle,
+    RigidBody,
     SceneError,
+    Uncertainty,
     clip_text,
     describe_value,
     join_path,
@@ -187,3 +192,90 @@ def test_a_rectangle_goal_has_no_radius_and_a_scene_of_keep_clear_regions_no_goa
         _ = clear_only.goal
     assert str(caught.value) == "scene 'clearing' has keep-clear regions only, no object goal"
     assert clear_only.target_index == 0
+
+
+def test_a_disk_region_by_hand():
+    disk = Disk((1.0, 2.0), 0.5)
+    assert disk.contains(1.5, 2.0) and disk.contains(1.0, 1.5) and not disk.contains(1.51, 2.0)
+    assert disk.contains(np.array([1.0, 1.0]), np.array([2.0, 2.6])).tolist() == [True, False]
+    assert disk.gap(2.0, 2.0) == pytest.approx(0.5) and disk.gap(1.2, 2.0) == 0.0
+    assert disk.depth(1.0, 2.0) == pytest.approx(0.5) and disk.depth(1.0, 1.7) == pytest.approx(0.2)
+    assert disk.depth(3.0, 2.0) == 0.0
+    bounds = Bounds((0.0, 2.0), (0.0, 3.0))
+    assert disk.inside(bounds) and Disk((1.5, 2.5), 0.5).inside(bounds)  # touching two sides
+    for centre in ((1.6, 2.0), (0.4, 2.0), (1.0, 2.6), (1.0, 0.4)):
+        assert not Disk(centre, 0.5).inside(bounds), centre
+    assert bounds.contains_disk(0.5, 0.5, 0.5) and not bounds.contains_disk(0.5, 0.49, 0.5)
+    # within a disk: 0.2 off centre plus 0.5 reaches 0.7 exactly
+    assert disk.within(Disk((1.2, 2.0), 0.7)) and not disk.within(Disk((1.3, 2.0), 0.7))
+    assert not disk.within(Disk((1.0, 2.0), 0.49))
+    # within a rectangle: touching all four sides, then past each one
+    assert disk.within(Rectangle((0.5, 1.5), (1.5, 2.5)))
+    for x, y in (
+        ((0.51, 1.5), (1.5, 2.5)),
+        ((0.5, 1.49), (1.5, 2.5)),
+        ((0.5, 1.5), (1.51, 2.5)),
+        ((0.5, 1.5), (1.5, 2.49)),
+    ):
+        assert not disk.within(Rectangle(x, y)), (x, y)
+
+
+def test_disk_samples_fill_the_disk_uniformly():
+    disk = Disk((1.0, 2.0), 0.5)
+    rng = np.random.default_rng(2)
+    points = np.array([disk.sample(rng) for _ in range(2000)])
+    r = np.hypot(points[:, 0] - 1.0, points[:, 1] - 2.0)
+    assert r.max() <= 0.5
+    # half the area lies within 0.5 / sqrt 2, and half on each side of each axis (5 sigma of 1000 is 0.056)
+    assert abs(np.mean(r < 0.5 / math.sqrt(2)) - 0.5) < 0.06
+    assert abs(np.mean(points[:, 0] > 1.0) - 0.5) < 0.06 and abs(np.mean(points[:, 1] > 2.0) - 0.5) < 0.06
+
+
+def test_a_rectangle_region_by_hand():
+    rect = Rectangle((0.0, 2.0), (1.0, 4.0))
+    assert rect.center == (1.0, 2.5) and rect.size == (2.0, 3.0)
+    assert rect.corners() == [(0.0, 1.0), (2.0, 1.0), (2.0, 4.0), (0.0, 4.0)]
+    assert rect.contains(0.0, 1.0) and rect.contains(2.0, 4.0)
+    for x, y in ((-0.01, 2.0), (2.01, 2.0), (1.0, 0.99), (1.0, 4.01)):
+        assert not rect.contains(x, y), (x, y)
+    assert rect.gap(3.0, 5.0) == pytest.approx(math.sqrt(2)) and rect.gap(-1.0, 2.0) == pytest.approx(1.0)
+    assert rect.gap(1.0, 0.5) == pytest.approx(0.5) and rect.gap(1.0, 2.0) == 0.0
+    assert rect.depth(0.5, 2.0) == pytest.approx(0.5) and rect.depth(1.0, 1.25) == pytest.approx(0.25)
+    assert rect.depth(1.75, 2.0) == pytest.approx(0.25) and rect.depth(1.0, 3.5) == pytest.approx(0.5)
+    assert rect.depth(3.0, 2.0) == 0.0
+    assert rect.inside(Bounds((0.0, 2.0), (1.0, 4.0)))
+    for x, y in (
+        ((0.01, 2.0), (1.0, 4.0)),
+        ((0.0, 1.99), (1.0, 4.0)),
+        ((0.0, 2.0), (1.01, 4.0)),
+        ((0.0, 2.0), (1.0, 3.99)),
+    ):
+        assert not rect.inside(Bounds(x, y)), (x, y)
+        assert not rect.within(Rectangle(x, y)), (x, y)
+    assert rect.within(Rectangle((0.0, 2.0), (1.0, 4.0)))
+    # within a disk: every corner in it; the corners lie hypot(1, 1.5) from the centre
+    reach = math.hypot(1.0, 1.5)
+    assert rect.within(Disk((1.0, 2.5), reach)) and not rect.within(Disk((1.0, 2.5), reach - 1e-6))
+    assert not rect.within(Disk((1.1, 2.5), reach))
+    rng = np.random.default_rng(0)
+    points = np.array([rect.sample(rng) for _ in range(400)])
+    assert points[:, 0].min() >= 0.0 and points[:, 0].max() <= 2.0 and points[:, 1].min() >= 1.0
+    assert points[:, 1].max() <= 4.0 and abs(np.mean(points[:, 0] > 1.0) - 0.5) < 0.13
+    assert all(type(v) is float for v in rect.sample(rng))
+
+
+def test_half_extents_of_turned_boxes_and_cylinders():
+    box = RigidBody("b", "box", (2.0, 1.0), (0.0, 0.0, math.pi / 2))
+    assert box.half_extents() == pytest.approx((0.5, 1.0))
+    assert box.half_extents(0.0) == pytest.approx((1.0, 0.5))
+    c, s = math.cos(math.pi / 6), math.sin(math.pi / 6)
+    assert box.half_extents(-math.pi / 6) == pytest.approx((c * 1.0 + s * 0.5, s * 1.0 + c * 0.5))
+    assert RigidBody("c", "cylinder", (0.3,), (0.0, 0.0, 1.0)).half_extents(0.5) == (0.3, 0.3)
+
+
+def test_the_goal_of_the_paper_and_no_uncertainty():
+    goal = Goal.disk("box", (1, 2), 1)
+    assert goal == Goal("box", Disk((1.0, 2.0), 1.0)) and goal.radius == 1.0
+    assert all(type(v) is float for v in (*goal.region.center, goal.region.radius))
+    none = Uncertainty.none()
+    assert (none.object_position, none.object_yaw, none.mass, none.friction, none.actuation) == (0.0,) * 5
