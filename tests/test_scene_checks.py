@@ -23,6 +23,7 @@ from rearrange.scene import (
     Uncertainty,
     clip_text,
     describe_value,
+    footprints_overlap,
     join_path,
     resolve_scene_path,
 )
@@ -279,3 +280,24 @@ def test_the_goal_of_the_paper_and_no_uncertainty():
     assert all(type(v) is float for v in (*goal.region.center, goal.region.radius))
     none = Uncertainty.none()
     assert (none.object_position, none.object_yaw, none.mass, none.friction, none.actuation) == (0.0,) * 5
+
+
+def test_a_circle_against_a_turned_box_is_measured_in_the_boxs_frame():
+    # a 2 x 0.5 box turned 30 degrees; circles of radius 0.2 placed by their coordinates in the box's frame
+    yaw = math.pi / 6
+    box = RigidBody("b", "box", (2.0, 0.5), (0.0, 0.0, yaw))
+
+    def circle(along, across):
+        x = math.cos(yaw) * along - math.sin(yaw) * across
+        y = math.sin(yaw) * along + math.cos(yaw) * across
+        return RigidBody("c", "cylinder", (0.2,), (x, y, 0.0))
+
+    assert footprints_overlap(box, circle(1.15, 0.0))  # 0.15 past the end
+    assert not footprints_overlap(box, circle(1.3, 0.0))  # 0.3 past it
+    assert footprints_overlap(box, circle(0.0, 0.4))  # 0.15 beside the long side
+    assert not footprints_overlap(box, circle(0.0, 0.5))  # 0.25 beside it
+    assert not footprints_overlap(box, circle(0.0, -0.5)) and not footprints_overlap(circle(-1.3, 0.0), box)
+    # touching is never an overlap, not even with no tolerance
+    flat = RigidBody("b", "box", (2.0, 0.5), (0.0, 0.0, 0.0))
+    assert not footprints_overlap(flat, RigidBody("c", "cylinder", (0.25,), (1.25, 0.0, 0.0)), tol=0.0)
+    assert footprints_overlap(flat, RigidBody("c", "cylinder", (0.25,), (1.2, 0.0, 0.0)), tol=0.0)
