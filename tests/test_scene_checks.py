@@ -301,3 +301,17 @@ def test_a_circle_against_a_turned_box_is_measured_in_the_boxs_frame():
     flat = RigidBody("b", "box", (2.0, 0.5), (0.0, 0.0, 0.0))
     assert not footprints_overlap(flat, RigidBody("c", "cylinder", (0.25,), (1.25, 0.0, 0.0)), tol=0.0)
     assert footprints_overlap(flat, RigidBody("c", "cylinder", (0.25,), (1.2, 0.0, 0.0)), tol=0.0)
+
+
+def test_boxes_and_cylinders_touching_do_not_overlap_even_with_no_tolerance():
+    square = RigidBody("a", "box", (1.0, 1.0), (0.0, 0.0, 0.0))
+    assert not footprints_overlap(square, RigidBody("b", "box", (1.0, 1.0), (1.0, 0.0, 0.0)), tol=0.0)
+    assert footprints_overlap(square, RigidBody("b", "box", (1.0, 1.0), (0.75, 0.0, 0.0)), tol=0.0)
+    can = RigidBody("c", "cylinder", (0.5,), (0.0, 0.0, 0.0))
+    assert not footprints_overlap(can, RigidBody("d", "cylinder", (0.25,), (0.75, 0.0, 0.0)), tol=0.0)
+    assert footprints_overlap(can, RigidBody("d", "cylinder", (0.25,), (0.7, 0.0, 0.0)), tol=0.0)
+    # a 2 x 0.2 stick along the diagonal and a 0.2 square on that diagonal at (0.6, 0.6) overlap; the
+    # square at (0.6, -0.6), across the diagonal, does not
+    stick = RigidBody("s", "box", (2.0, 0.2), (0.0, 0.0, math.pi / 4))
+    assert footprints_overlap(stick, RigidBody("q", "box", (0.2, 0.2), (0.6, 0.6, 0.0)))
+    assert not footprints_overlap(stick, RigidBody("q", "box", (0.2, 0.2), (0.6, -0.6, 0.0)))
