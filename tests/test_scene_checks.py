@@ -23,6 +23,7 @@ from rearrange.scene import (
     Uncertainty,
     clip_text,
     describe_value,
+    footprint_inside,
     footprints_overlap,
     join_path,
     resolve_scene_path,
@@ -179,6 +180,9 @@ def test_a_scene_path_is_a_file_or_a_bundled_name(tmp_path):
     assert error_of(resolve_scene_path, "nowhere") == (
         f"nowhere: no such file and no bundled scene of that name (bundled: {', '.join(names)})"
     )
+    with pytest.raises(SceneError) as caught:
+        resolve_scene_path("nowhere")
+    assert (caught.value.source, caught.value.field_path) == ("nowhere", "")
 
 
 def test_a_rectangle_goal_has_no_radius_and_a_scene_of_keep_clear_regions_no_goal():
@@ -315,3 +319,11 @@ def test_boxes_and_cylinders_touching_do_not_overlap_even_with_no_tolerance():
     stick = RigidBody("s", "box", (2.0, 0.2), (0.0, 0.0, math.pi / 4))
     assert footprints_overlap(stick, RigidBody("q", "box", (0.2, 0.2), (0.6, 0.6, 0.0)))
     assert not footprints_overlap(stick, RigidBody("q", "box", (0.2, 0.2), (0.6, -0.6, 0.0)))
+
+
+def test_a_footprint_touching_the_bounds_is_inside_even_with_no_tolerance():
+    bounds = Bounds((0.0, 4.0), (0.0, 2.0))
+    for pose in ((0.5, 1.0, 0.0), (3.5, 1.0, 0.0), (2.0, 0.25, 0.0), (2.0, 1.75, 0.0)):
+        assert footprint_inside(bounds, RigidBody("b", "box", (1.0, 0.5), pose), tol=0.0), pose
+    for pose in ((0.49, 1.0, 0.0), (3.51, 1.0, 0.0), (2.0, 0.24, 0.0), (2.0, 1.76, 0.0)):
+        assert not footprint_inside(bounds, RigidBody("b", "box", (1.0, 0.5), pose), tol=0.0), pose
