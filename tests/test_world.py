@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import mujoco
@@ -456,3 +457,36 @@ def test_each_candidate_of_a_batch_may_start_from_its_own_configuration():
         assert out.ok.all()
         np.testing.assert_allclose(out.end[:, :2], [[3.0, 5.0], [3.0, 3.0]], atol=0.01)
         assert out.qpos[1][0][1] == pytest.approx(3.0, abs=1e-3)  # from its own start at once
+
+
+def test_the_model_holds_the_floor_the_regions_the_obstacles_and_the_objects_where_the_scene_says():
+    from test_goals import scene_with
+
+    scene = scene_with(obstacles=[{"name": "post", "shape": "box", "size": [0.4, 0.2], "pose": [3.0, 8.0, 0.5]}])
+    with World(scene, make_robot(scene, 0.01), PhysicsOptions(clearance=0.02)) as world:
+        m = world.model
+        floor = m.geom("floor")
+        # the 15 x 10 m bounds and 1.5 m around them, centred on them
+        np.testing.assert_allclose(floor.size, [9.0, 6.5, 0.1])
+        np.testing.assert_allclose(floor.pos, [7.5, 5.0, 0.0])
+        # the box's goal disk, the crate's goal rectangle and the can's keep-clear disk, drawn 3 mm up
+        for name, kind, size, pos, rgba in (
+            ("goal_0", mujoco.mjtGeom.mjGEOM_CYLINDER, [0.5, 0.002], [12.0, 2.5], [0.1, 0.7, 0.2, 0.5]),
+            ("goal_1", mujoco.mjtGeom.mjGEOM_BOX, [1.0, 0.5, 0.002], [12.0, 7.5], [0.1, 0.7, 0.2, 0.5]),
+            ("keep_clear_0", mujoco.mjtGeom.mjGEOM_CYLINDER, [1.0, 0.002], [9.0, 5.0], [0.8, 0.2, 0.2, 0.35]),
+        ):
+            site = m.site(name)
+            assert site.type[0] == kind, name
+            np.testing.assert_allclose(site.size[: len(size)], size, err_msg=name)
+            np.testing.assert_allclose(site.pos, [*pos, 0.003], err_msg=name)
+            np.testing.assert_allclose(m.site_rgba[site.id], rgba, rtol=1e-6, err_msg=name)
+        post = m.geom("obstacle_0")
+        np.testing.assert_allclose(post.size, [0.2, 0.1, 0.25])  # half sizes: the car's bodies stand 0.5 m tall
+        np.testing.assert_allclose(post.pos, [3.0, 8.0, 0.25])
+        np.testing.assert_allclose(post.quat, [math.cos(0.25), 0.0, 0.0, math.sin(0.25)], atol=1e-12)
+        assert post.gap[0] == pytest.approx(0.02)
+        can = m.geom("object_2")
+        assert can.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER and can.size[:2] == pytest.approx([0.2, 0.25])
+        assert m.body("object_2").mass[0] == pytest.approx(10.0)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        assert world.model.geom("obstacle_0").gap[0] == 0.0  # no clearance: no gap
