@@ -502,7 +502,8 @@ def test_the_adaptive_planner_logs_its_arm_probabilities_at_growing_intervals_an
     for row in rows:
         assert len(row) == 2 + len(ARMS)
         assert all(p == round(p, 4) for p in row[2:]) and math.isclose(sum(row[2:]), 1.0, abs_tol=5e-4)
-    # progress shows the probabilities as they are at the end
+    # progress shows the probabilities while planning, and as they are at the end
+    assert all(r.arm_probabilities is not None and len(r.arm_probabilities) == len(ARMS) for r in reports)
     assert reports[-1].arm_probabilities == pytest.approx(rows[-1][2:], abs=5e-5)
     assert len(reports[-1].arm_probabilities) == len(ARMS)
     fixed = plan_with(
@@ -571,6 +572,10 @@ def test_pushes_aimed_at_the_goal_move_the_objects_of_the_unmet_conditions():
     anything = three_goal_search(keep_clear=[{"center": [9.0, 5.0], "radius": 1.0}])
     assert anything.push_targets(goal_config(anything.scene, {**met, "can": (9.0, 5.5, 0.0)})) == (0, 1, 2)
     assert anything.push_targets(goal_config(anything.scene, {**met, "crate": (12.0, 7.5, 0.5)})) == (1,)
+    # two object goals: the object of the one unmet
+    two = three_goal_search(keep_clear=None)
+    assert two.push_targets(goal_config(two.scene, met)) == (0, 1)
+    assert two.push_targets(goal_config(two.scene, {**met, "crate": (6.0, 7.0, 0.0)})) == (1,)
     # one object goal: its object, wherever the objects are
     single = three_goal_search(keep_clear=[], goals=[{"object": "can", "center": [3.0, 3.0], "radius": 0.5}])
     assert single.push_targets(goal_config(single.scene, met)) == (2,)
@@ -874,3 +879,54 @@ def test_a_goal_biased_sample_leaves_some_unmet_conditions_at_the_anchor():
     assert np.all(np.hypot(boxes[~anchored, 0] - 12.0, boxes[~anchored, 1] - 2.5) <= 0.5)
     low, high = binomial_bounds(400, 11 / 24)
     assert low <= anchored.sum() <= high
+
+
+def test_after_a_better_node_the_unmet_conditions_and_the_anchor_are_that_nodes():
+    # the node the search adds has the box in its disk and the crate moved but not into its rectangle; the can
+    # is still in the region it must keep clear of. From then on each goal-biased sample keeps the crate's
+    # condition or the can's or both (each with probability 1/2, at least one), and leaves the crate at the
+    # node's pose when it leaves the crate's out: 1/4 + 1/4 * 1/2 = 3/8
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    node = goal_config(scene, {"box": (12.0, 2.5, 0.0), "crate": (5.0, 8.0, 0.1)})
+    options = planner_options("robot-centric", k=1, goal_bias=1.0, max_iterations=201, seed=6)
+    samples = plan_with(scene, robot, first_valid(node), start_configuration(scene, robot), options).samples[1:]
+    crate_at_node = np.all(samples[:, 6:9] == node[6:9], axis=1).sum()
+    low, high = binomial_bounds(200, 3 / 8)
+    assert low <= crate_at_node <= high
+    assert np.all(np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 2.5) <= 0.5)  # the met box's goal sampled
+
+
+def test_a_start_given_as_integers_is_reported_as_floats():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    options = planner_options("robot-centric", k=1, max_iterations=1, seed=0)
+    result = plan_with(scene, robot, NothingValid(), [2, 5, 0, 6, 5, 0], options)
+    assert result.start.dtype == np.float64 and result.start.tolist() == [2.0, 5.0, 0.0, 6.0, 5.0, 0.0]
+
+
+def test_a_later_node_only_as_near_the_goal_as_the_best_does_not_replace_it():
+    # node A: box in its disk, crate 0.5 m short of its rectangle; node B: box 0.5 m outside its disk, crate
+    # in its rectangle; the can in the region to keep clear in both: equal gaps. A stays the best node, so
+    # the samples after B keep the box's condition (met at A) and leave the crate at A's pose 3/8 of the time
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    a = goal_config(scene, {"box": (12.0, 2.5, 0.0), "crate": (10.5, 7.5, 0.0)})
+    b = goal_config(scene, {"box": (13.0, 2.5, 0.0), "crate": (12.0, 7.5, 0.0)})
+    search = Search(scene, robot, NothingValid(), planner_options("hybrid"))
+    assert search.goal_gap(a) == search.goal_gap(b)
+    ends = [a, b]
+
+    def answer(starts, controls, deadline=None, clock=None):
+        n, far = len(controls), np.full(len(a), 1000.0)
+        valid = bool(ends)
+        return batch([ends.pop(0) if valid else far, *[far] * (n - 1)], [valid] + [False] * (n - 1))
+
+    world = ScriptedWorld()
+    world.simulate = answer
+    options = planner_options("robot-centric", k=1, goal_bias=1.0, max_iterations=202, seed=7)
+    samples = plan_with(scene, robot, world, start_configuration(scene, robot), options).samples[2:]
+    assert np.all(np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 2.5) <= 0.5)
+    crate_at_a = np.all(samples[:, 6:9] == a[6:9], axis=1).sum()
+    low, high = binomial_bounds(200, 3 / 8)
+    assert low <= crate_at_a <= high
