@@ -318,6 +318,13 @@ def test_a_changed_or_missing_scene_is_a_one_line_error(tmp_path):
         scene_of_document(changed, "p.json", override=str(scene_path))
     assert str(caught.value) == f"p.json: scene.sha256: scene file {scene_path} has changed since this path was planned"
     assert scene_of_document(doc, "p.json", override=str(scene_path)).name == "room"
+    bundled = {"scene": {"name": "?", "path": "krex-easy-1", "sha256": "0" * 64}}
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(bundled, "p.json")
+    assert str(caught.value) == (
+        "p.json: scene.sha256: scene file krex-easy-1 has changed since this path was planned "
+        "(give the original with --scene FILE)"
+    )
     missing = {"scene": {"name": "lost-room", "path": "nowhere/room.toml", "sha256": "0" * 64}}
     with pytest.raises(PathFormatError) as caught:
         scene_of_document(missing, tmp_path / "p.json")

@@ -214,6 +214,7 @@ def test_a_disk_region_by_hand():
     # within a disk: 0.2 off centre plus 0.5 reaches 0.7 exactly
     assert disk.within(Disk((1.2, 2.0), 0.7)) and not disk.within(Disk((1.3, 2.0), 0.7))
     assert not disk.within(Disk((1.0, 2.0), 0.49))
+    assert disk.within(Disk((1.0, 2.2), 0.7)) and not disk.within(Disk((1.0, 2.3), 0.7))  # off along y
     # within a rectangle: touching all four sides, then past each one
     assert disk.within(Rectangle((0.5, 1.5), (1.5, 2.5)))
     for x, y in (
@@ -248,6 +249,7 @@ def test_a_rectangle_region_by_hand():
     assert rect.depth(0.5, 2.0) == pytest.approx(0.5) and rect.depth(1.0, 1.25) == pytest.approx(0.25)
     assert rect.depth(1.75, 2.0) == pytest.approx(0.25) and rect.depth(1.0, 3.5) == pytest.approx(0.5)
     assert rect.depth(3.0, 2.0) == 0.0
+    assert Rectangle((1.0, 3.0), (1.0, 4.0)).depth(1.5, 2.5) == pytest.approx(0.5)  # nearest the left side
     assert rect.inside(Bounds((0.0, 2.0), (1.0, 4.0)))
     for x, y in (
         ((0.01, 2.0), (1.0, 4.0)),
