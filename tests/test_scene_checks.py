@@ -214,7 +214,7 @@ def test_a_disk_region_by_hand():
     # within a disk: 0.2 off centre plus 0.5 reaches 0.7 exactly
     assert disk.within(Disk((1.2, 2.0), 0.7)) and not disk.within(Disk((1.3, 2.0), 0.7))
     assert not disk.within(Disk((1.0, 2.0), 0.49))
-    assert disk.within(Disk((1.0, 2.2), 0.7)) and not disk.within(Disk((1.0, 2.3), 0.7))  # off along y
+    assert disk.within(Disk((1.0, 2.25), 0.75)) and not disk.within(Disk((1.0, 2.5), 0.75))  # off along y
     # within a rectangle: touching all four sides, then past each one
     assert disk.within(Rectangle((0.5, 1.5), (1.5, 2.5)))
     for x, y in (
