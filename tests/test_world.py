@@ -370,6 +370,7 @@ class FakeRenderer:
     made: list = []
 
     def __init__(self, model, height, width):
+        self.model = model
         self.size = (height, width)
         self.scenes: list = []
         self.closed = False
@@ -408,6 +409,7 @@ def test_render_frames_poses_each_configuration_under_a_camera_over_the_bounds(m
         frames = world.render_frames(np.stack([start, moved]))
         single = world.render_frames(start, width=32, height=24)
     first, second = FakeRenderer.made
+    assert first.model is world.model and second.model is world.model
     assert first.size == (480, 640) and second.size == (24, 32)
     assert first.closed and second.closed
     assert [f.shape for f in frames] == [(480, 640, 3), (480, 640, 3)] and single[0].shape == (24, 32, 3)
@@ -490,3 +492,27 @@ def test_the_model_holds_the_floor_the_regions_the_obstacles_and_the_objects_whe
         assert m.body("object_2").mass[0] == pytest.approx(10.0)
     with World(scene, make_robot(scene, 0.01)) as world:
         assert world.model.geom("obstacle_0").gap[0] == 0.0  # no clearance: no gap
+
+
+def test_the_camera_stands_back_by_the_longer_side_of_the_bounds(monkeypatch):
+    monkeypatch.setattr("mujoco.Renderer", FakeRenderer)
+    FakeRenderer.made = []
+    # x in [1, 11] (10 m), y in [-2, 10] (12 m): 1.1 * 12 + 0.5 from the middle, (6, 4)
+    scene = krex_scene(objects=BOX_AND_CAN, bounds=((1.0, 11.0), (-2.0, 10.0)), goal=("box", (8.0, 5.0), 0.5))
+    with World(scene, make_robot(scene, 0.01)) as world:
+        world.render_frames(world.start_config(), width=8, height=6)
+    ((_, _, lookat, distance, _, _),) = FakeRenderer.made[0].scenes
+    assert lookat == (6.0, 4.0, 0.0) and distance == pytest.approx(13.7)
+
+
+def test_a_one_step_candidate_is_rolled_out_and_integer_starts_end_as_floats():
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        starts = [[2, 5, 0], [2, 3, 0]]
+        controls = [robot.controls(drive(0.5, 0.01), np.array(s, float)) for s in starts]
+        assert [len(c) for c in controls] == [1, 1]
+        out = world.simulate(starts, controls)
+    assert out.ok.all() and out.valid_steps.tolist() == [1, 1]
+    assert out.end.dtype == np.float64 and len(out.qpos[0]) == 1 + world.options.settle_steps
+    np.testing.assert_allclose(out.end[:, :2], [[2.005, 5.0], [2.005, 3.0]], atol=2e-3)
