@@ -219,6 +219,10 @@ def test_a_deadline_that_has_passed_abandons_the_batch():
         controls = [robot.controls(drive(0.5, 2.0, steer), start[:3]) for steer in (0.0, 0.3, -0.3)]
         out = world.simulate(start[None], controls, deadline=time.perf_counter() - 1.0)
         assert out.expired and not out.ok.any()
+        # every candidate discarded: no valid steps, no reason, ending where it started, no states
+        assert out.valid_steps.tolist() == [0, 0, 0] and out.reason.tolist() == [0, 0, 0]
+        np.testing.assert_array_equal(out.end, np.repeat(start[None], 3, axis=0))
+        assert [q.shape for q in out.qpos] == [(0, world.nq)] * 3 and out.steps_simulated == 0
         assert world.simulate(start[None], controls).ok.all()  # the world is still usable after it
 
 
@@ -516,3 +520,15 @@ def test_a_one_step_candidate_is_rolled_out_and_integer_starts_end_as_floats():
     assert out.ok.all() and out.valid_steps.tolist() == [1, 1]
     assert out.end.dtype == np.float64 and len(out.qpos[0]) == 1 + world.options.settle_steps
     np.testing.assert_allclose(out.end[:, :2], [[2.005, 5.0], [2.005, 3.0]], atol=2e-3)
+
+
+def test_on_one_thread_the_physics_time_is_the_threads_time():
+    # one roll-out thread: its spans inside MuJoCo never overlap, so their union is their sum
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot, PhysicsOptions(nthread=1)) as world:
+        start = world.start_config()
+        controls = [robot.controls(drive(0.5, 1.0, steer), start[:3]) for steer in (0.0, 0.3, -0.3)]
+        out = world.simulate(start[None], controls)
+    assert out.physics_seconds > 0.0 and out.thread_seconds == out.physics_seconds
+    assert out.steps_simulated == 3 * (100 + world.options.settle_steps)
