@@ -221,6 +221,7 @@ def test_a_deadline_that_has_passed_abandons_the_batch():
         assert out.expired and not out.ok.any()
         # every candidate discarded: no valid steps, no reason, ending where it started, no states
         assert out.valid_steps.tolist() == [0, 0, 0] and out.reason.tolist() == [0, 0, 0]
+        assert (out.valid_steps.dtype.kind, out.reason.dtype.kind, out.ok.dtype) == ("i", "i", np.dtype(bool))
         np.testing.assert_array_equal(out.end, np.repeat(start[None], 3, axis=0))
         assert [q.shape for q in out.qpos] == [(0, world.nq)] * 3 and out.steps_simulated == 0
         assert world.simulate(start[None], controls).ok.all()  # the world is still usable after it
