@@ -533,3 +533,20 @@ def test_on_one_thread_the_physics_time_is_the_threads_time():
         out = world.simulate(start[None], controls)
     assert out.physics_seconds > 0.0 and out.thread_seconds == out.physics_seconds
     assert out.steps_simulated == 3 * (100 + world.options.settle_steps)
+
+
+def test_a_candidate_of_no_steps_is_discarded_beside_others():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        out = world.simulate(
+            start[None],
+            [
+                np.empty((0, robot.controls(drive(0.5, 1.0), start[:3]).shape[1])),
+                robot.controls(drive(0.5, 1.0), start[:3]),
+            ],
+        )
+    assert out.valid_steps.tolist() == [0, 100] and out.reason.tolist() == [0, 0] and out.ok.tolist() == [False, True]
+    assert out.qpos[0].shape == (0, world.nq) and out.qpos[1].shape == (100 + world.options.settle_steps, world.nq)
+    np.testing.assert_array_equal(out.end[0], start)
