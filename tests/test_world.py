@@ -550,3 +550,22 @@ def test_a_candidate_of_no_steps_is_discarded_beside_others():
     assert out.valid_steps.tolist() == [0, 100] and out.reason.tolist() == [0, 0] and out.ok.tolist() == [False, True]
     assert out.qpos[0].shape == (0, world.nq) and out.qpos[1].shape == (100 + world.options.settle_steps, world.nq)
     np.testing.assert_array_equal(out.end[0], start)
+
+
+def test_a_backoff_share_cuts_only_candidates_that_stop_early():
+    # with a share of 0.2 given up before a stop, a candidate that runs to its end keeps all 100 steps
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot, PhysicsOptions(backoff_share=0.2)) as world:
+        start = world.start_config()
+        out = world.simulate(start[None], [robot.controls(drive(0.5, 1.0), start[:3])])
+    assert out.ok[0] and out.valid_steps[0] == 100 and out.reason[0] == 0
+
+
+def test_a_deadline_reached_exactly_abandons_the_batch():
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        out = world.simulate(start[None], [robot.controls(drive(0.5, 1.0), start[:3])], deadline=5.0, clock=lambda: 5.0)
+    assert out.expired
