@@ -569,3 +569,27 @@ def test_a_deadline_reached_exactly_abandons_the_batch():
         start = world.start_config()
         out = world.simulate(start[None], [robot.controls(drive(0.5, 1.0), start[:3])], deadline=5.0, clock=lambda: 5.0)
     assert out.expired
+
+
+class Short:
+    """Lazy controls that promise `steps` rows but can make only the first `rows` of `full`, as an arm's plan
+    that fails part-way does."""
+
+    def __init__(self, full, rows):
+        self.full, self.rows, self.steps = full, rows, len(full)
+
+    def segment(self, begin, end):
+        return self.full[begin : min(end, self.rows)]
+
+
+@pytest.mark.parametrize(("rows", "share", "kept"), [(60, 0.0, 60), (60, 0.2, 48), (25, 0.0, 25), (25, 0.2, 20)])
+def test_controls_that_end_early_end_the_candidate_there_less_the_backoff_share(rows, share, kept):
+    # the first chunk is 25 steps, the second 50: 60 rows end inside the second, 25 rows exactly after the first
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot, PhysicsOptions(backoff_share=share)) as world:
+        start = world.start_config()
+        out = world.simulate(start[None], [Short(robot.controls(drive(0.5, 2.0), start[:3]), rows)])
+    assert not out.expired and out.ok[0] and out.valid_steps[0] == kept and out.reason[0] == 0
+    assert len(out.qpos[0]) == kept + world.options.settle_steps
+    assert out.end[0][0] == pytest.approx(2.0 + 0.005 * kept, abs=0.01)  # 0.5 m/s for `kept` steps
