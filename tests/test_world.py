@@ -593,3 +593,23 @@ def test_controls_that_end_early_end_the_candidate_there_less_the_backoff_share(
     assert not out.expired and out.ok[0] and out.valid_steps[0] == kept and out.reason[0] == 0
     assert len(out.qpos[0]) == kept + world.options.settle_steps
     assert out.end[0][0] == pytest.approx(2.0 + 0.005 * kept, abs=0.01)  # 0.5 m/s for `kept` steps
+
+
+def test_a_backoff_share_gives_up_that_share_of_the_steps_before_a_stop():
+    # into a wall: without a share the candidate keeps its steps up to 5 (0.05 s) before the first invalid
+    # one; with 0.2 it gives up a further fifth of the steps up to that invalid one
+    scene = krex_scene(
+        objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
+        obstacles=(wall(5.0),),
+        goal=("box", (12.0, 1.0), 0.5),
+    )
+    robot = make_robot(scene, 0.01)
+    kept = {}
+    for share in (0.0, 0.2):
+        with World(scene, robot, PhysicsOptions(backoff_share=share)) as world:
+            start = world.start_config()
+            out = world.simulate(start[None], [robot.controls(drive(0.5, 5.0), start[:3])])
+        assert World.reason_names[out.reason[0]] == "obstacle"
+        kept[share] = int(out.valid_steps[0])
+    invalid = kept[0.0] + 5
+    assert kept[0.2] == invalid - 5 - round(0.2 * invalid)
