@@ -12,10 +12,23 @@ import pytest
 
 from conftest import krex_scene
 from rearrange import planner_options
-from rearrange.planner import MetricWeights, closest_candidate, draw_candidates, plan_with, sample_configuration
+from rearrange.options import CLOCKS
+from rearrange.planner import (
+    MetricWeights,
+    Search,
+    closest_candidate,
+    draw_candidates,
+    extend,
+    plan_with,
+    primitive_candidate,
+    sample_configuration,
+)
+from rearrange.policy import ARMS
 from rearrange.robots import make_robot, start_configuration
 from rearrange.scene import MovableObject
 from rearrange.world import Rollouts
+from test_goals import config as goal_config
+from test_goals import scene_with
 
 
 def batch(ends, ok, valid_steps=None, qpos=None, reasons=None, seconds=(0.0, 0.0)):
@@ -461,3 +474,459 @@ def test_the_hybrid_planner_counts_random_and_primitive_candidates_apart():
     assert stats["candidates"] == 30
     assert stats["random_candidates"] + stats["primitive_candidates"] == 30
     assert 0 < stats["random_candidates"] < 30
+
+
+class NothingValid(ScriptedWorld):
+    """A propagator whose every candidate ends invalid at once."""
+
+    def simulate(self, starts, controls, deadline=None, clock=None):
+        return batch([FAR] * len(controls), [False] * len(controls))
+
+
+def test_the_adaptive_planner_logs_its_arm_probabilities_at_growing_intervals_and_at_the_end(monkeypatch):
+    ticks = iter(range(10_000))
+    monkeypatch.setitem(CLOCKS, "wall", lambda: next(ticks) / 3)  # a clock in thirds of a second
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    options = planner_options("adaptive", seed=2, k=3, max_iterations=12, goal_bias=0.0)
+    reports = []
+    result = plan_with(scene, robot, NothingValid(), start_configuration(scene, robot), options, reports.append)
+    stats = result.stats
+    assert stats.arm_names == list(ARMS)
+    rows = stats.arm_probabilities
+    # at 0 extensions, then each next at least 1.25 times the last (0, 1, 2, 3, 4, 5, 7, 9), then at the end (12)
+    assert [r[0] for r in rows] == [0, 1, 2, 3, 4, 5, 7, 9, 12]
+    times = [r[1] for r in rows]
+    assert times == sorted(times) and times[-1] == round(stats.plan_time, 4)
+    assert all(t in {round(n / 3, 4) for n in range(100)} for t in times)  # seconds to 4 decimals
+    for row in rows:
+        assert len(row) == 2 + len(ARMS)
+        assert all(p == round(p, 4) for p in row[2:]) and math.isclose(sum(row[2:]), 1.0, abs_tol=5e-4)
+    # progress shows the probabilities while planning, and as they are at the end
+    assert all(r.arm_probabilities is not None and len(r.arm_probabilities) == len(ARMS) for r in reports)
+    assert reports[-1].arm_probabilities == pytest.approx(rows[-1][2:], abs=5e-5)
+    assert len(reports[-1].arm_probabilities) == len(ARMS)
+    fixed = plan_with(
+        scene,
+        robot,
+        NothingValid(),
+        start_configuration(scene, robot),
+        planner_options("hybrid", seed=2, k=3, max_iterations=2),
+        reports.append,
+    )
+    assert fixed.stats.arm_probabilities is None and reports[-1].arm_probabilities is None
+
+
+def test_a_primitive_candidate_is_a_transit_or_a_push_in_the_set_shares():
+    # transit_probability 0.2; a push aims at the target ("other", object 1) with probability 0.7, else at a
+    # uniformly chosen object (the target again half the time): 0.7 + 0.3 / 2 = 0.85 of the pushes
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(11)
+    options = planner_options("object-centric")
+    x_near = start_configuration(scene, robot)
+    transits = pushes = target_pushes = 0
+    for i in range(600):
+        x_rand = sample_configuration(rng, robot, scene, 0.0, 0)
+        target = (1, np.int64(1), [1])[i % 3]
+        candidate = primitive_candidate(rng, robot, scene, x_near, x_rand, target, options)
+        assert candidate
+        if candidate[-1].type == "push":
+            pushes += 1
+            target_pushes += candidate[-1].object == "other"
+            assert [a.type for a in candidate[:-1]] in (["transit"], [])
+        else:
+            transits += 1
+            assert [a.type for a in candidate] == ["transit"]
+    low, high = binomial_bounds(600, 0.2)
+    assert low <= transits <= high
+    low, high = binomial_bounds(pushes, 0.85)
+    assert low <= target_pushes <= high
+
+
+def three_goal_search(**changes):
+    scene = scene_with(**changes)
+    return Search(scene, make_robot(scene, 0.01), NothingValid(), planner_options("hybrid"))
+
+
+def test_pushes_aimed_at_the_goal_move_the_objects_of_the_unmet_conditions():
+    # objects box (0), crate (1), can (2); box in its disk, crate in its rectangle at yaw 0 +- 0.3, can clear of
+    # the disk (9, 5) r 1
+    search = three_goal_search()
+    scene = search.scene
+    met = {"box": (12.0, 2.5, 0.0), "crate": (12.0, 7.5, 0.0), "can": (9.0, 6.3, 0.0)}
+    assert search.push_targets(goal_config(scene, met)) == (0, 1, 2)  # all met: every condition's object
+    assert search.push_targets(goal_config(scene, {**met, "box": (6.0, 3.0, 0.0)})) == (0,)
+    assert search.push_targets(goal_config(scene, {**met, "crate": (12.0, 7.5, 0.5)})) == (1,)  # heading off
+    assert search.push_targets(goal_config(scene, {**met, "can": (9.0, 5.5, 0.0)})) == (2,)
+    assert search.push_targets(goal_config(scene, {**met, "can": (9.0, 5.5, 0.0), "crate": (6.0, 7.0, 0.0)})) == (
+        1,
+        2,
+    )
+    assert search.push_targets(goal_config(scene, {})) == (0, 1, 2)  # the start: nothing met
+    # a region both objects must keep clear of: the crate is pushed too when the can is in it
+    both = three_goal_search(keep_clear=[{"center": [9.0, 5.0], "radius": 1.0, "objects": ["can", "crate"]}])
+    assert both.push_targets(goal_config(both.scene, {**met, "can": (9.0, 5.5, 0.0)})) == (1, 2)
+    assert both.push_targets(goal_config(both.scene, {**met, "box": (6.0, 3.0, 0.0)})) == (0,)
+    # a region naming no object keeps every object out
+    anything = three_goal_search(keep_clear=[{"center": [9.0, 5.0], "radius": 1.0}])
+    assert anything.push_targets(goal_config(anything.scene, {**met, "can": (9.0, 5.5, 0.0)})) == (0, 1, 2)
+    assert anything.push_targets(goal_config(anything.scene, {**met, "crate": (12.0, 7.5, 0.5)})) == (1,)
+    # two object goals: the object of the one unmet
+    two = three_goal_search(keep_clear=None)
+    assert two.push_targets(goal_config(two.scene, met)) == (0, 1)
+    assert two.push_targets(goal_config(two.scene, {**met, "crate": (6.0, 7.0, 0.0)})) == (1,)
+    # one object goal: its object, wherever the objects are
+    single = three_goal_search(keep_clear=[], goals=[{"object": "can", "center": [3.0, 3.0], "radius": 0.5}])
+    assert single.push_targets(goal_config(single.scene, met)) == (2,)
+    assert single.push_targets(goal_config(single.scene, {"can": (3.0, 3.0, 0.0)})) == (2,)
+
+
+def test_a_scene_without_conditions_lets_a_push_aim_at_any_object():
+    scene = dataclasses.replace(two_box_scene(), goals=())
+    search = Search(scene, make_robot(scene, 0.01), NothingValid(), planner_options("hybrid"))
+    assert search.push_targets(start_configuration(scene, make_robot(scene, 0.01))) == (0, 1)
+
+
+def boxes_along_x(xs):
+    return np.array([config((9.0 + 0.1 * t, 5.0, 0.0), (x, 5.0)) for t, x in enumerate(xs)])
+
+
+def test_a_candidate_in_the_goal_only_at_its_last_valid_step_is_not_rolled_out_again():
+    # the goal disk (12, 5) r 0.5: the box is in it only at the 10th and last valid step and has slid out
+    # when the candidate has settled; no cut can be shorter, so there is no second roll-out (the world
+    # has no second answer) and the whole candidate joins the tree
+    passing = boxes_along_x([10.0 + 0.1 * t for t in range(9)] + [11.6])
+    end = config((9.9, 5.0, 0.0), (11.4, 5.0))
+    qpos = [np.array([FAR]), passing, *[np.array([FAR])] * 3]
+    world = ScriptedWorld(batch([FAR, end, FAR, FAR, FAR], [True] * 5, [1, 10, 1, 1, 1], qpos))
+    result, _ = planned(world, goal_test="all")
+    assert not result.solved and result.stats.nodes == 2 and len(world.batches) == 1
+    assert result.stats.best_distance == pytest.approx(12.0 - 0.5 - 11.4)
+
+
+def test_a_candidate_in_the_goal_one_step_before_its_last_valid_step_is_cut_there():
+    # in the goal disk at the 9th of 10 valid steps only: cut after 9 steps and rolled out again
+    passing = boxes_along_x([10.0 + 0.1 * t for t in range(8)] + [11.6, 12.6])
+    qpos = [np.array([FAR]), passing, *[np.array([FAR])] * 3]
+    cut_end = config((9.8, 5.0, 0.0), (11.7, 5.0))
+    world = ScriptedWorld(
+        batch([FAR, passing[-1], FAR, FAR, FAR], [True] * 5, [1, 10, 1, 1, 1], qpos), batch([cut_end], [True], [9])
+    )
+    result, _ = planned(world, goal_test="all")
+    assert result.solved and world.batches[1] == [9]
+    assert sum(a.steps for a in result.edges[0].actions) == 9
+    assert result.edges[0].config == pytest.approx(cut_end)
+
+
+def test_draw_candidates_takes_its_targets_as_one_index_or_several():
+    # object-centric: every candidate a primitive; of the pushes 0.7 + 0.3 / 2 = 0.85 aim at the target
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    rng = np.random.default_rng(12)
+    options = planner_options("object-centric")
+    x_near = start_configuration(scene, robot)
+    pushes = target_pushes = 0
+    for i in range(60):
+        x_rand = sample_configuration(rng, robot, scene, 0.0, 0)
+        candidates, n_random = draw_candidates(
+            rng, robot, scene, x_near, x_rand, ([1], (1,), np.int64(1))[i % 3], options
+        )
+        assert n_random == 0 and len(candidates) == 10
+        for c in candidates:
+            if c and c[-1].type == "push":
+                pushes += 1
+                target_pushes += c[-1].object == "other"
+    low, high = binomial_bounds(pushes, 0.85)
+    assert pushes > 300 and low <= target_pushes <= high
+
+
+class StandStill(ScriptedWorld):
+    """A propagator whose every candidate is valid and ends where it started."""
+
+    def simulate(self, starts, controls, deadline=None, clock=None):
+        self.batches.append([c.steps if hasattr(c, "steps") else len(c) for c in controls])
+        self.lazy = all(hasattr(c, "segment") for c in controls)
+        return batch([starts[0]] * len(controls), [True] * len(controls))
+
+
+def test_the_adaptive_planner_learns_from_valid_candidates():
+    # every candidate valid but going nowhere: each arm is rewarded 0 and pays its steps, so the bandit moves
+    # away from its prior; the tree grows by one node per extension
+    scene = two_box_scene()
+    robot = make_robot(scene, 0.01)
+    options = planner_options("adaptive", seed=5, k=4, max_iterations=6, goal_bias=0.0)
+    result = plan_with(scene, robot, StandStill(), start_configuration(scene, robot), options)
+    rows = result.stats.arm_probabilities
+    assert [r[0] for r in rows] == [0, 1, 2, 3, 4, 5, 6] and result.stats.nodes == 7
+    assert rows[-1][2:] != rows[0][2:]
+    assert sum(result.stats.arm_candidates.values()) == result.stats.candidates == 24
+
+
+def test_one_extension_reports_its_sample_node_candidates_and_roll_outs():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    answer = batch([FAR] * 3, [False] * 3)
+    search = Search(scene, robot, ScriptedWorld(answer), planner_options("robot-centric", k=3))
+    tree = search.new_tree(start_configuration(scene, robot))
+    x_rand = np.array([7.0, 2.0, 0.5, 9.0, 8.0, 0.0])
+    step = extend(search, tree, np.random.default_rng(0), x_rand=x_rand)
+    assert step.x_rand is x_rand and step.near == 0 and step.rollouts is answer
+    assert len(step.candidates) == 3 and all(len(c) == 1 and c[0].type == "random" for c in step.candidates)
+    assert (step.chosen, step.added, step.goal_node, step.expired) == (None, [], None, False)
+    # a batch abandoned at the deadline: the extension is marked expired and counts no candidate
+    late = dataclasses.replace(batch([FAR] * 3, [False] * 3), expired=True)
+    search.propagator = ScriptedWorld(late)
+    step = extend(search, tree, np.random.default_rng(0), x_rand=x_rand)
+    assert step.expired is True and step.added == [] and step.rollouts is late
+    assert search.stats.iterations == 2 and search.stats.candidates == 3 and tree.size == 1
+
+
+class EagerCar:
+    """The car without lazy controls: a robot that makes each candidate's rows at once."""
+
+    def __init__(self, car):
+        self._car = car
+
+    def __getattr__(self, name):
+        if name == "lazy_controls":
+            raise AttributeError(name)
+        return getattr(self._car, name)
+
+
+def test_a_robot_without_lazy_controls_gives_the_world_whole_arrays():
+    scene = krex_scene()
+    car = make_robot(scene, 0.01)
+    world = StandStill()
+    search = Search(scene, EagerCar(car), world, planner_options("robot-centric", k=3))
+    tree = search.new_tree(start_configuration(scene, car))
+    step = extend(search, tree, np.random.default_rng(1))
+    assert not world.lazy
+    assert world.batches[0] == [sum(a.steps for a in c) for c in step.candidates]
+
+
+def test_goal_biased_extensions_keep_the_objects_of_some_unmet_conditions_at_the_anchor():
+    # all three conditions unmet at the best node; each goal-biased sample keeps each one with probability
+    # 1/2 (at least one): the box's is left out, and the box stays at the anchor, with probability
+    # 1/2 * 3/4 + 1/8 * 2/3 = 11/24; otherwise it lands in its goal disk (12, 2.5) r 0.5
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    search = Search(scene, robot, NothingValid(), planner_options("robot-centric", k=1, goal_bias=1.0))
+    tree = search.new_tree(start_configuration(scene, robot))
+    search.unmet = np.array([True, True, True])
+    search.anchor = np.array([[1.5, 8.5, 0.25], [2.5, 8.5, 0.0], [3.5, 8.5, 0.0]])
+    rng = np.random.default_rng(8)
+    n, anchored = 400, 0
+    for _ in range(n):
+        box = extend(search, tree, rng).x_rand[3:6]
+        if np.array_equal(box, search.anchor[0]):
+            anchored += 1
+        else:
+            assert math.hypot(box[0] - 12.0, box[1] - 2.5) <= 0.5
+    low, high = binomial_bounds(n, 11 / 24)
+    assert low <= anchored <= high
+
+
+def test_each_node_records_the_extension_that_added_it():
+    # keep "valid": both valid candidates of each of two extensions join the tree (the third is discarded)
+    answer = batch([config((3.0, 4.0, 0.0), (6.0, 5.0)), config((3.5, 4.0, 0.0), (6.0, 5.0)), FAR], [True, True, False])
+    world = ScriptedWorld(answer, answer)
+    result, _ = planned(world, keep="valid", k=3, max_iterations=2)
+    tree = result.tree
+    assert tree.size == 5 and tree.extensions[: tree.size].tolist() == [-1, 0, 0, 1, 1]
+    # the chosen candidate of an extension is named by its index in the batch
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    near_x_rand = config((7.1, 2.0, 0.5), (6.0, 5.0))
+    answer = batch([FAR, config((3.0, 4.0, 0.0), (6.0, 5.0)), near_x_rand], [True, True, True])
+    search = Search(scene, robot, ScriptedWorld(answer), planner_options("robot-centric", k=3, keep="nearest"))
+    step = extend(
+        search,
+        search.new_tree(start_configuration(scene, robot)),
+        np.random.default_rng(0),
+        x_rand=np.array([7.0, 2.0, 0.5, 6.0, 5.0, 0.0]),
+    )
+    assert step.chosen == 2 and step.added == [1]
+
+
+def test_a_search_weighs_the_headings_of_objects_with_a_heading_goal_as_targets():
+    # the crate's goal has a heading, the box's none: turning the crate round moves it 2 * target weight in
+    # the metric, the box 2 * object_heading
+    weights = MetricWeights(robot=1.0, robot_heading=0.5, objects=0.25, object_heading=0.125, target=2.0)
+    scene = scene_with()
+    search = Search(scene, make_robot(scene, 0.01), NothingValid(), planner_options("hybrid", weights=weights))
+    start = start_configuration(scene, search.robot)
+    crate_turned, box_turned = start.copy(), start.copy()
+    crate_turned[3 + 3 + 2] += math.pi
+    box_turned[3 + 2] += math.pi
+    a, b, c = search.embed(np.stack([start, crate_turned, box_turned]))
+    assert np.linalg.norm(b - a) == pytest.approx(4.0) and np.linalg.norm(c - a) == pytest.approx(0.25)
+    tree = search.new_tree(start.tolist())
+    assert tree.size == 1 and tree.parents[0] == -1 and tree.edges[0] == () and tree.path_to(0) == [0]
+    np.testing.assert_array_equal(tree.configs[0], start)
+
+
+def test_a_fresh_search_samples_every_condition_until_it_knows_which_are_unmet():
+    # no best node yet: every goal-biased sample puts the box in its disk and the crate in its rectangle
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    search = Search(scene, robot, NothingValid(), planner_options("robot-centric", k=1, goal_bias=1.0))
+    tree = search.new_tree(start_configuration(scene, robot))
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x_rand = extend(search, tree, rng).x_rand
+        assert math.hypot(x_rand[3] - 12.0, x_rand[4] - 2.5) <= 0.5
+        assert 11.0 <= x_rand[6] <= 13.0 and 7.0 <= x_rand[7] <= 8.0
+    # unmet conditions but no anchor: the objects of those left out keep their uniform samples
+    search.unmet = np.array([True, True, True])
+    xs = np.array([extend(search, tree, rng).x_rand for _ in range(40)])
+    outside = np.hypot(xs[:, 3] - 12.0, xs[:, 4] - 2.5) > 0.5
+    assert 5 <= outside.sum() <= 35
+
+
+def test_the_plan_starts_from_the_conditions_its_start_meets():
+    # the box starts in its goal disk, the crate and the can do not meet theirs (3 conditions, 1 met): the
+    # goal-biased samples keep the box's condition, and keep each unmet one with probability 1/2 (at least
+    # one); the crate stays at its start (the anchor) when its condition is left out, 1/4 + 1/4 * 1/2 = 3/8
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    start = goal_config(scene, {"box": (12.0, 2.5, 0.0)})
+    reports = []
+    options = planner_options("robot-centric", k=1, goal_bias=1.0, max_iterations=200, seed=4)
+    result = plan_with(scene, robot, NothingValid(), start, options, reports.append)
+    assert (reports[0].conditions_met, reports[0].conditions) == (1, 3)
+    samples = result.samples
+    assert len(samples) == 200
+    assert np.all(np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 2.5) <= 0.5)
+    crate_at_start = np.all(samples[:, 6:9] == start[6:9], axis=1).sum()
+    low, high = binomial_bounds(200, 3 / 8)
+    assert low <= crate_at_start <= high
+
+
+def first_valid(end):
+    """A propagator whose first batch has one valid candidate, ending at `end`, and whose later ones none."""
+
+    def answer(starts, controls, deadline=None, clock=None):
+        n, far = len(controls), np.full(len(end), 1000.0)
+        first = not world.batches
+        world.batches.append(n)
+        return batch([end, *[far] * (n - 1)], [first] + [False] * (n - 1)) if first else batch([far] * n, [False] * n)
+
+    world = ScriptedWorld()
+    world.simulate = answer
+    return world
+
+
+@pytest.mark.parametrize(("keep_clear", "met"), [(True, 2), (False, 1)])
+def test_the_plan_reports_the_conditions_met_at_its_best_node(keep_clear, met):
+    # box, crate and (with the keep-clear region) can: none met at the start; the one node the search adds
+    # has the box in its disk and the can clear, the crate still at its start
+    scene = scene_with() if keep_clear else scene_with(keep_clear=None)
+    robot = make_robot(scene, 0.01)
+    start = start_configuration(scene, robot)
+    node = goal_config(scene, {"box": (12.0, 2.5, 0.0), "can": (9.0, 6.3, 0.0)})
+    reports = []
+    options = planner_options("robot-centric", k=2, goal_bias=0.0, max_iterations=4, seed=1)
+    result = plan_with(scene, robot, first_valid(node), start, options, reports.append)
+    conditions = 3 if keep_clear else 2
+    assert (reports[0].conditions_met, reports[0].conditions) == (0, conditions)
+    assert (reports[-1].conditions_met, reports[-1].conditions) == (met, conditions)
+    assert reports[-1].arm_probabilities is None and not result.solved
+    # the search itself: its tree, its samples and the time each extension ended
+    assert result.tree.size == 2 and result.tree.configs[1] == pytest.approx(node)
+    assert result.samples.shape == (4, 3 + 3 * 3)
+    times = result.sample_times
+    assert len(times) == 4 and list(times) == sorted(times) and times[0] >= 0.0 and times[-1] <= result.stats.plan_time
+    assert result.start == pytest.approx(start) and result.edges == []
+
+
+def test_a_single_goal_plan_reports_whether_its_goal_is_met():
+    for end, solved in ((config((10.5, 5.0, 0.0), GOAL), True), (config((5.0, 5.0, 0.0), (7.0, 5.0)), False)):
+        reports = []
+        result, _ = planned(first_valid(end), max_iterations=2, progress=reports.append)
+        assert result.solved is solved
+        assert (reports[-1].conditions_met, reports[-1].conditions) == (int(solved), 1)
+        assert reports[0].conditions_met == 0
+
+
+def test_progress_comes_every_quarter_second_and_the_time_limit_is_inclusive(monkeypatch):
+    # a clock that advances 0.125 s each time it is read: the loop reads it twice per extension, so each
+    # extension starts exactly 0.25 s after the last and each one reports
+    ticks = iter(range(10_000))
+    monkeypatch.setitem(CLOCKS, "wall", lambda: next(ticks) * 0.125)
+    reports = []
+    planned(first_valid(FAR), max_iterations=4, progress=reports.append)
+    assert [r.elapsed for r in reports[:-1]] == [0.125, 0.375, 0.625, 0.875]
+    assert [r.iterations for r in reports] == [0, 1, 2, 3, 4]
+    # a clock that stands still: no time passes, so a time limit of 0 s has been reached at once
+    monkeypatch.setitem(CLOCKS, "wall", lambda: 5.0)
+    result, _ = planned(first_valid(FAR), max_iterations=3, time_limit=0.0)
+    assert result.stats.iterations == 0
+
+
+def test_a_goal_biased_sample_leaves_some_unmet_conditions_at_the_anchor():
+    # sample_configuration on its own: all three conditions unmet, so the box's is left out (and the box put
+    # at the anchor) with probability 11/24, as in the search
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    anchor = np.array([[1.5, 8.5, 0.25], [2.5, 8.5, 0.0], [3.5, 8.5, 0.0]])
+    rng = np.random.default_rng(10)
+    unmet = np.array([True, True, True])
+    boxes = np.array(
+        [sample_configuration(rng, robot, scene, 1.0, unmet=unmet, anchor=anchor)[3:6] for _ in range(400)]
+    )
+    anchored = np.all(boxes == anchor[0], axis=1)
+    assert np.all(np.hypot(boxes[~anchored, 0] - 12.0, boxes[~anchored, 1] - 2.5) <= 0.5)
+    low, high = binomial_bounds(400, 11 / 24)
+    assert low <= anchored.sum() <= high
+
+
+def test_after_a_better_node_the_unmet_conditions_and_the_anchor_are_that_nodes():
+    # the node the search adds has the box in its disk and the crate moved but not into its rectangle; the can
+    # is still in the region it must keep clear of. From then on each goal-biased sample keeps the crate's
+    # condition or the can's or both (each with probability 1/2, at least one), and leaves the crate at the
+    # node's pose when it leaves the crate's out: 1/4 + 1/4 * 1/2 = 3/8
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    node = goal_config(scene, {"box": (12.0, 2.5, 0.0), "crate": (5.0, 8.0, 0.1)})
+    options = planner_options("robot-centric", k=1, goal_bias=1.0, max_iterations=201, seed=6)
+    samples = plan_with(scene, robot, first_valid(node), start_configuration(scene, robot), options).samples[1:]
+    crate_at_node = np.all(samples[:, 6:9] == node[6:9], axis=1).sum()
+    low, high = binomial_bounds(200, 3 / 8)
+    assert low <= crate_at_node <= high
+    assert np.all(np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 2.5) <= 0.5)  # the met box's goal sampled
+
+
+def test_a_start_given_as_integers_is_reported_as_floats():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    options = planner_options("robot-centric", k=1, max_iterations=1, seed=0)
+    result = plan_with(scene, robot, NothingValid(), [2, 5, 0, 6, 5, 0], options)
+    assert result.start.dtype == np.float64 and result.start.tolist() == [2.0, 5.0, 0.0, 6.0, 5.0, 0.0]
+
+
+def test_a_later_node_only_as_near_the_goal_as_the_best_does_not_replace_it():
+    # node A: box in its disk, crate 0.5 m short of its rectangle; node B: box 0.5 m outside its disk, crate
+    # in its rectangle; the can in the region to keep clear in both: equal gaps. A stays the best node, so
+    # the samples after B keep the box's condition (met at A) and leave the crate at A's pose 3/8 of the time
+    scene = scene_with()
+    robot = make_robot(scene, 0.01)
+    a = goal_config(scene, {"box": (12.0, 2.5, 0.0), "crate": (10.5, 7.5, 0.0)})
+    b = goal_config(scene, {"box": (13.0, 2.5, 0.0), "crate": (12.0, 7.5, 0.0)})
+    search = Search(scene, robot, NothingValid(), planner_options("hybrid"))
+    assert search.goal_gap(a) == search.goal_gap(b)
+    ends = [a, b]
+
+    def answer(starts, controls, deadline=None, clock=None):
+        n, far = len(controls), np.full(len(a), 1000.0)
+        valid = bool(ends)
+        return batch([ends.pop(0) if valid else far, *[far] * (n - 1)], [valid] + [False] * (n - 1))
+
+    world = ScriptedWorld()
+    world.simulate = answer
+    options = planner_options("robot-centric", k=1, goal_bias=1.0, max_iterations=202, seed=7)
+    samples = plan_with(scene, robot, world, start_configuration(scene, robot), options).samples[2:]
+    assert np.all(np.hypot(samples[:, 3] - 12.0, samples[:, 4] - 2.5) <= 0.5)
+    crate_at_a = np.all(samples[:, 6:9] == a[6:9], axis=1).sum()
+    low, high = binomial_bounds(200, 3 / 8)
+    assert low <= crate_at_a <= high

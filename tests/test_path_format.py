@@ -8,6 +8,7 @@ import math
 import os
 import stat
 
+import numpy as np
 import pytest
 
 from conftest import krex_scene
@@ -214,3 +215,150 @@ def test_errors_name_the_path_when_no_file_name_is_given(document):
     scene, doc, _ = document
     with pytest.raises(PathFormatError, match=r"^path: actions\[1\]: must be an object$"):
         edges_from_document(broken(doc, actions=[doc["actions"][0], 7]), scene)
+
+
+def test_a_replay_on_a_coarser_time_step_is_timed_and_sampled_on_that_step(document):
+    # 0.025 s steps: 41 steps of driving are 1.025 s, the settle round(0.15 / 0.025) = 6 steps, and the
+    # trajectory takes every 1 / (20 Hz * 0.025 s) = 2nd of the 48 states, then the last one (47)
+    from rearrange.world import PhysicsOptions
+
+    scene, _, _ = document
+    robot = make_robot(scene, 0.025)
+    edges = [[Action("random", {"v": 0.5, "steer": 0.0}, 41)]]
+    result = replay(scene, start_configuration(scene, robot), edges, PhysicsOptions(timestep=0.025))
+    assert result.valid and result.timestep == 0.025 and len(result.configs) == 48
+    doc = path_document(scene, {}, {}, False, [Edge(tuple(edges[0]), result.edge_ends[0])], result)
+    assert doc["actions"][0]["duration"] == pytest.approx(1.025)
+    times = [s["t"] for s in doc["trajectory"]]
+    assert times == pytest.approx([0.025 * s for s in [*range(0, 47, 2), 47]])
+    # the car drove about 0.5 m/s * 1.025 s along its heading of 3 rad (at 0.01 s steps it would be 0.205 m)
+    assert doc["trajectory"][-1]["robot"][0] == pytest.approx(7.0 + 0.5125 * math.cos(3.0), abs=0.03)
+
+
+def test_a_file_is_written_through_a_temporary_file_beside_it(tmp_path, monkeypatch):
+    from rearrange.path import write_text
+
+    moves = []
+    real = os.replace
+    monkeypatch.setattr(os, "replace", lambda src, dst: moves.append((src, dst)) or real(src, dst))
+    out = tmp_path / "deep" / "p.json"
+    write_text("text\n", out)
+    ((src, dst),) = moves
+    assert os.path.dirname(src) == str(out.parent) and os.path.basename(src).startswith(".p.json.")
+    assert dst == out and out.read_text() == "text\n"
+
+
+def scene_file_and_document(folder):
+    """A scene file in `folder`/scenes and a path document naming it as given."""
+    from conftest import scene_toml
+    from rearrange.loader import load_scene
+
+    scene_path = folder / "scenes" / "room.toml"
+    scene_path.parent.mkdir(parents=True)
+    scene_path.write_text(scene_toml(krex_scene(name="room")))
+    scene = load_scene(str(scene_path))
+    return scene_path, {"scene": {"name": "room", "path": str(scene_path), "sha256": scene.sha256}, "solved": False}
+
+
+def test_a_written_path_names_its_scene_file_relative_to_itself_and_absolutely(tmp_path):
+    scene_path, doc = scene_file_and_document(tmp_path)
+    out = tmp_path / "runs" / "one" / "p.json"
+    write_path(doc, out)
+    stored = json.loads(out.read_text())["scene"]
+    assert stored == {
+        "name": "room",
+        "path": "../../scenes/room.toml",
+        "sha256": doc["scene"]["sha256"],
+        "absolute_path": scene_path.resolve().as_posix(),
+    }
+    assert doc["scene"]["path"] == str(scene_path)  # the document itself is left alone
+    # a bundled scene's name, a scene built in memory and a document without a scene are written as they are
+    for scene in ({"name": "krex-easy-1", "path": "krex-easy-1", "sha256": "x"}, {"path": 3}, None):
+        other = {"solved": True} if scene is None else {"scene": scene}
+        write_path(other, tmp_path / "q.json")
+        assert json.loads((tmp_path / "q.json").read_text()) == other
+
+
+def test_the_scene_of_a_path_is_found_beside_it_in_the_working_directory_absolutely_or_by_name(tmp_path, monkeypatch):
+    from rearrange.path import scene_of_document
+
+    scene_path, doc = scene_file_and_document(tmp_path)
+    out = tmp_path / "runs" / "p.json"
+    write_path(doc, out)
+    stored = json.loads(out.read_text())
+    assert scene_of_document(stored, out).source == str(out.parent / "../scenes/room.toml")
+    # moved with its scene folder: the relative path still finds it; given relative to the working directory
+    monkeypatch.chdir(tmp_path)
+    as_given = {**stored, "scene": {**stored["scene"], "path": "scenes/room.toml"}}
+    assert scene_of_document(as_given, out).source == "scenes/room.toml"
+    # neither beside nor in the working directory: the absolute path
+    lost = {**stored, "scene": {**stored["scene"], "path": "gone/room.toml"}}
+    assert scene_of_document(lost, out).source == scene_path.resolve().as_posix()
+    # a bundled scene by its path, then by its name
+    from rearrange.loader import load_scene
+
+    easy = load_scene("krex-easy-1")
+    by_path = {"scene": {"name": "?", "path": "krex-easy-1", "sha256": easy.sha256}}
+    by_name = {"scene": {"name": "krex-easy-1", "path": "nowhere.toml", "sha256": easy.sha256}}
+    assert scene_of_document(by_path, out).name == "krex-easy-1" == scene_of_document(by_name, out).name
+
+
+def test_a_changed_or_missing_scene_is_a_one_line_error(tmp_path):
+    from rearrange.path import scene_of_document
+
+    scene_path, doc = scene_file_and_document(tmp_path)
+    changed = {"scene": {**doc["scene"], "sha256": "0" * 64}}
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(changed, "p.json")
+    assert str(caught.value) == (
+        f"p.json: scene.sha256: scene file {scene_path} has changed since this path was planned "
+        "(give the original with --scene FILE)"
+    )
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(changed, "p.json", override=str(scene_path))
+    assert str(caught.value) == f"p.json: scene.sha256: scene file {scene_path} has changed since this path was planned"
+    assert scene_of_document(doc, "p.json", override=str(scene_path)).name == "room"
+    bundled = {"scene": {"name": "?", "path": "krex-easy-1", "sha256": "0" * 64}}
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(bundled, "p.json")
+    assert str(caught.value) == (
+        "p.json: scene.sha256: scene file krex-easy-1 has changed since this path was planned "
+        "(give the original with --scene FILE)"
+    )
+    missing = {"scene": {"name": "lost-room", "path": "nowhere/room.toml", "sha256": "0" * 64}}
+    with pytest.raises(PathFormatError) as caught:
+        scene_of_document(missing, tmp_path / "p.json")
+    assert str(caught.value) == (
+        f"{tmp_path / 'p.json'}: scene.path: cannot find the scene 'nowhere/room.toml' (beside the path file, in the "
+        "working directory, nor a bundled 'lost-room'); give it with --scene FILE"
+    )
+
+
+def test_a_replay_names_every_condition_its_end_misses_and_the_layout_of_its_rows():
+    from rearrange.state import StateLayout
+    from test_goals import scene_with
+
+    scene = scene_with()  # box, crate and can, none where its condition wants it at the start
+    result = replay(scene, start_configuration(scene, make_robot(scene, 0.01)), [])
+    assert result.valid and not result.reached_goal
+    assert result.problem == (
+        "goal conditions not met at the end: box in disk (12, 2.5) r 0.5; "
+        "crate in rectangle x [11, 13] y [7, 8] at yaw 0 ± 0.3 rad; disk (9, 5) r 1 clear of can"
+    )
+    assert result.layout == StateLayout(3, 3) and result.configs.shape == (1, 12)
+
+
+def test_at_20_hz_or_slower_steps_the_trajectory_keeps_every_state(document):
+    # 0.05 s steps are 20 Hz already: every one of a hand-made replay's 5 states is a sample
+    from rearrange.path import Replay
+    from rearrange.state import StateLayout
+
+    scene, _, _ = document
+    robot = make_robot(scene, 0.05)
+    start = start_configuration(scene, robot)
+    configs = np.tile(start, (5, 1))
+    result = Replay(True, False, "", configs, np.zeros(5, int), [4], [start], 0.05, StateLayout(3, 3))
+    action = Action("random", {"v": 0.0, "steer": 0.0}, 4)
+    doc = path_document(scene, {}, {}, False, [Edge((action,), start)], result, robot)
+    assert [s["t"] for s in doc["trajectory"]] == pytest.approx([0.0, 0.05, 0.1, 0.15, 0.2])
+    assert doc["actions"][0]["duration"] == pytest.approx(0.2)

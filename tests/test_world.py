@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import time
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -11,7 +13,7 @@ from conftest import krex_scene, wall
 from rearrange.planner import truncate
 from rearrange.robots import Action, make_robot
 from rearrange.scene import MovableObject
-from rearrange.world import PhysicsOptions, World
+from rearrange.world import PhysicsOptions, World, perturbed_model
 
 
 def drive(v: float, seconds: float, steer: float = 0.0) -> list[Action]:
@@ -217,6 +219,11 @@ def test_a_deadline_that_has_passed_abandons_the_batch():
         controls = [robot.controls(drive(0.5, 2.0, steer), start[:3]) for steer in (0.0, 0.3, -0.3)]
         out = world.simulate(start[None], controls, deadline=time.perf_counter() - 1.0)
         assert out.expired and not out.ok.any()
+        # every candidate discarded: no valid steps, no reason, ending where it started, no states
+        assert out.valid_steps.tolist() == [0, 0, 0] and out.reason.tolist() == [0, 0, 0]
+        assert (out.valid_steps.dtype.kind, out.reason.dtype.kind, out.ok.dtype) == ("i", "i", np.dtype(bool))
+        np.testing.assert_array_equal(out.end, np.repeat(start[None], 3, axis=0))
+        assert [q.shape for q in out.qpos] == [(0, world.nq)] * 3 and out.steps_simulated == 0
         assert world.simulate(start[None], controls).ok.all()  # the world is still usable after it
 
 
@@ -293,3 +300,316 @@ def test_the_cars_lazy_controls_equal_its_controls_however_they_are_cut(seed):
         ends = [0] + [int(c) for c in cuts if c < lazy.steps] + [lazy.steps]
         rows = np.concatenate([lazy.segment(a, b) for a, b in zip(ends, ends[1:])])
         assert lazy.steps == len(whole) and np.array_equal(rows, whole)
+
+
+BOX_AND_CAN = (
+    MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0),
+    MovableObject("can", "cylinder", (0.2,), (9.0, 3.0, 0.5), 4.0),
+)
+
+
+def test_object_poses_are_the_rows_of_every_object_in_one_or_many_configurations():
+    scene = krex_scene(objects=BOX_AND_CAN)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        start = world.start_config()
+        np.testing.assert_array_equal(world.object_poses(start), [[6.0, 5.0, 0.0], [9.0, 3.0, 0.5]])
+        moved = start + 1.0
+        np.testing.assert_array_equal(
+            world.object_poses(np.stack([start, moved])),
+            [[[6.0, 5.0, 0.0], [9.0, 3.0, 0.5]], [[7.0, 6.0, 1.0], [10.0, 4.0, 1.5]]],
+        )
+
+
+def test_rest_states_hold_the_configurations_at_time_zero_and_standing_still():
+    scene = krex_scene(objects=BOX_AND_CAN)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        start = world.start_config()  # 3 joints of the car and 3 numbers per object: 9 positions, 9 speeds
+        configs = np.stack([start, start + 0.25])
+        states = world.rest_states(configs)
+        assert states.shape == (2, world.nstate)
+        assert np.all(states[:, 0] == 0.0)  # time
+        np.testing.assert_array_equal(states[:, 1:10], configs)
+        assert np.all(states[:, 10:19] == 0.0)  # velocities
+        np.testing.assert_array_equal(world.configs_of(states), configs)
+        one = world.rest_states(start)  # a single configuration gives one row
+        assert one.shape == (1, world.nstate)
+        np.testing.assert_array_equal(one[0], states[0])
+
+
+def test_a_perturbed_model_scales_each_objects_mass_and_sliding_resistance():
+    scene = krex_scene(objects=BOX_AND_CAN)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        model = world.model
+        out = perturbed_model(model, scene, np.array([1.2, 0.5]), np.array([0.9, 2.0]))
+        box, can = out.body("object_0").id, out.body("object_1").id
+        assert out.body_mass[box] == pytest.approx(12.0) and out.body_mass[can] == pytest.approx(2.0)
+        np.testing.assert_allclose(out.body_inertia[box] / model.body_inertia[box], [1.2, 1.2, 1.2])
+        np.testing.assert_allclose(out.body_inertia[can] / model.body_inertia[can], [0.5, 0.5, 0.5])
+        # damping 50 kg/s and friction 5 N per kg along x and y, 2 and 1 per kg about yaw; the box's scaled by
+        # 1.2 * 0.9, the can's by 0.5 * 2 (unchanged)
+        expected = {
+            "object_0_x": (540.0, 54.0),
+            "object_0_y": (540.0, 54.0),
+            "object_0_yaw": (21.6, 10.8),
+            "object_1_x": (200.0, 20.0),
+            "object_1_y": (200.0, 20.0),
+            "object_1_yaw": (8.0, 4.0),
+        }
+        for joint, (damping, friction) in expected.items():
+            dof = out.joint(joint).dofadr[0]
+            assert out.dof_damping[dof] == pytest.approx(damping), joint
+            assert out.dof_frictionloss[dof] == pytest.approx(friction), joint
+        # derived constants recomputed: a free slide's inverse weight is 1 / mass
+        assert out.dof_invweight0[out.joint("object_0_x").dofadr[0]] == pytest.approx(1 / 12.0)
+        assert out.dof_invweight0[out.joint("object_1_y").dofadr[0]] == pytest.approx(1 / 2.0)
+        assert model.body_mass[box] == pytest.approx(10.0)  # the nominal model is left alone
+        assert model.dof_damping[model.joint("object_0_x").dofadr[0]] == pytest.approx(500.0)
+        same = perturbed_model(model, scene, np.ones(2), np.ones(2))
+        for field in ("body_mass", "body_inertia", "dof_damping", "dof_frictionloss", "dof_invweight0"):
+            np.testing.assert_array_equal(getattr(same, field), getattr(model, field), err_msg=field)
+
+
+class FakeRenderer:
+    """Stands in for `mujoco.Renderer`: records what it is given and returns a frame that numbers the call."""
+
+    made: list = []
+
+    def __init__(self, model, height, width):
+        self.model = model
+        self.size = (height, width)
+        self.scenes: list = []
+        self.closed = False
+        self.image = np.zeros((height, width, 3), np.uint8)
+        FakeRenderer.made.append(self)
+
+    def update_scene(self, data, camera):
+        body = data.model.body("object_0").id
+        self.scenes.append(
+            (
+                data.qpos.copy(),
+                data.xpos[body].copy(),
+                tuple(camera.lookat),
+                camera.distance,
+                camera.elevation,
+                camera.azimuth,
+            )
+        )
+
+    def render(self):
+        self.image[:] = len(self.scenes)  # the same buffer every time, as MuJoCo's renderer does
+        return self.image
+
+    def close(self):
+        self.closed = True
+
+
+def test_render_frames_poses_each_configuration_under_a_camera_over_the_bounds(monkeypatch):
+    monkeypatch.setattr("mujoco.Renderer", FakeRenderer)
+    FakeRenderer.made = []
+    scene = krex_scene(objects=BOX_AND_CAN, bounds=((1.0, 15.0), (-2.0, 10.0)))
+    with World(scene, make_robot(scene, 0.01)) as world:
+        start = world.start_config()
+        moved = start.copy()
+        moved[3:5] = (7.0, 4.0)  # the box
+        frames = world.render_frames(np.stack([start, moved]))
+        single = world.render_frames(start, width=32, height=24)
+    first, second = FakeRenderer.made
+    assert first.model is world.model and second.model is world.model
+    assert first.size == (480, 640) and second.size == (24, 32)
+    assert first.closed and second.closed
+    assert [f.shape for f in frames] == [(480, 640, 3), (480, 640, 3)] and single[0].shape == (24, 32, 3)
+    assert [int(f[0, 0, 0]) for f in frames] == [1, 2]  # each frame kept, not the renderer's buffer
+    assert len(first.scenes) == 2 and len(second.scenes) == 1
+    for (qpos, box, lookat, distance, elevation, azimuth), config in zip(first.scenes, (start, moved)):
+        np.testing.assert_array_equal(qpos, config)
+        np.testing.assert_allclose(box[:2], config[3:5])  # positions computed for the configuration
+        # the middle of x in [1, 15], y in [-2, 10] on the floor; 1.1 times the longer side (14 m) plus 0.5 m
+        assert lookat == (8.0, 4.0, 0.0)
+        assert distance == pytest.approx(15.9)
+        assert (elevation, azimuth) == (-55.0, 90.0)
+
+
+def test_render_frames_closes_its_renderer_when_posing_fails(monkeypatch):
+    monkeypatch.setattr("mujoco.Renderer", FakeRenderer)
+    FakeRenderer.made = []
+    scene = krex_scene()
+    with World(scene, make_robot(scene, 0.01)) as world, pytest.raises(ValueError):
+        world.render_frames(np.zeros((1, world.nq + 1)))  # one number too many for qpos
+    assert FakeRenderer.made[0].closed
+
+
+def test_render_frames_without_an_opengl_backend_says_what_to_install(monkeypatch):
+    def no_context(model, height, width):
+        raise mujoco.FatalError("gladLoadGL error")
+
+    monkeypatch.setattr("mujoco.Renderer", no_context)
+    scene = krex_scene()
+    with World(scene, make_robot(scene, 0.01)) as world, pytest.raises(RuntimeError) as caught:
+        world.render_frames(world.start_config())
+    assert str(caught.value) == (
+        "no OpenGL backend for MuJoCo's renderer (FatalError: gladLoadGL error); "
+        "install EGL or OSMesa and set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+    )
+    assert caught.value.__cause__ is None
+
+
+def test_each_candidate_of_a_batch_may_start_from_its_own_configuration():
+    # two cars 2 m apart across y, each driven 1 m straight ahead along +x (2 s at 0.5 m/s) from its own start
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        starts = np.array([[2.0, 5.0, 0.0], [2.0, 3.0, 0.0]])
+        controls = [robot.controls(drive(0.5, 2.0), s) for s in starts]
+        out = world.simulate(starts, controls)
+        assert out.ok.all()
+        np.testing.assert_allclose(out.end[:, :2], [[3.0, 5.0], [3.0, 3.0]], atol=0.01)
+        assert out.qpos[1][0][1] == pytest.approx(3.0, abs=1e-3)  # from its own start at once
+
+
+def test_the_model_holds_the_floor_the_regions_the_obstacles_and_the_objects_where_the_scene_says():
+    from test_goals import scene_with
+
+    scene = scene_with(obstacles=[{"name": "post", "shape": "box", "size": [0.4, 0.2], "pose": [3.0, 8.0, 0.5]}])
+    with World(scene, make_robot(scene, 0.01), PhysicsOptions(clearance=0.02)) as world:
+        m = world.model
+        floor = m.geom("floor")
+        # the 15 x 10 m bounds and 1.5 m around them, centred on them
+        np.testing.assert_allclose(floor.size, [9.0, 6.5, 0.1])
+        np.testing.assert_allclose(floor.pos, [7.5, 5.0, 0.0])
+        # the box's goal disk, the crate's goal rectangle and the can's keep-clear disk, drawn 3 mm up
+        for name, kind, size, pos, rgba in (
+            ("goal_0", mujoco.mjtGeom.mjGEOM_CYLINDER, [0.5, 0.002], [12.0, 2.5], [0.1, 0.7, 0.2, 0.5]),
+            ("goal_1", mujoco.mjtGeom.mjGEOM_BOX, [1.0, 0.5, 0.002], [12.0, 7.5], [0.1, 0.7, 0.2, 0.5]),
+            ("keep_clear_0", mujoco.mjtGeom.mjGEOM_CYLINDER, [1.0, 0.002], [9.0, 5.0], [0.8, 0.2, 0.2, 0.35]),
+        ):
+            site = m.site(name)
+            assert site.type[0] == kind, name
+            np.testing.assert_allclose(site.size[: len(size)], size, err_msg=name)
+            np.testing.assert_allclose(site.pos, [*pos, 0.003], err_msg=name)
+            np.testing.assert_allclose(m.site_rgba[site.id], rgba, rtol=1e-6, err_msg=name)
+        post = m.geom("obstacle_0")
+        np.testing.assert_allclose(post.size, [0.2, 0.1, 0.25])  # half sizes: the car's bodies stand 0.5 m tall
+        np.testing.assert_allclose(post.pos, [3.0, 8.0, 0.25])
+        np.testing.assert_allclose(post.quat, [math.cos(0.25), 0.0, 0.0, math.sin(0.25)], atol=1e-12)
+        assert post.gap[0] == pytest.approx(0.02)
+        can = m.geom("object_2")
+        assert can.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER and can.size[:2] == pytest.approx([0.2, 0.25])
+        assert m.body("object_2").mass[0] == pytest.approx(10.0)
+    with World(scene, make_robot(scene, 0.01)) as world:
+        assert world.model.geom("obstacle_0").gap[0] == 0.0  # no clearance: no gap
+
+
+def test_the_camera_stands_back_by_the_longer_side_of_the_bounds(monkeypatch):
+    monkeypatch.setattr("mujoco.Renderer", FakeRenderer)
+    FakeRenderer.made = []
+    # x in [1, 11] (10 m), y in [-2, 10] (12 m): 1.1 * 12 + 0.5 from the middle, (6, 4)
+    scene = krex_scene(objects=BOX_AND_CAN, bounds=((1.0, 11.0), (-2.0, 10.0)), goal=("box", (8.0, 5.0), 0.5))
+    with World(scene, make_robot(scene, 0.01)) as world:
+        world.render_frames(world.start_config(), width=8, height=6)
+    ((_, _, lookat, distance, _, _),) = FakeRenderer.made[0].scenes
+    assert lookat == (6.0, 4.0, 0.0) and distance == pytest.approx(13.7)
+
+
+def test_a_one_step_candidate_is_rolled_out_and_integer_starts_end_as_floats():
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        starts = [[2, 5, 0], [2, 3, 0]]
+        controls = [robot.controls(drive(0.5, 0.01), np.array(s, float)) for s in starts]
+        assert [len(c) for c in controls] == [1, 1]
+        out = world.simulate(starts, controls)
+    assert out.ok.all() and out.valid_steps.tolist() == [1, 1]
+    assert out.end.dtype == np.float64 and len(out.qpos[0]) == 1 + world.options.settle_steps
+    np.testing.assert_allclose(out.end[:, :2], [[2.005, 5.0], [2.005, 3.0]], atol=2e-3)
+
+
+def test_on_one_thread_the_physics_time_is_the_threads_time():
+    # one roll-out thread: its spans inside MuJoCo never overlap, so their union is their sum
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot, PhysicsOptions(nthread=1)) as world:
+        start = world.start_config()
+        controls = [robot.controls(drive(0.5, 1.0, steer), start[:3]) for steer in (0.0, 0.3, -0.3)]
+        out = world.simulate(start[None], controls)
+    assert out.physics_seconds > 0.0 and out.thread_seconds == out.physics_seconds
+    assert out.steps_simulated == 3 * (100 + world.options.settle_steps)
+
+
+def test_a_candidate_of_no_steps_is_discarded_beside_others():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        out = world.simulate(
+            start[None],
+            [
+                np.empty((0, robot.controls(drive(0.5, 1.0), start[:3]).shape[1])),
+                robot.controls(drive(0.5, 1.0), start[:3]),
+            ],
+        )
+    assert out.valid_steps.tolist() == [0, 100] and out.reason.tolist() == [0, 0] and out.ok.tolist() == [False, True]
+    assert out.qpos[0].shape == (0, world.nq) and out.qpos[1].shape == (100 + world.options.settle_steps, world.nq)
+    np.testing.assert_array_equal(out.end[0], start)
+
+
+def test_a_backoff_share_cuts_only_candidates_that_stop_early():
+    # with a share of 0.2 given up before a stop, a candidate that runs to its end keeps all 100 steps
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot, PhysicsOptions(backoff_share=0.2)) as world:
+        start = world.start_config()
+        out = world.simulate(start[None], [robot.controls(drive(0.5, 1.0), start[:3])])
+    assert out.ok[0] and out.valid_steps[0] == 100 and out.reason[0] == 0
+
+
+def test_a_deadline_reached_exactly_abandons_the_batch():
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        out = world.simulate(start[None], [robot.controls(drive(0.5, 1.0), start[:3])], deadline=5.0, clock=lambda: 5.0)
+    assert out.expired
+
+
+class Short:
+    """Lazy controls that promise `steps` rows but can make only the first `rows` of `full`, as an arm's plan
+    that fails part-way does."""
+
+    def __init__(self, full, rows):
+        self.full, self.rows, self.steps = full, rows, len(full)
+
+    def segment(self, begin, end):
+        return self.full[begin : min(end, self.rows)]
+
+
+@pytest.mark.parametrize(("rows", "share", "kept"), [(60, 0.0, 60), (60, 0.2, 48), (25, 0.0, 25), (25, 0.2, 20)])
+def test_controls_that_end_early_end_the_candidate_there_less_the_backoff_share(rows, share, kept):
+    # the first chunk is 25 steps, the second 50: 60 rows end inside the second, 25 rows exactly after the first
+    scene = krex_scene(objects=())
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot, PhysicsOptions(backoff_share=share)) as world:
+        start = world.start_config()
+        out = world.simulate(start[None], [Short(robot.controls(drive(0.5, 2.0), start[:3]), rows)])
+    assert not out.expired and out.ok[0] and out.valid_steps[0] == kept and out.reason[0] == 0
+    assert len(out.qpos[0]) == kept + world.options.settle_steps
+    assert out.end[0][0] == pytest.approx(2.0 + 0.005 * kept, abs=0.01)  # 0.5 m/s for `kept` steps
+
+
+def test_a_backoff_share_gives_up_that_share_of_the_steps_before_a_stop():
+    # into a wall: without a share the candidate keeps its steps up to 5 (0.05 s) before the first invalid
+    # one; with 0.2 it gives up a further fifth of the steps up to that invalid one
+    scene = krex_scene(
+        objects=(MovableObject("box", "box", (0.5, 0.5), (6.0, 1.0, 0.0), 10.0),),
+        obstacles=(wall(5.0),),
+        goal=("box", (12.0, 1.0), 0.5),
+    )
+    robot = make_robot(scene, 0.01)
+    kept = {}
+    for share in (0.0, 0.2):
+        with World(scene, robot, PhysicsOptions(backoff_share=share)) as world:
+            start = world.start_config()
+            out = world.simulate(start[None], [robot.controls(drive(0.5, 5.0), start[:3])])
+        assert World.reason_names[out.reason[0]] == "obstacle"
+        kept[share] = int(out.valid_steps[0])
+    invalid = kept[0.0] + 5
+    assert kept[0.2] == invalid - 5 - round(0.2 * invalid)
