@@ -110,11 +110,12 @@ def test_the_chosen_solution_is_scored_on_its_own_worlds():
 
 def test_the_same_seed_gives_the_same_robust_plan():
     scene = krex_scene(objects=(BOX,), obstacles=(Obstacle("wall", "box", (0.3, 3.0), (9.0, 6.0, 0.0)),))
-    options = planner_options("hybrid", seed=4, time_limit=30.0)
+    # budgets are counts: no time limit reached, so the plan cannot depend on the machine's load
+    options = planner_options("hybrid", seed=4, time_limit=1e9, max_iterations=3000)
     robust = RobustOptions(worlds=4, accept=1.0, extra_search=2.0)
     one, other = (solve_robust(scene, options, robust=robust) for _ in range(2))
     assert one.document["actions"] == other.document["actions"]
-    assert one.stats.iterations == other.stats.iterations
+    assert one.stats.iterations == other.stats.iterations < 3000
 
 
 def test_a_start_close_to_a_wall_lowers_the_clearance():
