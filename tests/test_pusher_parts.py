@@ -192,3 +192,145 @@ def test_a_push_drives_straight_along_its_heading_from_its_start():
     np.testing.assert_allclose(rows[20:, 3:], 0.0)
     with pytest.raises(ValueError, match=r"^unknown action type 'fly'$"):
         robot.controls([Action("fly", {}, 3)], np.zeros(3))
+
+
+def test_a_transit_is_timed_by_its_whole_line_and_the_turn_rate_it_is_given():
+    robot = make_robot(scene())
+    start = np.array([0.8, 1.5, 0.0])
+    # straight across: 0.5 m at 0.5 m/s, 1 s
+    (across,) = robot.transit(None, start, np.array([0.8, 2.0, 0.0]), None)
+    assert across.steps == 100
+    # a turn of 3 rad at 2 rad/s: 1.5 s, outlasting 0.1 m at 0.5 m/s
+    (turn,) = make_robot(scene(max_turn_rate=2.0)).transit(None, start, np.array([0.9, 1.5, 3.0]), None)
+    assert turn.steps == 150
+    # a target of whole numbers: the heading 4 rad wrapped to 4 - 2 pi, kept as a fraction
+    (whole,) = robot.transit(None, start, [2, 1, 4], None)
+    assert whole.params["target"] == pytest.approx([2.0, 1.0, 4.0 - 2 * math.pi])
+
+
+def test_a_noisy_transit_jitters_its_x_and_y_independently():
+    robot = make_robot(scene())
+    rng = np.random.default_rng(3)
+    start = np.array([0.8, 1.5, 0.0])
+    targets = np.array([robot.transit(rng, start, [2, 1, 0], PrimitiveNoise())[0].params["target"] for _ in range(800)])
+    # independent draws: a correlation near 0 (its standard deviation is 1 / sqrt(800) = 0.035)
+    assert abs(np.corrcoef(targets[:, 0], targets[:, 1])[0, 1]) < 0.15
+
+
+def test_a_random_action_lasts_at_least_one_step():
+    # at 1 s a step, durations of 0.5 to 5 s round to 1 to 5 steps (0.5 s to none, raised to one); below
+    # 1.5 s, 1 step: 1 / 4.5 of them
+    actions = make_robot(scene(), timestep=1.0).random_actions(np.random.default_rng(5), 900)
+    steps = np.array([a.steps for a in actions])
+    assert set(steps) == {1, 2, 3, 4, 5}
+    assert abs(np.mean(steps == 1) - 1 / 4.5) < 0.07
+
+
+def test_sampled_poses_fill_the_bounds_and_the_circle():
+    poses = make_robot(scene()).sample_config(np.random.default_rng(2), 500)
+    assert poses.shape == (500, 3)
+    for column, (low, high) in enumerate(((0.0, 5.0), (0.0, 3.0), (-math.pi, math.pi))):
+        assert poses[:, column].min() >= low and poses[:, column].max() <= high
+        assert abs(np.mean(poses[:, column] < (low + high) / 2) - 0.5) < 0.1
+
+
+def test_a_turned_box_is_limited_by_its_own_half_extents_and_the_joints_by_three_bounds():
+    limits = make_robot(square(pose=[1.0, 1.5, math.pi / 2])).limits()
+    assert limits.footprint == (0.2, 0.1)  # half the length along x, half the width along y, as at yaw 0
+    assert len(limits.joint_high) == 3 and np.all(limits.joint_high == np.inf)
+
+
+def test_the_outline_tick_points_along_the_heading_of_a_whole_configuration():
+    # a whole configuration (the robot's pose, then an object's): the pose is its first three numbers
+    disk = make_robot(scene()).outline(np.array([1.0, 2.0, 0.0, 3.0, 1.0, 0.5]))
+    ((centre, front),) = disk.polylines
+    assert centre == pytest.approx([1.0, 2.0]) and front == pytest.approx([1.15, 2.0])
+    box = make_robot(square()).outline(np.array([1.0, 2.0, math.pi / 3]))
+    ((_, front),) = box.polylines
+    assert front == pytest.approx([1.1, 2.0 + 0.1 * math.sqrt(3)])
+
+
+def test_a_turning_push_of_a_disk_moves_it_only_the_objects_share_aside():
+    robot = make_robot(scene())
+    start = np.array([0.8, 1.5, 0.0])
+    # a point contact: 0.5 * 0.15 to the right of the ray, nothing for a front's width
+    _, push = robot.push(None, start, 0, np.array([2.0, 1.5, 0.0]), np.array([4.0, 1.5]), None, turn=0.5)
+    assert push.params["start"] == pytest.approx([1.65, 1.425, 0.0])
+
+
+def test_a_noisy_push_aims_at_a_jittered_target():
+    robot = make_robot(scene())
+    rng = np.random.default_rng(6)
+    start = np.array([0.8, 1.5, 0.0])
+    headings = np.array(
+        [
+            robot.push(rng, start, 0, np.array([2.0, 1.5, 0.0]), np.array([4.0, 1.5]), PrimitiveNoise())[1].params[
+                "start"
+            ][2]
+            for _ in range(400)
+        ]
+    )
+    # the target 2 m ahead moved sideways by N(0, 0.1 m): headings of spread about atan(0.1 / 2) = 0.05
+    assert abs(headings.mean()) < 0.01 and headings.std() == pytest.approx(0.05, rel=0.15)
+
+
+def test_a_random_action_far_beyond_the_speed_limit_is_scaled_down_to_it():
+    robot = make_robot(scene())
+    start = np.array([1.0, 1.0, 0.0])
+    # (1.2, 1.6) is 2 m/s: a quarter of it, (0.3, 0.4); whole numbers (3, 4), 5 m/s: a tenth
+    for vx, vy in ((1.2, 1.6), (3, 4)):
+        rows = robot.controls([Action("random", {"vx": vx, "vy": vy, "omega": 0}, 2)], start)
+        np.testing.assert_allclose(rows[:, 3:], np.tile([0.3, 0.4, 0.0], (2, 1)))
+        np.testing.assert_allclose(rows[-1, :3], [1.006, 1.008, 0.0])
+
+
+def test_a_transit_from_off_the_diagonal_and_one_already_there():
+    robot = make_robot(scene())
+    start = np.array([1.0, 2.0, 0.0])
+    # to (1.3, 2.4): 0.5 m at 0.5 m/s, 1 s, so the rate is the difference per second
+    rows = robot.controls([Action("transit", {"target": [1.3, 2.4, 0.0]}, 100)], start)
+    np.testing.assert_allclose(rows[0, 3:], [0.3, 0.4, 0.0])
+    np.testing.assert_allclose(rows[-1, :3], [1.3, 2.4, 0.0])
+    # a transit to where the pusher already is stands still
+    still = robot.controls([Action("transit", {"target": [1.0, 2.0, 0.0]}, 3)], start)
+    np.testing.assert_array_equal(still, np.tile([1.0, 2.0, 0.0, 0.0, 0.0, 0.0], (3, 1)))
+
+
+def test_a_transit_read_in_pieces_is_the_same_rows():
+    robot = make_robot(scene())
+    start = np.array([1.0, 2.0, 0.0])
+    lazy = robot.lazy_controls([Action("transit", {"target": [1.3, 2.4, 0.0]}, 10)], start)
+    lazy.segment(0, 4)
+    rest = lazy.segment(4, 10)
+    t = 0.01 * np.arange(5, 11)  # the ends of steps 4 to 9
+    np.testing.assert_allclose(rest[:, 0], 1.0 + 0.3 * t)
+    np.testing.assert_allclose(rest[:, 1], 2.0 + 0.4 * t)
+
+
+def test_a_push_starts_at_its_heading_nearest_the_planned_yaw():
+    robot = make_robot(scene())
+    # the planned yaw -2 pi + 0.3 (unwrapped), the push's heading 0.5: taken as -2 pi + 0.5, 0.2 further on
+    pose = np.array([1.0, 1.0, -2 * math.pi + 0.3])
+    rows = robot.controls([Action("push", {"start": [1.0, 1.0, 0.5], "distance": 0.1}, 5)], pose)
+    np.testing.assert_allclose(rows[:, 2], -2 * math.pi + 0.5)
+    np.testing.assert_allclose(rows[0, 3:], [0.5 * math.cos(0.5), 0.5 * math.sin(0.5), 0.0])
+    np.testing.assert_allclose(rows[-1, :2], [1.0 + 0.025 * math.cos(0.5), 1.0 + 0.025 * math.sin(0.5)])
+    # whole numbers throughout: the planned yaw 2 pi, the heading 0 taken as 2 pi, not truncated to 6
+    rows = robot.controls([Action("push", {"start": [1, 1, 0], "distance": 0.1}, 5)], np.array([1.0, 1.0, 2 * math.pi]))
+    np.testing.assert_allclose(rows[:, 2], 2 * math.pi)
+
+
+def test_each_action_of_a_sequence_starts_where_the_last_one_ends():
+    robot = make_robot(scene())
+    actions = [
+        Action("random", {"vx": 0.1, "vy": 0.0, "omega": 0.0}, 10),  # 1 cm along x
+        Action("transit", {"target": [1.31, 2.4, 0.0]}, 100),  # 0.5 m from (1.01, 2.0), 1 s
+        Action("push", {"start": [1.31, 2.4, 0.0], "distance": 0.1}, 5),  # 2.5 cm along x
+        Action("random", {"vx": 0.0, "vy": 0.1, "omega": 0.0}, 2),
+    ]
+    rows = robot.controls(actions, np.array([1.0, 2.0, 0.0]))
+    assert rows.shape == (117, 6)
+    np.testing.assert_allclose(rows[9, :3], [1.01, 2.0, 0.0])
+    np.testing.assert_allclose(rows[10], [1.013, 2.004, 0.0, 0.3, 0.4, 0.0])
+    np.testing.assert_allclose(rows[114, :3], [1.335, 2.4, 0.0])
+    np.testing.assert_allclose(rows[116], [1.335, 2.402, 0.0, 0.0, 0.1, 0.0])
