@@ -215,6 +215,16 @@ def test_the_share_of_random_candidates_is_p_rand(p_rand):
     assert low <= random <= high
 
 
+def primitive_kind(candidate, target: str) -> tuple[bool, bool]:
+    """Whether a primitive candidate is a push (else a transit) and whether it pushes `target`; its form is
+    checked: a single transit, or a push after at most one transit."""
+    if candidate[-1].type == "push":
+        assert [a.type for a in candidate[:-1]] in (["transit"], [])
+        return True, candidate[-1].object == target
+    assert [a.type for a in candidate] == ["transit"]
+    return False, False
+
+
 def test_primitive_candidates_are_transits_and_pushes_in_the_set_shares():
     # transit_probability 0.2; a push aims at the goal's object with probability 0.7, else at a uniformly
     # chosen object (this one again half the time): 0.7 + 0.3 / 2 = 0.85 of the pushes
@@ -229,13 +239,9 @@ def test_primitive_candidates_are_transits_and_pushes_in_the_set_shares():
         candidates, n_random = draw_candidates(rng, robot, scene, x_near, x_rand, 0, options)
         assert n_random == 0
         for c in candidates:
-            if c and c[-1].type == "push":
-                pushes += 1
-                target_pushes += c[-1].object == "box"
-                assert [a.type for a in c[:-1]] in (["transit"], [])
-            elif c:
-                transits += 1
-                assert [a.type for a in c] == ["transit"]
+            if c:
+                push, hit = primitive_kind(c, "box")
+                pushes, transits, target_pushes = pushes + push, transits + (not push), target_pushes + hit
     n = transits + pushes
     assert n >= 2990  # an empty candidate needs x_rand on x_near
     low, high = binomial_bounds(n, 0.2)
@@ -531,13 +537,8 @@ def test_a_primitive_candidate_is_a_transit_or_a_push_in_the_set_shares():
         target = (1, np.int64(1), [1])[i % 3]
         candidate = primitive_candidate(rng, robot, scene, x_near, x_rand, target, options)
         assert candidate
-        if candidate[-1].type == "push":
-            pushes += 1
-            target_pushes += candidate[-1].object == "other"
-            assert [a.type for a in candidate[:-1]] in (["transit"], [])
-        else:
-            transits += 1
-            assert [a.type for a in candidate] == ["transit"]
+        push, hit = primitive_kind(candidate, "other")
+        pushes, transits, target_pushes = pushes + push, transits + (not push), target_pushes + hit
     low, high = binomial_bounds(600, 0.2)
     assert low <= transits <= high
     low, high = binomial_bounds(pushes, 0.85)

@@ -368,11 +368,8 @@ def _choose(candidates: list[_Candidate], selection: _SelectionWorlds, robust: R
 
         pulled = [c.worlds for c in candidates]
         won = [c.successes for c in candidates]
-        for c in candidates:  # `successive_rejects` counts them from here on
-            c.worlds, c.successes = 0, 0
+        # each pull counts its worlds into its candidate, so their totals stay those `successive_rejects` keeps
         result = successive_rejects(pull, len(candidates), robust.budget, pulled, won)
-        for c, n, s in zip(candidates, result.pulls, result.successes):
-            c.worlds, c.successes = n, s
         return candidates[result.chosen]
     order = sorted(
         range(len(candidates)),
