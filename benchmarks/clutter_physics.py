@@ -6,7 +6,7 @@ For each object count, a fresh process builds a KRex floor with that many boxes 
 at its left edge), draws `--candidates` robot-centric random actions from the start with a fixed seed and
 rolls them out through `World.simulate` in batches of 10 on one roll-out thread, as the planner does. It
 prints the physics steps simulated, the wall time per step (all of `simulate`, and the part inside MuJoCo),
-and the process's peak RSS; with `--sleep` it sets MuJoCo's `mjENBL_SLEEP` on the model first (bodies at
+and the process's peak RSS, with MuJoCo's island sleeping off and on (`PhysicsOptions.sleep`: bodies at
 rest for `mjMINAWAKE` steps stop being simulated until touched), and reports whether the candidates' ends
 are the same bit for bit as without it, and on 1 and 2 roll-out threads.
 """
@@ -22,7 +22,6 @@ import sys
 import time
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 
 from rearrange.robots import make_robot
@@ -50,22 +49,20 @@ def clutter_scene(n: int) -> Scene:
         KRexSpec(pose=(1.5, height / 2, 0.0)),
         tuple(objects),
         (),
-        Goal("o0", (width - 1.0, 1.0), 0.5),
+        (Goal.disk("o0", (width - 1.0, 1.0), 0.5),),
     )
 
 
 def measure(n: int, candidates: int, sleep: bool, threads: int, seed: int) -> dict:
     """Roll out the candidates; steps, times, peak RSS and a digest of every candidate's end."""
     scene = clutter_scene(n)
-    physics = replace(physics_for(scene), nthread=threads)
+    physics = replace(physics_for(scene), nthread=threads, sleep=sleep)
     robot = make_robot(scene, physics.timestep)
     rng = np.random.default_rng(seed)
     actions = robot.random_actions(rng, candidates)
     steps = physics_time = 0.0
     ends = []
     with World(scene, robot, physics) as world:
-        if sleep:
-            world.model.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         start = world.start_config()
         t0 = time.perf_counter()
         for b in range(0, candidates, 10):

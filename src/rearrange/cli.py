@@ -14,6 +14,10 @@ from dataclasses import replace
 from pathlib import Path
 
 EXIT_SOLVED, EXIT_UNSOLVED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+SLEEP_HELP = (
+    "MuJoCo's island sleeping: objects at rest are not simulated until something touches them (cheaper steps in "
+    "clutter; the plan differs from one without it, and its path file replays with it)"
+)
 
 
 class BadInput(Exception):
@@ -130,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_count(1),
         help="roll-out threads (default 2); the plan does not depend on it, only its speed",
     )
+    p.add_argument("--sleep", action="store_true", help=SLEEP_HELP)
     p.add_argument(
         "--shortcut",
         type=_seconds,
@@ -213,6 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_count(0), default=0, help="planner seed (default 0)")
     p.add_argument("--time-limit", type=_positive_float, default=60.0, help="seconds per plan (default 60)")
     p.add_argument("--threads", type=_count(1), help="roll-out threads of the planner (default 2)")
+    p.add_argument("--sleep", action="store_true", help=SLEEP_HELP)
     p.add_argument("--robust", action="store_true", help="plan and replan with `plan --robust`")
     p.add_argument("--out", help="write the execution JSON here (a path file of the executed trajectory)")
     p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")
@@ -448,7 +454,7 @@ def cmd_plan(args) -> int:
     def on_sigint(signum, frame) -> None:  # finish the current extension, then stop and write what we have
         interrupted.append(True)
 
-    physics = physics_for(scene)
+    physics = replace(physics_for(scene), sleep=args.sleep)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     previous = signal.signal(signal.SIGINT, on_sigint)
@@ -532,7 +538,6 @@ def cmd_shortcut(args) -> int:
     from rearrange.path import PathFormatError, edges_from_document, path_document, read_path, replay, write_path
     from rearrange.robots import make_robot, start_configuration
     from rearrange.shortcut import ShortcutOptions, shortcut
-    from rearrange.world import PhysicsOptions
 
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
@@ -541,9 +546,7 @@ def cmd_shortcut(args) -> int:
     edges = edges_from_document(doc, scene, args.path)
     if not doc["solved"] or not edges:
         raise PathFormatError(f"{args.path}: solved: the path is not a solution; there is nothing to shortcut")
-    physics = PhysicsOptions(
-        **{k: v for k, v in doc["planner"].get("physics", {}).items() if k in PhysicsOptions.__dataclass_fields__}
-    )
+    physics = _physics_of(doc, args.path)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     robot = make_robot(scene, physics.timestep)
@@ -607,14 +610,11 @@ def _scene_of(doc: dict, source: str, override: str | None = None):
 def cmd_replay(args) -> int:
     from rearrange.path import edges_from_document, read_path, replay
     from rearrange.robots import make_robot, start_configuration
-    from rearrange.world import PhysicsOptions
 
     doc = read_path(args.path)
     scene = _scene_of(doc, args.path, args.scene)
     edges = edges_from_document(doc, scene, args.path)
-    physics = PhysicsOptions(
-        **{k: v for k, v in doc["planner"].get("physics", {}).items() if k in PhysicsOptions.__dataclass_fields__}
-    )
+    physics = _physics_of(doc, args.path)
     robot = make_robot(scene, physics.timestep)
     result = replay(scene, start_configuration(scene, robot), edges, physics, robot)
     if result.reached_goal:
@@ -624,14 +624,28 @@ def cmd_replay(args) -> int:
     return EXIT_UNSOLVED
 
 
-def _physics_of(doc: dict):
-    """The physics settings a path was planned with (the defaults for any the file does not name)."""
+def _physics_of(doc: dict, path: str):
+    """The physics settings a path was planned with (the defaults for any the file does not name);
+    `PathFormatError` names a setting of the wrong kind."""
+    from dataclasses import fields
+
+    from rearrange.path import PathFormatError
     from rearrange.world import PhysicsOptions
 
     settings = doc["planner"].get("physics", {})
     if not isinstance(settings, dict):
         settings = {}
-    return PhysicsOptions(**{k: v for k, v in settings.items() if k in PhysicsOptions.__dataclass_fields__})
+    given = {}
+    for f in fields(PhysicsOptions):
+        if f.name not in settings:
+            continue
+        value, kind = settings[f.name], type(f.default)
+        number = kind is float and isinstance(value, int) and not isinstance(value, bool)
+        if not (number or type(value) is kind):
+            expected = {bool: "true or false", int: "a whole number", float: "a number"}[kind]
+            raise PathFormatError(f"{path}: planner.physics.{f.name}: must be {expected}, got {value!r}")
+        given[f.name] = value
+    return PhysicsOptions(**given)
 
 
 def cmd_robustness(args) -> int:
@@ -644,7 +658,7 @@ def cmd_robustness(args) -> int:
     scene = _scene_of(doc, args.path)
     if not doc["solved"] or not doc["actions"]:
         raise BadInput(f"{args.path}: solved: the path is not a solution, so there is nothing to replay")
-    physics = _physics_of(doc)
+    physics = _physics_of(doc, args.path)
     robot = make_robot(scene, physics.timestep)
     edges = edges_from_document(doc, scene, args.path, robot)
     show = not args.quiet and sys.stderr.isatty()
@@ -679,7 +693,7 @@ def cmd_execute(args) -> int:
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
     options = planner_options(args.planner, seed=args.seed, time_limit=args.time_limit)
-    physics = physics_for(scene)
+    physics = replace(physics_for(scene), sleep=args.sleep)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     draw = draw_worlds(scene, scene.uncertainty, 1, args.world_seed)[0]

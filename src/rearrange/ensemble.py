@@ -218,6 +218,9 @@ class Ensemble:
         self.start_problems = [start_problem(scene, c, self.layout) for c in self.starts]
         self._data = mujoco.MjData(self.world.model)
         self._pool = mujoco.rollout.Rollout(nthread=0)
+        # With island sleeping, which bodies sleep is not part of a state, so each world of a run steps its own
+        # data, reset (every body awake) when the run starts, as `World.simulate` does for each candidate.
+        self._sleep_data: list[mujoco.MjData] = []
 
     def close(self) -> None:
         """Release the nominal world's threads and the roll-out object."""
@@ -285,6 +288,10 @@ class Ensemble:
             if len(c):
                 padded[k, : len(c)] = c
                 padded[k, len(c) :] = c[-1]  # never looked at: a world's roll-out ends with its rows
+        if opts.sleep:
+            self._sleep_data += [mujoco.MjData(w.model) for _ in range(m - len(self._sleep_data))]
+            for data in self._sleep_data[:m]:
+                mujoco.mj_resetData(w.model, data)
         state = w.rest_states(np.asarray(configs, float))
         ok = np.ones(m, bool)
         step = np.full(m, -1, int)
@@ -360,18 +367,21 @@ class Ensemble:
         model = self.world.model
         state = np.empty((batch, steps, self.world.nstate))
         sensordata = np.empty((batch, steps, model.nsensordata))
-        self._pool.rollout(
-            [self.models[int(worlds[r])] for r in rows],
-            [self._data],
-            np.ascontiguousarray(initial),
-            ctrl,
-            skip_checks=True,
-            nstep=steps,
-            control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
-            initial_warmstart=np.zeros((batch, model.nv)),
-            state=state,
-            sensordata=sensordata,
-        )
+        initial = np.ascontiguousarray(initial)
+        groups = [(b, b + 1, [self._sleep_data[int(r)]]) for b, r in enumerate(rows)] if self.physics.sleep else []
+        for begin, end, data in groups or [(0, batch, [self._data])]:
+            self._pool.rollout(
+                [self.models[int(worlds[r])] for r in rows[begin:end]],
+                data,
+                initial[begin:end],
+                ctrl[begin:end],
+                skip_checks=True,
+                nstep=steps,
+                control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+                initial_warmstart=np.zeros((end - begin, model.nv)),
+                state=state[begin:end],
+                sensordata=sensordata[begin:end],
+            )
         return state, sensordata
 
 

@@ -57,6 +57,10 @@ class PhysicsOptions:
     # to the world bounds as leaving them (a planning margin for robust plans; 0 is the physical rule)
     clearance: float = 0.0
     nthread: int = 2
+    # MuJoCo's island sleeping: bodies at rest stop being simulated until something touches them, which makes
+    # a step in resting clutter cheaper; it changes the dynamics a little, so a path replays with the setting it
+    # was planned with (the path file records it)
+    sleep: bool = False
     solver_iterations: int = 20
     ls_iterations: int = 10
 
@@ -319,6 +323,8 @@ class World:
         """One candidate's roll-out on one thread: chunks until its end or its first invalid step, then the
         settle. None if the deadline passed between chunks."""
         opts = self.options
+        if opts.sleep:  # which bodies sleep is not part of a state: every candidate starts with all awake
+            mujoco.mj_resetData(self.model, lane.data)
         length = source.steps
         state = self._full_states(start[None])
         last_valid = state[0]
@@ -611,7 +617,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     return f"""<mujoco model="{scene.name}">
   <compiler angle="radian"/>
   <option timestep="{options.timestep!r}" integrator="implicitfast" iterations="{options.solver_iterations}"
-          ls_iterations="{options.ls_iterations}"/>
+          ls_iterations="{options.ls_iterations}">{'<flag sleep="enable"/>' if options.sleep else ""}</option>
   <visual><headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/></visual>
   <worldbody>
     <geom name="floor" type="plane" size="{_floor_size(scene)}" pos="{_floor_center(scene)}" contype="0" conaffinity="0"

@@ -85,6 +85,16 @@ assert set(PLANNER_KEYS) <= {f.name for f in fields(PlannerOptions)}
 SHORTCUT_KEYS = {"shortcut": ("time_budget", _float), "shortcut_cost": ("cost", _text)}
 
 
+def _switch(key: str, text: str) -> int:
+    if text not in ("0", "1"):
+        raise ValueError(f"{key} must be 0 or 1, got {text!r}")
+    return int(text)
+
+
+# The physics options a spec may set: spec key -> parser (`world.PhysicsOptions` fields).
+PHYSICS_KEYS = {"sleep": _switch}
+
+
 def _number_text(value: float | int | str) -> str:
     if isinstance(value, (int, str)):
         return str(value)
@@ -108,7 +118,7 @@ class PlannerSpec:
 
     def options(self, seed: int, time_limit: float, clock: str = "wall") -> PlannerOptions:
         """The full planner options of one run, its time limit measured on `clock` (`options.CLOCKS`)."""
-        planner: dict[str, Any] = {k: v for k, v in self.overrides if k not in SHORTCUT_KEYS}
+        planner: dict[str, Any] = {k: v for k, v in self.overrides if k in PLANNER_KEYS}
         return planner_options(self.base, **planner, seed=seed, time_limit=time_limit, clock=clock)
 
     def shortcut(self, seed: int) -> ShortcutOptions | None:
@@ -119,13 +129,19 @@ class PlannerSpec:
         options = ShortcutOptions(**values, seed=seed)
         return options if options.time_budget > 0 else None
 
+    def physics(self) -> dict[str, Any]:
+        """The physics options the spec sets (`world.PhysicsOptions` fields; sleep as a bool)."""
+        return {k: bool(v) for k, v in self.overrides if k in PHYSICS_KEYS}
+
     def settings(self) -> dict:
-        """Every planner option except the per-run seed and the per-experiment time limit and clock, and
-        the shortcutter's options (None when it is off) without the seed."""
+        """Every planner option except the per-run seed and the per-experiment time limit and clock, the
+        shortcutter's options (None when it is off) without the seed, and the physics options the spec sets."""
         doc = self.options(0, 1.0).to_json()
         del doc["seed"], doc["time_limit"], doc["clock"]
         shortcut = self.shortcut(0)
         doc["shortcut"] = None if shortcut is None else {k: v for k, v in asdict(shortcut).items() if k != "seed"}
+        if self.physics():
+            doc["physics"] = self.physics()
         return doc
 
 
@@ -142,12 +158,12 @@ def parse_planner_spec(text: str) -> PlannerSpec:
             key, value = key.strip(), value.strip()
             if not eq or not key or not value:
                 raise BenchError(f"planner spec {text!r}: {item.strip()!r} is not key=value")
-            if key not in PLANNER_KEYS and key not in SHORTCUT_KEYS:
-                known = ", ".join([*PLANNER_KEYS, *SHORTCUT_KEYS])
+            if key not in PLANNER_KEYS and key not in SHORTCUT_KEYS and key not in PHYSICS_KEYS:
+                known = ", ".join([*PLANNER_KEYS, *SHORTCUT_KEYS, *PHYSICS_KEYS])
                 raise BenchError(f"planner spec {text!r}: unknown key {key!r} (known: {known})")
             if key in overrides:
                 raise BenchError(f"planner spec {text!r}: {key} given twice")
-            parse = PLANNER_KEYS[key] if key in PLANNER_KEYS else SHORTCUT_KEYS[key][1]
+            parse = PLANNER_KEYS.get(key) or PHYSICS_KEYS.get(key) or SHORTCUT_KEYS[key][1]
             try:
                 overrides[key] = parse(key, value)
             except ValueError as exc:
@@ -155,7 +171,7 @@ def parse_planner_spec(text: str) -> PlannerSpec:
     elif colon:
         raise BenchError(f"planner spec {text!r}: nothing after ':'")
     try:
-        planner_options(base, **{k: v for k, v in overrides.items() if k not in SHORTCUT_KEYS})
+        planner_options(base, **{k: v for k, v in overrides.items() if k in PLANNER_KEYS})
         PlannerSpec(base, tuple(sorted(overrides.items()))).shortcut(0)
     except OptionsError as exc:
         raise BenchError(f"planner spec {text!r}: {exc}") from None
@@ -280,7 +296,9 @@ def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: fl
         _number_text(float(time_limit)),
     ] + (["--clock", clock] if clock != "wall" else [])
     for key, value in spec.overrides:
-        if key in flags:
+        if key == "sleep":
+            parts += ["--sleep"] if value else []
+        elif key in flags:
             parts += [flags[key], _number_text(value)]
         else:
             parts.append(f"# {key}={_number_text(value)} has no `plan` flag")

@@ -45,7 +45,7 @@ def execute_run(spec) -> dict:
         mix = None if arms is None else json.dumps([round(a, 4) for a in arms])
         samples.append((float(p.elapsed), float(p.best_distance), int(p.nodes), int(p.iterations), None, mix))
 
-    physics = replace(physics_for(spec.scene), nthread=spec.physics_threads)
+    physics = replace(physics_for(spec.scene), nthread=spec.physics_threads, **spec.planner.physics())
     shortcut = spec.shortcut()
     solution = solve(spec.scene, spec.options(), physics=physics, progress=on_progress, shortcut=shortcut)
     stats = solution.document["stats"]
