@@ -116,15 +116,17 @@ def test_sleeping_leaves_a_pushed_box_where_the_awake_physics_puts_it_within_a_m
     np.testing.assert_allclose(asleep[:, :2], awake[:, :2], atol=1e-3)
 
 
-def test_with_sleeping_the_arm_holding_still_is_valid_and_moves_nothing():
+def test_with_sleeping_the_arm_pushes_a_box_into_its_goal_and_the_path_replays():
+    from rearrange.options import planner_options
+    from rearrange.pipeline import solve
+
     scene = load_scene("herb-easy-1")
-    robot = make_robot(scene, 0.01)
-    with World(scene, robot, PhysicsOptions(nthread=1, sleep=True, timestep=robot.timestep)) as world:
-        start = world.start_config()
-        hold = np.repeat(robot.hold_control(start[: robot.dof])[None], 50, axis=0)
-        out = world.simulate(start[None], [hold])
-        assert out.ok[0] and out.valid_steps[0] == 50
-        np.testing.assert_allclose(out.end[0], start, atol=1e-4)
+    physics = PhysicsOptions(nthread=1, sleep=True, timestep=0.005)
+    solution = solve(scene, planner_options("hybrid", seed=3, time_limit=1e9, max_iterations=5), physics, shortcut=None)
+    assert solution.solved and solution.replay is not None and solution.replay.reached_goal
+    start = solution.replay.configs[0]
+    moved = np.hypot(*(solution.replay.configs[-1][7:9] - start[7:9]))
+    assert moved > 0.1  # the box went more than 10 cm
 
 
 def test_with_sleeping_each_perturbed_world_rolls_out_as_it_would_alone():
