@@ -160,6 +160,16 @@ def test_scenes_resolve_from_names_paths_and_globs(tmp_path):
     assert bundled == ["krex-easy-1", "krex-easy-2"]
 
 
+def test_a_glob_of_paths_takes_only_scene_files(tmp_path, monkeypatch):
+    # a benchmark's log beside its database, named like the scenes, is not a scene
+    (tmp_path / "one.toml").write_text(scene_toml(krex_scene(name="one")))
+    (tmp_path / "notes.txt").write_text("not a scene")
+    assert [s.name for s in resolve_scenes([str(tmp_path / "*")])] == ["one"]
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "herb-easy-2.log").write_text("bench: 3 runs")
+    assert [s.name for s in resolve_scenes(["herb-easy-*"])] == ["herb-easy-1", "herb-easy-2", "herb-easy-3"]
+
+
 def test_a_missing_scene_file_is_a_scene_error_not_a_glob_that_matched_nothing():
     with pytest.raises(SceneError) as caught:
         resolve_scenes(["missing-X.toml"])

@@ -208,14 +208,15 @@ def run_seed(base_seed: int, scene: str, planner: str, trial: int) -> int:
 
 
 def resolve_scenes(items: list[str]) -> list[Scene]:
-    """Load scenes given as bundled names, TOML paths or globs (of paths, else of bundled names), in order;
-    a scene named twice is kept once. `SceneError` for a bad scene, `BenchError` for a glob matching none."""
+    """Load scenes given as bundled names, TOML paths or globs (of `.toml` paths, else of bundled names), in
+    order; a scene named twice is kept once. `SceneError` for a bad scene, `BenchError` for a glob matching none."""
     scenes: dict[str, Scene] = {}
     for item in (i.strip() for i in items):
         if not item:
             raise BenchError("--scenes: empty scene name")
         if any(c in item for c in "*?["):
-            matches = sorted(glob.glob(item)) or [n for n in bundled_scene_names() if fnmatch(n, item)]
+            files = sorted(m for m in glob.glob(item) if m.endswith(".toml"))
+            matches = files or [n for n in bundled_scene_names() if fnmatch(n, item)]
             if not matches:
                 raise BenchError(f"--scenes: {item!r} matches no scene file and no bundled scene")
         else:
