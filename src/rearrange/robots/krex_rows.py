@@ -19,8 +19,7 @@ from rearrange.compiling import compiling_notice
 __all__ = ["arc_rows", "compile_rows", "straight_rows", "transit_rows"]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _unwrapped_yaw(raw, start_yaw):
+def _unwrapped_yaw_loop(raw, start_yaw):
     """numpy.unwrap of the samples' yaw column (period 2 pi), offset so the first equals `start_yaw`."""
     m = raw.shape[0]
     yaw = np.empty(m)
@@ -47,8 +46,12 @@ def _unwrapped_yaw(raw, start_yaw):
     return yaw
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def transit_rows(arc, raw, start_yaw, length, speed, dt, planned, begin, end):
+# The kernels are compiled by a call rather than a decorator, so mutation testing (which leaves decorated
+# functions alone) mutates them too, running them as Python with NUMBA_DISABLE_JIT=1 (TESTING.md).
+_unwrapped_yaw = njit(cache=True, inline="always", error_model="numpy")(_unwrapped_yaw_loop)
+
+
+def _transit_rows(arc, raw, start_yaw, length, speed, dt, planned, begin, end):
     """Rows [begin, end) of a transit timed at constant `speed` along a curve of `length` whose samples
     `raw` (x, y, yaw) lie at arc lengths `arc` and cover every row asked for and its neighbours; the yaw is
     made continuous from `start_yaw`, the heading rate is numpy's `gradient` over all `planned` rows, and
@@ -106,8 +109,7 @@ def transit_rows(arc, raw, start_yaw, length, speed, dt, planned, begin, end):
     return rows
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def arc_rows(x0, y0, yaw0, v, omega, dt, begin, end):
+def _arc_rows(x0, y0, yaw0, v, omega, dt, begin, end):
     """Rows [begin, end) of the exact bicycle-model arc at speed `v` and heading rate `omega` from a pose."""
     rows = np.empty((end - begin, 6))
     for r in range(end - begin):
@@ -124,8 +126,7 @@ def arc_rows(x0, y0, yaw0, v, omega, dt, begin, end):
     return rows
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def straight_rows(x0, y0, yaw0, distance, speed, dt, begin, end):
+def _straight_rows(x0, y0, yaw0, distance, speed, dt, begin, end):
     """Rows [begin, end) of driving `distance` straight ahead from a pose at `speed`, then standing."""
     rows = np.empty((end - begin, 6))
     c, sn = math.cos(yaw0), math.sin(yaw0)
@@ -134,6 +135,12 @@ def straight_rows(x0, y0, yaw0, distance, speed, dt, begin, end):
         rows[r, 0], rows[r, 1], rows[r, 2] = x0 + s * c, y0 + s * sn, yaw0
         rows[r, 3], rows[r, 4], rows[r, 5] = speed * c, speed * sn, 0.0
     return rows
+
+
+_kernel = njit(cache=True, nogil=True, error_model="numpy")
+transit_rows = _kernel(_transit_rows)
+arc_rows = _kernel(_arc_rows)
+straight_rows = _kernel(_straight_rows)
 
 
 @functools.cache
