@@ -75,3 +75,56 @@ def test_straight_rows_drive_the_distance_then_stand():
     assert rows[-1, 1] == pytest.approx(2.3) and rows[-1, 0] == pytest.approx(1.0)
     assert np.all(np.diff(rows[:, 1]) >= 0) and rows[59, 1] == rows[99, 1]  # 0.3 m at 5 mm a step: 60 steps
     assert np.all(rows[:, 2] == math.pi / 2)
+
+
+def test_transit_yaw_unwraps_steps_of_exactly_pi_and_beyond_as_numpy_does():
+    # yaw steps between samples: -pi and +pi exactly (left as they are), -5.64 (+2 pi), +3.7 and -3.2 (more
+    # than pi: -2 pi, +2 pi), +1.5; the last sample is more than pi from the first
+    raw_yaw = [math.pi, 0.0, math.pi, -2.5, 1.2, -2.0, -0.5]
+    unwrapped = [math.pi, 0.0, math.pi, 2 * math.pi - 2.5, 1.2, 2 * math.pi - 2.0, 2 * math.pi - 0.5]
+    arc = np.arange(7.0)
+    samples = np.column_stack([arc, np.zeros(7), raw_yaw])
+    speed, dt, planned = 0.5, 0.01, 1300  # a sample every 200 rows, standing from row 1199
+    rows = transit_rows(arc, samples, 0.3, 6.0, speed, dt, planned, 0, planned)
+    # at a sample's arc length the yaw is the unwrapped sample's, continued from the start yaw 0.3
+    at_samples = rows[np.arange(1, 7) * 200 - 1, 2]
+    assert at_samples == pytest.approx(0.3 - math.pi + np.array(unwrapped[1:]), abs=1e-12)
+    assert np.array_equal(rows, reference_transit(arc, samples, 0.3, 6.0, speed, dt, planned))
+
+
+def test_transit_poses_at_a_samples_arc_length_and_past_the_last_sample_are_the_samples():
+    # arc lengths 0, 0.5, 1 reached exactly by rows 99 and 199 (0.005 m a row); numpy's interp returns a
+    # sample itself there, and holds the last sample for rows beyond the samples given
+    arc = np.array([0.0, 0.5, 1.0])
+    samples = np.array([[0.1, 0.2, 0.1], [0.3, 0.7, 0.2], [0.6, 0.9, 0.7]])
+    rows = transit_rows(arc, samples, 0.1, 1.0, 0.5, 0.01, 250, 0, 250)
+    assert rows[99, :3].tolist() == [0.3, 0.7, 0.2]
+    assert rows[199:, :3].tolist() == [[0.6, 0.9, 0.7]] * 51  # at the end, then standing
+    assert np.all(rows[199:, 3:] == 0.0)
+    short = transit_rows(arc, samples[:2], 0.1, 1.0, 0.5, 0.01, 250, 90, 110)
+    assert np.array_equal(short[:9], rows[90:99]) and short[9:, :3].tolist() == [[0.3, 0.7, 0.2]] * 11
+
+
+def test_transit_poses_between_infinite_samples_are_numpys_interpolation():
+    # x samples 0, inf, -inf, 3 (the y and yaw columns plain): between 0 and inf the pose is inf, between inf
+    # and -inf NaN, between -inf and 3 -inf; at the samples themselves the sample
+    arc = np.arange(4.0)
+    samples = np.column_stack([[0.0, math.inf, -math.inf, 3.0], np.zeros(4), np.zeros(4)])
+    with np.errstate(invalid="ignore"):  # inf - inf, when the kernel runs as Python (JIT off)
+        rows = transit_rows(arc, samples, 0.0, 3.0, 0.5, 0.01, 601, 0, 601)
+    x = rows[[99, 199, 299, 399, 499, 599], 0]  # arc lengths 0.5, 1, ..., 3
+    assert np.array_equal(x, [math.inf, math.inf, math.nan, -math.inf, -math.inf, 3.0], equal_nan=True)
+    reference = np.interp(np.minimum((np.arange(601) + 1) * 0.005, 3.0), arc, samples[:, 0])
+    assert np.array_equal(rows[:, 0], reference, equal_nan=True)
+
+
+@pytest.mark.parametrize("planned", [1, 2, 10])
+def test_a_transit_that_ends_short_of_its_length_turns_at_the_samples_rate_to_its_last_row(planned):
+    # yaw grows 1 rad per metre along the arc, at 0.5 m/s: 0.5 rad/s on every row, the first and last rows'
+    # one-sided differences included; a single row has no difference (numpy's gradient needs two): rate 0
+    arc = np.array([0.0, 1.0])
+    samples = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 1.0]])
+    rows = transit_rows(arc, samples, 0.0, 1.0, 0.5, 0.01, planned, 0, planned)
+    assert np.all(rows[:, 3] > 0.0)  # still moving on the last row
+    expected = 0.0 if planned == 1 else 0.5
+    assert rows[:, 5] == pytest.approx([expected] * planned, abs=1e-9)
