@@ -111,6 +111,7 @@ CORE_FILES = {
     "test_goal_regions.py",
     "test_goals.py",
     "test_herb.py",
+    "test_herb_parts.py",
     "test_invalid_steps.py",
     "test_krex.py",
     "test_krex_rows.py",
