@@ -172,6 +172,9 @@ def test_a_run_spec_carries_its_seed_into_the_planner_and_the_shortcutter():
     assert (options.seed, options.time_limit, options.k) == (42, 2.5, 4)
     assert shortcut is not None and shortcut.seed == 42
     assert run.describe() == "toy / hybrid:k=4 / trial 3 (seed 42)"
+    assert options.clock == "wall"
+    on_cpu = RunSpec(krex_scene(name="toy"), "toy", parse_planner_spec("hybrid:k=4"), 3, 42, 2.5, clock="cpu")
+    assert on_cpu.options().clock == "cpu"
 
 
 def test_scene_selection_mistakes_are_one_line_errors(tmp_path):
@@ -206,5 +209,8 @@ def test_the_command_that_repeats_a_run():
     ) == (
         "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --preset paper --shortcut 0 --cost length"
         " # transit_probability=0.3 has no `plan` flag"
+    )
+    assert reproduce_command("s", "hybrid:turn_push=0.25", 1, 1, clock="cpu") == (
+        "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --clock cpu --turn-push 0.25"
     )
     assert PlannerSpec("hybrid").name == "hybrid"

@@ -166,6 +166,37 @@ def test_an_experiment_of_a_changed_scene_is_refused_unless_only_its_words_chang
             store.experiment("bare", 6.0, 0, 3, {"sha256": "cc", "problem_sha256": "pp"})
 
 
+def test_an_experiment_timed_on_one_clock_is_refused_on_the_other(tmp_path):
+    path = tmp_path / "r.db"
+    with Store.open(path) as store:
+        on_cpu = store.experiment("cpu", 6.0, 0, 3, {"sha256": "aa", "clock": "cpu"})
+        on_wall = store.experiment("wall", 6.0, 0, 3, {"sha256": "aa"})  # no clock: the wall clock
+        assert store.experiment("cpu", 6.0, 0, 3, {"sha256": "aa", "clock": "cpu"}) == on_cpu
+        assert store.experiment("wall", 6.0, 0, 3, {"sha256": "aa", "clock": "wall"}) == on_wall
+        for name, setup, stored, asked in (("cpu", {}, "cpu", "wall"), ("wall", {"clock": "cpu"}, "wall", "cpu")):
+            with pytest.raises(BenchError) as caught:
+                store.experiment(name, 6.0, 0, 3, setup)
+            assert str(caught.value) == (
+                f"{path}: experiment {name!r}: its runs were timed on the {stored} clock, not the {asked} clock; "
+                f"use --clock {stored}, or another --experiment label or database"
+            )
+
+
+def test_a_file_that_cannot_be_read_is_a_one_line_error(tmp_path, monkeypatch):
+    import rearrange.bench.store as store_module
+
+    path = tmp_path / "r.db"
+    path.write_bytes(_SQLITE_MAGIC + bytes(100))
+
+    def denied(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(store_module, "open", denied, raising=False)  # a file its owner may not read
+    with pytest.raises(BenchError) as caught:
+        Store.open(path, readonly=True)
+    assert str(caught.value) == f"{path}: cannot read (Permission denied)"
+
+
 def test_planners_are_found_again_by_name_and_settings(tmp_path):
     with Store.open(tmp_path / "r.db") as store:
         first = store.planner("hybrid", {"p_rand": 0.5, "weights": {"robot": 0.25}})
