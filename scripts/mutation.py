@@ -8,10 +8,11 @@
 
 Each mutant runs against the `core` tests (pytest -m core) that reach its function, one mutant at a time
 (`--max-children 1`). The modules of [tool.mutmut] only_mutate run in the checkout with numba's JIT on;
-the numba-compiled modules of APART (rearrange.validity, rearrange.robots.krex_rows) each run in a copy of
-the checkout (mutants-validity/, mutants-krex_rows/) whose configuration mutates only that module, with the
-JIT off, so that their compiled kernels are mutated and run as Python. Results accumulate in mutants/ and
-those copies (mutmut's own caches; `--fresh` starts over, which a changed source needs).
+the numba-compiled modules of APART (rearrange.validity, rearrange.robots.krex_rows, rearrange.robots.wam_ik)
+each run in a copy of the checkout (mutants-validity/, mutants-krex_rows/, mutants-wam_ik/) whose
+configuration mutates only that module, with the JIT off, so that their compiled kernels are mutated and run
+as Python. Results accumulate in mutants/ and those copies (mutmut's own caches; `--fresh` starts over, which
+a changed source needs).
 
 The score of a module is killed / (mutants - equivalent): "killed" counts mutants a test failed on, timed out
 on or crashed on; survivors and mutants no core test reaches count against it. Equivalent mutants (no test
@@ -40,6 +41,7 @@ EQUIVALENTS = ROOT / "scripts" / "mutation_equivalents.toml"
 APART = {  # run each in its own copy, with numba's JIT off
     "rearrange.validity": "src/rearrange/validity.py",
     "rearrange.robots.krex_rows": "src/rearrange/robots/krex_rows.py",
+    "rearrange.robots.wam_ik": "src/rearrange/robots/wam_ik.py",
 }
 MARK_BEGIN, MARK_END = "<!-- mutation-summary -->", "<!-- /mutation-summary -->"
 KILLED = {"killed", "timeout", "segfault", "caught by type check"}

@@ -69,8 +69,7 @@ class Arm:
         return self.R0, self.p0, self.offsets, self.rolls, self.tool_offset, self.plane_z
 
 
-@njit(cache=True, nogil=True)
-def frames(q, R0, p0, offsets, rolls, tool_offset):
+def _frames(q, R0, p0, offsets, rolls, tool_offset):
     """Joint origins (7, 3), joint z axes (7, 3), tool position (3,) and rotation (3, 3) of joints q."""
     a = R0[:, 0].copy()
     b = R0[:, 1].copy()
@@ -97,8 +96,7 @@ def frames(q, R0, p0, offsets, rolls, tool_offset):
     return origins, axes, p + tool_offset * c, R
 
 
-@njit(cache=True, nogil=True)
-def jacobian(q, R0, p0, offsets, rolls, tool_offset):
+def _jacobian(q, R0, p0, offsets, rolls, tool_offset):
     """Tool position, rotation (columns x, y, z) and the Jacobian (rows v, then omega) of joints q."""
     origins, axes, tool, R = frames(q, R0, p0, offsets, rolls, tool_offset)
     J = np.empty((6, 7))
@@ -112,8 +110,7 @@ def jacobian(q, R0, p0, offsets, rolls, tool_offset):
     return tool, R, J
 
 
-@njit(cache=True, nogil=True)
-def frames_many(qs, R0, p0, offsets, rolls, tool_offset):
+def _frames_many(qs, R0, p0, offsets, rolls, tool_offset):
     """`frames` of every row of qs (n, 7): origins (n, 7, 3), axes (n, 7, 3), tools (n, 3), rotations (n, 3, 3)."""
     n = qs.shape[0]
     origins, axes = np.empty((n, 7, 3)), np.empty((n, 7, 3))
@@ -123,8 +120,7 @@ def frames_many(qs, R0, p0, offsets, rolls, tool_offset):
     return origins, axes, tools, Rs
 
 
-@njit(cache=True, nogil=True)
-def _level_rotation_error(R, yaw):
+def _level_rotation_error_loop(R, yaw):
     """Rotation vector (small-angle form) turning R toward the level EE at heading yaw:
     D = [[0, -s, c], [0, c, s], [-1, 0, 0]], E = D R^T, w = vee(E - E^T) / 2."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -134,32 +130,28 @@ def _level_rotation_error(R, yaw):
     return 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
 
 
-@njit(cache=True, nogil=True)
-def pose_error(p, R, target, plane_z):
+def _pose_error(p, R, target, plane_z):
     """Desired minus current (6,): x, y, z and the rotation vector toward the level EE at planar pose
     `target` (x, y, yaw) on the plane at height `plane_z`."""
     wx, wy, wz = _level_rotation_error(R, target[2])
     return np.array([target[0] - p[0], target[1] - p[1], plane_z - p[2], wx, wy, wz])
 
 
-@njit(cache=True, nogil=True)
-def _within(q, qdot, lo, hi, vlim):
+def _within_loop(q, qdot, lo, hi, vlim):
     for j in range(7):
         if q[j] < lo[j] or q[j] > hi[j] or abs(qdot[j]) > vlim[j]:
             return False
     return True
 
 
-@njit(cache=True, nogil=True)
-def _interval_within(previous, q, h, vlim):
+def _interval_within_loop(previous, q, h, vlim):
     for j in range(7):
         if abs(q[j] - previous[j]) > h * vlim[j]:
             return False
     return True
 
 
-@njit(cache=True, nogil=True)
-def random_nodes(
+def _random_nodes(
     q0,
     u,
     n_nodes,
@@ -215,16 +207,14 @@ def random_nodes(
     return nodes, rates, count
 
 
-@njit(cache=True, nogil=True)
-def _ramp(t, duration, ramp_time):
+def _ramp_loop(t, duration, ramp_time):
     share = min(1.0, t / ramp_time)
     if not math.isnan(duration):
         share = min(share, max(0.0, (duration - t) / ramp_time))
     return share
 
 
-@njit(cache=True, nogil=True)
-def _progress(t, cruise, ramp, end):
+def _progress_loop(t, cruise, ramp, end):
     """Share of a line done at time t (trapezoidal speed: ramps of `ramp` s, `cruise` s at full speed)."""
     if t >= end or cruise <= 0:
         return 1.0
@@ -235,8 +225,7 @@ def _progress(t, cruise, ramp, end):
     return (t - ramp / 2) / cruise
 
 
-@njit(cache=True, nogil=True)
-def line_nodes(
+def _line_nodes(
     q0,
     begin,
     delta,
@@ -299,8 +288,7 @@ def line_nodes(
     return nodes, rates, count
 
 
-@njit(cache=True, nogil=True)
-def hermite(nodes, rates, steps, every, h, vlim):
+def _hermite(nodes, rates, steps, every, h, vlim):
     """Cubic Hermite interpolation of nodes (positions and rates, one node every `every` rows of duration
     h / every) for rows 0..steps-1; stops before the first row whose velocity exceeds a limit."""
     n = nodes.shape[0]
@@ -327,13 +315,31 @@ def hermite(nodes, rates, steps, every, h, vlim):
     return pos, vel
 
 
-@njit(cache=True, nogil=True)
-def tool_pose(q, R0, p0, offsets, rolls, tool_offset):
+def _tool_pose(q, R0, p0, offsets, rolls, tool_offset):
     """(x, y, z, heading of tool z) of joints q (tool x's heading if tool z is vertical)."""
     tool, R, _ = jacobian(q, R0, p0, offsets, rolls, tool_offset)
     zx, zy = R[0, 2], R[1, 2]
     yaw = math.atan2(-R[1, 0], -R[0, 0]) if math.hypot(zx, zy) < 1e-9 else math.atan2(zy, zx)
     return np.array([tool[0], tool[1], tool[2], yaw])
+
+
+# The kernels are compiled by a call rather than a decorator, so mutation testing (which leaves decorated
+# functions alone) mutates them too, running them as Python with NUMBA_DISABLE_JIT=1 (TESTING.md). Each
+# kernel calls the others by their compiled names, which numba resolves when it first compiles a caller.
+_kernel = njit(cache=True, nogil=True)
+_level_rotation_error = _kernel(_level_rotation_error_loop)
+_within = _kernel(_within_loop)
+_interval_within = _kernel(_interval_within_loop)
+_ramp = _kernel(_ramp_loop)
+_progress = _kernel(_progress_loop)
+frames = _kernel(_frames)
+jacobian = _kernel(_jacobian)
+frames_many = _kernel(_frames_many)
+pose_error = _kernel(_pose_error)
+random_nodes = _kernel(_random_nodes)
+line_nodes = _kernel(_line_nodes)
+hermite = _kernel(_hermite)
+tool_pose = _kernel(_tool_pose)
 
 
 @functools.cache
