@@ -129,6 +129,7 @@ CORE_FILES = {
     "test_store_rows.py",
     "test_survival_known.py",
     "test_validity.py",
+    "test_wam_ik.py",
     "test_world.py",
 }
 NOT_CORE = {
@@ -139,6 +140,7 @@ NOT_CORE = {
     "test_loader_accepts_or_rejects_with_one_line",
     "test_mjcf_model_matches_the_kinematics",
     "test_named_planners_differ_in_their_action_mix",
+    "test_compiling_the_loops_compiles_them_for_the_arguments_the_arm_passes",
 }
 
 

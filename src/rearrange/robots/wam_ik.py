@@ -346,43 +346,39 @@ tool_pose = _kernel(_tool_pose)
 def compile_loops() -> None:
     """Compile (or load from numba's disk cache) every loop once per process, so the first plan's clock does
     not include it: tens of seconds on a first run (a line on a terminal says so), under a second from the
-    cache."""
+    cache. The calls only choose the argument types numba compiles for; their values do not matter."""
     with compiling_notice("the arm's IK loops"):
-        _call_every_loop()
-
-
-def _call_every_loop() -> None:
-    R0, p0, offsets, rolls, limits = np.eye(3), np.zeros(3), np.zeros((7, 3)), np.zeros(7), np.ones(7)
-    q = np.zeros(7)
-    random_nodes(
-        q, q, 2, math.nan, 0.1, 0.2, 0.9, 0.01, 0.05, -limits, limits, limits, R0, p0, offsets, rolls, 0.06, 0.0
-    )
-    line_nodes(
-        q,
-        np.zeros(3),
-        np.zeros(3),
-        1.0,
-        2,
-        0.1,
-        0.2,
-        0.01,
-        0.3,
-        q,
-        limits,
-        0.01,
-        0.05,
-        0.01,
-        -limits,
-        limits,
-        limits,
-        R0,
-        p0,
-        offsets,
-        rolls,
-        0.06,
-        0.0,
-    )
-    pose_error(p0, R0, np.zeros(3), 0.0)
-    frames_many(np.zeros((1, 7)), R0, p0, offsets, rolls, 0.06)
-    hermite(np.zeros((2, 7)), np.zeros((2, 7)), 1, 20, 0.1, limits)
-    tool_pose(q, R0, p0, offsets, rolls, 0.06)
+        R0, p0, offsets, rolls, limits = np.eye(3), np.zeros(3), np.zeros((7, 3)), np.zeros(7), np.ones(7)
+        q = np.zeros(7)
+        random_nodes(
+            q, q, 2, math.nan, 0.1, 0.2, 0.9, 0.01, 0.05, -limits, limits, limits, R0, p0, offsets, rolls, 0.06, 0.0
+        )
+        line_nodes(
+            q,
+            np.zeros(3),
+            np.zeros(3),
+            1.0,
+            2,
+            0.1,
+            0.2,
+            0.01,
+            0.3,
+            q,
+            limits,
+            0.01,
+            0.05,
+            0.01,
+            -limits,
+            limits,
+            limits,
+            R0,
+            p0,
+            offsets,
+            rolls,
+            0.06,
+            0.0,
+        )
+        pose_error(p0, R0, np.zeros(3), 0.0)
+        frames_many(np.zeros((1, 7)), R0, p0, offsets, rolls, 0.06)
+        hermite(np.zeros((2, 7)), np.zeros((2, 7)), 1, 20, 0.1, limits)
+        tool_pose(q, R0, p0, offsets, rolls, 0.06)
