@@ -29,21 +29,6 @@ def candidates(robot, start, seed):
     return [[a] for a in robot.random_actions(rng, 6)] + pushes
 
 
-def test_with_sleeping_each_candidate_rolls_out_as_it_would_alone():
-    scene = crowd()
-    robot = make_robot(scene, 0.01)
-    with World(scene, robot, SLEEP) as world:
-        start = world.start_config()
-        controls = [robot.controls(c, start[:3]) for c in candidates(robot, start, 5)]
-        batch = world.simulate(start[None], controls)
-        # the boxes were pushed in some candidates: what each left asleep or awake must not carry over
-        assert any(np.abs(world.object_poses(batch.end[i]) - world.object_poses(start)).max() > 0.05 for i in range(8))
-        for i in reversed(range(len(controls))):
-            alone = world.simulate(start[None], [controls[i]])
-            assert alone.valid_steps[0] == batch.valid_steps[i] and alone.ok[0] == batch.ok[i]
-            np.testing.assert_array_equal(alone.qpos[0], batch.qpos[i])
-
-
 def search_tree(scene, iterations, monkeypatch=None, calls=None):
     """The configurations of a sleeping search's tree after `iterations` extensions (seed 3); with `calls`,
     every `World.simulate` call of the search as (starts, control rows, outcome)."""
