@@ -70,6 +70,29 @@ def test_with_sleeping_every_candidate_of_a_search_rolls_out_as_it_would_alone(m
     assert compared >= 200
 
 
+def test_with_sleeping_a_cut_candidate_ends_where_its_kept_steps_end_on_replay(monkeypatch):
+    # A candidate cut before its first invalid step settles from the last kept step; a path replays only the
+    # kept steps, so the settle must not depend on the steps the last chunk ran past the cut, while bodies
+    # fell asleep (which bodies sleep is not part of the state the settle starts from). The arm in clutter
+    # cuts many candidates while cans and crates around it sleep.
+    scene = load_scene("herb-hard-clutter")
+    calls: list = []
+    search_tree(scene, 30, monkeypatch, calls)
+    robot = make_robot(scene, SLEEP.timestep)
+    compared = 0
+    with World(scene, robot, SLEEP) as world:
+        for starts, rows, out in calls:
+            for i, r in enumerate(rows):
+                kept = int(out.valid_steps[i])
+                if not out.ok[i] or kept == len(r):
+                    continue
+                again = world.simulate(starts[min(i, len(starts) - 1)][None], [r[:kept]])
+                assert again.ok[0]
+                np.testing.assert_array_equal(again.end[0], out.end[i])
+                compared += 1
+    assert compared >= 20
+
+
 def test_with_sleeping_a_batch_rolls_out_the_same_on_two_threads():
     scene = crowd()
     robot = make_robot(scene, 0.01)

@@ -219,7 +219,7 @@ class Ensemble:
         self._data = mujoco.MjData(self.world.model)
         self._pool = mujoco.rollout.Rollout(nthread=0)
         # With island sleeping, which bodies sleep is not part of a state, so each world of a run steps its own
-        # data, reset (every body awake) when the run starts, as `World.simulate` does for each candidate.
+        # data, reset (every body awake) when the run and its settle start, as `World.simulate` does.
         self._sleep_data: list[mujoco.MjData] = []
 
     def close(self) -> None:
@@ -330,6 +330,8 @@ class Ensemble:
             active = np.array(keep, int)
             offset += n
         settle = np.flatnonzero(ok & (lengths > 0))
+        for k in settle if opts.sleep else ():  # the settle starts with every body awake, as in `World.simulate`
+            mujoco.mj_resetData(w.model, self._sleep_data[k])
         if len(settle):
             hold = np.stack([self.robot.hold_control(self.layout.robot(w.configs_of(last[k]))) for k in settle])
             steps = opts.settle_steps

@@ -323,7 +323,7 @@ class World:
         """One candidate's roll-out on one thread: chunks until its end or its first invalid step, then the
         settle. None if the deadline passed between chunks."""
         opts = self.options
-        if opts.sleep:  # which bodies sleep is not part of a state: every candidate starts with all awake
+        if opts.sleep:  # which bodies sleep is not part of a state: every roll-out starts with all awake
             mujoco.mj_resetData(self.model, lane.data)
         length = source.steps
         state = self._full_states(start[None])
@@ -377,6 +377,8 @@ class World:
         if valid_steps == 0:
             return _Outcome(0, reason, False, None, qpos)
         settle = opts.settle_steps
+        if opts.sleep:  # the settle starts where the kept steps end, not where the last chunk did
+            mujoco.mj_resetData(self.model, lane.data)
         hold = self.robot.hold_control(last_valid[self._qpos_slice][: self.robot_dof])
         ctrl = np.repeat(hold[None, None, :], settle, axis=1)
         out_state, out_sensor = self._rollout(lane, last_valid[None], ctrl)
