@@ -29,21 +29,6 @@ def candidates(robot, start, seed):
     return [[a] for a in robot.random_actions(rng, 6)] + pushes
 
 
-def test_with_sleeping_each_candidate_rolls_out_as_it_would_alone():
-    scene = crowd()
-    robot = make_robot(scene, 0.01)
-    with World(scene, robot, SLEEP) as world:
-        start = world.start_config()
-        controls = [robot.controls(c, start[:3]) for c in candidates(robot, start, 5)]
-        batch = world.simulate(start[None], controls)
-        # the boxes were pushed in some candidates: what each left asleep or awake must not carry over
-        assert any(np.abs(world.object_poses(batch.end[i]) - world.object_poses(start)).max() > 0.05 for i in range(8))
-        for i in reversed(range(len(controls))):
-            alone = world.simulate(start[None], [controls[i]])
-            assert alone.valid_steps[0] == batch.valid_steps[i] and alone.ok[0] == batch.ok[i]
-            np.testing.assert_array_equal(alone.qpos[0], batch.qpos[i])
-
-
 def search_tree(scene, iterations, monkeypatch=None, calls=None):
     """The configurations of a sleeping search's tree after `iterations` extensions (seed 3); with `calls`,
     every `World.simulate` call of the search as (starts, control rows, outcome)."""
@@ -83,6 +68,29 @@ def test_with_sleeping_every_candidate_of_a_search_rolls_out_as_it_would_alone(m
                 np.testing.assert_array_equal(alone.qpos[0], out.qpos[i])
                 compared += 1
     assert compared >= 200
+
+
+def test_with_sleeping_a_cut_candidate_ends_where_its_kept_steps_end_on_replay(monkeypatch):
+    # A candidate cut before its first invalid step settles from the last kept step; a path replays only the
+    # kept steps, so the settle must not depend on the steps the last chunk ran past the cut, while bodies
+    # fell asleep (which bodies sleep is not part of the state the settle starts from). The arm in clutter
+    # cuts many candidates while cans and crates around it sleep.
+    scene = load_scene("herb-hard-clutter")
+    calls: list = []
+    search_tree(scene, 30, monkeypatch, calls)
+    robot = make_robot(scene, SLEEP.timestep)
+    compared = 0
+    with World(scene, robot, SLEEP) as world:
+        for starts, rows, out in calls:
+            for i, r in enumerate(rows):
+                kept = int(out.valid_steps[i])
+                if not out.ok[i] or kept == len(r):
+                    continue
+                again = world.simulate(starts[min(i, len(starts) - 1)][None], [r[:kept]])
+                assert again.ok[0]
+                np.testing.assert_array_equal(again.end[0], out.end[i])
+                compared += 1
+    assert compared >= 20
 
 
 def test_with_sleeping_a_batch_rolls_out_the_same_on_two_threads():
