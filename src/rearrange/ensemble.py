@@ -330,7 +330,8 @@ class Ensemble:
             active = np.array(keep, int)
             offset += n
         settle = np.flatnonzero(ok & (lengths > 0))
-        for k in settle if opts.sleep else ():  # the settle starts with every body awake, as in `World.simulate`
+        # the settle starts with every body awake, as in `World.simulate`
+        for k in settle.tolist() if opts.sleep else ():
             mujoco.mj_resetData(w.model, self._sleep_data[k])
         if len(settle):
             hold = np.stack([self.robot.hold_control(self.layout.robot(w.configs_of(last[k]))) for k in settle])
