@@ -109,6 +109,23 @@ def test_a_moved_and_turned_base_moves_and_turns_every_frame():
     assert axes[1] == pytest.approx([-1.0, 0.0, 0.0]) and rot == pytest.approx(base_R)
 
 
+def test_a_base_given_as_whole_numbers_is_taken_as_floats():
+    quarter = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]  # rz(pi/2) and a position in whole numbers
+    kin = wam_ik.Arm(quarter, [1, 2, 3], OFFSETS, ROLLS, TOOL, SHOULDER_Z)
+    q = np.array([0.3, 0.5, -0.2, 2.0, 0.1, -0.6, 0.4])
+    for got, want in zip(kin.frames(q[None]), urdf_chain(q, rz(math.pi / 2), (1.0, 2.0, 3.0))):
+        assert got[0] == pytest.approx(want, abs=1e-12)
+
+
+@pytest.mark.parametrize("roll", [1.0, math.pi / 2 + 1e-6, math.pi])
+def test_a_joint_roll_other_than_0_or_a_quarter_turn_is_refused(roll):
+    rolls = list(ROLLS)
+    rolls[3] = roll
+    with pytest.raises(ValueError) as error:
+        wam_ik.Arm(np.eye(3), np.zeros(3), OFFSETS, rolls, TOOL, SHOULDER_Z)
+    assert str(error.value) == "the compiled chain supports fixed joint rolls of 0 or +-90 degrees only"
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_frames_of_any_joints_match_the_urdf_chain_one_by_one_and_batched(seed):
     rng = np.random.default_rng(seed)
@@ -130,6 +147,9 @@ def test_the_tool_pose_is_its_position_and_the_heading_of_tool_z_or_of_minus_too
     pose = arm(rz(0.5)).tool_pose(np.zeros(7))
     c, s = math.cos(0.5), math.sin(0.5)
     assert pose == pytest.approx([0.22 * c - 0.14 * s, 0.22 * s + 0.14 * c, 1.256, 0.5 - math.pi])
+    # j2 leans the arm forward by 0.4 rad: tool z in the xz plane (no y part), heading 0 (tool x would give pi)
+    pose = arm().tool_pose(np.array([0, 0.4, 0, 0, 0, 0, 0]))
+    assert pose == pytest.approx([0.22 + 0.91 * math.sin(0.4), 0.14, 0.346 + 0.91 * math.cos(0.4), 0.0])
 
 
 # -- Jacobian and pose error ---------------------------------------------------------------------------------
@@ -239,22 +259,44 @@ def test_a_random_action_stops_at_a_joint_limit_and_off_its_plane():
     # tilted by 0.08 rad about tool z (j7 turns the paddle): more than 0.05 rad off level
     tilted = LAID_OUT + [0, 0, 0, 0, 0, 0, 0.08]
     assert random(tilted, u, 8)[2] == 1
+    # ... or by 0.08 rad about the world y axis (j6, 5 mm below the plane)
+    assert random(LAID_OUT + [0, 0, 0, 0, 0, 0.08, 0], u, 8)[2] == 1
     nodes, _, count = random(LAID_OUT + [0, 0, 0, 0, 0, 0, 0.03], u, 3)
     p, rot, _ = arm().jacobian(nodes[1])
     roll, pitch = arm().pose_error(p, rot, np.array([0.0, 0.0, math.atan2(rot[1, 2], rot[0, 2])]))[3:5]
     assert count == 3 and math.hypot(roll, pitch) < 1e-3
 
 
+def test_joints_and_speeds_exactly_at_their_limits_are_within_them():
+    lo, hi, vlim = np.full(7, -1.5), np.full(7, 2.0), np.full(7, 0.5)
+    assert wam_ik._within(lo, vlim, lo, hi, vlim) and wam_ik._within(hi, -vlim, lo, hi, vlim)
+    for j in range(7):
+        below, above, fast = lo.copy(), hi.copy(), vlim.copy()
+        below[j], above[j], fast[j] = np.nextafter(lo[j], -9), np.nextafter(hi[j], 9), np.nextafter(0.5, 9)
+        assert not wam_ik._within(below, vlim, lo, hi, vlim)
+        assert not wam_ik._within(above, vlim, lo, hi, vlim)
+        assert not wam_ik._within(hi, -fast, lo, hi, vlim)
+    # over an interval of 0.25 s a joint may move by exactly 0.25 of its limit (0.125 rad here), not more
+    previous = np.full(7, 0.5)
+    assert wam_ik._interval_within(previous, previous + 0.125, 0.25, vlim)
+    assert wam_ik._interval_within(previous, previous - 0.125, 0.25, vlim)
+    for j in range(7):
+        q = previous.copy()
+        q[j] = np.nextafter(0.625, 9)
+        assert not wam_ik._interval_within(previous, q, 0.25, vlim)
+
+
 # -- straight EE lines ----------------------------------------------------------------------------------------
 
 
-def line(q0, delta, cruise, n, line_tol=0.01, plane_z=None, lo=LO):
+def line(q0, delta, cruise, n, line_tol=0.01, plane_z=None, lo=LO, off=(0.0, 0.0, 0.0), damping=0.01, gain=0.3):
+    """A line from the EE's planar pose at q0 (moved by `off`) by `delta`, on the EE's plane at q0."""
     kin = arm(plane_z=arm().tool_pose(q0)[2] if plane_z is None else plane_z)
     x, y, z, yaw = kin.tool_pose(q0)
-    begin = np.array([x, y, yaw])
+    begin = np.array([x, y, yaw]) + off
     mid, half = np.zeros(7), np.full(7, 3.0)
     nodes, rates, count = wam_ik.line_nodes(
-        np.array(q0, float), begin, np.array(delta, float), cruise, n, 0.1, 0.2, 0.01, 0.3, mid, half,
+        np.array(q0, float), begin, np.array(delta, float), cruise, n, 0.1, 0.2, damping, gain, mid, half,
         0.01, 0.05, line_tol, lo, HI, VLIM, *kin.chain,
     )  # fmt: skip
     return kin, begin, nodes, rates, count
@@ -293,6 +335,37 @@ def test_a_line_out_of_reach_or_off_its_plane_stops_short():
     lo = LO.copy()
     lo[0] = 0.17
     assert line(BENT, [0.06, -0.08, 0.2], 1.0, 13, lo=lo)[4] == 6
+    # ... and a start beyond a limit: no node at all
+    lo[0] = 0.31
+    assert line(BENT, [0.06, -0.08, 0.2], 1.0, 13, lo=lo)[4] == 0
+
+
+def test_a_line_from_a_tilted_ee_or_from_beside_its_start_stops_after_the_first_node():
+    level_ahead = BENT - [0.3, 0, 0, 0, 0, 0, 0]  # heading 0: tool z along +x
+    assert line(level_ahead, [0.05, 0.0, 0.0], 0.5, 8)[4] == 8
+    # tilted by 0.08 rad (more than 0.05) about the world x axis (j7), or about the world y axis (j6)
+    assert line(level_ahead + [0, 0, 0, 0, 0, 0, 0.08], [0.05, 0.0, 0.0], 0.5, 8)[4] == 1
+    assert line(level_ahead + [0, 0, 0, 0, 0, 0.08, 0], [0.05, 0.0, 0.0], 0.5, 8)[4] == 1
+    # the line starting 2 cm (more than its 1 cm tolerance) beside the EE in x or in y, or 0.055 rad (more than
+    # five times it) off the EE's heading
+    for off in [(0.02, 0.0, 0.0), (0.0, 0.02, 0.0), (0.0, -0.02, 0.0), (0.0, 0.0, 0.055), (0.0, 0.0, -0.055)]:
+        assert line(level_ahead, [0.05, 0.0, 0.0], 0.5, 8, off=off)[4] == 1, off
+    # 5 mm beside it or 0.03 rad off its heading: corrected at the next node
+    for off in [(0.005, 0.0, 0.0), (0.0, 0.005, 0.0), (0.0, 0.0, 0.03)]:
+        assert line(level_ahead, [0.05, 0.0, 0.0], 0.5, 8, off=off)[4] == 8, off
+
+
+@pytest.mark.parametrize("damping", [0.01, 0.1])
+def test_a_lines_first_rate_is_the_damped_least_squares_answer_to_its_reference_twist(damping):
+    # without centering: the joint rate x minimising |J x - v|^2 + damping^2 |x|^2, i.e. the least-squares
+    # answer of J stacked on damping times the identity; v is the reference's mean twist over the first
+    # 0.1 s: a quarter of the full speed (0.025 of the line done, t^2 / 0.4)
+    delta = np.array([0.06, -0.08, 0.2])
+    kin, _, nodes, rates, count = line(BENT, delta, 1.0, 2, damping=damping, gain=0.0)
+    _, _, J = kin.jacobian(BENT)
+    v = 0.25 * np.array([delta[0], delta[1], 0.0, 0.0, 0.0, delta[2]])
+    want = np.linalg.lstsq(np.vstack([J, damping * np.eye(7)]), np.concatenate([v, np.zeros(7)]), rcond=None)[0]
+    assert count == 2 and rates[0] == pytest.approx(want, rel=1e-9, abs=1e-12)
 
 
 # -- Hermite interpolation between nodes -------------------------------------------------------------------
@@ -321,7 +394,15 @@ def test_hermite_rows_between_two_nodes_are_the_cubic_of_their_positions_and_rat
     pos, vel = wam_ik.hermite(nodes, rates, 10, 4, 0.1, slow)
     assert pos.shape == vel.shape == (2, 7) and vel[1, 0] == pytest.approx(11.25)
     # one node: nothing to interpolate
-    assert wam_ik.hermite(nodes[:1], rates[:1], 10, 4, 0.1, fast)[0].shape == (0, 7)
+    pos, vel = wam_ik.hermite(nodes[:1], rates[:1], 10, 4, 0.1, fast)
+    assert pos.shape == vel.shape == (0, 7)
+    # a row exactly at a limit is kept (h = 0.5 s: the middle row's 1.5 / h is exactly 3)
+    at = fast.copy()
+    at[0] = 3.0
+    pos, vel = wam_ik.hermite(nodes, rates, 10, 4, 0.5, at)
+    assert pos.shape == (4, 7) and vel[2, 0] == 3.0
+    at[0] = np.nextafter(3.0, 0)
+    assert wam_ik.hermite(nodes, rates, 10, 4, 0.5, at)[0].shape == (2, 7)
 
 
 def test_hermite_rows_of_three_nodes_pass_through_the_middle_one():
