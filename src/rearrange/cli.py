@@ -98,6 +98,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="share of the goal object's pushes aimed at the goal instead of x_rand (default 0, the paper's rule)",
     )
     p.add_argument(
+        "--clear-goal",
+        type=_number,
+        help="share of pushes of objects no goal names that push an object in the way of an unmet goal out of "
+        "its region (default 0, the paper's rule)",
+    )
+    p.add_argument(
         "--turn-push",
         type=_number,
         help="share of pushes of an object whose goal heading does not hold that push off its centre to turn it "
@@ -423,6 +429,7 @@ def cmd_plan(args) -> int:
         "k",
         "goal_bias",
         "goal_push",
+        "clear_goal",
         "turn_push",
         "max_iterations",
         "goal_test",

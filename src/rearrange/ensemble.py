@@ -330,8 +330,8 @@ class Ensemble:
             active = np.array(keep, int)
             offset += n
         settle = np.flatnonzero(ok & (lengths > 0))
-        for k in settle if opts.sleep else ():  # the settle starts with every body awake, as in `World.simulate`
-            mujoco.mj_resetData(w.model, self._sleep_data[k])
+        for world in settle.tolist() if opts.sleep else ():  # the settle starts with all awake, as in `World`
+            mujoco.mj_resetData(w.model, self._sleep_data[world])
         if len(settle):
             hold = np.stack([self.robot.hold_control(self.layout.robot(w.configs_of(last[k]))) for k in settle])
             steps = opts.settle_steps

@@ -84,7 +84,15 @@ class MetricWeights:
     # the heading chord of an object whose goal has a heading)
 
 
-_PROBABILITIES = ("p_rand", "goal_bias", "transit_probability", "target_probability", "goal_push", "turn_push")
+_PROBABILITIES = (
+    "p_rand",
+    "goal_bias",
+    "transit_probability",
+    "target_probability",
+    "goal_push",
+    "turn_push",
+    "clear_goal",
+)
 
 
 @dataclass(frozen=True)
@@ -109,6 +117,10 @@ class PlannerOptions:
     # line of the push moved sideways off the object's centre (`robots.push_geometry`). No draw is made for
     # an object without a heading goal, or whose heading holds, so such scenes plan as with 0.
     turn_push: float = 0.5
+    # share of pushes of an object no goal names that, when some object is in the way of a goal condition
+    # that does not hold, push such an object out of that goal's region instead (`rearrange.clearing`);
+    # 0: the paper's rule, and no draw is made for it
+    clear_goal: float = 0.0
     # Where the goal test runs. "all": along every candidate of an extension, and one that reaches the goal
     # is taken instead of the nearest; "chosen": only along the candidate chosen as nearest to x_rand;
     # "end": only at the end of the chosen candidate, as the paper's Algorithm 3 tests the tree's nodes.

@@ -31,6 +31,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from rearrange.clearing import goal_intruders
 from rearrange.options import PlannerOptions
 from rearrange.robots import Action, Robot
 from rearrange.scene import Scene
@@ -234,12 +235,19 @@ def build_candidate(
     options: PlannerOptions,
 ) -> list[Action]:
     """The actions of one candidate of `arm` from x_near toward x_rand (noisy primitives, or one random
-    control); `obj` is the pushed object's index."""
+    control); `obj` is the pushed object's index. With `clear_goal`, that share of pushes of other objects
+    push an object in the way of an unmet goal out of its region (`rearrange.clearing`), when there is one."""
     layout = StateLayout(robot.dof, len(scene.objects))
     if arm == RANDOM:
         return robot.random_actions(rng, 1)
     if arm == TRANSIT:
         return robot.transit(rng, layout.robot(x_near), layout.robot(x_rand), options.noise)
+    if arm == PUSH_OTHER and options.clear_goal > 0 and rng.random() < options.clear_goal:
+        intruders = goal_intruders(scene, layout, x_near)
+        if intruders:
+            intruder, out = intruders[int(rng.integers(len(intruders)))] if len(intruders) > 1 else intruders[0]
+            pose = layout.object_pose(x_near, intruder)
+            return robot.push(rng, layout.robot(x_near), intruder, pose, out, options.noise)
     if arm in PUSHES and obj is not None:
         pose = layout.object_pose(x_near, obj)
         aim = goal_point(rng, scene, obj) if arm == PUSH_GOAL else layout.object_xy(x_rand, obj)
