@@ -223,4 +223,7 @@ def test_the_command_that_repeats_a_run():
     assert reproduce_command("s", "hybrid:turn_push=0.25", 1, 1, clock="cpu") == (
         "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --clock cpu --turn-push 0.25"
     )
+    assert reproduce_command("s", "hybrid:clear_goal=0.5,sleep=1", 1, 1) == (
+        "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --clear-goal 0.5 --sleep"
+    )
     assert PlannerSpec("hybrid").name == "hybrid"

@@ -48,6 +48,8 @@ KNOWN_PLANNERS = "hybrid, object-centric, robot-centric, sequential, adaptive, o
         ({"transit_probability": True}, "transit_probability", "transit_probability must be a number in [0, 1], got True"),
         ({"target_probability": "0.5"}, "target_probability", "target_probability must be a number in [0, 1], got '0.5'"),
         ({"goal_push": 1.01}, "goal_push", "goal_push must be a number in [0, 1], got 1.01"),
+        ({"turn_push": -0.5}, "turn_push", "turn_push must be a number in [0, 1], got -0.5"),
+        ({"clear_goal": 2}, "clear_goal", "clear_goal must be a number in [0, 1], got 2"),
         ({"k": 0}, "k", "k must be a whole number >= 1, got 0"),
         ({"k": 2.0}, "k", "k must be a whole number >= 1, got 2.0"),
         ({"time_limit": -1.0}, "time_limit", "time_limit must be a number of seconds >= 0, got -1.0"),
