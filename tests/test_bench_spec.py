@@ -42,6 +42,8 @@ KNOWN_KEYS = (
         ("hybrid:shortcut=2.50", "hybrid:shortcut=2.5"),
         ("robot-centric:goal_test=end,keep=nearest,max_iterations=40", "robot-centric:goal_test=end,keep=nearest,max_iterations=40"),
         ("hybrid:preset=paper", "hybrid:preset=paper"),
+        ("hybrid:sleep=0", "hybrid:sleep=0"),
+        ("hybrid:sleep=1,k=2", "hybrid:k=2,sleep=1"),
         ("hybrid:transit_probability=0.25,target_probability=0.5,goal_push=0.1,goal_bias=0",
          "hybrid:goal_bias=0,goal_push=0.1,target_probability=0.5,transit_probability=0.25"),
     ],
@@ -71,6 +73,8 @@ def test_a_spec_has_one_canonical_name(text, name):
         ("hybrid:preset=quick", "planner spec 'hybrid:preset=quick': unknown preset 'quick' (known: default, paper)"),
         ("hybrid:shortcut=-1", "planner spec 'hybrid:shortcut=-1': shortcut must be a number of seconds >= 0, got -1.0"),
         ("hybrid:shortcut_cost=time", "planner spec 'hybrid:shortcut_cost=time': cost must be one of duration, length, got 'time'"),
+        ("hybrid:sleep=2", "planner spec 'hybrid:sleep=2': sleep must be 0 or 1, got '2'"),
+        ("hybrid:sleep=yes", "planner spec 'hybrid:sleep=yes': sleep must be 0 or 1, got 'yes'"),
     ],
 )  # fmt: skip
 def test_every_spec_mistake_is_its_own_one_line_error(text, error):
@@ -101,6 +105,16 @@ def test_settings_are_the_options_without_the_per_run_seed_and_limit():
     assert (settings["name"], settings["k"], settings["p_rand"]) == ("hybrid", 3, 0.5)
     assert settings["shortcut"] == {"time_budget": 1.5, "cost": "duration", "schedule": "local", "max_tries": None}
     assert parse_planner_spec("hybrid:shortcut=0").settings()["shortcut"] is None
+
+
+def test_sleep_is_a_physics_option_of_the_spec_and_of_its_settings():
+    assert parse_planner_spec("hybrid:k=3,sleep=1").physics() == {"sleep": True}
+    assert parse_planner_spec("hybrid:sleep=0").physics() == {"sleep": False}
+    assert parse_planner_spec("hybrid:k=3,shortcut=1").physics() == {}
+    settings = parse_planner_spec("hybrid:k=3,sleep=1").settings()
+    assert settings["physics"] == {"sleep": True} and settings["k"] == 3
+    assert parse_planner_spec("hybrid:sleep=0").settings()["physics"] == {"sleep": False}
+    assert "physics" not in parse_planner_spec("hybrid:k=3").settings()
 
 
 def test_a_list_of_specs_splits_on_commas_and_drops_repeats():
@@ -226,4 +240,5 @@ def test_the_command_that_repeats_a_run():
     assert reproduce_command("s", "hybrid:clear_goal=0.5,sleep=1", 1, 1) == (
         "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --clear-goal 0.5 --sleep"
     )
+    assert reproduce_command("s", "hybrid:sleep=0", 1, 1) == "rearrange plan s --planner hybrid --seed 1 --time-limit 1"
     assert PlannerSpec("hybrid").name == "hybrid"
