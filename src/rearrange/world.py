@@ -377,7 +377,7 @@ class World:
         if valid_steps == 0:
             return _Outcome(0, reason, False, None, qpos)
         settle = opts.settle_steps
-        if opts.sleep:  # the settle starts where the kept steps end, not where the last chunk did
+        if opts.sleep:  # all awake again: a replay of only the kept steps settles from there as this does
             mujoco.mj_resetData(self.model, lane.data)
         hold = self.robot.hold_control(last_valid[self._qpos_slice][: self.robot_dof])
         ctrl = np.repeat(hold[None, None, :], settle, axis=1)
