@@ -52,6 +52,14 @@ def search_tree(scene, iterations, monkeypatch=None, calls=None):
     return np.asarray(tree.configs)[: tree.size]
 
 
+def recorded_candidates(calls):
+    """Each candidate of recorded `World.simulate` calls: (its start, its control rows, the batch's outcome, its
+    index in the batch)."""
+    for starts, rows, out in calls:
+        for i, r in enumerate(rows):
+            yield starts[min(i, len(starts) - 1)], r, out, i
+
+
 def test_with_sleeping_every_candidate_of_a_search_rolls_out_as_it_would_alone(monkeypatch):
     # Which bodies sleep is not part of a MuJoCo state: an object a candidate left asleep, and did not move, would
     # otherwise stay asleep in the next candidate a thread rolls out, and the plan would depend on the thread.
@@ -61,12 +69,11 @@ def test_with_sleeping_every_candidate_of_a_search_rolls_out_as_it_would_alone(m
     robot = make_robot(scene, SLEEP.timestep)
     compared = 0
     with World(scene, robot, SLEEP) as world:
-        for starts, rows, out in calls:
-            for i, r in enumerate(rows):
-                alone = world.simulate(starts[min(i, len(starts) - 1)][None], [r])
-                assert alone.valid_steps[0] == out.valid_steps[i]
-                np.testing.assert_array_equal(alone.qpos[0], out.qpos[i])
-                compared += 1
+        for start, r, out, i in recorded_candidates(calls):
+            alone = world.simulate(start[None], [r])
+            assert alone.valid_steps[0] == out.valid_steps[i]
+            np.testing.assert_array_equal(alone.qpos[0], out.qpos[i])
+            compared += 1
     assert compared >= 200
 
 
@@ -81,15 +88,14 @@ def test_with_sleeping_a_cut_candidate_ends_where_its_kept_steps_end_on_replay(m
     robot = make_robot(scene, SLEEP.timestep)
     compared = 0
     with World(scene, robot, SLEEP) as world:
-        for starts, rows, out in calls:
-            for i, r in enumerate(rows):
-                kept = int(out.valid_steps[i])
-                if not out.ok[i] or kept == len(r):
-                    continue
-                again = world.simulate(starts[min(i, len(starts) - 1)][None], [r[:kept]])
-                assert again.ok[0]
-                np.testing.assert_array_equal(again.end[0], out.end[i])
-                compared += 1
+        for start, r, out, i in recorded_candidates(calls):
+            kept = int(out.valid_steps[i])
+            if not out.ok[i] or kept == len(r):
+                continue
+            again = world.simulate(start[None], [r[:kept]])
+            assert again.ok[0]
+            np.testing.assert_array_equal(again.end[0], out.end[i])
+            compared += 1
     assert compared >= 20
 
 

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from rearrange.goals import footprint_in_region
 from rearrange.scene import Disk, RigidBody, Scene
 from rearrange.state import StateLayout
 
@@ -64,9 +65,9 @@ def goal_intruders(scene: Scene, layout: StateLayout, config: np.ndarray) -> lis
         for j in range(len(names)):
             if names[j] not in listed or names[j] in goal_objects:
                 continue
-            x, y = layout.object_xy(config, j)
-            if float(clear.region.gap(x, y)) < radii[j]:
-                aim = clearing_aim(scene, clear.region, np.array([x, y]), radii[j], None)
+            body, pose = scene.objects[j], layout.object_pose(config, j)
+            if bool(footprint_in_region(body.shape, body.size, pose, clear.region)):
+                aim = clearing_aim(scene, clear.region, pose[:2], radii[j], None)
                 if aim is not None:
                     found.append((j, aim))
     return found
