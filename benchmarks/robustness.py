@@ -18,7 +18,8 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - all: robust with the funnel test too;
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
   --replan`) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
-  in every world, so it is made once; its time counts in every world's plan time).
+  in every world, so it is made once; its time counts in every world's plan time); with `--stop-margin`,
+  each edge is watched as it runs and stopped where a body strays that far off its predicted track.
 
 One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
@@ -96,6 +97,8 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         "world_seed": args.world_seed,
         "clock": args.clock,
     }
+    if variant.startswith("closed-") and args.stop_margin:
+        row["stop_margin"] = args.stop_margin
     if variant.startswith("closed-"):
         plan = _first_plan_once(planner_for(variant[len("closed-") :]))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed)
@@ -103,7 +106,14 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         for draw in draws:
             t0 = time.perf_counter()
             run = execute(
-                scene, options, draw, replan=True, physics=physics, planner=plan, replan_time_limit=args.replan_limit
+                scene,
+                options,
+                draw,
+                replan=True,
+                physics=physics,
+                planner=plan,
+                replan_time_limit=args.replan_limit,
+                stop_margin=args.stop_margin,
             )
             info = run.document["execution"]
             outcomes.append(
@@ -112,6 +122,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
                     "reached": run.goal_reached,
                     "start_impossible": bool(info["world"]["start_problem"]),
                     "replans": len(run.replans),
+                    "stops": len(run.stops),
                     "plan_time": info["plan_time"],
                     "seconds": time.perf_counter() - t0,
                     "failure": run.failure,
@@ -200,6 +211,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=60.0)
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what plan times measure")
     parser.add_argument("--replan-limit", type=float, default=20.0, help="s per replan in closed-loop runs")
+    parser.add_argument(
+        "--stop-margin", type=float, help="closed-loop runs stop an edge where a body strays this far (m) off its track"
+    )
     parser.add_argument("--out", type=Path)
     parser.add_argument("--summary", type=Path)
     args = parser.parse_args(argv)

@@ -78,12 +78,23 @@ def test_cli_execute_writes_a_drawable_document(tmp_path, capsys):
     scene_file.write_text(scene_toml(krex_scene(objects=(BOX,))) + "[uncertainty]\nactuation = 0.0\n")
     out = tmp_path / "e.json"
     code, stdout, _ = run_cli(
-        capsys, "execute", str(scene_file), "--world-seed", "4", "--replan", "--out", str(out), "--quiet"
+        capsys,
+        "execute",
+        str(scene_file),
+        "--world-seed",
+        "4",
+        "--replan",
+        "--stop-margin",
+        "0.05",
+        "--out",
+        str(out),
+        "--quiet",
     )
     doc = json.loads(out.read_text())
     info = doc["execution"]
     assert code == (0 if info["goal_reached"] else 1)
-    assert info["world"]["seed"] == 4 and info["replan"] is True
+    assert info["world"]["seed"] == 4 and info["replan"] is True and info["stop_margin"] == 0.05
+    assert all(s["distance"] > 0.05 for s in info["stops"])
     assert info["conditions"][0]["holds"] == info["goal_reached"]
     assert doc["trajectory"] and doc["actions"]
     assert "world 4" in stdout
@@ -99,3 +110,5 @@ def test_cli_execute_bad_input(tmp_path, capsys):
     code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", "--out", str(tmp_path / "e.txt"))
     assert code == 2 and "--out" in err
     assert not (tmp_path / "e.txt").exists()
+    code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", "--replan", "--stop-margin", "-0.1")
+    assert code == 2 and "--stop-margin" in err

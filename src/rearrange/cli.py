@@ -216,6 +216,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--max-replans", type=_count(0), default=5, help="at most this many (default 5)")
     p.add_argument(
+        "--stop-margin",
+        type=_positive_float,
+        help="with --replan, stop an edge where an object or the robot strays this far (m) from the track its "
+        "prediction gave it, and replan from there (default: edges run to their end)",
+    )
+    p.add_argument(
         "--replan-time-limit",
         type=_positive_float,
         help="seconds per replan (default: --time-limit)",
@@ -724,6 +730,7 @@ def cmd_execute(args) -> int:
         tolerance=args.tolerance,
         max_replans=args.max_replans,
         replan_time_limit=args.replan_time_limit,
+        stop_margin=args.stop_margin,
         physics=physics,
         planner=planner,
         log=log,
@@ -735,7 +742,7 @@ def cmd_execute(args) -> int:
     verdict = "every goal condition holds" if result.goal_reached else f"failed: {result.failure}"
     print(
         f"{scene.name}: world {args.world_seed}: {verdict} ({info['edges_executed']} edges executed, "
-        f"{len(result.replans)} replans, {info['plan_time']:.2f} s planning)"
+        f"{len(result.replans)} replans, {len(result.stops)} stops, {info['plan_time']:.2f} s planning)"
     )
     if args.render and doc["trajectory"]:
         from rearrange.viz import render

@@ -22,6 +22,7 @@ Draws are reproducible: world i of seed s is the same whatever the number of wor
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import mujoco
@@ -178,7 +179,8 @@ def retime(
 class EnsembleStep:
     """Outcome of one action sequence in some worlds (entry k belongs to `worlds[k]`).
 
-    `ok[k]`: every step and the settle valid. Otherwise `step[k]` is the first invalid step (counted from the
+    `ok[k]`: every step and the settle valid. `stopped[k]` is the step at which the run's `stop` rule ended
+    world k's actions early (then it settled from there), -1 if it did not. Otherwise `step[k]` is the first invalid step (counted from the
     sequence's start; the settle's steps follow the last row), `action[k]` the index in the sequence of the
     action it belongs to (the last one for the settle) and `reason[k]` its code (`World.reason_names`).
     `end[k]` is the settled configuration (the last valid one if not ok), `qpos[k]` the configuration
@@ -195,6 +197,7 @@ class EnsembleStep:
     qpos: list[np.ndarray] | None
     steps_simulated: int
     actions: list[list[Action]]
+    stopped: np.ndarray
 
 
 class Ensemble:
@@ -262,13 +265,16 @@ class Ensemble:
         first_action: int = 0,
         record: bool = False,
         planned: np.ndarray | None = None,
+        stop: Callable[[int, np.ndarray], int] | None = None,
     ) -> EnsembleStep:
         """Roll `actions` out in each of `worlds` from rest at `configs[k]`, then let it settle with the robot
         held where it stands, as `World.simulate` does (chunks of steps that double, each from a cold solver
         warm-start), but a world stops at its first invalid step. `planned` is the configuration the plan
         expected at the sequence's start (`adapt_to_pose`; None: the actions as they are). `first_action`
         numbers the first action in the worlds' actuation streams; `record` keeps every step's
-        configuration."""
+        configuration. `stop(k, configs)`, given world `worlds[k]`'s configurations of the valid steps of one
+        chunk, returns the first of them at which to stop its actions (-1: go on); a stopped world is valid
+        up to there and settles from there, as it would at the end of its actions."""
         worlds = np.asarray(worlds, int)
         m = len(worlds)
         opts, w = self.physics, self.world
@@ -297,6 +303,7 @@ class Ensemble:
         step = np.full(m, -1, int)
         action = np.full(m, -1, int)
         reason = np.zeros(m, int)
+        stopped = np.full(m, -1, int)
         last = state.copy()  # each world's last valid full state
         pieces: list[list[np.ndarray]] = [[] for _ in range(m)] if record else []
         steps_simulated = 0
@@ -313,8 +320,16 @@ class Ensemble:
             keep = []
             for b, k in enumerate(active.tolist()):
                 upto = int(ends[b]) if first[b] < 0 else int(first[b])
+                halt = stop(k, w.configs_of(out_state[b, :upto])) if stop is not None and upto else -1
+                if halt >= 0:  # stopped before its first invalid step: valid up to and including `halt`
+                    upto = halt + 1
+                    first[b] = -1
+                    stopped[k] = offset + halt
                 if record and upto:
                     pieces[k].append(w.configs_of(out_state[b, :upto]))
+                if halt >= 0:
+                    last[k] = out_state[b, halt]
+                    continue
                 if first[b] >= 0:
                     ok[k] = False
                     step[k] = offset + int(first[b])
@@ -358,7 +373,7 @@ class Ensemble:
         qpos = None
         if record:
             qpos = [np.concatenate(p) if p else np.empty((0, w.nq)) for p in pieces]
-        return EnsembleStep(worlds, ok, step, action, reason, end, qpos, steps_simulated, sequences)
+        return EnsembleStep(worlds, ok, step, action, reason, end, qpos, steps_simulated, sequences, stopped)
 
     def _rollout(
         self, rows: np.ndarray, worlds: np.ndarray, initial: np.ndarray, ctrl: np.ndarray

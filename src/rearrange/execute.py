@@ -15,6 +15,12 @@ valid, the rest of the plan is kept (and the new prediction becomes the referenc
 has run out with a goal condition not holding, the planner plans anew from the observed state
 (`rearrange.pipeline.solve` with `start`), and the new path replaces the rest of the old one. An edge that is
 invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the execution as failed.
+
+With replanning and a `stop_margin`, each edge is also watched while it runs (`rearrange.watch`): it is first
+predicted in the nominal physics from the observed state, and if an object or the robot strays more than the
+margin from the track that prediction gave it, the robot stops there and is held while the world settles,
+and the planner replans from the state observed then (unless the rest of the plan, without the rest of the
+stopped edge, still reaches the goal). Without replans left, edges run unwatched.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from rearrange.planner import Edge, truncate
 from rearrange.robots import Action, make_robot
 from rearrange.robustness import goal_conditions
 from rearrange.scene import Scene
+from rearrange.watch import TrackWatch
 from rearrange.world import PhysicsOptions, physics_for
 
 __all__ = ["FORMAT", "Execution", "Planner", "execute"]
@@ -59,6 +66,7 @@ class Execution:
     failure: str
     document: dict
     replans: list[dict] = field(default_factory=list)
+    stops: list[dict] = field(default_factory=list)
 
 
 def execute(
@@ -70,6 +78,7 @@ def execute(
     tolerance: float = 0.02,
     max_replans: int = 5,
     replan_time_limit: float | None = None,
+    stop_margin: float | None = None,
     physics: PhysicsOptions | None = None,
     planner: Planner | None = None,
     log: Callable[[str], None] | None = None,
@@ -77,7 +86,8 @@ def execute(
     """Plan `scene` with `options` from its start, then execute the plan in the world `draw` (see the
     module's docstring), replanning if `replan` when the observed state drifts more than `tolerance` metres
     from the prediction and the rest of the plan no longer reaches the goal, at most `max_replans` times,
-    each with `replan_time_limit` seconds (default: the options' time limit). `planner` plans from a start
+    each with `replan_time_limit` seconds (default: the options' time limit); with `stop_margin` (m) and
+    replanning, an edge stops where a body strays that far from its predicted track. `planner` plans from a start
     (default `pipeline.solve`); `log` receives a line per event."""
     physics = physics or physics_for(scene)
     planner = planner or _default_planner
@@ -87,6 +97,7 @@ def execute(
     first = planner(scene, options, physics, None)
     plan_seconds = first.stats.plan_time
     replans: list[dict] = []
+    stops: list[dict] = []
     executed: list[Edge] = []
     pieces: list[np.ndarray] = []
     owner: list[np.ndarray] = []
@@ -111,9 +122,11 @@ def execute(
         predicted = [e.config for e in first.result.edges]
         action_count = 0
         steps_done = 0
+        stopped = False  # the last edge was stopped part-way
+        names = [o.name for o in scene.objects]
         while not failure:
             drift = _drift(robot, layout, observed, expected)
-            if replan and (drift > tolerance or not remaining):
+            if replan and (drift > tolerance or not remaining or stopped):
                 reaches, forecast, problem = _predict(model, observed, remaining)
                 if reaches and not remaining:
                     break  # every goal condition holds
@@ -122,6 +135,8 @@ def execute(
                     say(f"edge {len(executed)}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
                 elif len(replans) < max_replans:
                     why = problem if remaining else "the plan is done but a goal condition does not hold"
+                    if stopped and stops:
+                        why = f"edge {stops[-1]['edge']} stopped, {stops[-1]['body']} off its track; {why}"
                     seed = options.seed + 1000 * (len(replans) + 1)
                     limit = replan_time_limit or options.time_limit
                     new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed)
@@ -145,10 +160,28 @@ def execute(
             if not remaining:
                 break
             actions, planned = remaining.pop(0)
-            out = truth.run(np.array([0]), observed[None], actions, action_count, record=True, planned=planned)
+            watch = None
+            if replan and stop_margin and len(replans) < max_replans:
+                preview = model.run(np.array([0]), observed[None], actions, 0, record=True, planned=planned)
+                assert preview.qpos is not None  # asked for with record=True
+                watch = TrackWatch(robot, layout, np.vstack([observed, preview.qpos[0]]), stop_margin, names)
+            rule = watch.first_stray if watch else None
+            out = truth.run(
+                np.array([0]), observed[None], actions, action_count, record=True, planned=planned, stop=rule
+            )
             assert out.qpos is not None  # asked for with record=True
             qpos = out.qpos[0]
             actions = out.actions[0]  # as the true world ran them (re-timed to the robot's pose and speed)
+            stopped = bool(out.stopped[0] >= 0)
+            if stopped and watch is not None and watch.stray is not None:
+                stray = watch.stray
+                actions = list(truncate(actions, int(out.stopped[0]) + 1))
+                stops.append(
+                    {"edge": len(executed), "step": stray.step, "body": stray.body, "distance": stray.distance}
+                )
+                say(
+                    f"edge {len(executed)}: stopped at step {stray.step}: {stray.body} {stray.distance:.3f} m off its track"
+                )
             if not out.ok[0]:
                 failure = (
                     f"edge {len(executed)} is invalid in the true world at step {int(out.step[0])} "
@@ -204,6 +237,8 @@ def execute(
         "uncertainty": asdict(scene.uncertainty),
         "replan": replan,
         "tolerance": tolerance,
+        "stop_margin": stop_margin,
+        "stops": stops,
         "initial_plan": {
             "solved": first.solved,
             "plan_time": first.stats.plan_time,
@@ -218,7 +253,7 @@ def execute(
         "failure": failure,
         "conditions": [asdict(c) for c in conditions],
     }
-    return Execution(reached, failure, document, replans)
+    return Execution(reached, failure, document, replans, stops)
 
 
 def _plan_path(scene: Scene, solution: Solution, robot) -> dict:
