@@ -126,3 +126,17 @@ def test_a_crate_that_resists_more_than_predicted_stops_the_push_where_it_leaves
     car_blind = blind.document["actions"][1]["end_state"]["robot"]
     car_watched = cut["end_state"]["robot"]
     assert car_watched[0] < car_blind[0] - 1.0  # the car stopped well short of the whole push's end
+
+
+def test_the_viewer_marks_a_replan_after_a_stop_as_a_stop_naming_the_body():
+    from rearrange.view_results import execution_data
+
+    scene = krex_scene(objects=(BOX, CRATE))
+    world = Draw(0, 0, np.zeros((2, 3)), np.ones(2), np.array([1.0, 5.0]), 0.0)
+    run = execute(
+        scene, OPTIONS, world, replan=True, tolerance=0.5, max_replans=1, planner=push_then_plan(), stop_margin=0.05
+    )
+    data, _ = execution_data(scene, run.document)
+    (replan,) = data["replans"]
+    assert replan["kind"] == "stopped" and replan["beforeEdge"] == 1
+    assert "edge 0 stopped, crate off its track" in replan["text"]

@@ -166,7 +166,13 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
         t, q = _edge_start(doc, r["before_edge"])
         reason = r["reason"]
         ran_out = reason.startswith("the plan is done")
-        why = "the plan ran out" if ran_out else f"drift {r['drift']:.3f} m over the tolerance {tolerance:g} m"
+        stopped = reason.startswith("edge ") and " stopped, " in reason  # a watched edge stopped part-way
+        if ran_out:
+            why = "the plan ran out"
+        elif stopped:
+            why, _, reason = reason.partition("; ")
+        else:
+            why = f"drift {r['drift']:.3f} m over the tolerance {tolerance:g} m"
         edges = r.get("edges", 0)
         outcome = (
             f"solved, {edges} edge{'' if edges == 1 else 's'}" if r["solved"] else "not solved: the old plan goes on"
@@ -179,7 +185,7 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
                 "time": round(t, 3),
                 "point": _point(scene, robot, q),
                 "beforeEdge": r["before_edge"],
-                "kind": "ran-out" if ran_out else "drift",
+                "kind": "ran-out" if ran_out else "stopped" if stopped else "drift",
                 "why": why,
                 "reason": reason,
                 "solved": r["solved"],
