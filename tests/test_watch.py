@@ -3,6 +3,8 @@ body that leaves its predicted track stops the robot there, and the world settle
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -10,9 +12,10 @@ from conftest import krex_scene, push_then_plan
 from rearrange.ensemble import Draw, Ensemble, nominal_draw
 from rearrange.execute import execute
 from rearrange.path import replay
-from rearrange.planner import planner_options, truncate
+from rearrange.pipeline import Solution
+from rearrange.planner import Edge, PlanResult, PlanStats, planner_options, truncate
 from rearrange.robots import make_robot, start_configuration
-from rearrange.scene import MovableObject
+from rearrange.scene import MovableObject, Obstacle
 from rearrange.state import StateLayout
 from rearrange.watch import TrackWatch
 from rearrange.world import physics_for
@@ -140,3 +143,32 @@ def test_the_viewer_marks_a_replan_after_a_stop_as_a_stop_naming_the_body():
     (replan,) = data["replans"]
     assert replan["kind"] == "stopped" and replan["beforeEdge"] == 1
     assert "edge 0 stopped, crate off its track" in replan["text"]
+
+
+def test_an_edge_predicted_to_fail_from_the_observed_state_is_replanned_before_it_runs():
+    # The first plan pushes the box on to (12, 5), through the goal and into a wall at x = 9.6: its edge is
+    # invalid whatever the world. Checked before it runs, it is replaced; unchecked, it runs and fails.
+    wall = Obstacle("wall", "box", (0.2, 1.5), (9.6, 5.0, 0.0))
+    scene = krex_scene(objects=(BOX,), obstacles=(wall,), goal=("box", (8.3, 5.0), 0.5))
+    solve_from_start = push_then_plan()
+
+    def planner(scene, options, physics, start):
+        if start is not None:
+            return solve_from_start(scene, options, physics, start)
+        robot = make_robot(scene, physics.timestep)
+        config = start_configuration(scene, robot)
+        push = robot.push(np.random.default_rng(0), config[:3], 0, config[3:6], np.array([12.0, 5.0]), None)
+        nominal = replay(scene, config, [push], physics, robot)
+        assert not nominal.valid  # the wall is in the way
+        edge = Edge(tuple(push), nominal.configs[-1])
+        return Solution(True, {}, PlanResult(True, config, [edge], PlanStats()), None, robot)
+
+    common = {"replan": True, "tolerance": 0.5, "planner": planner}
+    blind = execute(scene, OPTIONS, nominal_draw(scene), **common)
+    checked = execute(scene, OPTIONS, nominal_draw(scene), stop_margin=0.05, **common)
+    assert not blind.goal_reached and blind.failure.startswith("edge 0 is invalid in the true world")
+    assert checked.goal_reached, checked.failure
+    first = checked.replans[0]
+    assert first["before_edge"] == 0 and "invalid in its edge 0" in first["reason"]
+    x, y, _ = checked.document["trajectory"][-1]["objects"]["box"]
+    assert math.dist((x, y), (8.3, 5.0)) <= 0.5

@@ -16,9 +16,10 @@ has run out with a goal condition not holding, the planner plans anew from the o
 (`rearrange.pipeline.solve` with `start`), and the new path replaces the rest of the old one. An edge that is
 invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the execution as failed.
 
-With replanning and a `stop_margin`, each edge is also watched while it runs (`rearrange.watch`): it is first
-predicted in the nominal physics from the observed state, and if an object or the robot strays more than the
-margin from the track that prediction gave it, the robot stops there and is held while the world settles,
+With replanning and a `stop_margin`, each edge is also checked before it runs and watched while it runs
+(`rearrange.watch`): it is first predicted in the nominal physics from the observed state (if that
+prediction is invalid, the rest of the plan is checked and replanned as for a drift, before the edge runs),
+and if an object or the robot strays more than the margin from the track that prediction gave it, the robot stops there and is held while the world settles,
 and the planner replans from the state observed then (unless the rest of the plan, without the rest of the
 stopped edge, still reaches the goal). Without replans left, edges run unwatched.
 """
@@ -123,10 +124,12 @@ def execute(
         action_count = 0
         steps_done = 0
         stopped = False  # the last edge was stopped part-way
+        check_next = False  # the next edge is invalid from here in the nominal physics
         names = [o.name for o in scene.objects]
         while not failure:
             drift = _drift(robot, layout, observed, expected)
-            if replan and (drift > tolerance or not remaining or stopped):
+            checked = replan and (drift > tolerance or not remaining or stopped or check_next)
+            if checked:
                 reaches, forecast, problem = _predict(model, observed, remaining)
                 if reaches and not remaining:
                     break  # every goal condition holds
@@ -157,14 +160,19 @@ def execute(
                     if new.solved:
                         remaining = _steps_of(new)
                         expected, predicted = observed, [e.config for e in new.result.edges]
+            stopped = check_next = False
             if not remaining:
                 break
-            actions, planned = remaining.pop(0)
+            actions, planned = remaining[0]
             watch = None
             if replan and stop_margin and len(replans) < max_replans:
                 preview = model.run(np.array([0]), observed[None], actions, 0, record=True, planned=planned)
+                if not preview.ok[0] and not checked:  # it would fail as predicted: check the rest, replan first
+                    check_next = True
+                    continue
                 assert preview.qpos is not None  # asked for with record=True
                 watch = TrackWatch(robot, layout, np.vstack([observed, preview.qpos[0]]), stop_margin, names)
+            remaining.pop(0)
             rule = watch.first_stray if watch else None
             out = truth.run(
                 np.array([0]), observed[None], actions, action_count, record=True, planned=planned, stop=rule
