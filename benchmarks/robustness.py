@@ -18,8 +18,10 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - all: robust with the funnel test too;
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
   --replan`) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
-  in every world, so it is made once; its time counts in every world's plan time); with `--stop-margin`,
-  each edge is watched as it runs and stopped where a body strays that far off its predicted track.
+  in every world, so it is made once; its time counts in every world's plan time);
+- closed-NAME-watch: closed-NAME with each edge checked before it runs and watched as it runs (`execute
+  --stop-margin`, the margin `--stop-margin`); it executes the same first plan as closed-NAME does in the
+  same invocation, so the two are compared on one plan.
 
 One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
@@ -71,16 +73,19 @@ def planner_for(variant: str):
     return lambda scene, options, physics, start: solve_robust(scene, options, physics, robust, start=start)
 
 
-def _first_plan_once(plan):
-    """`plan`, but the plan from the scene's start (the same in every world) is made once and reused."""
-    first = {}
+_FIRST_PLANS: dict[tuple, object] = {}  # (scene, seed, variant) -> the plan from the scene's start
+
+
+def _first_plan_once(plan, key: tuple):
+    """`plan`, but the plan from the scene's start (the same in every world) is made once per `key` and
+    reused."""
 
     def cached(scene, options, physics, start):
         if start is not None:
             return plan(scene, options, physics, start)
-        if "solution" not in first:
-            first["solution"] = plan(scene, options, physics, None)
-        return first["solution"]
+        if key not in _FIRST_PLANS:
+            _FIRST_PLANS[key] = plan(scene, options, physics, None)
+        return _FIRST_PLANS[key]
 
     return cached
 
@@ -97,10 +102,11 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         "world_seed": args.world_seed,
         "clock": args.clock,
     }
-    if variant.startswith("closed-") and args.stop_margin:
-        row["stop_margin"] = args.stop_margin
     if variant.startswith("closed-"):
-        plan = _first_plan_once(planner_for(variant[len("closed-") :]))
+        base = variant[len("closed-") :].removesuffix("-watch")
+        stop_margin = args.stop_margin if variant.endswith("-watch") else None
+        row["stop_margin"] = stop_margin
+        plan = _first_plan_once(planner_for(base), (scene_name, seed, base))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed)
         outcomes = []
         for draw in draws:
@@ -113,7 +119,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
                 physics=physics,
                 planner=plan,
                 replan_time_limit=args.replan_limit,
-                stop_margin=args.stop_margin,
+                stop_margin=stop_margin,
             )
             info = run.document["execution"]
             outcomes.append(
@@ -212,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what plan times measure")
     parser.add_argument("--replan-limit", type=float, default=20.0, help="s per replan in closed-loop runs")
     parser.add_argument(
-        "--stop-margin", type=float, help="closed-loop runs stop an edge where a body strays this far (m) off its track"
+        "--stop-margin", type=float, default=0.03, help="closed-NAME-watch: the watch's margin (m; default 0.03)"
     )
     parser.add_argument("--out", type=Path)
     parser.add_argument("--summary", type=Path)

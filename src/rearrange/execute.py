@@ -144,18 +144,7 @@ def execute(
                     limit = replan_time_limit or options.time_limit
                     new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed)
                     plan_seconds += new.stats.plan_time
-                    replans.append(
-                        {
-                            "before_edge": len(executed),
-                            "drift": drift,
-                            "reason": why,
-                            "solved": new.solved,
-                            "plan_time": new.stats.plan_time,
-                            "seed": seed,
-                            "edges": len(new.result.edges) if new.solved else 0,
-                            "path": _plan_path(scene, new, robot),
-                        }
-                    )
+                    replans.append(_replan_record(scene, new, robot, len(executed), drift, why, seed))
                     say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
                     if new.solved:
                         remaining = _steps_of(new)
@@ -166,12 +155,10 @@ def execute(
             actions, planned = remaining[0]
             watch = None
             if replan and stop_margin and len(replans) < max_replans:
-                preview = model.run(np.array([0]), observed[None], actions, 0, record=True, planned=planned)
-                if not preview.ok[0] and not checked:  # it would fail as predicted: check the rest, replan first
+                watch, valid = _watch_edge(model, observed, actions, planned, stop_margin, names)
+                if not valid and not checked:  # it would fail as predicted: check the rest, replan first
                     check_next = True
                     continue
-                assert preview.qpos is not None  # asked for with record=True
-                watch = TrackWatch(robot, layout, np.vstack([observed, preview.qpos[0]]), stop_margin, names)
             remaining.pop(0)
             rule = watch.first_stray if watch else None
             out = truth.run(
@@ -264,6 +251,20 @@ def execute(
     return Execution(reached, failure, document, replans, stops)
 
 
+def _replan_record(scene: Scene, new: Solution, robot, before_edge: int, drift: float, why: str, seed: int) -> dict:
+    """What the execution document keeps of a replan: when and why, its outcome, and the plan it made."""
+    return {
+        "before_edge": before_edge,
+        "drift": drift,
+        "reason": why,
+        "solved": new.solved,
+        "plan_time": new.stats.plan_time,
+        "seed": seed,
+        "edges": len(new.result.edges) if new.solved else 0,
+        "path": _plan_path(scene, new, robot),
+    }
+
+
 def _plan_path(scene: Scene, solution: Solution, robot) -> dict:
     """A plan as the viewer draws it: its actions and the trajectory it predicts (its nominal replay from where
     it started, times from 0), as in a path document; empty when the plan was not found."""
@@ -271,6 +272,18 @@ def _plan_path(scene: Scene, solution: Solution, robot) -> dict:
         return {"actions": [], "trajectory": []}
     doc = path_document(scene, {}, {}, True, list(solution.result.edges), solution.replay, robot)
     return {"actions": doc["actions"], "trajectory": doc["trajectory"]}
+
+
+def _watch_edge(
+    model: Ensemble, observed: np.ndarray, actions: list[Action], planned: np.ndarray, margin: float, names: list[str]
+) -> tuple[TrackWatch, bool]:
+    """A watch over the tracks of an edge predicted in the nominal physics from `observed`, and whether that
+    prediction is valid (if not, its tracks end at its last valid step, so the watch stops the edge soon
+    after the true world passes that point)."""
+    preview = model.run(np.array([0]), observed[None], actions, 0, record=True, planned=planned)
+    assert preview.qpos is not None  # asked for with record=True
+    watch = TrackWatch(model.robot, model.layout, np.vstack([observed, preview.qpos[0]]), margin, names)
+    return watch, bool(preview.ok[0])
 
 
 def _steps_of(solution: Solution) -> list[tuple[list[Action], np.ndarray]]:
