@@ -112,3 +112,38 @@ def test_cli_execute_bad_input(tmp_path, capsys):
     assert not (tmp_path / "e.txt").exists()
     code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", "--replan", "--stop-margin", "-0.1")
     assert code == 2 and "--stop-margin" in err
+
+
+def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
+    # The first plan drives the car forward in three short transits and never reaches the box; in the true
+    # world the box stands 0.9 m to the side, so the drift is seen at once and the rest of the plan does not
+    # reach the goal (it did not in the nominal world either). The replanner finds nothing. It is asked once
+    # at the start, and once more when the plan has run out, not before every edge.
+    from rearrange.path import replay
+    from rearrange.pipeline import Solution
+    from rearrange.planner import Edge, PlanResult, PlanStats
+    from rearrange.robots import make_robot, start_configuration
+    from rearrange.world import physics_for
+
+    scene = krex_scene(objects=(BOX,))
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+    start = start_configuration(scene, robot)
+    config, hops = start, []
+    for x in (2.8, 3.6, 4.4):
+        hop = robot.transit(None, config[:3], np.array([x, 5.0, 0.0]), None)
+        config = replay(scene, config, [hop], physics, robot).configs[-1]
+        hops.append(Edge(tuple(hop), config))
+    assert config[0] == pytest.approx(4.4, abs=0.05)  # three valid hops, short of the box
+    asked = []
+
+    def planner(scene, options, physics, from_state):
+        if from_state is None:
+            return Solution(True, {}, PlanResult(True, start, hops, PlanStats()), None, robot)
+        asked.append(from_state)
+        return Solution(False, {}, PlanResult(False, from_state, [], PlanStats()), None, robot)
+
+    run = execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner)
+    assert not run.goal_reached and "goal condition does not hold" in run.failure
+    assert [r["before_edge"] for r in run.replans] == [0, 3] and len(asked) == 2
+    assert run.document["execution"]["edges_executed"] == 3

@@ -13,7 +13,10 @@ of the robot's trace point, from its predicted place), the rest of the plan is r
 observed state in the nominal physics. If it still ends with every goal condition holding and every step
 valid, the rest of the plan is kept (and the new prediction becomes the reference); if not, or if the plan
 has run out with a goal condition not holding, the planner plans anew from the observed state
-(`rearrange.pipeline.solve` with `start`), and the new path replaces the rest of the old one. An edge that is
+(`rearrange.pipeline.solve` with `start`), and the new path replaces the rest of the old one. If that replan
+finds nothing, the old plan goes on along the edges still predicted valid (their prediction the new
+reference), and the next replan waits until the plan is predicted to fail at its very next edge or has run
+out: replans are not spent edge after edge on a state the planner has just failed from. An edge that is
 invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the execution as failed.
 
 With replanning and a `stop_margin`, each edge is also checked before it runs and watched while it runs
@@ -124,7 +127,9 @@ def execute(
         action_count = 0
         steps_done = 0
         stopped = False  # the last edge was stopped part-way
-        check_next = False  # the next edge is invalid from here in the nominal physics
+        check_next = False  # check the rest of the plan before the next edge
+        eager = True  # replan as soon as the plan no longer reaches the goal (no replan failed since one solved)
+        recheck_in = 0  # edges until a deferred replan is due (0: none is)
         names = [o.name for o in scene.objects]
         while not failure:
             drift = _drift(robot, layout, observed, expected)
@@ -133,9 +138,14 @@ def execute(
                 reaches, forecast, problem = _predict(model, observed, remaining)
                 if reaches and not remaining:
                     break  # every goal condition holds
+                # after a failed replan, the next waits until the plan fails at its next edge or is done
+                urgent = eager or not forecast or not remaining
                 if reaches:
-                    expected, predicted = observed, forecast
+                    expected, predicted, recheck_in = observed, forecast, 0
                     say(f"edge {len(executed)}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
+                elif not urgent:
+                    expected, predicted, recheck_in = observed, forecast, len(forecast)
+                    say(f"edge {len(executed)}: {problem}; the next replan waits for its {len(forecast)} valid edges")
                 elif len(replans) < max_replans:
                     why = problem if remaining else "the plan is done but a goal condition does not hold"
                     if stopped and stops:
@@ -146,9 +156,12 @@ def execute(
                     plan_seconds += new.stats.plan_time
                     replans.append(_replan_record(scene, new, robot, len(executed), drift, why, seed))
                     say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
+                    eager = new.solved
                     if new.solved:
                         remaining = _steps_of(new)
-                        expected, predicted = observed, [e.config for e in new.result.edges]
+                        expected, predicted, recheck_in = observed, [e.config for e in new.result.edges], 0
+                    else:  # the old plan goes on along its edges predicted valid
+                        expected, predicted, recheck_in = observed, forecast, len(forecast)
             stopped = check_next = False
             if not remaining:
                 break
@@ -199,6 +212,9 @@ def execute(
                 executed.append(Edge(tuple(actions), out.end[0].copy()))
             observed = out.end[0].copy()
             expected = predicted.pop(0) if predicted else observed
+            if recheck_in:
+                recheck_in -= 1
+                check_next = recheck_in == 0  # the edge predicted to fail is next
     conditions = goal_conditions(scene, layout, observed)
     reached = not failure and all(c.holds for c in conditions)
     if not failure and not reached:
