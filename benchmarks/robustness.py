@@ -16,6 +16,7 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - aim: select with 30% of the goal object's pushes aimed at a point of the inner goal;
 - robust: `plan --robust` (`RobustOptions()`: aim and rejects together);
 - all: robust with the funnel test too;
+- surface: robust with a 2 cm clearance to the robot's own obstacles too (HERB's table);
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
   --replan`) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
   in every world, so it is made once; its time counts in every world's plan time);
@@ -68,6 +69,7 @@ def planner_for(variant: str):
         "funnel": replace(SELECT, funnel=8, funnel_accept=0.75),
         "aim": replace(SELECT, goal_push=0.3),
         "robust": RobustOptions(),
+        "surface": RobustOptions(surface_clearance=0.02),
         "all": RobustOptions(funnel=8, funnel_accept=0.75),
     }[variant]
     return lambda scene, options, physics, start: solve_robust(scene, options, physics, robust, start=start)

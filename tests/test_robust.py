@@ -51,6 +51,28 @@ def test_a_clearance_makes_passing_close_to_a_wall_invalid():
     assert _drive(scene, replace(physics, clearance=0.02), 600).valid_steps[0] == 600
 
 
+def test_a_surface_clearance_keeps_the_arm_off_the_table_and_leaves_the_scene_obstacles_alone():
+    from rearrange.loader import load_scene
+
+    herb = load_scene("herb-easy-1")  # the arm's tool 7 cm above the table, held still
+    physics = replace(physics_for(herb), nthread=1)
+    robot = make_robot(herb, physics.timestep)
+
+    def held(physics):
+        with World(herb, robot, physics) as world:
+            start = world.start_config()
+            return world.simulate(start[None], [robot.hold_control(start[: robot.dof])[None]])
+
+    assert held(physics).ok[0]
+    assert held(replace(physics, clearance=0.08)).ok[0]  # the table is not one of the scene's obstacles
+    over = held(replace(physics, surface_clearance=0.08))  # more than the tool's height above the table
+    assert not over.ok[0] and over.reason[0] == 1  # "obstacle"
+    # the car's scene has no surface: a wall 3 cm from the car's side is passed as without a margin
+    wall = Obstacle("wall", "box", (4.0, 0.3), (5.0, 5.4 + 0.03 + 0.15, 0.0))
+    scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (12.0, 8.0, 0.0)),), obstacles=(wall,))
+    assert _drive(scene, replace(physics_for(scene), surface_clearance=0.05), 600).valid_steps[0] == 600
+
+
 def test_a_clearance_keeps_footprints_away_from_the_bounds():
     scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (8.0, 8.0, 0.0)),))
     physics = physics_for(scene)

@@ -70,6 +70,7 @@ class RobustOptions:
     """Settings of `solve_robust` (see the module docstring); `OptionsError` names a bad one."""
 
     clearance: float = 0.05  # m
+    surface_clearance: float = 0.0  # m, to the robot's own static obstacles (HERB's table)
     backoff_share: float = 0.1
     goal_margin: float = 0.3  # share of the goal radius
     worlds: int = 16  # selection worlds; 0 turns selection off
@@ -84,6 +85,7 @@ class RobustOptions:
     def __post_init__(self) -> None:
         limits = (
             ("clearance", 0.0, 1.0),
+            ("surface_clearance", 0.0, 1.0),
             ("backoff_share", 0.0, 0.9),
             ("goal_margin", 0.0, 0.9),
             ("accept", 0.0, 1.0),
@@ -105,7 +107,12 @@ class RobustOptions:
 
 def robust_physics(physics: PhysicsOptions, robust: RobustOptions) -> PhysicsOptions:
     """The planning physics with the robust margins."""
-    return replace(physics, clearance=float(robust.clearance), backoff_share=float(robust.backoff_share))
+    return replace(
+        physics,
+        clearance=float(robust.clearance),
+        surface_clearance=float(robust.surface_clearance),
+        backoff_share=float(robust.backoff_share),
+    )
 
 
 def solve_robust(
@@ -128,25 +135,46 @@ def solve_robust(
     planning = robust_physics(base, robust)
     with World(scene, robot, planning) as world:
         start = world.start_config() if start is None else np.array(start, float)
-    planning = replace(planning, clearance=_usable_clearance(scene, robot, planning, start))
+    planning = _usable_margin(scene, robot, replace(planning, surface_clearance=0.0), start, "clearance")
+    planning = _usable_margin(
+        scene, robot, replace(planning, surface_clearance=robust.surface_clearance), start, "surface_clearance"
+    )
     with World(scene, robot, planning) as world:
         result = _search(
-            scene, robot, world, start, options, robust, replace(base, clearance=0.0), progress, should_stop
+            scene,
+            robot,
+            world,
+            start,
+            options,
+            robust,
+            replace(base, clearance=0.0, surface_clearance=0.0),
+            progress,
+            should_stop,
         )
     extra = {"robust": asdict(robust)}
     return finish(scene, options, planning, robot, start, result, extra)
 
 
-def _usable_clearance(scene: Scene, robot: Robot, physics: PhysicsOptions, start: np.ndarray) -> float:
-    """The clearance, halved until the robot held still at `start` is valid with it (0 if never)."""
-    clearance = physics.clearance
+def _usable_margin(
+    scene: Scene, robot: Robot, physics: PhysicsOptions, start: np.ndarray, field: str
+) -> PhysicsOptions:
+    """`physics` with its margin `field` (a clearance) halved until the robot held still at `start` is valid
+    with it (0 if never)."""
+    margin = getattr(physics, field)
     hold = robot.hold_control(start[: robot.dof])[None]
-    while clearance > 0.001:
-        with World(scene, robot, replace(physics, clearance=clearance, nthread=1)) as world:
+    while margin > 0.001:
+        trial = _with_margin(physics, field, margin)
+        with World(scene, robot, replace(trial, nthread=1)) as world:
             if world.simulate(start[None], [hold]).ok[0]:
-                return clearance
-        clearance /= 2
-    return 0.0
+                return trial
+        margin /= 2
+    return _with_margin(physics, field, 0.0)
+
+
+def _with_margin(physics: PhysicsOptions, field: str, margin: float) -> PhysicsOptions:
+    if field == "clearance":
+        return replace(physics, clearance=margin)
+    return replace(physics, surface_clearance=margin)
 
 
 @dataclass(eq=False)

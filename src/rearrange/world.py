@@ -56,6 +56,9 @@ class PhysicsOptions:
     # m; a robot closer than this to a static obstacle counts as touching it, and a footprint closer than this
     # to the world bounds as leaving them (a planning margin for robust plans; 0 is the physical rule)
     clearance: float = 0.0
+    # m; the same margin to the robot's own static obstacles (HERB's table), apart from `clearance` since an
+    # arm that pushes along a table stands close to it by design
+    surface_clearance: float = 0.0
     nthread: int = 2
     # MuJoCo's island sleeping: bodies at rest stop being simulated until something touches them, which makes
     # a step in resting clutter cheaper; it changes the dynamics a little, so a path replays with the setting it
@@ -587,6 +590,13 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
     # MuJoCo's contact gap: pairs closer than it are detected as inactive contacts (no force), which the
     # sensor counts too.
     gap = {"gap": repr(options.clearance)} if options.clearance > 0 else {}
+    surface_class, surface = "", robot.mjcf_obstacle_geoms(scene)
+    if options.surface_clearance > 0:  # the robot's obstacle geoms take the gap from a default class
+        surface_class = (
+            f'\n  <default><default class="surface"><geom gap="{options.surface_clearance!r}"/></default></default>'
+        )
+        surface = f'      <frame childclass="surface">\n{surface}\n      </frame>'
+
     obstacles = "\n".join(
         "      "
         + _geom(
@@ -620,7 +630,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
   <compiler angle="radian"/>
   <option timestep="{options.timestep!r}" integrator="implicitfast" iterations="{options.solver_iterations}"
           ls_iterations="{options.ls_iterations}">{'<flag sleep="enable"/>' if options.sleep else ""}</option>
-  <visual><headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/></visual>
+  <visual><headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/></visual>{surface_class}
   <worldbody>
     <geom name="floor" type="plane" size="{_floor_size(scene)}" pos="{_floor_center(scene)}" contype="0" conaffinity="0"
           rgba="0.85 0.85 0.8 1"/>
@@ -628,7 +638,7 @@ def build_mjcf(scene: Scene, robot: Robot, options: PhysicsOptions) -> str:
 {robot.mjcf_body(scene)}
     <body name="obstacles">
 {obstacles}
-{robot.mjcf_obstacle_geoms(scene)}
+{surface}
     </body>
 {chr(10).join(objects)}
   </worldbody>
