@@ -17,6 +17,7 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - robust: `plan --robust` (`RobustOptions()`: aim and rejects together);
 - all: robust with the funnel test too;
 - surface: robust with a 2 cm clearance to the robot's own obstacles too (HERB's table);
+- tracking: surface, and planned steps use at most half the robot's tracking tolerance;
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
   --replan`) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
   in every world, so it is made once; its time counts in every world's plan time);
@@ -70,6 +71,7 @@ def planner_for(variant: str):
         "aim": replace(SELECT, goal_push=0.3),
         "robust": RobustOptions(),
         "surface": RobustOptions(surface_clearance=0.02),
+        "tracking": RobustOptions(surface_clearance=0.02, tracking_share=0.5),
         "all": RobustOptions(funnel=8, funnel_accept=0.75),
     }[variant]
     return lambda scene, options, physics, start: solve_robust(scene, options, physics, robust, start=start)
@@ -108,8 +110,9 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         base = variant[len("closed-") :].removesuffix("-watch")
         stop_margin = args.stop_margin if variant.endswith("-watch") else None
         row["stop_margin"] = stop_margin
+        row["first_world"] = args.first_world
         plan = _first_plan_once(planner_for(base), (scene_name, seed, base))
-        draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed)
+        draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed, args.first_world)
         outcomes = []
         for draw in draws:
             t0 = time.perf_counter()
@@ -215,6 +218,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variants", default="nominal,margins,goal,select,robust")
     parser.add_argument("--worlds", type=int, default=100)
     parser.add_argument("--closed-worlds", type=int, default=20)
+    parser.add_argument("--first-world", type=int, default=0, help="closed-loop runs use worlds from this one on")
     parser.add_argument("--world-seed", type=int, default=0)
     parser.add_argument("--time-limit", type=float, default=60.0)
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what plan times measure")

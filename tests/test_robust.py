@@ -73,6 +73,17 @@ def test_a_surface_clearance_keeps_the_arm_off_the_table_and_leaves_the_scene_ob
     assert _drive(scene, replace(physics_for(scene), surface_clearance=0.05), 600).valid_steps[0] == 600
 
 
+def test_a_tracking_share_counts_a_car_slowed_by_a_heavy_box_as_blocked_and_not_one_with_a_light_box():
+    def push(mass, share):
+        scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (3.5, 5.0, 0.0), mass),))
+        return _drive(scene, replace(physics_for(scene), tracking_share=share), 800)
+
+    assert push(150.0, 1.0).valid_steps[0] == 800  # slowed, within the physical tolerance
+    heavy = push(150.0, 0.2)
+    assert heavy.valid_steps[0] < 800 and heavy.reason[0] == 5  # "robot": it lags more than a fifth of it
+    assert push(10.0, 0.2).valid_steps[0] == 800
+
+
 def test_a_clearance_keeps_footprints_away_from_the_bounds():
     scene = krex_scene(objects=(MovableObject("box", "box", (0.5, 0.5), (8.0, 8.0, 0.0)),))
     physics = physics_for(scene)

@@ -108,7 +108,9 @@ def execute(
     ends: list[int] = []
     failure = ""
     with (
-        Ensemble(scene, robot, [draw], replace(physics, clearance=0.0, surface_clearance=0.0)) as truth,
+        Ensemble(
+            scene, robot, [draw], replace(physics, clearance=0.0, surface_clearance=0.0, tracking_share=1.0)
+        ) as truth,
         Ensemble(scene, robot, [nominal_draw(scene)], physics) as model,
     ):
         layout = truth.layout

@@ -71,6 +71,7 @@ class RobustOptions:
 
     clearance: float = 0.05  # m
     surface_clearance: float = 0.0  # m, to the robot's own static obstacles (HERB's table)
+    tracking_share: float = 1.0  # share of the robot's tracking tolerance a planned step may use
     backoff_share: float = 0.1
     goal_margin: float = 0.3  # share of the goal radius
     worlds: int = 16  # selection worlds; 0 turns selection off
@@ -86,6 +87,7 @@ class RobustOptions:
         limits = (
             ("clearance", 0.0, 1.0),
             ("surface_clearance", 0.0, 1.0),
+            ("tracking_share", 0.05, 1.0),
             ("backoff_share", 0.0, 0.9),
             ("goal_margin", 0.0, 0.9),
             ("accept", 0.0, 1.0),
@@ -111,6 +113,7 @@ def robust_physics(physics: PhysicsOptions, robust: RobustOptions) -> PhysicsOpt
         physics,
         clearance=float(robust.clearance),
         surface_clearance=float(robust.surface_clearance),
+        tracking_share=float(robust.tracking_share),
         backoff_share=float(robust.backoff_share),
     )
 
@@ -147,7 +150,7 @@ def solve_robust(
             start,
             options,
             robust,
-            replace(base, clearance=0.0, surface_clearance=0.0),
+            replace(base, clearance=0.0, surface_clearance=0.0, tracking_share=1.0),
             progress,
             should_stop,
         )

@@ -59,6 +59,9 @@ class PhysicsOptions:
     # m; the same margin to the robot's own static obstacles (HERB's table), apart from `clearance` since an
     # arm that pushes along a table stands close to it by design
     surface_clearance: float = 0.0
+    # share of the robot's tracking tolerance a step may use before the robot counts as blocked (a robust
+    # plan's margin for objects heavier than believed; 1 is the physical rule)
+    tracking_share: float = 1.0
     nthread: int = 2
     # MuJoCo's island sleeping: bodies at rest stop being simulated until something touches them, which makes
     # a step in resting clutter cheaper; it changes the dynamics a little, so a path replays with the setting it
@@ -448,7 +451,7 @@ class World:
             footprint_sizes=np.array(sizes, float).reshape(-1, 3),
             joint_low=np.asarray(limits.joint_low, float),
             joint_high=np.asarray(limits.joint_high, float),
-            tracking_tolerance=self.robot.tracking_tolerance,
+            tracking_tolerance=self.robot.tracking_tolerance * self.options.tracking_share,
             band_sensor=band_sensor,
             band_center=float(band_center),
             band_tolerance=float(band_tolerance),
