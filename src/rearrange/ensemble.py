@@ -180,9 +180,10 @@ class EnsembleStep:
     """Outcome of one action sequence in some worlds (entry k belongs to `worlds[k]`).
 
     `ok[k]`: every step and the settle valid. `stopped[k]` is the step at which the run's `stop` rule ended
-    world k's actions early (then it settled from there), -1 if it did not. Otherwise `step[k]` is the first invalid step (counted from the
-    sequence's start; the settle's steps follow the last row), `action[k]` the index in the sequence of the
-    action it belongs to (the last one for the settle) and `reason[k]` its code (`World.reason_names`).
+    world k's actions early (then it settled from there), -1 if it did not. If not ok, `step[k]` is the
+    first invalid step (counted from the sequence's start; the settle's steps follow the last row),
+    `action[k]` the index in the sequence of the action it belongs to (the last one for the settle) and
+    `reason[k]` its code (`World.reason_names`).
     `end[k]` is the settled configuration (the last valid one if not ok), `qpos[k]` the configuration
     after every step, the settle included, when asked for, and `actions[k]` the sequence as the world ran it
     (`adapt_to_pose`).

@@ -22,9 +22,10 @@ invalid in the true world (the robot touches an obstacle, is blocked, ...) ends 
 With replanning and a `stop_margin`, each edge is also checked before it runs and watched while it runs
 (`rearrange.watch`): it is first predicted in the nominal physics from the observed state (if that
 prediction is invalid, the rest of the plan is checked and replanned as for a drift, before the edge runs),
-and if an object or the robot strays more than the margin from the track that prediction gave it, the robot stops there and is held while the world settles,
-and the planner replans from the state observed then (unless the rest of the plan, without the rest of the
-stopped edge, still reaches the goal). Without replans left, edges run unwatched.
+and if an object or the robot strays more than the margin from the track that prediction gave it, the robot
+stops there and is held while the world settles, and the planner replans from the state observed then
+(unless the rest of the plan, without the rest of the stopped edge, still reaches the goal). Without replans
+left, edges run unwatched.
 """
 
 from __future__ import annotations
@@ -91,8 +92,8 @@ def execute(
     module's docstring), replanning if `replan` when the observed state drifts more than `tolerance` metres
     from the prediction and the rest of the plan no longer reaches the goal, at most `max_replans` times,
     each with `replan_time_limit` seconds (default: the options' time limit); with `stop_margin` (m) and
-    replanning, an edge stops where a body strays that far from its predicted track. `planner` plans from a start
-    (default `pipeline.solve`); `log` receives a line per event."""
+    replanning, an edge stops where a body strays that far from its predicted track. `planner` plans from a
+    start (default `pipeline.solve`); `log` receives a line per event."""
     physics = physics or physics_for(scene)
     planner = planner or _default_planner
     say = log or (lambda line: None)
@@ -108,9 +109,7 @@ def execute(
     ends: list[int] = []
     failure = ""
     with (
-        Ensemble(
-            scene, robot, [draw], replace(physics, clearance=0.0, surface_clearance=0.0, tracking_share=1.0)
-        ) as truth,
+        Ensemble(scene, robot, [draw], physics.physical()) as truth,
         Ensemble(scene, robot, [nominal_draw(scene)], physics) as model,
     ):
         layout = truth.layout
@@ -190,7 +189,7 @@ def execute(
                     {"edge": len(executed), "step": stray.step, "body": stray.body, "distance": stray.distance}
                 )
                 say(
-                    f"edge {len(executed)}: stopped at step {stray.step}: {stray.body} {stray.distance:.3f} m off its track"
+                    f"edge {len(executed)}: stopped at step {stray.step}: {stray.body} {stray.distance:.3f} m off track"
                 )
             if not out.ok[0]:
                 failure = (

@@ -150,7 +150,7 @@ def solve_robust(
             start,
             options,
             robust,
-            replace(base, clearance=0.0, surface_clearance=0.0, tracking_share=1.0),
+            base.physical(),
             progress,
             should_stop,
         )

@@ -211,7 +211,7 @@ def evaluate(
     with `seed`. Every step is checked as in planning, but with no clearance margin (a margin is a planning
     choice, not part of the world). `progress(done, total)` is called as worlds finish."""
     uncertainty = uncertainty if uncertainty is not None else scene.uncertainty
-    physics = replace(physics or physics_for(scene), clearance=0.0, surface_clearance=0.0, tracking_share=1.0)
+    physics = (physics or physics_for(scene)).physical()
     robot = robot or make_robot(scene, physics.timestep)
     layout = StateLayout(robot.dof, len(scene.objects))
     t0 = time.perf_counter()

@@ -23,7 +23,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import mujoco.rollout
@@ -69,6 +69,10 @@ class PhysicsOptions:
     sleep: bool = False
     solver_iterations: int = 20
     ls_iterations: int = 10
+
+    def physical(self) -> PhysicsOptions:
+        """These options without the planning margins in the validity check (the physical rule)."""
+        return replace(self, clearance=0.0, surface_clearance=0.0, tracking_share=1.0)
 
     @property
     def settle_steps(self) -> int:
