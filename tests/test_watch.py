@@ -35,13 +35,12 @@ class _Dot:
 
 def _watch(track_of_object, margin=0.05):
     """A watch over one object's predicted (x, y) track, the robot standing at the origin throughout."""
-    layout = StateLayout(2, 1)
     predicted = np.array([[0.0, 0.0, x, y, 0.0] for x, y in track_of_object])
-    return TrackWatch(_Dot(), layout, predicted, margin, ["crate"]), layout
+    return TrackWatch(_Dot(), StateLayout(2, 1), predicted, margin, ["crate"])
 
 
 def test_lagging_along_the_track_is_not_straying_and_leaving_it_sideways_is():
-    watch, _ = _watch([(0.01 * i, 0.0) for i in range(101)])  # a straight track from (0, 0) to (1, 0)
+    watch = _watch([(0.01 * i, 0.0) for i in range(101)])  # a straight track from (0, 0) to (1, 0)
     slow = np.array([[0.0, 0.0, 0.004 * i, 0.0, 0.0] for i in range(100)])  # the same way at 0.4x the pace
     assert watch.first_stray(0, slow) == -1 and watch.stray is None
     # drifting sideways 1 cm per step from x = 0.4: 6 cm off (more than 5) at the sixth step, index 5
@@ -53,13 +52,13 @@ def test_lagging_along_the_track_is_not_straying_and_leaving_it_sideways_is():
 
 
 def test_running_past_the_end_of_the_track_is_straying():
-    watch, _ = _watch([(0.0, 0.0), (0.5, 0.0)])  # two points: the object is predicted to stop at (0.5, 0)
+    watch = _watch([(0.0, 0.0), (0.5, 0.0)])  # two points: the object is predicted to stop at (0.5, 0)
     beyond = np.array([[0.0, 0.0, 0.5 + 0.02 * i, 0.0, 0.0] for i in range(5)])  # 0, 2, 4, 6, 8 cm past
     assert watch.first_stray(0, beyond) == 3
 
 
 def test_the_robot_has_a_track_too():
-    watch, _ = _watch([(3.0, 3.0)])  # the object never moves
+    watch = _watch([(3.0, 3.0)])  # the object never moves
     robot_moves = np.array([[0.0, 0.02 * i, 3.0, 3.0, 0.0] for i in range(5)])  # the robot leaves the origin
     assert watch.first_stray(0, robot_moves) == 3
     assert watch.stray is not None and watch.stray.body == "robot"

@@ -6,7 +6,9 @@ plane: its place after every physics step. While the edge runs in the true world
 `margin` from every point of its track has left it: something the plan did not foresee is happening (a crate
 slid off the line it was pushed along, the arm met a can early), and going on blindly is how an action ends
 with the arm blocked or in an obstacle. Lagging along the track (a robot a little slower than commanded, a
-box that slides less far) is not straying, so the watch does not stop on timing alone.
+box that slides less far) is not straying, so the watch does not stop on timing alone. A track is its
+points, one per physics step and a few millimetres apart at the robots' speeds, so the distance to the
+nearest of them is the distance to the track to within that.
 """
 
 from __future__ import annotations
