@@ -321,13 +321,15 @@ class Ensemble:
             keep = []
             for b, k in enumerate(active.tolist()):
                 upto = int(ends[b]) if first[b] < 0 else int(first[b])
-                halt = stop(k, w.configs_of(out_state[b, :upto])) if stop is not None and upto else -1
+                configs = w.configs_of(out_state[b, :upto])
+                halt = stop(k, configs) if stop is not None and upto else -1
                 if halt >= 0:  # stopped before its first invalid step: valid up to and including `halt`
                     upto = halt + 1
+                    configs = configs[:upto]
                     first[b] = -1
                     stopped[k] = offset + halt
                 if record and upto:
-                    pieces[k].append(w.configs_of(out_state[b, :upto]))
+                    pieces[k].append(configs)
                 if halt >= 0:
                     last[k] = out_state[b, halt]
                     continue

@@ -129,7 +129,6 @@ def execute(
         steps_done = 0
         stopped = False  # the last edge was stopped part-way
         check_next = False  # check the rest of the plan before the next edge
-        eager = True  # replan as soon as the plan no longer reaches the goal (no replan failed since one solved)
         recheck_in = 0  # edges until a deferred replan is due (0: none is)
         names = [o.name for o in scene.objects]
         while not failure:
@@ -140,7 +139,7 @@ def execute(
                 if reaches and not remaining:
                     break  # every goal condition holds
                 # after a failed replan, the next waits until the plan fails at its next edge or is done
-                urgent = eager or not forecast or not remaining
+                urgent = not replans or replans[-1]["solved"] or not forecast or not remaining
                 if reaches:
                     expected, predicted, recheck_in = observed, forecast, 0
                     say(f"edge {len(executed)}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
@@ -149,15 +148,15 @@ def execute(
                     say(f"edge {len(executed)}: {problem}; the next replan waits for its {len(forecast)} valid edges")
                 elif len(replans) < max_replans:
                     why = problem if remaining else "the plan is done but a goal condition does not hold"
-                    if stopped and stops:
-                        why = f"edge {stops[-1]['edge']} stopped, {stops[-1]['body']} off its track; {why}"
+                    after_stop = stops[-1] if stopped and stops else None
+                    if after_stop:
+                        why = f"edge {after_stop['edge']} stopped, {after_stop['body']} off its track; {why}"
                     seed = options.seed + 1000 * (len(replans) + 1)
                     limit = replan_time_limit or options.time_limit
                     new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed)
                     plan_seconds += new.stats.plan_time
-                    replans.append(_replan_record(scene, new, robot, len(executed), drift, why, seed))
+                    replans.append(_replan_record(scene, new, robot, len(executed), drift, why, seed, after_stop))
                     say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
-                    eager = new.solved
                     if new.solved:
                         remaining = _steps_of(new)
                         expected, predicted, recheck_in = observed, [e.config for e in new.result.edges], 0
@@ -268,12 +267,16 @@ def execute(
     return Execution(reached, failure, document, replans, stops)
 
 
-def _replan_record(scene: Scene, new: Solution, robot, before_edge: int, drift: float, why: str, seed: int) -> dict:
-    """What the execution document keeps of a replan: when and why, its outcome, and the plan it made."""
+def _replan_record(
+    scene: Scene, new: Solution, robot, before_edge: int, drift: float, why: str, seed: int, stop: dict | None
+) -> dict:
+    """What the execution document keeps of a replan: when and why (`stop`: the stop it follows, if any), its
+    outcome, and the plan it made."""
     return {
         "before_edge": before_edge,
         "drift": drift,
         "reason": why,
+        "stop": stop,
         "solved": new.solved,
         "plan_time": new.stats.plan_time,
         "seed": seed,

@@ -138,10 +138,11 @@ def solve_robust(
     planning = robust_physics(base, robust)
     with World(scene, robot, planning) as world:
         start = world.start_config() if start is None else np.array(start, float)
-    planning = _usable_margin(scene, robot, replace(planning, surface_clearance=0.0), start, "clearance")
-    planning = _usable_margin(
-        scene, robot, replace(planning, surface_clearance=robust.surface_clearance), start, "surface_clearance"
+    # each margin halved until the held start is valid with it, the clearance first (with no surface margin)
+    planning = _usable(
+        scene, robot, start, planning.clearance, lambda c: replace(planning, clearance=c, surface_clearance=0.0)
     )
+    planning = _usable(scene, robot, start, robust.surface_clearance, lambda c: replace(planning, surface_clearance=c))
     with World(scene, robot, planning) as world:
         result = _search(
             scene,
@@ -158,26 +159,19 @@ def solve_robust(
     return finish(scene, options, planning, robot, start, result, extra)
 
 
-def _usable_margin(
-    scene: Scene, robot: Robot, physics: PhysicsOptions, start: np.ndarray, field: str
+def _usable(
+    scene: Scene, robot: Robot, start: np.ndarray, margin: float, with_margin: Callable[[float], PhysicsOptions]
 ) -> PhysicsOptions:
-    """`physics` with its margin `field` (a clearance) halved until the robot held still at `start` is valid
-    with it (0 if never)."""
-    margin = getattr(physics, field)
+    """`with_margin(m)` for the margin `margin` halved until the robot held still at `start` is valid with it
+    (m = 0 if never)."""
     hold = robot.hold_control(start[: robot.dof])[None]
     while margin > 0.001:
-        trial = _with_margin(physics, field, margin)
+        trial = with_margin(margin)
         with World(scene, robot, replace(trial, nthread=1)) as world:
             if world.simulate(start[None], [hold]).ok[0]:
                 return trial
         margin /= 2
-    return _with_margin(physics, field, 0.0)
-
-
-def _with_margin(physics: PhysicsOptions, field: str, margin: float) -> PhysicsOptions:
-    if field == "clearance":
-        return replace(physics, clearance=margin)
-    return replace(physics, surface_clearance=margin)
+    return with_margin(0.0)
 
 
 @dataclass(eq=False)

@@ -166,11 +166,13 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
         t, q = _edge_start(doc, r["before_edge"])
         reason = r["reason"]
         ran_out = reason.startswith("the plan is done")
-        stopped = reason.startswith("edge ") and " stopped, " in reason  # a watched edge stopped part-way
+        stop = r.get("stop")  # the stop of a watched edge this replan follows
+        stopped = isinstance(stop, dict) and not ran_out
         if ran_out:
             why = "the plan ran out"
         elif stopped:
-            why, _, reason = reason.partition("; ")
+            why = f"edge {stop['edge']} stopped, {stop['body']} off its track"
+            reason = reason.partition("; ")[2]
         else:
             why = f"drift {r['drift']:.3f} m over the tolerance {tolerance:g} m"
         edges = r.get("edges", 0)
