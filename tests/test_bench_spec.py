@@ -240,5 +240,7 @@ def test_the_command_that_repeats_a_run():
     assert reproduce_command("s", "hybrid:clear_goal=0.5,sleep=1", 1, 1) == (
         "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --clear-goal 0.5 --sleep"
     )
-    assert reproduce_command("s", "hybrid:sleep=0", 1, 1) == "rearrange plan s --planner hybrid --seed 1 --time-limit 1"
+    assert reproduce_command("s", "hybrid:sleep=0", 1, 1) == (
+        "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --no-sleep"
+    )
     assert PlannerSpec("hybrid").name == "hybrid"

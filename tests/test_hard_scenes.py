@@ -35,7 +35,8 @@ def test_the_hard_scenes_are_bundled_and_tagged():
 def test_a_found_path_replays_to_the_goal(name):
     doc = json.loads((PATHS / f"{name}.json").read_text())
     scene = load_scene(name)
-    robot = make_robot(scene, physics_for(scene).timestep)
+    physics = physics_for(scene, sleep=False)  # the paths were found awake, also in the scenes that sleep by default
+    robot = make_robot(scene, physics.timestep)
     edges = edges_from_document(doc, scene, str(PATHS / f"{name}.json"), robot)
-    result = replay(scene, start_configuration(scene, robot), edges, robot=robot)
+    result = replay(scene, start_configuration(scene, robot), edges, physics, robot)
     assert result.valid and result.reached_goal, result.problem

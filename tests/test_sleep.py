@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import krex_scene, run_cli
+from conftest import krex_scene, run_cli, scene_toml
 from rearrange.loader import load_scene
 from rearrange.robots import make_robot
 from rearrange.scene import MovableObject, Uncertainty
@@ -189,3 +189,37 @@ def test_a_planner_spec_turns_sleeping_on_with_1_only(value):
     with pytest.raises(BenchError) as error:
         parse_planner_spec(f"hybrid:sleep={value}")
     assert str(error.value) == f"planner spec 'hybrid:sleep={value}': sleep must be 0 or 1, got {value!r}"
+
+
+@pytest.mark.parametrize(
+    ("scene", "flags", "sleeps"),
+    [
+        ("krex-hard-crowd", (), True),  # ten objects: clutter, where sleeping is the default (README)
+        ("krex-hard-crowd", ("--no-sleep",), False),
+        ("krex-easy-3", (), False),  # two objects
+        ("krex-easy-3", ("--sleep",), True),
+    ],
+)
+def test_sleeping_is_on_by_default_in_clutter_and_either_flag_overrides_it(tmp_path, capsys, scene, flags, sleeps):
+    out = tmp_path / "p.json"
+    run_cli(capsys, "plan", scene, *flags, "--max-iterations", "2", "--shortcut", "0", "--quiet", "--out", str(out))
+    assert json.loads(out.read_text())["planner"]["physics"]["sleep"] is sleeps
+
+
+def test_a_seven_object_scene_plans_asleep_its_path_replays_and_its_model_sleeps(tmp_path, capsys):
+    boxes = tuple(MovableObject(f"box{i}", "box", (0.5, 0.5), (4.0, 2.5 + 0.8 * i, 0.0), 5.0) for i in range(7))
+    scene_file = tmp_path / "seven.toml"
+    scene_file.write_text(scene_toml(krex_scene(objects=boxes, goal=("box0", (5.5, 2.5), 0.6))))
+    out = tmp_path / "p.json"
+    code, _, err = run_cli(capsys, "plan", str(scene_file), "--seed", "1", "--quiet", "--out", str(out))
+    assert code == 0, err
+    assert json.loads(out.read_text())["planner"]["physics"]["sleep"] is True
+    code, stdout, _ = run_cli(capsys, "replay", str(out))
+    assert code == 0 and "reaches the goal" in stdout
+    xml = tmp_path / "model.xml"
+    assert run_cli(capsys, "export-mjcf", str(scene_file), str(xml))[0] == 0
+    assert '<flag sleep="enable"/>' in xml.read_text()
+    six = tmp_path / "six.toml"
+    six.write_text(scene_toml(krex_scene(objects=boxes[:6], goal=("box0", (5.5, 2.5), 0.6))))
+    assert run_cli(capsys, "export-mjcf", str(six), str(xml))[0] == 0
+    assert "sleep" not in xml.read_text()

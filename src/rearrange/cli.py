@@ -16,7 +16,8 @@ from pathlib import Path
 EXIT_SOLVED, EXIT_UNSOLVED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 SLEEP_HELP = (
     "MuJoCo's island sleeping: objects at rest are not simulated until something touches them (cheaper steps in "
-    "clutter; the plan differs from one without it, and its path file replays with it)"
+    "clutter; the plan differs from one without it, and its path file replays with it). Default: on in a scene "
+    "of 7 or more objects, off with fewer"
 )
 
 
@@ -140,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_count(1),
         help="roll-out threads (default 2); the plan does not depend on it, only its speed",
     )
-    p.add_argument("--sleep", action="store_true", help=SLEEP_HELP)
+    p.add_argument("--sleep", action=argparse.BooleanOptionalAction, help=SLEEP_HELP)
     p.add_argument(
         "--shortcut",
         type=_seconds,
@@ -230,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_count(0), default=0, help="planner seed (default 0)")
     p.add_argument("--time-limit", type=_positive_float, default=60.0, help="seconds per plan (default 60)")
     p.add_argument("--threads", type=_count(1), help="roll-out threads of the planner (default 2)")
-    p.add_argument("--sleep", action="store_true", help=SLEEP_HELP)
+    p.add_argument("--sleep", action=argparse.BooleanOptionalAction, help=SLEEP_HELP)
     p.add_argument("--robust", action="store_true", help="plan and replan with `plan --robust`")
     p.add_argument("--out", help="write the execution JSON here (a path file of the executed trajectory)")
     p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")
@@ -467,7 +468,7 @@ def cmd_plan(args) -> int:
     def on_sigint(signum, frame) -> None:  # finish the current extension, then stop and write what we have
         interrupted.append(True)
 
-    physics = replace(physics_for(scene), sleep=args.sleep)
+    physics = physics_for(scene, sleep=args.sleep)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     previous = signal.signal(signal.SIGINT, on_sigint)
@@ -548,7 +549,15 @@ def _shortcut_line(before, after, cost, seconds, tried, kept) -> str:
 def cmd_shortcut(args) -> int:
     from dataclasses import asdict
 
-    from rearrange.path import PathFormatError, edges_from_document, path_document, read_path, replay, write_path
+    from rearrange.path import (
+        PathFormatError,
+        edges_from_document,
+        path_document,
+        physics_of_document,
+        read_path,
+        replay,
+        write_path,
+    )
     from rearrange.robots import make_robot, start_configuration
     from rearrange.shortcut import ShortcutOptions, shortcut
 
@@ -559,7 +568,7 @@ def cmd_shortcut(args) -> int:
     edges = edges_from_document(doc, scene, args.path)
     if not doc["solved"] or not edges:
         raise PathFormatError(f"{args.path}: solved: the path is not a solution; there is nothing to shortcut")
-    physics = _physics_of(doc, args.path)
+    physics = physics_of_document(doc, args.path)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     robot = make_robot(scene, physics.timestep)
@@ -621,13 +630,13 @@ def _scene_of(doc: dict, source: str, override: str | None = None):
 
 
 def cmd_replay(args) -> int:
-    from rearrange.path import edges_from_document, read_path, replay
+    from rearrange.path import edges_from_document, physics_of_document, read_path, replay
     from rearrange.robots import make_robot, start_configuration
 
     doc = read_path(args.path)
     scene = _scene_of(doc, args.path, args.scene)
     edges = edges_from_document(doc, scene, args.path)
-    physics = _physics_of(doc, args.path)
+    physics = physics_of_document(doc, args.path)
     robot = make_robot(scene, physics.timestep)
     result = replay(scene, start_configuration(scene, robot), edges, physics, robot)
     if result.reached_goal:
@@ -637,32 +646,8 @@ def cmd_replay(args) -> int:
     return EXIT_UNSOLVED
 
 
-def _physics_of(doc: dict, path: str):
-    """The physics settings a path was planned with (the defaults for any the file does not name);
-    `PathFormatError` names a setting of the wrong kind."""
-    from dataclasses import fields
-
-    from rearrange.path import PathFormatError
-    from rearrange.world import PhysicsOptions
-
-    settings = doc["planner"].get("physics", {})
-    if not isinstance(settings, dict):
-        settings = {}
-    given = {}
-    for f in fields(PhysicsOptions):
-        if f.name not in settings:
-            continue
-        value, kind = settings[f.name], type(f.default)
-        number = kind is float and isinstance(value, int) and not isinstance(value, bool)
-        if not (number or type(value) is kind):
-            expected = {bool: "true or false", int: "a whole number", float: "a number"}[kind]
-            raise PathFormatError(f"{path}: planner.physics.{f.name}: must be {expected}, got {value!r}")
-        given[f.name] = value
-    return PhysicsOptions(**given)
-
-
 def cmd_robustness(args) -> int:
-    from rearrange.path import edges_from_document, read_path, write_text
+    from rearrange.path import edges_from_document, physics_of_document, read_path, write_text
     from rearrange.robots import make_robot
     from rearrange.robustness import evaluate
 
@@ -671,7 +656,7 @@ def cmd_robustness(args) -> int:
     scene = _scene_of(doc, args.path)
     if not doc["solved"] or not doc["actions"]:
         raise BadInput(f"{args.path}: solved: the path is not a solution, so there is nothing to replay")
-    physics = _physics_of(doc, args.path)
+    physics = physics_of_document(doc, args.path)
     robot = make_robot(scene, physics.timestep)
     edges = edges_from_document(doc, scene, args.path, robot)
     show = not args.quiet and sys.stderr.isatty()
@@ -706,7 +691,7 @@ def cmd_execute(args) -> int:
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
     options = planner_options(args.planner, seed=args.seed, time_limit=args.time_limit)
-    physics = replace(physics_for(scene), sleep=args.sleep)
+    physics = physics_for(scene, sleep=args.sleep)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     draw = draw_worlds(scene, scene.uncertainty, 1, args.world_seed)[0]

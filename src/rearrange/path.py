@@ -20,7 +20,7 @@ import json
 import math
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +39,7 @@ __all__ = [
     "Replay",
     "edges_from_document",
     "path_document",
+    "physics_of_document",
     "read_json_object",
     "read_path",
     "replay",
@@ -262,6 +263,26 @@ def scene_of_document(doc: dict, source: str | Path, override: str | None = None
         f"{source}: scene.path: cannot find the scene {ref['path']!r} (beside the path file, in the working "
         f"directory, nor a bundled {ref['name']!r}); give it with --scene FILE"
     )
+
+
+def physics_of_document(doc: dict, source: str | Path) -> PhysicsOptions:
+    """The physics settings a path document (read from the file `source`) was planned with, which its replay
+    needs (island sleeping, the time step, ...); `PhysicsOptions`' defaults for any the file does not name.
+    `PathFormatError` names a setting of the wrong kind."""
+    settings = doc["planner"].get("physics", {})
+    if not isinstance(settings, dict):
+        settings = {}
+    given = {}
+    for f in fields(PhysicsOptions):
+        if f.name not in settings:
+            continue
+        value, kind = settings[f.name], type(f.default)
+        number = kind is float and isinstance(value, int) and not isinstance(value, bool)
+        if not (number or type(value) is kind):
+            expected = {bool: "true or false", int: "a whole number", float: "a number"}[kind]
+            raise PathFormatError(f"{source}: planner.physics.{f.name}: must be {expected}, got {value!r}")
+        given[f.name] = value
+    return PhysicsOptions(**given)
 
 
 def write_text(text: str, out: str | Path) -> None:

@@ -34,7 +34,15 @@ from rearrange.scene import Disk, Scene
 from rearrange.state import StateLayout
 from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
 
-__all__ = ["INVALID_REASONS", "PhysicsOptions", "Rollouts", "World", "perturbed_model", "physics_for"]
+__all__ = [
+    "CLUTTER_OBJECTS",
+    "INVALID_REASONS",
+    "PhysicsOptions",
+    "Rollouts",
+    "World",
+    "perturbed_model",
+    "physics_for",
+]
 
 
 @dataclass(frozen=True)
@@ -84,9 +92,17 @@ class PhysicsOptions:
         return min(self.first_chunk_steps, self.chunk_steps, max(0, round(self.backoff_time / self.timestep)))
 
 
-def physics_for(scene: Scene) -> PhysicsOptions:
-    """Default physics settings for the scene's robot (its measured time step)."""
-    return PhysicsOptions(timestep=default_timestep(scene.robot.type))
+# From this many objects on, island sleeping is on by default: in resting clutter a step costs less with it,
+# while with a few objects it costs as much or more (BENCHMARKS.md, "Physics in clutter")
+CLUTTER_OBJECTS = 7
+
+
+def physics_for(scene: Scene, *, sleep: bool | None = None) -> PhysicsOptions:
+    """Default physics settings for the scene: its robot's measured time step, and island sleeping when
+    `sleep` is None and the scene has `CLUTTER_OBJECTS` objects or more (True or False decides it)."""
+    if sleep is None:
+        sleep = len(scene.objects) >= CLUTTER_OBJECTS
+    return PhysicsOptions(timestep=default_timestep(scene.robot.type), sleep=sleep)
 
 
 @dataclass

@@ -300,7 +300,7 @@ def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: fl
     ] + (["--clock", clock] if clock != "wall" else [])
     for key, value in spec.overrides:
         if key == "sleep":
-            parts += ["--sleep"] if value else []
+            parts.append("--sleep" if value else "--no-sleep")
         elif key in flags:
             parts += [flags[key], _number_text(value)]
         else:
