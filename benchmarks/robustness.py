@@ -23,7 +23,9 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
   in every world, so it is made once; its time counts in every world's plan time);
 - closed-NAME-watch: closed-NAME with each edge checked before it runs and watched as it runs (`execute
   --stop-margin`, the margin `--stop-margin`); it executes the same first plan as closed-NAME does in the
-  same invocation, so the two are compared on one plan.
+  same invocation, so the two are compared on one plan;
+- closed-NAME-blocked, closed-NAME-watch-blocked: the same, with an edge on which the robot is blocked in the
+  true world stopped and replanned from (`execute --stop-blocked`) instead of failing.
 
 One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
@@ -107,9 +109,12 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         "clock": args.clock,
     }
     if variant.startswith("closed-"):
-        base = variant[len("closed-") :].removesuffix("-watch")
-        stop_margin = args.stop_margin if variant.endswith("-watch") else None
+        stop_blocked = variant.endswith("-blocked")
+        watched = variant.removesuffix("-blocked").endswith("-watch")
+        base = variant[len("closed-") :].removesuffix("-blocked").removesuffix("-watch")
+        stop_margin = args.stop_margin if watched else None
         row["stop_margin"] = stop_margin
+        row["stop_blocked"] = stop_blocked
         row["first_world"] = args.first_world
         plan = _first_plan_once(planner_for(base), (scene_name, seed, base))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed, args.first_world)
@@ -125,6 +130,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
                 planner=plan,
                 replan_time_limit=args.replan_limit,
                 stop_margin=stop_margin,
+                stop_blocked=stop_blocked,
             )
             info = run.document["execution"]
             outcomes.append(

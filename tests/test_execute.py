@@ -86,6 +86,7 @@ def test_cli_execute_writes_a_drawable_document(tmp_path, capsys):
         "--replan",
         "--stop-margin",
         "0.05",
+        "--stop-blocked",
         "--out",
         str(out),
         "--quiet",
@@ -94,7 +95,8 @@ def test_cli_execute_writes_a_drawable_document(tmp_path, capsys):
     info = doc["execution"]
     assert code == (0 if info["goal_reached"] else 1)
     assert info["world"]["seed"] == 4 and info["replan"] is True and info["stop_margin"] == 0.05
-    assert all(s["distance"] > 0.05 for s in info["stops"])
+    assert info["stop_blocked"] is True
+    assert all(s["distance"] > 0.05 for s in info["stops"] if s["cause"] == "off track")
     assert info["conditions"][0]["holds"] == info["goal_reached"]
     assert doc["trajectory"] and doc["actions"]
     assert "world 4" in stdout

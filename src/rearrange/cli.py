@@ -223,6 +223,12 @@ def build_parser() -> argparse.ArgumentParser:
         "prediction gave it, and replan from there (default: edges run to their end)",
     )
     p.add_argument(
+        "--stop-blocked",
+        action="store_true",
+        help="with --replan, stop an edge where the robot is blocked (it lags its commands by more than its "
+        "tracking tolerance) and replan from there, instead of failing",
+    )
+    p.add_argument(
         "--replan-time-limit",
         type=_positive_float,
         help="seconds per replan (default: --time-limit)",
@@ -716,6 +722,7 @@ def cmd_execute(args) -> int:
         max_replans=args.max_replans,
         replan_time_limit=args.replan_time_limit,
         stop_margin=args.stop_margin,
+        stop_blocked=args.stop_blocked,
         physics=physics,
         planner=planner,
         log=log,

@@ -22,7 +22,7 @@ Draws are reproducible: world i of seed s is the same whatever the number of wor
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field, replace
 
 import mujoco
@@ -179,8 +179,9 @@ def retime(
 class EnsembleStep:
     """Outcome of one action sequence in some worlds (entry k belongs to `worlds[k]`).
 
-    `ok[k]`: every step and the settle valid. `stopped[k]` is the step at which the run's `stop` rule ended
-    world k's actions early (then it settled from there), -1 if it did not. If not ok, `step[k]` is the
+    `ok[k]`: every step and the settle valid. `stopped[k]` is the step at which the run's `stop` rule, or one
+    of its `stop_invalid` checks, ended world k's actions early (then it settled from there), -1 if nothing
+    did; for a world stopped by a check, `reason[k]` is that check's code (0 for the rule). If not ok, `step[k]` is the
     first invalid step (counted from the sequence's start; the settle's steps follow the last row),
     `action[k]` the index in the sequence of the action it belongs to (the last one for the settle) and
     `reason[k]` its code (`World.reason_names`).
@@ -267,6 +268,7 @@ class Ensemble:
         record: bool = False,
         planned: np.ndarray | None = None,
         stop: Callable[[int, np.ndarray], int] | None = None,
+        stop_invalid: Collection[str] = (),
     ) -> EnsembleStep:
         """Roll `actions` out in each of `worlds` from rest at `configs[k]`, then let it settle with the robot
         held where it stands, as `World.simulate` does (chunks of steps that double, each from a cold solver
@@ -275,10 +277,16 @@ class Ensemble:
         numbers the first action in the worlds' actuation streams; `record` keeps every step's
         configuration. `stop(k, configs)`, given world `worlds[k]`'s configurations of the valid steps of one
         chunk, returns the first of them at which to stop its actions (-1: go on); a stopped world is valid
-        up to there and settles from there, as it would at the end of its actions."""
+        up to there and settles from there, as it would at the end of its actions. A world whose first invalid
+        step fails one of the checks named in `stop_invalid` (`World.reason_names`, e.g. "robot": the robot
+        cannot follow its commands, which it senses itself) is stopped in the same way, instead of failing,
+        `backoff_time` before that step as a truncated candidate ends (less when that would reach back past
+        the start of the roll-out chunk the step falls in); not if it is the sequence's first step, nor in
+        the settle."""
         worlds = np.asarray(worlds, int)
         m = len(worlds)
         opts, w = self.physics, self.world
+        halting = [self.reason_names.index(name) for name in stop_invalid]
         expected = None if planned is None else self.layout.robot(np.asarray(planned, float))
         sequences = [adapt_to_pose(self.robot, actions, self.layout.robot(configs[k]), expected) for k in range(m)]
         skipped = [len(actions) - len(q) for q in sequences]  # a transit dropped as already done
@@ -323,7 +331,10 @@ class Ensemble:
                 upto = int(ends[b]) if first[b] < 0 else int(first[b])
                 configs = w.configs_of(out_state[b, :upto])
                 halt = stop(k, configs) if stop is not None and upto else -1
-                if halt >= 0:  # stopped before its first invalid step: valid up to and including `halt`
+                if halt < 0 and first[b] >= 0 and int(why[b]) in halting and offset + first[b] > 0:
+                    # as a truncated candidate ends; -1: the last step of the chunk before
+                    halt, reason[k] = max(-1, int(first[b]) - 1 - opts.backoff_steps), int(why[b])
+                if halt >= 0 or reason[k]:  # stopped before its first invalid step: valid up to and including `halt`
                     upto = halt + 1
                     configs = configs[:upto]
                     first[b] = -1
@@ -332,6 +343,8 @@ class Ensemble:
                     pieces[k].append(configs)
                 if halt >= 0:
                     last[k] = out_state[b, halt]
+                    continue
+                if reason[k]:  # stopped at the chunk's first step: the last valid state is the chunk before's
                     continue
                 if first[b] >= 0:
                     ok[k] = False

@@ -26,6 +26,11 @@ and if an object or the robot strays more than the margin from the track that pr
 stops there and is held while the world settles, and the planner replans from the state observed then
 (unless the rest of the plan, without the rest of the stopped edge, still reaches the goal). Without replans
 left, edges run unwatched.
+
+With replanning and `stop_blocked`, an edge on which the robot is blocked in the true world (it lags its
+commands by more than its tracking tolerance, which it senses in its own joints) stops at the step before,
+is held while the world settles, and the planner replans from there, instead of the execution failing;
+while replans are left.
 """
 
 from __future__ import annotations
@@ -44,7 +49,7 @@ from rearrange.planner import Edge, truncate
 from rearrange.robots import Action, make_robot
 from rearrange.robustness import goal_conditions
 from rearrange.scene import Scene
-from rearrange.watch import TrackWatch
+from rearrange.watch import TrackWatch, stop_cause
 from rearrange.world import PhysicsOptions, physics_for
 
 __all__ = ["FORMAT", "Execution", "Planner", "execute"]
@@ -84,6 +89,7 @@ def execute(
     max_replans: int = 5,
     replan_time_limit: float | None = None,
     stop_margin: float | None = None,
+    stop_blocked: bool = False,
     physics: PhysicsOptions | None = None,
     planner: Planner | None = None,
     log: Callable[[str], None] | None = None,
@@ -92,7 +98,8 @@ def execute(
     module's docstring), replanning if `replan` when the observed state drifts more than `tolerance` metres
     from the prediction and the rest of the plan no longer reaches the goal, at most `max_replans` times,
     each with `replan_time_limit` seconds (default: the options' time limit); with `stop_margin` (m) and
-    replanning, an edge stops where a body strays that far from its predicted track. `planner` plans from a
+    replanning, an edge stops where a body strays that far from its predicted track; with `stop_blocked` and
+    replanning, an edge stops where the robot is blocked, and is replanned from. `planner` plans from a
     start (default `pipeline.solve`); `log` receives a line per event."""
     physics = physics or physics_for(scene)
     planner = planner or _default_planner
@@ -150,7 +157,7 @@ def execute(
                     why = problem if remaining else "the plan is done but a goal condition does not hold"
                     after_stop = stops[-1] if stopped and stops else None
                     if after_stop:
-                        why = f"edge {after_stop['edge']} stopped, {after_stop['body']} off its track; {why}"
+                        why = f"edge {after_stop['edge']} stopped, {stop_cause(after_stop)}; {why}"
                     seed = options.seed + 1000 * (len(replans) + 1)
                     limit = replan_time_limit or options.time_limit
                     new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed)
@@ -174,22 +181,33 @@ def execute(
                     continue
             remaining.pop(0)
             rule = watch.first_stray if watch else None
+            halting = ("robot",) if replan and stop_blocked and len(replans) < max_replans else ()
             out = truth.run(
-                np.array([0]), observed[None], actions, action_count, record=True, planned=planned, stop=rule
+                np.array([0]),
+                observed[None],
+                actions,
+                action_count,
+                record=True,
+                planned=planned,
+                stop=rule,
+                stop_invalid=halting,
             )
             assert out.qpos is not None  # asked for with record=True
             qpos = out.qpos[0]
             actions = out.actions[0]  # as the true world ran them (re-timed to the robot's pose and speed)
             stopped = bool(out.stopped[0] >= 0)
-            if stopped and watch is not None and watch.stray is not None:
-                stray = watch.stray
+            if stopped:
                 actions = list(truncate(actions, int(out.stopped[0]) + 1))
-                stops.append(
-                    {"edge": len(executed), "step": stray.step, "body": stray.body, "distance": stray.distance}
-                )
-                say(
-                    f"edge {len(executed)}: stopped at step {stray.step}: {stray.body} {stray.distance:.3f} m off track"
-                )
+                if out.reason[0]:  # the robot was blocked
+                    stop = {"edge": len(executed), "step": int(out.stopped[0]), "cause": "blocked"}
+                else:
+                    assert watch is not None and watch.stray is not None  # only the watch's rule stops otherwise
+                    stray = watch.stray
+                    stop = {"edge": len(executed), "step": stray.step, "cause": "off track"}
+                    stop |= {"body": stray.body, "distance": stray.distance}
+                stops.append(stop)
+                extra = f" by {stop['distance']:.3f} m" if "distance" in stop else ""
+                say(f"edge {len(executed)}: stopped at step {stop['step']}: {stop_cause(stop)}{extra}")
             if not out.ok[0]:
                 failure = (
                     f"edge {len(executed)} is invalid in the true world at step {int(out.step[0])} "
@@ -249,6 +267,7 @@ def execute(
         "replan": replan,
         "tolerance": tolerance,
         "stop_margin": stop_margin,
+        "stop_blocked": stop_blocked,
         "stops": stops,
         "initial_plan": {
             "solved": first.solved,

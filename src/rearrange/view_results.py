@@ -23,6 +23,7 @@ from rearrange.robots import Robot, finite_number, make_robot
 from rearrange.robustness import FORMAT as ROBUSTNESS_FORMAT
 from rearrange.scene import Scene
 from rearrange.view import action_name, robot_view
+from rearrange.watch import stop_cause
 
 __all__ = ["PlanPiece", "check_execution", "check_robustness", "execution_data", "is_execution", "robustness_data"]
 
@@ -166,12 +167,12 @@ def execution_data(scene: Scene, doc: dict) -> tuple[dict, list[PlanPiece]]:
         t, q = _edge_start(doc, r["before_edge"])
         reason = r["reason"]
         ran_out = reason.startswith("the plan is done")
-        stop = r.get("stop")  # the stop of a watched edge this replan follows
+        stop = r.get("stop")  # the stop (of a watched edge, or of a blocked robot) this replan follows
         stopped = isinstance(stop, dict) and not ran_out
         if ran_out:
             why = "the plan ran out"
         elif stopped:
-            why = f"edge {stop['edge']} stopped, {stop['body']} off its track"
+            why = f"edge {stop['edge']} stopped, {stop_cause(stop)}"
             reason = reason.partition("; ")[2]
         else:
             why = f"drift {r['drift']:.3f} m over the tolerance {tolerance:g} m"

@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 from rearrange.robots import Robot
 from rearrange.state import StateLayout
 
-__all__ = ["Stray", "TrackWatch"]
+__all__ = ["Stray", "TrackWatch", "stop_cause"]
 
 
 @dataclass(frozen=True)
@@ -77,3 +77,11 @@ class TrackWatch:
             return -1
         self.stray = Stray(start + first, body, distance)
         return first
+
+
+def stop_cause(stop: dict) -> str:
+    """Why an edge was stopped, in words, from an execution document's stop record (one without a "cause",
+    from before the robot's blocked stops, was the watch's)."""
+    if stop.get("cause") == "blocked":
+        return "the robot blocked"
+    return f"{stop['body']} off its track"
