@@ -25,7 +25,9 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
   --stop-margin`, the margin `--stop-margin`); it executes the same first plan as closed-NAME does in the
   same invocation, so the two are compared on one plan;
 - closed-NAME-blocked, closed-NAME-watch-blocked: the same, with an edge on which the robot is blocked in the
-  true world stopped and replanned from (`execute --stop-blocked`) instead of failing.
+  true world stopped and replanned from (`execute --stop-blocked`) instead of failing;
+- closed-...-cold: any of these with replans that start from an empty tree (`execute --cold-replans`; by
+  default a replan's tree starts with the rest of the plan as far as it is predicted valid).
 
 One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
@@ -61,9 +63,11 @@ SELECT = RobustOptions(extra_search=1.0, solutions=0, goal_push=0.0)
 
 
 def planner_for(variant: str):
-    """The planning function of a variant: (scene, options, physics, start) -> Solution."""
+    """The planning function of a variant: (scene, options, physics, start, warm_start) -> Solution."""
     if variant == "nominal":
-        return lambda scene, options, physics, start: solve(scene, options, physics, start=start)
+        return lambda scene, options, physics, start, warm_start=(): solve(
+            scene, options, physics, start=start, warm_start=warm_start
+        )
     robust = {
         "margins": replace(SELECT, goal_margin=0.0, worlds=0),
         "goal": replace(SELECT, worlds=0),
@@ -76,7 +80,9 @@ def planner_for(variant: str):
         "tracking": RobustOptions(surface_clearance=0.02, tracking_share=0.5),
         "all": RobustOptions(funnel=8, funnel_accept=0.75),
     }[variant]
-    return lambda scene, options, physics, start: solve_robust(scene, options, physics, robust, start=start)
+    return lambda scene, options, physics, start, warm_start=(): solve_robust(
+        scene, options, physics, robust, start=start, warm_start=warm_start
+    )
 
 
 _FIRST_PLANS: dict[tuple, object] = {}  # (scene, seed, variant) -> the plan from the scene's start
@@ -86,9 +92,9 @@ def _first_plan_once(plan, key: tuple):
     """`plan`, but the plan from the scene's start (the same in every world) is made once per `key` and
     reused."""
 
-    def cached(scene, options, physics, start):
+    def cached(scene, options, physics, start, warm_start=()):
         if start is not None:
-            return plan(scene, options, physics, start)
+            return plan(scene, options, physics, start, warm_start)
         if key not in _FIRST_PLANS:
             _FIRST_PLANS[key] = plan(scene, options, physics, None)
         return _FIRST_PLANS[key]
@@ -109,12 +115,15 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         "clock": args.clock,
     }
     if variant.startswith("closed-"):
-        stop_blocked = variant.endswith("-blocked")
-        watched = variant.removesuffix("-blocked").endswith("-watch")
-        base = variant[len("closed-") :].removesuffix("-blocked").removesuffix("-watch")
-        stop_margin = args.stop_margin if watched else None
+        base, *flags = variant[len("closed-") :].split("-")
+        unknown = set(flags) - {"watch", "blocked", "cold"}
+        if unknown:
+            raise SystemExit(f"--variants: {variant}: unknown {', '.join(sorted(unknown))}")
+        stop_blocked, warm = "blocked" in flags, "cold" not in flags
+        stop_margin = args.stop_margin if "watch" in flags else None
         row["stop_margin"] = stop_margin
         row["stop_blocked"] = stop_blocked
+        row["warm_replans"] = warm
         row["first_world"] = args.first_world
         plan = _first_plan_once(planner_for(base), (scene_name, seed, base))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed, args.first_world)
@@ -131,6 +140,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
                 replan_time_limit=args.replan_limit,
                 stop_margin=stop_margin,
                 stop_blocked=stop_blocked,
+                warm_replans=warm,
             )
             info = run.document["execution"]
             outcomes.append(

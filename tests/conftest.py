@@ -160,9 +160,9 @@ def push_then_plan(target=(12.0, 5.0)):
     from rearrange.planner import Edge, PlanResult, PlanStats
     from rearrange.robots import make_robot, start_configuration
 
-    def planner(scene, options, physics, start):
+    def planner(scene, options, physics, start, warm_start=()):
         if start is not None:
-            return solve(scene, options, physics, start=start)
+            return solve(scene, options, physics, start=start, warm_start=warm_start)
         robot = make_robot(scene, physics.timestep)
         config = start_configuration(scene, robot)
         actions = robot.push(np.random.default_rng(0), config[:3], 0, config[3:6], np.array(target, float), None)

@@ -33,8 +33,12 @@ def arm_and_box():
 
 
 def _planner(first):
-    def planner(scene, options, physics, start):
-        return first if start is None else solve(scene, options, physics, start=start, shortcut=None)
+    def planner(scene, options, physics, start, warm_start=()):
+        return (
+            first
+            if start is None
+            else solve(scene, options, physics, start=start, warm_start=warm_start, shortcut=None)
+        )
 
     return planner
 

@@ -139,13 +139,19 @@ def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
     assert config[0] == pytest.approx(4.4, abs=0.05)  # three valid hops, short of the box
     asked = []
 
-    def planner(scene, options, physics, from_state):
+    def planner(scene, options, physics, from_state, warm_start=()):
         if from_state is None:
             return Solution(True, {}, PlanResult(True, start, hops, PlanStats()), None, robot)
-        asked.append(from_state)
+        asked.append([list(edge) for edge in warm_start])
         return Solution(False, {}, PlanResult(False, from_state, [], PlanStats()), None, robot)
 
     run = execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner)
     assert not run.goal_reached and "goal condition does not hold" in run.failure
     assert [r["before_edge"] for r in run.replans] == [0, 3] and len(asked) == 2
     assert run.document["execution"]["edges_executed"] == 3
+    # the first replan's tree may start with the three hops, all predicted valid; when the plan has run out
+    # there is nothing left to start with
+    assert asked == [[list(hop.actions) for hop in hops], []]
+    asked.clear()
+    execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner, warm_replans=False)
+    assert asked == [[], []]

@@ -151,9 +151,9 @@ def test_an_edge_predicted_to_fail_from_the_observed_state_is_replanned_before_i
     scene = krex_scene(objects=(BOX,), obstacles=(wall,), goal=("box", (8.3, 5.0), 0.5))
     solve_from_start = push_then_plan()
 
-    def planner(scene, options, physics, start):
+    def planner(scene, options, physics, start, warm_start=()):
         if start is not None:
-            return solve_from_start(scene, options, physics, start)
+            return solve_from_start(scene, options, physics, start, warm_start)
         robot = make_robot(scene, physics.timestep)
         config = start_configuration(scene, robot)
         push = robot.push(np.random.default_rng(0), config[:3], 0, config[3:6], np.array([12.0, 5.0]), None)

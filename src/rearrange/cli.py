@@ -223,6 +223,12 @@ def build_parser() -> argparse.ArgumentParser:
         "prediction gave it, and replan from there (default: edges run to their end)",
     )
     p.add_argument(
+        "--cold-replans",
+        action="store_true",
+        help="replan from an empty tree (default: a replan's tree starts with the rest of the plan as far as it "
+        "is predicted valid)",
+    )
+    p.add_argument(
         "--stop-blocked",
         action="store_true",
         help="with --replan, stop an edge where the robot is blocked (it lags its commands by more than its "
@@ -710,8 +716,8 @@ def cmd_execute(args) -> int:
     if args.robust:
         from rearrange.robust import solve_robust
 
-        def planner(scene, options, physics, start):
-            return solve_robust(scene, options, physics, start=start)
+        def planner(scene, options, physics, start, warm_start=()):
+            return solve_robust(scene, options, physics, start=start, warm_start=warm_start)
 
     result = execute(
         scene,
@@ -723,6 +729,7 @@ def cmd_execute(args) -> int:
         replan_time_limit=args.replan_time_limit,
         stop_margin=args.stop_margin,
         stop_blocked=args.stop_blocked,
+        warm_replans=not args.cold_replans,
         physics=physics,
         planner=planner,
         log=log,

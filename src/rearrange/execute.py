@@ -13,7 +13,9 @@ of the robot's trace point, from its predicted place), the rest of the plan is r
 observed state in the nominal physics. If it still ends with every goal condition holding and every step
 valid, the rest of the plan is kept (and the new prediction becomes the reference); if not, or if the plan
 has run out with a goal condition not holding, the planner plans anew from the observed state
-(`rearrange.pipeline.solve` with `start`), and the new path replaces the rest of the old one. If that replan
+(`rearrange.pipeline.solve` with `start`; its tree starts with the rest of the old plan as far as that is
+predicted valid, so the search can go on from where the plan breaks), and the new path replaces the rest of
+the old one. If that replan
 finds nothing, the old plan goes on along the edges still predicted valid (their prediction the new
 reference), and the next replan waits until the plan is predicted to fail at its very next edge or has run
 out: replans are not spent edge after edge on a state the planner has just failed from. An edge that is
@@ -36,8 +38,9 @@ while replans are left.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -56,12 +59,25 @@ __all__ = ["FORMAT", "Execution", "Planner", "execute"]
 
 FORMAT = "rearrange-execution/1"
 
-# plans a scene from a start configuration: (scene, options, physics, start) -> Solution
-Planner = Callable[[Scene, PlannerOptions, PhysicsOptions, "np.ndarray | None"], Solution]
+
+class Planner(Protocol):
+    """Plans a scene from a start configuration (None: the scene's), its tree starting with the edges of
+    `warm_start` from there as far as they run valid (`pipeline.solve`)."""
+
+    def __call__(
+        self,
+        scene: Scene,
+        options: PlannerOptions,
+        physics: PhysicsOptions,
+        start: np.ndarray | None,
+        warm_start: Sequence[Sequence[Action]] = (),
+    ) -> Solution: ...
 
 
-def _default_planner(scene: Scene, options: PlannerOptions, physics: PhysicsOptions, start) -> Solution:
-    return solve(scene, options, physics, start=start)
+def _default_planner(
+    scene: Scene, options: PlannerOptions, physics: PhysicsOptions, start, warm_start: Sequence[Sequence[Action]] = ()
+) -> Solution:
+    return solve(scene, options, physics, start=start, warm_start=warm_start)
 
 
 @dataclass
@@ -90,6 +106,7 @@ def execute(
     replan_time_limit: float | None = None,
     stop_margin: float | None = None,
     stop_blocked: bool = False,
+    warm_replans: bool = True,
     physics: PhysicsOptions | None = None,
     planner: Planner | None = None,
     log: Callable[[str], None] | None = None,
@@ -99,7 +116,8 @@ def execute(
     from the prediction and the rest of the plan no longer reaches the goal, at most `max_replans` times,
     each with `replan_time_limit` seconds (default: the options' time limit); with `stop_margin` (m) and
     replanning, an edge stops where a body strays that far from its predicted track; with `stop_blocked` and
-    replanning, an edge stops where the robot is blocked, and is replanned from. `planner` plans from a
+    replanning, an edge stops where the robot is blocked, and is replanned from. With `warm_replans`, a
+    replan's tree starts with the rest of the plan as far as it is predicted valid. `planner` plans from a
     start (default `pipeline.solve`); `log` receives a line per event."""
     physics = physics or physics_for(scene)
     planner = planner or _default_planner
@@ -160,7 +178,8 @@ def execute(
                         why = f"edge {after_stop['edge']} stopped, {stop_cause(after_stop)}; {why}"
                     seed = options.seed + 1000 * (len(replans) + 1)
                     limit = replan_time_limit or options.time_limit
-                    new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed)
+                    warm = [actions for actions, _ in remaining[: len(forecast)]] if warm_replans else []
+                    new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed, warm)
                     plan_seconds += new.stats.plan_time
                     replans.append(_replan_record(scene, new, robot, len(executed), drift, why, seed, after_stop))
                     say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
@@ -268,6 +287,7 @@ def execute(
         "tolerance": tolerance,
         "stop_margin": stop_margin,
         "stop_blocked": stop_blocked,
+        "warm_replans": warm_replans,
         "stops": stops,
         "initial_plan": {
             "solved": first.solved,

@@ -10,7 +10,7 @@ replayed in a fresh World too.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -18,7 +18,7 @@ import numpy as np
 from rearrange.baselines import plan_baseline
 from rearrange.path import Replay, path_document, replay
 from rearrange.planner import PlannerOptions, PlanResult, PlanStats, Progress, plan_with
-from rearrange.robots import Robot, make_robot
+from rearrange.robots import Action, Robot, make_robot
 from rearrange.scene import Scene
 from rearrange.shortcut import ShortcutOptions, ShortcutProgress, ShortcutResult
 from rearrange.shortcut import shortcut as shorten
@@ -54,22 +54,27 @@ def solve(
     shortcut: ShortcutOptions | None = None,
     shortcut_progress: Callable[[ShortcutProgress], None] | None = None,
     start: np.ndarray | None = None,
+    warm_start: Sequence[Sequence[Action]] = (),
 ) -> Solution:
     """Plan `scene` with `options` from `start` (default: the scene's start configuration), verify a found
     path by replay in a fresh world, shorten a verified path with `shortcut` options (if given, for at most
     its budget and never past `options.time_limit` from the call), and build the path document. One robot
-    serves the planning world, the verification, the shortcutter and the document."""
+    serves the planning world, the verification, the shortcutter and the document. `warm_start`: edges
+    from `start` the tree starts with, as far as they run valid (`planner.plan_with`; the OMPL baselines
+    and the sequential planner start without them)."""
     t_start = options.now()
     physics = physics or physics_for(scene)
     robot = make_robot(scene, physics.timestep)
     with World(scene, robot, physics) as world:
         start = world.start_config() if start is None else np.array(start, float)
-        planner = plan_baseline if options.name.startswith("ompl-") else plan_with
-        if options.name == "sequential":
+        if options.name.startswith("ompl-"):
+            result = plan_baseline(scene, robot, world, start, options, progress, should_stop)
+        elif options.name == "sequential":
             from rearrange.sequential import plan_sequentially
 
-            planner = plan_sequentially
-        result = planner(scene, robot, world, start, options, progress, should_stop)
+            result = plan_sequentially(scene, robot, world, start, options, progress, should_stop)
+        else:
+            result = plan_with(scene, robot, world, start, options, progress, should_stop, warm_start)
     return finish(
         scene,
         options,

@@ -135,10 +135,18 @@ class Search:
         if self.policy is None:
             self.policy = make_policy(self.options, len(self.scene.objects))
 
-    def new_tree(self, start: np.ndarray) -> Tree:
-        """A tree holding only `start`."""
+    def new_tree(self, start: np.ndarray, warm_start: Sequence[Sequence[Action]] = ()) -> Tree:
+        """A tree holding `start` and, after it, the chain of `warm_start`'s edges (the rest of an earlier plan,
+        say) rolled out one after another for as long as each runs valid to its end (nodes of extension 0)."""
         tree = Tree(self.embed, self.layout.size)
-        tree.add(np.asarray(start, float), -1, ())
+        config = np.asarray(start, float)
+        node = tree.add(config, -1, ())
+        for actions in warm_start:
+            out = self.roll_out(config, [list(actions)])
+            if out.expired or not out.ok[0] or int(out.valid_steps[0]) < sum(a.steps for a in actions):
+                break
+            config = out.end[0].copy()
+            node = tree.add(config, node, tuple(actions), 0)
         return tree
 
     def in_goal(self, configs: np.ndarray) -> np.ndarray:
@@ -284,21 +292,28 @@ def plan_with(
     options: PlannerOptions,
     progress: Callable[[Progress], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
+    warm_start: Sequence[Sequence[Action]] = (),
 ) -> PlanResult:
     """Grow the hybrid RRT from `start` until a node's goal object lies in the goal region, the time limit,
-    `max_iterations`, or `should_stop()` (checked between extensions)."""
+    `max_iterations`, or `should_stop()` (checked between extensions). With `warm_start`, the tree starts
+    with those edges from `start` as far as they run valid (`Search.new_tree`)."""
     rng = np.random.default_rng(options.seed)
     now = options.now
     t_start = now()
     search = Search(scene, robot, propagator, options, deadline=t_start + options.time_limit)
     stats = search.stats
-    tree = search.new_tree(start)
+    tree = search.new_tree(start, warm_start)
     best = search.goal_gap(np.asarray(start, float))
     n_conditions = len(search.goal_test.conditions)
     best_met = search.goal_test.met(np.asarray(start, float))
     search.unmet = ~search.goal_test.per_condition(np.asarray(start, float))
     search.anchor = search.layout.objects(np.asarray(start, float)).copy()
     goal_node = 0 if best == 0.0 else -1
+    for node in range(1, tree.size):  # the warm start's chain
+        gap = search.goal_gap(tree.configs[node])
+        best = min(best, gap)
+        if gap == 0.0 and goal_node < 0:
+            goal_node = node
     last_report = -1.0
     samples: list[np.ndarray] = []
     sample_times: list[float] = []

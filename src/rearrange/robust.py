@@ -126,10 +126,12 @@ def solve_robust(
     progress: Callable[[Progress], None] | None = None,
     should_stop: Callable[[], bool] | None = None,
     start: np.ndarray | None = None,
+    warm_start: Sequence[Sequence[Action]] = (),
 ) -> Solution:
     """Plan `scene` robustly (see the module docstring) from `start` (default: the scene's); the path is
     verified and documented as `pipeline.solve` does, with the margins it was planned with (a start closer
-    to an obstacle or the bounds than the clearance lowers the clearance to what it allows)."""
+    to an obstacle or the bounds than the clearance lowers the clearance to what it allows). `warm_start`:
+    edges from `start` the tree starts with, as far as they run valid with those margins."""
     robust = robust or RobustOptions()
     if options.name.startswith("ompl-"):
         raise OptionsError("planner", "robust planning needs the hybrid RRT family, not an OMPL baseline")
@@ -154,6 +156,7 @@ def solve_robust(
             base.physical(),
             progress,
             should_stop,
+            warm_start,
         )
     extra = {"robust": asdict(robust)}
     return finish(scene, options, planning, robot, start, result, extra)
@@ -264,6 +267,7 @@ def _search(
     true_physics: PhysicsOptions,
     progress: Callable[[Progress], None] | None,
     should_stop: Callable[[], bool] | None,
+    warm_start: Sequence[Sequence[Action]] = (),
 ) -> PlanResult:
     """`planner.plan_with`'s loop, with every solution's last edge tested for funnelling and every solution
     scored on the selection worlds."""
@@ -274,8 +278,9 @@ def _search(
     aimed = replace(options, goal_push=max(options.goal_push, robust.goal_push))
     search = Search(inner, robot, world, aimed, deadline=t_start + options.time_limit)
     stats = search.stats
-    tree = search.new_tree(start)
-    best_gap = search.goal_gap(np.asarray(start, float))
+    tree = search.new_tree(start, warm_start)
+    start_gap = search.goal_gap(np.asarray(start, float))  # a warm start's node in the goal is no solution here
+    best_gap = min([start_gap] + [search.goal_gap(tree.configs[i]) for i in range(1, tree.size)])
     selection = _SelectionWorlds(scene, robot, true_physics, SELECTION_SEED + options.seed)
     half = robust.worlds // 2 if robust.worlds >= 4 else robust.worlds
     screen = [(0, half), (half, robust.worlds - half)] if robust.worlds else []
@@ -292,7 +297,7 @@ def _search(
     sample_times: list[float] = []
     last_report = -1.0
     try:
-        if best_gap == 0.0:  # the start is in the goal: the empty path succeeds wherever the start is possible
+        if start_gap == 0.0:  # the start is in the goal: the empty path succeeds wherever the start is possible
             chosen = []
         while chosen is None and (not robust.solutions or len(candidates) < robust.solutions):
             elapsed = now() - t_start
