@@ -332,8 +332,10 @@ class Ensemble:
                 configs = w.configs_of(out_state[b, :upto])
                 halt = stop(k, configs) if stop is not None and upto else -1
                 if halt < 0 and first[b] >= 0 and int(why[b]) in halting and offset + first[b] > 0:
-                    # as a truncated candidate ends; -1: the last step of the chunk before
-                    halt, reason[k] = max(-1, int(first[b]) - 1 - opts.backoff_steps), int(why[b])
+                    # as a truncated candidate ends, but not before the chunk's start (-1: the last step of
+                    # the chunk before) nor before the sequence's first step
+                    earliest = -1 if offset else 0
+                    halt, reason[k] = max(earliest, int(first[b]) - 1 - opts.backoff_steps), int(why[b])
                 if halt >= 0 or reason[k]:  # stopped before its first invalid step: valid up to and including `halt`
                     upto = halt + 1
                     configs = configs[:upto]
