@@ -15,11 +15,11 @@ valid, the rest of the plan is kept (and the new prediction becomes the referenc
 has run out with a goal condition not holding, the planner plans anew from the observed state
 (`rearrange.pipeline.solve` with `start`; its tree starts with the rest of the old plan as far as that is
 predicted valid, so the search can go on from where the plan breaks), and the new path replaces the rest of
-the old one. If that replan
-finds nothing, the old plan goes on along the edges still predicted valid (their prediction the new
-reference), and the next replan waits until the plan is predicted to fail at its very next edge or has run
-out: replans are not spent edge after edge on a state the planner has just failed from. An edge that is
-invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the execution as failed.
+the old one. If that replan finds nothing, the old plan goes on along the edges still predicted valid (their
+prediction the new reference), and the next replan waits until the plan is predicted to fail at its very
+next edge or has run out: replans are not spent edge after edge on a state the planner has just failed
+from. An edge that is invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the
+execution as failed.
 
 With replanning and a `stop_margin`, each edge is also checked before it runs and watched while it runs
 (`rearrange.watch`): it is first predicted in the nominal physics from the observed state (if that
@@ -30,9 +30,9 @@ stops there and is held while the world settles, and the planner replans from th
 left, edges run unwatched.
 
 With replanning and `stop_blocked`, an edge on which the robot is blocked in the true world (it lags its
-commands by more than its tracking tolerance, which it senses in its own joints) stops at the step before,
-is held while the world settles, and the planner replans from there, instead of the execution failing;
-while replans are left.
+commands by more than its tracking tolerance, which it senses in its own joints) stops the physics'
+`backoff_time` before that step, as a truncated candidate ends in planning, is held while the world
+settles, and the planner replans from there, instead of the execution failing; while replans are left.
 """
 
 from __future__ import annotations
