@@ -114,6 +114,9 @@ def test_cli_execute_bad_input(tmp_path, capsys):
     assert not (tmp_path / "e.txt").exists()
     code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", "--replan", "--stop-margin", "-0.1")
     assert code == 2 and "--stop-margin" in err
+    for flags in (["--stop-margin", "0.05"], ["--stop-blocked"], ["--cold-replans"]):
+        code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", *flags)
+        assert code == 2 and err.strip() == f"rearrange execute: {flags[0]}: acts on replans, so it needs --replan"
 
 
 def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
