@@ -309,10 +309,23 @@ def plan_with(
     search.unmet = ~search.goal_test.per_condition(np.asarray(start, float))
     search.anchor = search.layout.objects(np.asarray(start, float)).copy()
     goal_node = 0 if best == 0.0 else -1
-    for node in range(1, tree.size):  # the warm start's chain
+
+    def note(node: int) -> None:
+        """Keep the best goal gap, and with several conditions which hold there (the sampler's focus)."""
+        nonlocal best, best_met
         gap = search.goal_gap(tree.configs[node])
-        best = min(best, gap)
-        if gap == 0.0 and goal_node < 0:
+        if gap < best:
+            best = gap
+            if n_conditions > 1:
+                held = search.goal_test.per_condition(tree.configs[node])
+                best_met, search.unmet = int(held.sum()), ~held
+                search.anchor = search.layout.objects(tree.configs[node]).copy()
+            else:
+                best_met = int(gap == 0.0)
+
+    for node in range(1, tree.size):  # the warm start's chain
+        note(node)
+        if goal_node < 0 and search.goal_gap(tree.configs[node]) == 0.0:
             goal_node = node
     last_report = -1.0
     samples: list[np.ndarray] = []
@@ -337,15 +350,7 @@ def plan_with(
         samples.append(step.x_rand)
         sample_times.append(now() - t_start)
         for node in step.added:
-            gap = search.goal_gap(tree.configs[node])
-            if gap < best:
-                best = gap
-                if n_conditions > 1:
-                    held = search.goal_test.per_condition(tree.configs[node])
-                    best_met, search.unmet = int(held.sum()), ~held
-                    search.anchor = search.layout.objects(tree.configs[node]).copy()
-                else:
-                    best_met = int(gap == 0.0)
+            note(node)
         if step.goal_node is not None:
             goal_node = step.goal_node
 
