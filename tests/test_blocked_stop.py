@@ -92,3 +92,16 @@ def test_a_run_stopped_by_a_check_ends_as_its_actions_cut_there_do(arm_and_box):
     np.testing.assert_array_equal(stopped.end[0], cut.end[0])  # it settles from where it stopped
     assert stopped.qpos is not None and cut.qpos is not None
     np.testing.assert_array_equal(stopped.qpos[0], cut.qpos[0])
+
+
+def test_the_viewer_marks_a_replan_after_a_blocked_stop_as_a_stop_naming_the_robot(arm_and_box):
+    from rearrange.view_results import execution_data
+
+    scene, first, heavy = arm_and_box
+    run = execute(
+        scene, OPTIONS, heavy, replan=True, tolerance=0.5, max_replans=1, planner=_planner(first), stop_blocked=True
+    )
+    data, _ = execution_data(scene, run.document)
+    replan = data["replans"][0]
+    assert replan["kind"] == "stopped" and replan["beforeEdge"] == 1
+    assert "edge 0 stopped, the robot blocked" in replan["text"]
