@@ -702,8 +702,11 @@ def cmd_execute(args) -> int:
     scene = load_scene(args.scene)
     _check_output(args.out, "--out", (".json",))
     _check_output(args.render, "--render", (".png", ".gif"))
-    needs_replan = {"--stop-margin": args.stop_margin is not None, "--stop-blocked": args.stop_blocked}
-    needs_replan["--cold-replans"] = args.cold_replans
+    needs_replan = {
+        "--stop-margin": args.stop_margin is not None,
+        "--stop-blocked": args.stop_blocked,
+        "--cold-replans": args.cold_replans,
+    }
     for flag, given in needs_replan.items():
         if given and not args.replan:
             raise BadInput(f"{flag}: acts on replans, so it needs --replan")

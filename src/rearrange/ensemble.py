@@ -331,22 +331,23 @@ class Ensemble:
                 upto = int(ends[b]) if first[b] < 0 else int(first[b])
                 configs = w.configs_of(out_state[b, :upto])
                 halt = stop(k, configs) if stop is not None and upto else -1
-                if halt < 0 and first[b] >= 0 and int(why[b]) in halting and offset + first[b] > 0:
+                stopping = halt >= 0
+                if not stopping and first[b] >= 0 and int(why[b]) in halting and offset + first[b] > 0:
                     # as a truncated candidate ends, but not before the chunk's start (-1: the last step of
                     # the chunk before) nor before the sequence's first step
                     earliest = -1 if offset else 0
                     halt, reason[k] = max(earliest, int(first[b]) - 1 - opts.backoff_steps), int(why[b])
-                if halt >= 0 or reason[k]:  # stopped before its first invalid step: valid up to and including `halt`
+                    stopping = True
+                if stopping:  # stopped before its first invalid step: valid up to and including `halt`
                     upto = halt + 1
                     configs = configs[:upto]
                     first[b] = -1
                     stopped[k] = offset + halt
                 if record and upto:
                     pieces[k].append(configs)
-                if halt >= 0:
-                    last[k] = out_state[b, halt]
-                    continue
-                if reason[k]:  # stopped at the chunk's first step: the last valid state is the chunk before's
+                if stopping:
+                    if halt >= 0:  # else the last valid state is the chunk before's, already in `last`
+                        last[k] = out_state[b, halt]
                     continue
                 if first[b] >= 0:
                     ok[k] = False

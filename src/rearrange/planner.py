@@ -310,8 +310,9 @@ def plan_with(
     search.anchor = search.layout.objects(np.asarray(start, float)).copy()
     goal_node = 0 if best == 0.0 else -1
 
-    def note(node: int) -> None:
-        """Keep the best goal gap, and with several conditions which hold there (the sampler's focus)."""
+    def note(node: int) -> float:
+        """Keep the best goal gap, and with several conditions which hold there (the sampler's focus); returns
+        the node's gap."""
         nonlocal best, best_met
         gap = search.goal_gap(tree.configs[node])
         if gap < best:
@@ -322,10 +323,10 @@ def plan_with(
                 search.anchor = search.layout.objects(tree.configs[node]).copy()
             else:
                 best_met = int(gap == 0.0)
+        return gap
 
     for node in range(1, tree.size):  # the warm start's chain
-        note(node)
-        if goal_node < 0 and search.goal_gap(tree.configs[node]) == 0.0:
+        if note(node) == 0.0 and goal_node < 0:
             goal_node = node
     last_report = -1.0
     samples: list[np.ndarray] = []
