@@ -50,6 +50,13 @@ def batch(ends, ok, valid_steps=None, qpos=None, reasons=None, seconds=(0.0, 0.0
     )
 
 
+def recording(rollouts, columns):
+    """`rollouts` as a propagator asked to record only the configuration `columns` of each step gives them."""
+    if columns is None:
+        return rollouts
+    return dataclasses.replace(rollouts, qpos=[np.asarray(q)[:, columns] for q in rollouts.qpos])
+
+
 def identity(configs):
     return np.asarray(configs, float)
 
@@ -82,12 +89,13 @@ class ScriptedWorld:
         self.answers = list(answers)
         self.batches = []
 
-    def simulate(self, starts, controls, deadline=None, clock=None):
+    def simulate(self, starts, controls, deadline=None, clock=None, *, columns=None):
         self.batches.append([c.steps if hasattr(c, "steps") else len(c) for c in controls])
         self.lazy = all(hasattr(c, "segment") for c in controls)
         self.deadline = deadline
         answer = self.answers.pop(0)
-        return answer(self.batches[-1]) if callable(answer) else answer
+        self.returned = recording(answer(self.batches[-1]) if callable(answer) else answer, columns)
+        return self.returned
 
 
 GOAL = (12.0, 5.0)
@@ -355,7 +363,7 @@ class SleepyWorld(ScriptedWorld):
     """A propagator whose every roll-out takes 0.1 s of wall time and no CPU time, and whose candidates all
     end invalid at once; it records the clock it was given."""
 
-    def simulate(self, starts, controls, deadline=None, clock=None):
+    def simulate(self, starts, controls, deadline=None, clock=None, *, columns=None):
         self.clock = clock
         time.sleep(0.1)
         return batch([FAR] * len(controls), [False] * len(controls))
@@ -485,7 +493,7 @@ def test_the_hybrid_planner_counts_random_and_primitive_candidates_apart():
 class NothingValid(ScriptedWorld):
     """A propagator whose every candidate ends invalid at once."""
 
-    def simulate(self, starts, controls, deadline=None, clock=None):
+    def simulate(self, starts, controls, deadline=None, clock=None, *, columns=None):
         return batch([FAR] * len(controls), [False] * len(controls))
 
 
@@ -645,10 +653,10 @@ def test_draw_candidates_takes_its_targets_as_one_index_or_several():
 class StandStill(ScriptedWorld):
     """A propagator whose every candidate is valid and ends where it started."""
 
-    def simulate(self, starts, controls, deadline=None, clock=None):
+    def simulate(self, starts, controls, deadline=None, clock=None, *, columns=None):
         self.batches.append([c.steps if hasattr(c, "steps") else len(c) for c in controls])
         self.lazy = all(hasattr(c, "segment") for c in controls)
-        return batch([starts[0]] * len(controls), [True] * len(controls))
+        return recording(batch([starts[0]] * len(controls), [True] * len(controls)), columns)
 
 
 def test_the_adaptive_planner_learns_from_valid_candidates():
@@ -668,18 +676,20 @@ def test_one_extension_reports_its_sample_node_candidates_and_roll_outs():
     scene = krex_scene()
     robot = make_robot(scene, 0.01)
     answer = batch([FAR] * 3, [False] * 3)
-    search = Search(scene, robot, ScriptedWorld(answer), planner_options("robot-centric", k=3))
+    world = ScriptedWorld(answer)
+    search = Search(scene, robot, world, planner_options("robot-centric", k=3))
     tree = search.new_tree(start_configuration(scene, robot))
     x_rand = np.array([7.0, 2.0, 0.5, 9.0, 8.0, 0.0])
     step = extend(search, tree, np.random.default_rng(0), x_rand=x_rand)
-    assert step.x_rand is x_rand and step.near == 0 and step.rollouts is answer
+    assert step.x_rand is x_rand and step.near == 0 and step.rollouts is world.returned
+    assert np.array_equal(step.rollouts.end, answer.end)
     assert len(step.candidates) == 3 and all(len(c) == 1 and c[0].type == "random" for c in step.candidates)
     assert (step.chosen, step.added, step.goal_node, step.expired) == (None, [], None, False)
     # a batch abandoned at the deadline: the extension is marked expired and counts no candidate
     late = dataclasses.replace(batch([FAR] * 3, [False] * 3), expired=True)
-    search.propagator = ScriptedWorld(late)
+    search.propagator = world = ScriptedWorld(late)
     step = extend(search, tree, np.random.default_rng(0), x_rand=x_rand)
-    assert step.expired is True and step.added == [] and step.rollouts is late
+    assert step.expired is True and step.added == [] and step.rollouts is world.returned
     assert search.stats.iterations == 2 and search.stats.candidates == 3 and tree.size == 1
 
 
@@ -807,11 +817,12 @@ def test_the_plan_starts_from_the_conditions_its_start_meets():
 def first_valid(end):
     """A propagator whose first batch has one valid candidate, ending at `end`, and whose later ones none."""
 
-    def answer(starts, controls, deadline=None, clock=None):
+    def answer(starts, controls, deadline=None, clock=None, *, columns=None):
         n, far = len(controls), np.full(len(end), 1000.0)
         first = not world.batches
         world.batches.append(n)
-        return batch([end, *[far] * (n - 1)], [first] + [False] * (n - 1)) if first else batch([far] * n, [False] * n)
+        out = batch([end, *[far] * (n - 1)], [first] + [False] * (n - 1)) if first else batch([far] * n, [False] * n)
+        return recording(out, columns)
 
     world = ScriptedWorld()
     world.simulate = answer
@@ -918,10 +929,11 @@ def test_a_later_node_only_as_near_the_goal_as_the_best_does_not_replace_it():
     assert search.goal_gap(a) == search.goal_gap(b)
     ends = [a, b]
 
-    def answer(starts, controls, deadline=None, clock=None):
+    def answer(starts, controls, deadline=None, clock=None, *, columns=None):
         n, far = len(controls), np.full(len(a), 1000.0)
         valid = bool(ends)
-        return batch([ends.pop(0) if valid else far, *[far] * (n - 1)], [valid] + [False] * (n - 1))
+        out = batch([ends.pop(0) if valid else far, *[far] * (n - 1)], [valid] + [False] * (n - 1))
+        return recording(out, columns)
 
     world = ScriptedWorld()
     world.simulate = answer

@@ -131,6 +131,30 @@ def test_conditions_against_hand_placed_poses():
     assert test.gap(config(scene, {**at_goal, "box": (13.0, 2.5, 0.0)})) == pytest.approx(0.5)
 
 
+def test_the_goal_test_reads_a_track_of_only_the_condition_objects_poses():
+    # A planner's roll-outs record only the columns the conditions read. Here every object is in a condition
+    # (box and crate goals, the can's keep-clear region); with the keep-clear region gone the can is in none.
+    scene = scene_with()
+    test = GoalTest(scene, StateLayout(3, 3))
+    assert test.track_columns.tolist() == [3, 4, 5, 6, 7, 8, 9, 10, 11]
+    two_goals = GoalTest(scene_with(keep_clear=None), StateLayout(3, 3))
+    assert two_goals.track_columns.tolist() == [3, 4, 5, 6, 7, 8]
+    at_goal = {"box": (12.0, 2.5 + 0.49, 0.0), "crate": (12.0, 7.5, 0.25), "can": (9.0, 6.3, 0.0)}
+    rows = np.array(
+        [
+            config(scene, at_goal),  # every condition holds
+            config(scene, {**at_goal, "crate": (12.0, 7.5, 0.35)}),  # the crate's heading is out
+            config(scene, {**at_goal, "can": (9.0, 6.19, 0.0)}),  # the can is in the keep-clear disk
+            config(scene, {**at_goal, "box": (12.0, 3.01, 0.0)}),  # the box is out of its disk
+        ]
+    )
+    assert test.holds_along(rows[:, test.track_columns]).tolist() == [True, False, False, False]
+    assert two_goals.holds_along(rows[:, two_goals.track_columns]).tolist() == [True, False, True, False]
+    one = GoalTest(scene_with(keep_clear=None, goals=[BASE["goals"][0]]), StateLayout(3, 3))
+    assert one.track_columns.tolist() == [3, 4, 5]  # the box alone
+    assert one.holds_along(rows[:, [3, 4, 5]]).tolist() == [True, True, True, False]
+
+
 def test_a_box_footprint_in_a_region_counts_by_its_corners():
     rect = Rectangle((0.0, 1.0), (0.0, 1.0))
     # a 0.5 m box turned 45 degrees reaches 0.354 m from its centre along x

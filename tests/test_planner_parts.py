@@ -162,7 +162,7 @@ class Never:
 
     reason_names = ("ok",)
 
-    def simulate(self, starts, controls, deadline=None, clock=None):
+    def simulate(self, starts, controls, deadline=None, clock=None, *, columns=None):
         raise AssertionError("no extension expected")
 
 

@@ -3,6 +3,7 @@ thread or on the batch, for the car and the arm, in planning, in perturbed world
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -37,11 +38,11 @@ def search_tree(scene, iterations, monkeypatch=None, calls=None):
 
     simulate = World.simulate
 
-    def recording(self, starts, controls, *args, **kwargs):
+    def recording(self, starts, controls, *args, columns=None, **kwargs):
         rows = [np.asarray(c.segment(0, c.steps)) if hasattr(c, "segment") else np.asarray(c) for c in controls]
-        out = simulate(self, starts, rows, *args, **kwargs)
+        out = simulate(self, starts, rows, *args, **kwargs)  # every column of every step, for the comparisons
         calls.append((np.atleast_2d(starts), rows, out))
-        return out
+        return out if columns is None else dataclasses.replace(out, qpos=[q[:, columns] for q in out.qpos])
 
     if calls is not None:
         monkeypatch.setattr(World, "simulate", recording)

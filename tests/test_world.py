@@ -124,6 +124,24 @@ def test_batched_roll_out_equals_one_candidate_at_a_time():
             np.testing.assert_array_equal(alone.end[0], batch.end[i])
 
 
+def test_a_roll_out_asked_for_some_columns_records_those_of_every_step_and_the_same_ends():
+    scene = krex_scene()
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        start = world.start_config()
+        candidates = mixed_candidates(robot, start, np.random.default_rng(5))
+        controls = [robot.controls(c, start[:3]) for c in candidates]
+        whole = world.simulate(start[None], controls)
+        box = world.simulate(start[None], controls, columns=[3, 4, 5])
+    assert whole.valid_steps.tolist() == box.valid_steps.tolist() and np.array_equal(whole.end, box.end)
+    assert whole.ok.tolist() == box.ok.tolist() and 0 < whole.ok.sum() < len(candidates)
+    for full, track in zip(whole.qpos, box.qpos):
+        assert full.shape[1] == 6 and track.shape == (len(full), 3)
+        np.testing.assert_array_equal(track, full[:, 3:6])
+    pushed = [t for t in box.qpos if len(t) and np.hypot(*(t[-1, :2] - start[3:5])) > 0.1]
+    assert pushed  # the push moved the box, and its track shows it
+
+
 @pytest.mark.parametrize("mass", [1e-4, 1e4])
 def test_extreme_masses_and_wedged_objects_end_candidates_not_the_plan(mass):
     # A feather-light or immovable box wedged between the car and a wall, with a second one behind it.

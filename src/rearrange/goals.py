@@ -9,6 +9,7 @@ baselines, replay and the path file; the drawings read the regions themselves.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,34 +97,51 @@ class GoalTest:
         self.conditions: tuple[Goal | KeepClear, ...] = (*scene.goals, *scene.keep_clear)
         # objects that appear in any condition, for the metric's weights
         self.condition_objects = tuple(sorted({*self.goal_objects, *(i for c in self.clears for i in c.objects)}))
+        # the configuration columns the conditions read (each condition object's x, y, yaw, in that order),
+        # and where each object's pose sits in a row of only those columns
+        self.track_columns = np.array(
+            [c for i in self.condition_objects for c in range(*layout.object_columns(i).indices(layout.size))], int
+        )
+        self._track_slot = {i: slice(3 * j, 3 * j + 3) for j, i in enumerate(self.condition_objects)}
 
     def per_condition(self, configs: np.ndarray) -> np.ndarray:
         """Which conditions hold, shape (..., len(conditions))."""
         configs = np.asarray(configs, float)
+        return self._per_condition(lambda i: self.layout.object_pose(configs, i), configs.shape[:-1])
+
+    def holds(self, configs: np.ndarray) -> np.ndarray:
+        """Whether every condition holds, per configuration."""
+        configs = np.asarray(configs, float)
+        return self._holds(lambda i: self.layout.object_pose(configs, i), configs.shape[:-1])
+
+    def holds_along(self, track: np.ndarray) -> np.ndarray:
+        """`holds` over rows that hold only the `track_columns` of configurations (a roll-out's track)."""
+        track = np.asarray(track, float)
+        return self._holds(lambda i: track[..., self._track_slot[i]], track.shape[:-1])
+
+    def _holds(self, pose_of: Callable[[int], np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
+        """Whether every condition holds, object `i`'s poses being `pose_of(i)` (shape (*shape, 3))."""
+        if len(self.conditions) == 1 and not self.clears and self.goals[0].yaw is None:
+            goal, i = self.goals[0], self.goal_objects[0]  # the common case, without the stacking
+            xy = pose_of(i)
+            return np.asarray(goal.region.contains(xy[..., 0], xy[..., 1]), bool)
+        return np.asarray(self._per_condition(pose_of, shape).all(axis=-1), bool)
+
+    def _per_condition(self, pose_of: Callable[[int], np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
         out = []
         for goal, i in zip(self.goals, self.goal_objects):
-            pose = self.layout.object_pose(configs, i)
+            pose = pose_of(i)
             holds = goal.region.contains(pose[..., 0], pose[..., 1])
             if goal.yaw is not None:
                 holds = holds & (np.abs(_wrap(pose[..., 2] - goal.yaw)) <= goal.yaw_tolerance)
             out.append(holds)
         for clear in self.clears:
-            occupied = np.zeros(configs.shape[:-1], bool)
+            occupied = np.zeros(shape, bool)
             for i in clear.objects:
                 body = self.scene.objects[i]
-                occupied |= footprint_in_region(
-                    body.shape, body.size, self.layout.object_pose(configs, i), clear.region
-                )
+                occupied |= footprint_in_region(body.shape, body.size, pose_of(i), clear.region)
             out.append(~occupied)
-        return np.stack(out, axis=-1) if out else np.ones((*configs.shape[:-1], 0), bool)
-
-    def holds(self, configs: np.ndarray) -> np.ndarray:
-        """Whether every condition holds, per configuration."""
-        if len(self.conditions) == 1 and not self.clears and self.goals[0].yaw is None:
-            goal, i = self.goals[0], self.goal_objects[0]  # the common case, without the stacking
-            xy = self.layout.object_xy(np.asarray(configs, float), i)
-            return np.asarray(goal.region.contains(xy[..., 0], xy[..., 1]), bool)
-        return np.asarray(self.per_condition(configs).all(axis=-1), bool)
+        return np.stack(out, axis=-1) if out else np.ones((*shape, 0), bool)
 
     def gap(self, config: np.ndarray) -> float:
         """How far `config` is from meeting every condition (0 when it does): the sum over object goals of

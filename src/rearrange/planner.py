@@ -70,8 +70,8 @@ __all__ = [
 
 class Propagator(Protocol):
     """Rolls out candidates: see `rearrange.world.World.simulate` (each candidate's controls an array, or
-    lazy controls with `steps` and `segment(begin, end)`). `reason_names[code]` names why a candidate
-    stopped early."""
+    lazy controls with `steps` and `segment(begin, end)`; `columns`, the configuration columns to record
+    at each step). `reason_names[code]` names why a candidate stopped early."""
 
     reason_names: tuple[str, ...]
 
@@ -81,6 +81,8 @@ class Propagator(Protocol):
         controls: list,
         deadline: float | None = None,
         clock: Callable[[], float] = time.perf_counter,
+        *,
+        columns: Sequence[int] | np.ndarray | None = None,
     ) -> Any: ...
 
 
@@ -172,10 +174,13 @@ class Search:
         return tuple(objects) or tuple(range(len(self.scene.objects)))
 
     def roll_out(self, x_near: np.ndarray, candidates: list[list[Action]]) -> Any:
-        """Roll the candidates out from `x_near` (controls made lazily where the robot can) and count it."""
+        """Roll the candidates out from `x_near` (controls made lazily where the robot can) and count it.
+        Each step records only what the goal test reads (`GoalTest.track_columns`)."""
         make = getattr(self.robot, "lazy_controls", self.robot.controls)
         controls = [make(c, self.layout.robot(x_near)) for c in candidates]
-        out = self.propagator.simulate(x_near[None], controls, self.deadline, clock=self.options.now)
+        out = self.propagator.simulate(
+            x_near[None], controls, self.deadline, clock=self.options.now, columns=self.goal_test.track_columns
+        )
         self.stats.physics_steps += out.steps_simulated
         self.stats.physics_time += out.physics_seconds
         self.stats.physics_thread_time += out.thread_seconds
@@ -184,9 +189,10 @@ class Search:
 
 @dataclass
 class Extension:
-    """What one extension did: its sample and nearest node, the candidates and their roll-outs, the chosen
-    candidate (None when none was valid), the nodes it added, and the node in the goal if it reached it.
-    `expired`: the deadline passed mid-extension, which then added nothing."""
+    """What one extension did: its sample and nearest node, the candidates and their roll-outs (whose `qpos`
+    holds the goal test's track, `GoalTest.track_columns`), the chosen candidate (None when none was valid),
+    the nodes it added, and the node in the goal if it reached it. `expired`: the deadline passed
+    mid-extension, which then added nothing."""
 
     x_rand: np.ndarray
     near: int
@@ -243,7 +249,7 @@ def extend(search: Search, tree: Tree, rng: np.random.Generator, *, x_rand: np.n
         stats.failed_extensions += 1
         return result
     if options.goal_test == "all":  # any candidate that reaches the goal wins over the nearest one
-        reaching = [i for i in ok if search.in_goal(out.qpos[i]).any()]
+        reaching = [i for i in ok if search.goal_test.holds_along(out.qpos[i]).any()]
         if reaching:
             chosen = int(reaching[0])
     result.chosen = chosen
@@ -275,7 +281,7 @@ def _chosen_edge(
     actions, end = truncate(candidate, valid), out.end[i]
     if search.options.goal_test == "end":
         return actions, end
-    inside = np.flatnonzero(search.in_goal(out.qpos[i]))
+    inside = np.flatnonzero(search.goal_test.holds_along(out.qpos[i]))
     if len(inside) and inside[0] < valid - 1 and not search.in_goal(end):
         cut = truncate(list(actions), int(inside[0]) + 1)
         cut_out = search.roll_out(x_near, [list(cut)])

@@ -21,7 +21,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
@@ -112,8 +112,8 @@ class Rollouts:
     `valid_steps[i]` is how many steps the candidate keeps: all of them, or, when a step is invalid, those
     up to `backoff_time` before the first invalid one; 0 means it is discarded. `ok[i]` is False for
     discarded candidates (invalid at once, or unstable while settling). `end[i]` is the settled end
-    configuration (velocities zero) and `qpos[i]` the configuration after every valid step (shape
-    (valid_steps[i], nq)), then the settle.
+    configuration (velocities zero) and `qpos[i]` the configuration after every valid step (valid_steps[i]
+    rows), then, if ok, after every settle step: all nq columns, or those `simulate` was asked to record.
 
     `steps_simulated` counts the physics steps taken. On the wall clock, `physics_seconds` is the wall time
     during which some roll-out thread was inside MuJoCo, and `thread_seconds` adds up each thread's own wall
@@ -257,6 +257,8 @@ class World:
         controls: list,
         deadline: float | None = None,
         clock: Callable[[], float] = time.perf_counter,
+        *,
+        columns: Sequence[int] | np.ndarray | None = None,
     ) -> Rollouts:
         """Roll out candidate i's per-step `controls[i]` (shape (n_i, nu)) from config `starts[i]`. A
         candidate's controls may also be lazy: an object with `steps` (its length) and `segment(begin, end)`
@@ -268,13 +270,17 @@ class World:
         chunks (`first_chunk_steps`, doubling up to `chunk_steps`) by one of the world's `nthread` roll-out
         threads, which take the candidates longest first; the outcome does not depend on the thread or the
         batch. If `clock()` (the wall clock unless given) passes `deadline` between chunks, the batch is
-        abandoned: `expired` is set and every candidate discarded.
+        abandoned: `expired` is set and every candidate discarded. `columns` (configuration indices) chooses
+        what `qpos` records of each step: those columns only (a planner's goal test reads a few objects'
+        poses), or the whole configuration when None.
         """
         batch = len(controls)
         starts = np.atleast_2d(np.asarray(starts, float))
         if len(starts) == 1 and batch > 1:
             starts = np.repeat(starts, batch, axis=0)
         sources = [c if hasattr(c, "segment") else _ArrayControls(c) for c in controls]
+        record = self._qpos_slice if columns is None else self._qpos_slice.start + np.asarray(columns, int)
+        width = self.nq if columns is None else len(columns)
         lengths = [c.steps for c in sources]
         # Longest first: a long candidate taken last would run alone after the others end.
         order = sorted((i for i in range(batch) if lengths[i] > 0), key=lambda i: -lengths[i])
@@ -289,7 +295,7 @@ class World:
                 for i in queue:
                     if stop.is_set():
                         return
-                    outcome = self._roll_out_one(lane, starts[i], sources[i], deadline, clock)
+                    outcome = self._roll_out_one(lane, starts[i], sources[i], record, deadline, clock)
                     if outcome is None:
                         expired = True
                         stop.set()
@@ -320,13 +326,13 @@ class World:
                 np.zeros(batch, dtype=int),
                 np.zeros(batch, dtype=bool),
                 np.array(starts),
-                [np.empty((0, self.nq))] * batch,
+                [np.empty((0, width))] * batch,
                 steps_simulated,
                 physics_seconds,
                 thread_seconds,
                 expired=True,
             )
-        empty = _Outcome(0, 0, False, None, np.empty((0, self.nq)))
+        empty = _Outcome(0, 0, False, None, np.empty((0, width)))
         done = [o if o is not None else empty for o in outcomes]
         end = np.array(starts, copy=True)
         for i, o in enumerate(done):
@@ -344,10 +350,17 @@ class World:
         )
 
     def _roll_out_one(
-        self, lane: _Lane, start: np.ndarray, source, deadline: float | None, clock: Callable[[], float]
+        self,
+        lane: _Lane,
+        start: np.ndarray,
+        source,
+        record: slice | np.ndarray,
+        deadline: float | None,
+        clock: Callable[[], float],
     ) -> _Outcome | None:
         """One candidate's roll-out on one thread: chunks until its end or its first invalid step, then the
-        settle. None if the deadline passed between chunks."""
+        settle, recording columns `record` of each step's state row. None if the deadline passed between
+        chunks."""
         opts = self.options
         if opts.sleep:  # which bodies sleep is not part of a state: every roll-out starts with all awake
             mujoco.mj_resetData(self.model, lane.data)
@@ -379,7 +392,7 @@ class World:
             if first[0] >= 0:
                 # Truncate a little before the first invalid step, so the robot has room to stop while
                 # settling without touching what it was about to hit.
-                pieces.append(out[: first[0], self._qpos_slice])
+                pieces.append(out[: first[0], record])
                 invalid = offset + int(first[0])
                 valid_steps = max(0, invalid - opts.backoff_steps - round(opts.backoff_share * invalid))
                 reason = int(why[0])
@@ -387,7 +400,7 @@ class World:
                     history.append((offset, out))
                     last_valid = _state_at(history, valid_steps - 1)
                 break
-            pieces.append(out[:, self._qpos_slice])
+            pieces.append(out[:, record])
             history.append((offset, out))
             last_valid = out[n - 1]
             state = last_valid[None]
@@ -399,7 +412,7 @@ class World:
                 valid_steps = max(0, offset - round(opts.backoff_share * offset))
                 if valid_steps > 0:
                     last_valid = _state_at(history, valid_steps - 1)
-        qpos = np.concatenate(pieces)[:valid_steps] if pieces else np.empty((0, self.nq))
+        qpos = np.concatenate(pieces)[:valid_steps] if pieces else state[:0, record]
         if valid_steps == 0:
             return _Outcome(0, reason, False, None, qpos)
         settle = opts.settle_steps
@@ -414,9 +427,7 @@ class World:
         if first[0] >= 0:  # the world did not come to rest validly: discard the candidate
             return _Outcome(valid_steps, int(why[0]), False, None, qpos)
         out = out_state[0]
-        return _Outcome(
-            valid_steps, reason, True, out[-1, self._qpos_slice], np.concatenate([qpos, out[:, self._qpos_slice]])
-        )
+        return _Outcome(valid_steps, reason, True, out[-1, self._qpos_slice], np.concatenate([qpos, out[:, record]]))
 
     def _rollout(self, lane: _Lane, initial: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One roll-out on `lane`'s thread of full-physics states `initial` (batch, nstate) under per-step
