@@ -368,3 +368,37 @@ def test_p_rand_study_gets_its_table_and_figure(tmp_path, capsys):
         "p_rand = 1": "0/4",
     }
     assert (tmp_path / "r" / "p_rand.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys):
+    # scene a: hybrid's median 2 s, ompl-rrt's 20 s, ompl-kpiece solves none: the best baseline is rrt, 0.1.
+    # scene b: hybrid solves none in 60 s, rrt's median 6 s: the ratio is above 60 / 6 = 10.
+    # scene c: hybrid's median 2 s, no baseline reaches its median: the ratio is below 2 / 60.
+    db = tmp_path / "ompl.db"
+    never = [(T, 60.01)] * 3
+    runs = {
+        ("krex-easy-1", 60.0, "hybrid"): [(S, 1.0), (S, 2.0), (S, 3.0)],
+        ("krex-easy-1", 60.0, "ompl-rrt"): [(S, 10.0), (S, 20.0), (S, 30.0)],
+        ("krex-easy-1", 60.0, "ompl-kpiece"): never,
+        ("krex-easy-2", 60.0, "hybrid"): never,
+        ("krex-easy-2", 60.0, "ompl-rrt"): [(S, 5.0), (S, 6.0), (S, 7.0)],
+        ("krex-easy-2", 60.0, "ompl-kpiece"): [(S, 9.0), (T, 60.01), (T, 60.01)],
+        ("krex-easy-3", 60.0, "hybrid"): [(S, 2.0), (S, 1.0), (S, 3.0)],
+        ("krex-easy-3", 60.0, "ompl-rrt"): [(S, 4.0), (T, 60.01), (T, 60.01)],
+        ("krex-easy-3", 60.0, "ompl-kpiece"): never,
+    }
+    write_db(db, runs, {f"krex-easy-{i}": "easy" for i in (1, 2, 3)})
+    assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
+    text = section((tmp_path / "r" / "report.md").read_text(), "Against OMPL's planners")
+    rows = table(text, "scene", "ratio")
+    assert rows["krex-easy-1"]["best baseline"] == "ompl-rrt" and rows["krex-easy-1"]["its median"] == "20.00 s"
+    assert rows["krex-easy-1"]["median"] == "2.00 s" and rows["krex-easy-1"]["ratio"] == "0.1"
+    assert rows["krex-easy-2"]["median"] == "> 60 s" and rows["krex-easy-2"]["ratio"] == "> 10"
+    assert rows["krex-easy-3"]["best baseline"] == "none reached its median"
+    assert rows["krex-easy-3"]["ratio"] == "< 0.0333"
+    assert "- hybrid: sooner than every baseline on 2 of 3 scenes, five times sooner or more on 2." in text
+    # without a baseline among the runs there is no such section
+    db2 = tmp_path / "ours.db"
+    write_db(db2, {("krex-easy-1", 60.0, "hybrid"): [(S, 1.0)]}, {"krex-easy-1": "easy"})
+    assert run_cli(capsys, "report", str(db2), "--out", str(tmp_path / "r2"))[0] == 0
+    assert "## Against OMPL's planners" not in (tmp_path / "r2" / "report.md").read_text()

@@ -477,6 +477,80 @@ def _p_rand_section(runs: list[dict], out: Path, written: list) -> list[str]:
     return [*md, f"![Success rate vs p_rand]({png.name})", ""]
 
 
+def _ratio_cell(ours: float, best: float, limit: float) -> tuple[str, float]:
+    """The ratio of two Kaplan–Meier medians as shown, and its upper bound (inf if none): a median not
+    reached lies beyond the limit, so the ratio is then a bound."""
+    if math.isfinite(ours) and math.isfinite(best):
+        return f"{ours / best:.3g}", ours / best
+    if math.isfinite(ours):
+        return f"< {ours / limit:.3g}", ours / limit
+    if math.isfinite(best):
+        return f"> {limit / best:.3g}", math.inf
+    return "—", math.inf
+
+
+def _baseline_section(runs: list[dict], planner_order) -> list[str]:
+    """Per scene, each of our planners' Kaplan–Meier median time against that of the OMPL baseline with the
+    lowest one there; empty unless the runs hold both kinds."""
+    planners = _ordered([r["planner"] for r in runs], planner_order)
+    baselines = [p for p in planners if _kind(p).startswith("ompl-")]
+    ours = [p for p in planners if p not in baselines]
+    if not baselines or not ours:
+        return []
+    rows: list[list] = []
+    bounds: dict[str, list[float]] = {p: [] for p in ours}
+    for experiment in sorted({r["experiment"] for r in runs}):
+        e_runs = [r for r in runs if r["experiment"] == experiment]
+        limit = max(r["timelimit"] for r in e_runs)
+        medians = {}
+        for p in planners:
+            rs = [r for r in e_runs if r["planner"] == p]
+            if rs:
+                medians[p] = survival.median_time(*survival.survival_data(rs))
+        present = [p for p in baselines if p in medians]
+        if not present:
+            continue
+        best = min(present, key=lambda p: medians[p])
+        reached = math.isfinite(medians[best])
+        for p in (p for p in ours if p in medians):
+            shown, bound = _ratio_cell(medians[p], medians[best], limit)
+            bounds[p].append(bound)
+            rows.append(
+                [
+                    experiment,
+                    p,
+                    _time_or_open(medians[p], limit),
+                    best if reached else "none reached its median",
+                    _time_or_open(medians[best], limit),
+                    shown,
+                ]
+            )
+    if not rows:
+        return []
+    summary = []
+    for p in ours:
+        if bounds[p]:
+            n = len(bounds[p])
+            below = sum(b < 1.0 for b in bounds[p])
+            fifth = sum(b <= 0.2 for b in bounds[p])
+            summary.append(
+                f"- {p}: sooner than every baseline on {below} of {n} scenes, five times sooner or more on {fifth}."
+            )
+    return [
+        "## Against OMPL's planners",
+        "",
+        "Per scene, the Kaplan–Meier median time to solution of each of our planners and of the OMPL baseline "
+        "with the lowest median there (runs not solved are censored at the limit; `> limit` where fewer than "
+        "half solved); ratio = ours / that baseline's, a bound where one median is not reached. A ratio counts "
+        "below 1, or at most 0.2, only where its bound shows it.",
+        "",
+        _table(["scene", "planner", "median", "best baseline", "its median", "ratio"], rows),
+        "",
+        *summary,
+        "",
+    ]
+
+
 def write_report(
     db: str | Path, out_dir: str | Path, label: str | None = None, margin: float = DEFAULT_MARGIN
 ) -> list[Path]:
@@ -626,6 +700,7 @@ def write_report(
             ]
 
     md += _p_rand_section(runs, out, written)
+    md += _baseline_section(runs, planner_order)
 
     md += ["## Per scene", ""]
     rows = []
