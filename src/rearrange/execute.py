@@ -49,8 +49,8 @@ from rearrange.options import PlannerOptions
 from rearrange.path import Replay, path_document
 from rearrange.pipeline import Solution, solve
 from rearrange.planner import Edge, truncate
-from rearrange.robots import Action, make_robot
-from rearrange.robustness import goal_conditions
+from rearrange.robots import Action, Robot, make_robot
+from rearrange.robustness import Condition, goal_conditions
 from rearrange.scene import Scene
 from rearrange.watch import TrackWatch, stop_cause
 from rearrange.world import PhysicsOptions, physics_for
@@ -95,6 +95,217 @@ class Execution:
     stops: list[dict] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class _Settings:
+    """How an execution watches and replans (`execute`'s keyword arguments of the same names)."""
+
+    replan: bool
+    tolerance: float
+    max_replans: int
+    replan_time_limit: float | None
+    stop_margin: float | None
+    stop_blocked: bool
+    warm_replans: bool
+
+
+@dataclass
+class _Trace:
+    """The executed trajectory as it grows: its configurations in pieces, the action each step belongs to,
+    the step after each action's last, and the edges as the true world ran them."""
+
+    pieces: list[np.ndarray]
+    owner: list[np.ndarray]
+    ends: list[int] = field(default_factory=list)
+    edges: list[Edge] = field(default_factory=list)
+    actions: int = 0
+    steps: int = 0
+
+    def add(self, actions: list[Action], qpos: np.ndarray, end: np.ndarray) -> None:
+        """One executed edge: its actions and the configuration after each of its steps."""
+        if not actions or not len(qpos):
+            return
+        mark = np.empty(len(qpos), int)
+        pos = 0
+        for a in actions:
+            mark[pos : pos + a.steps] = self.actions
+            pos += a.steps
+            self.ends.append(self.steps + min(pos, len(qpos)))
+            self.actions += 1
+        mark[pos:] = self.actions - 1
+        self.ends[-1] = self.steps + len(qpos)
+        self.pieces.append(qpos)
+        self.owner.append(mark)
+        self.steps += len(qpos)
+        self.edges.append(Edge(tuple(actions), end.copy()))
+
+
+class _Execution:
+    """One execution in progress: the true world, the nominal model, the plan's rest and what it predicts,
+    what has been executed, every replan and stop, and the failure once there is one."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        options: PlannerOptions,
+        physics: PhysicsOptions,
+        planner: Planner,
+        settings: _Settings,
+        robot: Robot,
+        first: Solution,
+        truth: Ensemble,
+        model: Ensemble,
+        say: Callable[[str], None],
+    ):
+        self.scene, self.options, self.physics, self.planner = scene, options, physics, planner
+        self.settings, self.robot, self.truth, self.model, self.say = settings, robot, truth, model, say
+        self.layout = truth.layout
+        self.start_problem = truth.start_problems[0]
+        self.names = [o.name for o in scene.objects]
+        self.plan_seconds = first.stats.plan_time
+        self.replans: list[dict] = []
+        self.stops: list[dict] = []
+        self.observed = truth.starts[0].copy()
+        self.trace = _Trace([self.observed[None]], [np.array([0])])
+        self.failure = ""
+        self.goal_reached = False
+        if self.start_problem:
+            self.failure = f"the true world's start is impossible: {self.start_problem}"
+        elif not first.solved:
+            self.failure = "no plan was found"
+        self.remaining = _steps_of(first) if not self.failure else []
+        # the state the plan expects now, and after each of its remaining edges
+        self.expected = np.asarray(first.result.start, float)
+        self.predicted = [e.config for e in first.result.edges]
+        self.stopped = False  # the last edge was stopped part-way
+        self.check_next = False  # check the rest of the plan before the next edge
+        self.recheck_in = 0  # edges until a deferred replan is due (0: none is)
+
+    @property
+    def replans_left(self) -> bool:
+        """Whether another replan may be made."""
+        return len(self.replans) < self.settings.max_replans
+
+    def run(self) -> None:
+        """Execute edge by edge until the plan is done, the goal holds, or an edge fails."""
+        s = self.settings
+        while not self.failure:
+            drift = _drift(self.robot, self.layout, self.observed, self.expected)
+            checked = s.replan and (drift > s.tolerance or not self.remaining or self.stopped or self.check_next)
+            if checked and self._check(drift):
+                return  # every goal condition holds
+            self.stopped = self.check_next = False
+            if not self.remaining:
+                return
+            self._next_edge(checked)
+
+    def finish(self) -> list[Condition]:
+        """Judge the end: every goal condition's state at the observed end, and the failure if one does not
+        hold."""
+        conditions = goal_conditions(self.scene, self.layout, self.observed)
+        self.goal_reached = not self.failure and all(c.holds for c in conditions)
+        if not self.failure and not self.goal_reached:
+            failed = ", ".join(c.name for c in conditions if not c.holds)
+            self.failure = "a goal condition does not hold at the end: " + failed
+        return conditions
+
+    def _check(self, drift: float) -> bool:
+        """Predict the rest of the plan from the observed state; keep it, defer, or replan. True when the plan
+        is done and every goal condition holds."""
+        reaches, forecast, problem = _predict(self.model, self.observed, self.remaining)
+        if reaches and not self.remaining:
+            return True
+        edge = len(self.trace.edges)
+        # after a failed replan, the next waits until the plan fails at its next edge or is done
+        urgent = not self.replans or self.replans[-1]["solved"] or not forecast or not self.remaining
+        if reaches:
+            self.expected, self.predicted, self.recheck_in = self.observed, forecast, 0
+            self.say(f"edge {edge}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
+        elif not urgent:
+            self.expected, self.predicted, self.recheck_in = self.observed, forecast, len(forecast)
+            self.say(f"edge {edge}: {problem}; the next replan waits for its {len(forecast)} valid edges")
+        elif self.replans_left:
+            self._replan(drift, problem, forecast)
+        return False
+
+    def _replan(self, drift: float, problem: str, forecast: list[np.ndarray]) -> None:
+        """Plan anew from the observed state; the new plan replaces the rest of the old one if it is found."""
+        s, edge = self.settings, len(self.trace.edges)
+        why = problem if self.remaining else "the plan is done but a goal condition does not hold"
+        after_stop = self.stops[-1] if self.stopped and self.stops else None
+        if after_stop:
+            why = f"edge {after_stop['edge']} stopped, {stop_cause(after_stop)}; {why}"
+        seed = self.options.seed + 1000 * (len(self.replans) + 1)
+        limit = s.replan_time_limit or self.options.time_limit
+        warm = [actions for actions, _ in self.remaining[: len(forecast)]] if s.warm_replans else []
+        options = replace(self.options, seed=seed, time_limit=limit)
+        new = self.planner(self.scene, options, self.physics, self.observed, warm)
+        self.plan_seconds += new.stats.plan_time
+        self.replans.append(_replan_record(self.scene, new, self.robot, edge, drift, why, seed, after_stop))
+        self.say(f"edge {edge}: replan ({why}): {'solved' if new.solved else 'not solved'}")
+        if new.solved:
+            self.remaining = _steps_of(new)
+            self.expected, self.predicted, self.recheck_in = self.observed, [e.config for e in new.result.edges], 0
+        else:  # the old plan goes on along its edges predicted valid
+            self.expected, self.predicted, self.recheck_in = self.observed, forecast, len(forecast)
+
+    def _next_edge(self, checked: bool) -> None:
+        """Run the plan's next edge in the true world (watched, and stopped where the robot is blocked, as
+        asked), unless it is predicted invalid and the rest of the plan has not been checked yet."""
+        s = self.settings
+        actions, planned = self.remaining[0]
+        watch = None
+        if s.replan and s.stop_margin and self.replans_left:
+            watch, valid = _watch_edge(self.model, self.observed, actions, planned, s.stop_margin, self.names)
+            if not valid and not checked:  # it would fail as predicted: check the rest, replan first
+                self.check_next = True
+                return
+        self.remaining.pop(0)
+        halting = ("robot",) if s.replan and s.stop_blocked and self.replans_left else ()
+        out = self.truth.run(
+            np.array([0]),
+            self.observed[None],
+            actions,
+            self.trace.actions,
+            record=True,
+            planned=planned,
+            stop=watch.first_stray if watch else None,
+            stop_invalid=halting,
+        )
+        assert out.qpos is not None  # asked for with record=True
+        qpos = out.qpos[0]
+        actions = out.actions[0]  # as the true world ran them (re-timed to the robot's pose and speed)
+        self.stopped = bool(out.stopped[0] >= 0)
+        if self.stopped:
+            actions = list(truncate(actions, int(out.stopped[0]) + 1))
+            self._record_stop(int(out.stopped[0]), bool(out.reason[0]), watch)
+        if not out.ok[0]:
+            self.failure = (
+                f"edge {len(self.trace.edges)} is invalid in the true world at step {int(out.step[0])} "
+                f"({self.truth.reason_names[int(out.reason[0])]}, in its action {int(out.action[0])})"
+            )
+            actions = list(truncate(actions, len(qpos)))
+        self.trace.add(actions, qpos, out.end[0])
+        self.observed = out.end[0].copy()
+        self.expected = self.predicted.pop(0) if self.predicted else self.observed
+        if self.recheck_in:
+            self.recheck_in -= 1
+            self.check_next = self.recheck_in == 0  # the edge predicted to fail is next
+
+    def _record_stop(self, step: int, blocked: bool, watch: TrackWatch | None) -> None:
+        """The record of an edge stopped at `step`: the robot blocked, or a body off its predicted track."""
+        edge = len(self.trace.edges)
+        if blocked:
+            stop = {"edge": edge, "step": step, "cause": "blocked"}
+        else:
+            assert watch is not None and watch.stray is not None  # only the watch's rule stops otherwise
+            stray = watch.stray
+            stop = {"edge": edge, "step": stray.step, "cause": "off track"}
+            stop |= {"body": stray.body, "distance": stray.distance}
+        self.stops.append(stop)
+        extra = f" by {stop['distance']:.3f} m" if "distance" in stop else ""
+        self.say(f"edge {edge}: stopped at step {stop['step']}: {stop_cause(stop)}{extra}")
+
+
 def execute(
     scene: Scene,
     options: PlannerOptions,
@@ -121,189 +332,82 @@ def execute(
     start (default `pipeline.solve`); `log` receives a line per event."""
     physics = physics or physics_for(scene)
     planner = planner or _default_planner
-    say = log or (lambda line: None)
+    settings = _Settings(replan, tolerance, max_replans, replan_time_limit, stop_margin, stop_blocked, warm_replans)
     robot = make_robot(scene, physics.timestep)
     t0 = time.perf_counter()
     first = planner(scene, options, physics, None)
-    plan_seconds = first.stats.plan_time
-    replans: list[dict] = []
-    stops: list[dict] = []
-    executed: list[Edge] = []
-    pieces: list[np.ndarray] = []
-    owner: list[np.ndarray] = []
-    ends: list[int] = []
-    failure = ""
     with (
         Ensemble(scene, robot, [draw], physics.physical()) as truth,
         Ensemble(scene, robot, [nominal_draw(scene)], physics) as model,
     ):
-        layout = truth.layout
-        start_problem = truth.start_problems[0]
-        observed = truth.starts[0].copy()
-        pieces.append(observed[None])
-        owner.append(np.array([0]))
-        if start_problem:
-            failure = f"the true world's start is impossible: {start_problem}"
-        elif not first.solved:
-            failure = "no plan was found"
-        remaining = _steps_of(first) if not failure else []
-        # the state the plan expects now, and after each of its remaining edges
-        expected = np.asarray(first.result.start, float)
-        predicted = [e.config for e in first.result.edges]
-        action_count = 0
-        steps_done = 0
-        stopped = False  # the last edge was stopped part-way
-        check_next = False  # check the rest of the plan before the next edge
-        recheck_in = 0  # edges until a deferred replan is due (0: none is)
-        names = [o.name for o in scene.objects]
-        while not failure:
-            drift = _drift(robot, layout, observed, expected)
-            checked = replan and (drift > tolerance or not remaining or stopped or check_next)
-            if checked:
-                reaches, forecast, problem = _predict(model, observed, remaining)
-                if reaches and not remaining:
-                    break  # every goal condition holds
-                # after a failed replan, the next waits until the plan fails at its next edge or is done
-                urgent = not replans or replans[-1]["solved"] or not forecast or not remaining
-                if reaches:
-                    expected, predicted, recheck_in = observed, forecast, 0
-                    say(f"edge {len(executed)}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
-                elif not urgent:
-                    expected, predicted, recheck_in = observed, forecast, len(forecast)
-                    say(f"edge {len(executed)}: {problem}; the next replan waits for its {len(forecast)} valid edges")
-                elif len(replans) < max_replans:
-                    why = problem if remaining else "the plan is done but a goal condition does not hold"
-                    after_stop = stops[-1] if stopped and stops else None
-                    if after_stop:
-                        why = f"edge {after_stop['edge']} stopped, {stop_cause(after_stop)}; {why}"
-                    seed = options.seed + 1000 * (len(replans) + 1)
-                    limit = replan_time_limit or options.time_limit
-                    warm = [actions for actions, _ in remaining[: len(forecast)]] if warm_replans else []
-                    new = planner(scene, replace(options, seed=seed, time_limit=limit), physics, observed, warm)
-                    plan_seconds += new.stats.plan_time
-                    replans.append(_replan_record(scene, new, robot, len(executed), drift, why, seed, after_stop))
-                    say(f"edge {len(executed)}: replan ({why}): {'solved' if new.solved else 'not solved'}")
-                    if new.solved:
-                        remaining = _steps_of(new)
-                        expected, predicted, recheck_in = observed, [e.config for e in new.result.edges], 0
-                    else:  # the old plan goes on along its edges predicted valid
-                        expected, predicted, recheck_in = observed, forecast, len(forecast)
-            stopped = check_next = False
-            if not remaining:
-                break
-            actions, planned = remaining[0]
-            watch = None
-            if replan and stop_margin and len(replans) < max_replans:
-                watch, valid = _watch_edge(model, observed, actions, planned, stop_margin, names)
-                if not valid and not checked:  # it would fail as predicted: check the rest, replan first
-                    check_next = True
-                    continue
-            remaining.pop(0)
-            rule = watch.first_stray if watch else None
-            halting = ("robot",) if replan and stop_blocked and len(replans) < max_replans else ()
-            out = truth.run(
-                np.array([0]),
-                observed[None],
-                actions,
-                action_count,
-                record=True,
-                planned=planned,
-                stop=rule,
-                stop_invalid=halting,
-            )
-            assert out.qpos is not None  # asked for with record=True
-            qpos = out.qpos[0]
-            actions = out.actions[0]  # as the true world ran them (re-timed to the robot's pose and speed)
-            stopped = bool(out.stopped[0] >= 0)
-            if stopped:
-                actions = list(truncate(actions, int(out.stopped[0]) + 1))
-                if out.reason[0]:  # the robot was blocked
-                    stop = {"edge": len(executed), "step": int(out.stopped[0]), "cause": "blocked"}
-                else:
-                    assert watch is not None and watch.stray is not None  # only the watch's rule stops otherwise
-                    stray = watch.stray
-                    stop = {"edge": len(executed), "step": stray.step, "cause": "off track"}
-                    stop |= {"body": stray.body, "distance": stray.distance}
-                stops.append(stop)
-                extra = f" by {stop['distance']:.3f} m" if "distance" in stop else ""
-                say(f"edge {len(executed)}: stopped at step {stop['step']}: {stop_cause(stop)}{extra}")
-            if not out.ok[0]:
-                failure = (
-                    f"edge {len(executed)} is invalid in the true world at step {int(out.step[0])} "
-                    f"({truth.reason_names[int(out.reason[0])]}, in its action {int(out.action[0])})"
-                )
-                actions = list(truncate(actions, len(qpos)))
-            if actions and len(qpos):
-                mark = np.empty(len(qpos), int)
-                pos = 0
-                for a in actions:
-                    mark[pos : pos + a.steps] = action_count
-                    pos += a.steps
-                    ends.append(steps_done + min(pos, len(qpos)))
-                    action_count += 1
-                mark[pos:] = action_count - 1
-                ends[-1] = steps_done + len(qpos)
-                pieces.append(qpos)
-                owner.append(mark)
-                steps_done += len(qpos)
-                executed.append(Edge(tuple(actions), out.end[0].copy()))
-            observed = out.end[0].copy()
-            expected = predicted.pop(0) if predicted else observed
-            if recheck_in:
-                recheck_in -= 1
-                check_next = recheck_in == 0  # the edge predicted to fail is next
-    conditions = goal_conditions(scene, layout, observed)
-    reached = not failure and all(c.holds for c in conditions)
-    if not failure and not reached:
-        failure = "a goal condition does not hold at the end: " + ", ".join(c.name for c in conditions if not c.holds)
-    configs = np.concatenate(pieces)
-    trace = Replay(
-        not failure.startswith("edge"),  # every executed step valid
+        say = log or (lambda line: None)
+        run = _Execution(scene, options, physics, planner, settings, robot, first, truth, model, say)
+        run.run()
+    conditions = run.finish()
+    document = _document(scene, options, physics, settings, draw, first, run, conditions, t0)
+    return Execution(run.goal_reached, run.failure, document, run.replans, run.stops)
+
+
+def _document(
+    scene: Scene,
+    options: PlannerOptions,
+    physics: PhysicsOptions,
+    settings: _Settings,
+    draw: Draw,
+    first: Solution,
+    run: _Execution,
+    conditions: list[Condition],
+    t0: float,
+) -> dict:
+    """The execution document: a path document of the executed trajectory with the execution's own keys."""
+    robot, trace, reached = run.robot, run.trace, run.goal_reached
+    replay = Replay(
+        not run.failure.startswith("edge"),  # every executed step valid
         reached,
-        failure,
-        configs,
-        np.concatenate(owner),
-        ends,
-        [e.config for e in executed],
+        run.failure,
+        np.concatenate(trace.pieces),
+        np.concatenate(trace.owner),
+        trace.ends,
+        [e.config for e in trace.edges],
         physics.timestep,
-        layout,
+        run.layout,
     )
     planner_doc = options.to_json() | {"physics": asdict(physics)}
     stats = first.stats.to_json()
-    document = path_document(scene, planner_doc, stats, reached, executed, trace if executed else None, robot)
+    document = path_document(scene, planner_doc, stats, reached, trace.edges, replay if trace.edges else None, robot)
     document["format"] = FORMAT
     document["execution"] = {
         "world": {
             "seed": draw.seed,
             "index": draw.index,
-            "start_problem": start_problem,
+            "start_problem": run.start_problem,
             "object_offsets": draw.offsets.tolist(),
             "mass_scale": draw.mass_scale.tolist(),
             "resistance_scale": draw.resistance_scale.tolist(),
-            "speed_factors": [draw.actuation_factor(j) for j in range(action_count)],
+            "speed_factors": [draw.actuation_factor(j) for j in range(trace.actions)],
         },
         "uncertainty": asdict(scene.uncertainty),
-        "replan": replan,
-        "tolerance": tolerance,
-        "stop_margin": stop_margin,
-        "stop_blocked": stop_blocked,
-        "warm_replans": warm_replans,
-        "stops": stops,
+        "replan": settings.replan,
+        "tolerance": settings.tolerance,
+        "stop_margin": settings.stop_margin,
+        "stop_blocked": settings.stop_blocked,
+        "warm_replans": settings.warm_replans,
+        "stops": run.stops,
         "initial_plan": {
             "solved": first.solved,
             "plan_time": first.stats.plan_time,
             "edges": len(first.result.edges),
             "path": _plan_path(scene, first, robot),
         },
-        "replans": replans,
-        "plan_time": plan_seconds,
+        "replans": run.replans,
+        "plan_time": run.plan_seconds,
         "wall_time": time.perf_counter() - t0,
-        "edges_executed": len(executed),
+        "edges_executed": len(trace.edges),
         "goal_reached": reached,
-        "failure": failure,
+        "failure": run.failure,
         "conditions": [asdict(c) for c in conditions],
     }
-    return Execution(reached, failure, document, replans, stops)
+    return document
 
 
 def _replan_record(
