@@ -569,13 +569,33 @@ def write_report(
     if not runs:
         raise BenchError(f"{db}: no runs" + (f" with --experiment {label!r}" if label else ""))
     out.mkdir(parents=True, exist_ok=True)
-    planners_all = _ordered([r["planner"] for r in runs], planner_order)
     groups = _ordered([r["group"] for r in runs], GROUP_ORDER)
     written: list[Path] = []
-    md = [
-        f"# Benchmark report: {Path(db).name}",
+    md = _introduction(Path(db).name, runs, planner_order, label, margin)
+    group_pairs: dict[str, list[_Pair]] = {}
+    for group in groups:
+        g_runs = [r for r in runs if r["group"] == group]
+        section, group_pairs[group] = _group_section(group, g_runs, planner_order, margin, out, written)
+        md += section
+    md += _hypotheses(group_pairs, margin)
+    md += _primitive_section(runs, groups, planner_order)
+    md += _p_rand_section(runs, out, written)
+    md += _baseline_section(runs, planner_order)
+    md += _per_scene_section(runs, planner_order)
+    md += _failures_section(runs)
+    report = out / "report.md"
+    atomic_write_text(report, "\n".join(md))
+    written.append(report)
+    return written
+
+
+def _introduction(name: str, runs: list[dict], planner_order, label: str | None, margin: float) -> list[str]:
+    """The report's title and how to read it: what counts as solved, the two analyses, the clock."""
+    planners = _ordered([r["planner"] for r in runs], planner_order)
+    return [
+        f"# Benchmark report: {name}",
         "",
-        f"{len(runs)} runs of {len(planners_all)} planners on {len({r['experiment'] for r in runs})} experiments"
+        f"{len(runs)} runs of {len(planners)} planners on {len({r['experiment'] for r in runs})} experiments"
         + (f" (label {label!r})" if label else "")
         + ".",
         "",
@@ -595,82 +615,83 @@ def write_report(
         "",
     ]
 
-    group_pairs: dict[str, list[_Pair]] = {}
-    for group in groups:
-        g_runs = [r for r in runs if r["group"] == group]
-        scenes = _ordered([r["experiment"] for r in g_runs])
-        planners = _ordered([r["planner"] for r in g_runs], planner_order)
-        by_planner = {p: [r for r in g_runs if r["planner"] == p] for p in planners}
-        limit = max(r["timelimit"] for r in g_runs)
-        png = out / f"success_{_slug(group)}.png"
-        save_figure(_success_figure(group, planners, by_planner, limit, scenes), png)
-        written.append(png)
 
+def _group_section(
+    group: str, g_runs: list[dict], planner_order, margin: float, out: Path, written: list
+) -> tuple[list[str], list[_Pair]]:
+    """One scene group: its success figure and table, the survival analysis, and the paper's ANOVA and
+    Tukey HSD; with the group's pairwise comparisons, for the hypotheses."""
+    scenes = _ordered([r["experiment"] for r in g_runs])
+    planners = _ordered([r["planner"] for r in g_runs], planner_order)
+    by_planner = {p: [r for r in g_runs if r["planner"] == p] for p in planners}
+    limit = max(r["timelimit"] for r in g_runs)
+    png = out / f"success_{_slug(group)}.png"
+    save_figure(_success_figure(group, planners, by_planner, limit, scenes), png)
+    written.append(png)
+    md = [
+        f"## {group.capitalize()} scenes",
+        "",
+        f"Scenes: {', '.join(scenes)}; time limit {limit:g} s.",
+        "",
+        f"![Success rate vs plan time, {group} scenes]({png.name})",
+        "",
+    ]
+    rows = []
+    censored = {}
+    for p in planners:
+        rs = by_planner[p]
+        solved = [r for r in rs if r["solved"]]
+        censored[p] = [censored_time(r["time"], r["solved"], r["timelimit"]) for r in rs]
+        rows.append(
+            [
+                p,
+                len(rs),
+                _pct(len(solved), len(rs)),
+                _seconds(_median(censored_time(r["time"], True, r["timelimit"]) for r in solved)),
+                _seconds(statistics.fmean(censored[p])),
+                _seconds(_median(censored[p])),
+            ]
+        )
+    md += [
+        _table(
+            ["planner", "runs", "success", "median time (solved)", "mean time (censored)", "median time (censored)"],
+            rows,
+        ),
+        "",
+        "Mean and median 'censored' count each unsolved run at the time limit (the paper's convention).",
+        "",
+    ]
+    section, pairs = _survival_section(group, planners, by_planner, limit, margin, out, written)
+    return md + section + _anova_section(censored), pairs
+
+
+def _anova_section(censored: dict[str, list[float]]) -> list[str]:
+    """The paper's analysis of one group: one-way ANOVA and Tukey HSD on the censored plan times."""
+    md = ["### The paper's analysis: ANOVA and Tukey HSD", ""]
+    cmp = compare_times(censored)
+    if cmp.f is not None:
         md += [
-            f"## {group.capitalize()} scenes",
+            "Unsolved runs counted at the time limit (see the caveat at the top).",
             "",
-            f"Scenes: {', '.join(scenes)}; time limit {limit:g} s.",
+            f"One-way ANOVA on censored plan time: F = {cmp.f:.3f}, p {_p_clause(cmp.p)} "
+            f"({', '.join(f'{p} n={n}' for p, n in zip(cmp.planners, cmp.n))}).",
             "",
-            f"![Success rate vs plan time, {group} scenes]({png.name})",
+            "Tukey HSD post-hoc:",
             "",
-        ]
-        rows = []
-        censored = {}
-        for p in planners:
-            rs = by_planner[p]
-            solved = [r for r in rs if r["solved"]]
-            censored[p] = [censored_time(r["time"], r["solved"], r["timelimit"]) for r in rs]
-            rows.append(
-                [
-                    p,
-                    len(rs),
-                    _pct(len(solved), len(rs)),
-                    _seconds(_median(censored_time(r["time"], True, r["timelimit"]) for r in solved)),
-                    _seconds(statistics.fmean(censored[p])),
-                    _seconds(_median(censored[p])),
-                ]
-            )
-        md += [
             _table(
-                [
-                    "planner",
-                    "runs",
-                    "success",
-                    "median time (solved)",
-                    "mean time (censored)",
-                    "median time (censored)",
-                ],
-                rows,
+                ["planner A", "planner B", "mean A - mean B", "p"],
+                [[a, b, _seconds(cmp.mean_differences[(a, b)]), format_p(pv)] for (a, b), pv in cmp.pairs.items()],
             ),
             "",
-            "Mean and median 'censored' count each unsolved run at the time limit (the paper's convention).",
-            "",
         ]
-        section, group_pairs[group] = _survival_section(group, planners, by_planner, limit, margin, out, written)
-        md += section
-        md += ["### The paper's analysis: ANOVA and Tukey HSD", ""]
-        cmp = compare_times(censored)
-        if cmp.f is not None:
-            md += [
-                "Unsolved runs counted at the time limit (see the caveat at the top).",
-                "",
-                f"One-way ANOVA on censored plan time: F = {cmp.f:.3f}, p {_p_clause(cmp.p)} "
-                f"({', '.join(f'{p} n={n}' for p, n in zip(cmp.planners, cmp.n))}).",
-                "",
-                "Tukey HSD post-hoc:",
-                "",
-                _table(
-                    ["planner A", "planner B", "mean A - mean B", "p"],
-                    [[a, b, _seconds(cmp.mean_differences[(a, b)]), format_p(pv)] for (a, b), pv in cmp.pairs.items()],
-                ),
-                "",
-            ]
-        if cmp.note:
-            md += [f"Statistics: {cmp.note}.", ""]
+    if cmp.note:
+        md += [f"Statistics: {cmp.note}.", ""]
+    return md
 
-    md += _hypotheses(group_pairs, margin)
 
-    md += [
+def _primitive_section(runs: list[dict], groups: list[str], planner_order) -> list[str]:
+    """How many solved paths end in a primitive, over all scenes and per group."""
+    md = [
         "## Paths that end in an object-centric primitive",
         "",
         "Of the solved (verified) paths, how many end in a primitive (transit or push) rather than a random "
@@ -688,7 +709,8 @@ def write_report(
         "primitive share",
         "actions per path",
     ]
-    md += ["All scenes:", "", _table(headers, _path_rows(planners_all, runs)), ""]
+    planners = _ordered([r["planner"] for r in runs], planner_order)
+    md += ["All scenes:", "", _table(headers, _path_rows(planners, runs)), ""]
     if len(groups) > 1:
         for group in groups:
             g_runs = [r for r in runs if r["group"] == group]
@@ -698,11 +720,11 @@ def write_report(
                 _table(headers, _path_rows(_ordered([r["planner"] for r in g_runs], planner_order), g_runs)),
                 "",
             ]
+    return md
 
-    md += _p_rand_section(runs, out, written)
-    md += _baseline_section(runs, planner_order)
 
-    md += ["## Per scene", ""]
+def _per_scene_section(runs: list[dict], planner_order) -> list[str]:
+    """Every scene's numbers per planner, with its crashed, killed and unverified runs."""
     rows = []
     for experiment in sorted(set(r["experiment"] for r in runs)):
         e_runs = [r for r in runs if r["experiment"] == experiment]
@@ -726,53 +748,48 @@ def write_report(
                     st["ABORT"],
                 ]
             )
-    md += [
-        _table(
-            [
-                "scene",
-                "planner",
-                "runs",
-                "success",
-                "95% CI",
-                "median time (solved)",
-                "mean time (censored)",
-                "median time (censored)",
-                "crashed",
-                "killed",
-                "failed verification",
-            ],
-            rows,
-        ),
+    headers = [
+        "scene",
+        "planner",
+        "runs",
+        "success",
+        "95% CI",
+        "median time (solved)",
+        "mean time (censored)",
+        "median time (censored)",
+        "crashed",
+        "killed",
+        "failed verification",
+    ]
+    return ["## Per scene", "", _table(headers, rows), ""]
+
+
+def _failures_section(runs: list[dict]) -> list[str]:
+    """The runs that crashed, were killed or failed verification, each with the command that repeats it."""
+    bad = [r for r in runs if r["status_name"] in ("CRASH", "ABORT") or r["killed"]]
+    if not bad:
+        return []
+    md = [
+        "## Runs that crashed, were killed or failed verification",
+        "",
+        "Each can be repeated alone with the command shown.",
         "",
     ]
-
-    bad = [r for r in runs if r["status_name"] in ("CRASH", "ABORT") or r["killed"]]
-    if bad:
-        md += [
-            "## Runs that crashed, were killed or failed verification",
-            "",
-            "Each can be repeated alone with the command shown.",
-            "",
-        ]
-        rows = []
-        for r in bad[:50]:
-            command = reproduce_command(
-                r["setup"].get("source", r["scene"]),
-                r["planner"],
-                r["seed"],
-                r["timelimit"],
-                r["setup"].get("clock", "wall"),
-            )
-            note = (r["note"] or "").replace("|", "/").replace("\n", " ")
-            rows.append([r["experiment"], r["planner"], r["trial"], r["status_name"], note[:200], f"`{command}`"])
-        md += [_table(["scene", "planner", "trial", "status", "note", "repeat with"], rows), ""]
-        if len(bad) > 50:
-            md += [f"... and {len(bad) - 50} more.", ""]
-
-    report = out / "report.md"
-    atomic_write_text(report, "\n".join(md))
-    written.append(report)
-    return written
+    rows = []
+    for r in bad[:50]:
+        command = reproduce_command(
+            r["setup"].get("source", r["scene"]),
+            r["planner"],
+            r["seed"],
+            r["timelimit"],
+            r["setup"].get("clock", "wall"),
+        )
+        note = (r["note"] or "").replace("|", "/").replace("\n", " ")
+        rows.append([r["experiment"], r["planner"], r["trial"], r["status_name"], note[:200], f"`{command}`"])
+    md += [_table(["scene", "planner", "trial", "status", "note", "repeat with"], rows), ""]
+    if len(bad) > 50:
+        md += [f"... and {len(bad) - 50} more.", ""]
+    return md
 
 
 def _clock_sentence(clocks: set[str]) -> str:
