@@ -371,9 +371,9 @@ def test_p_rand_study_gets_its_table_and_figure(tmp_path, capsys):
 
 
 def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys):
-    # scene a: hybrid's median 2 s, ompl-rrt's 20 s, ompl-kpiece solves none: the best baseline is rrt, 0.1.
-    # scene b: hybrid solves none in 60 s, rrt's median 6 s: the ratio is above 60 / 6 = 10.
-    # scene c: hybrid's median 2 s, no baseline reaches its median: the ratio is below 2 / 60.
+    # krex-easy-1: hybrid's median 2 s, ompl-rrt's 20 s, ompl-kpiece solves none: the best is rrt, ratio 0.1.
+    # krex-easy-2: hybrid solves none in 60 s, rrt's median 6 s (kpiece's 1 of 3 is no median): above 60 / 6.
+    # krex-easy-3: hybrid's median 2 s, no baseline reaches its median: the ratio is below 2 / 60.
     db = tmp_path / "ompl.db"
     never = [(T, 60.01)] * 3
     runs = {
