@@ -631,3 +631,15 @@ def test_a_backoff_share_gives_up_that_share_of_the_steps_before_a_stop():
         kept[share] = int(out.valid_steps[0])
     invalid = kept[0.0] + 5
     assert kept[0.2] == invalid - 5 - round(0.2 * invalid)
+
+
+def test_a_scene_built_from_numpy_numbers_builds_its_model_with_the_bodies_where_it_says():
+    box = MovableObject(
+        "box", "box", (np.float64(0.5), np.float32(0.5)), tuple(np.array([6.0, 5.0, 0.25])), np.int64(7)
+    )
+    scene = krex_scene(objects=(box,), obstacles=(wall(np.float64(9.0)),))
+    robot = make_robot(scene, 0.01)
+    with World(scene, robot) as world:
+        assert world.object_poses(world.start_config()).tolist() == [[6.0, 5.0, 0.25]]
+        assert float(world.model.body("object_0").mass[0]) == pytest.approx(7.0)
+    assert scene.objects[0].mass == 7.0 and type(scene.objects[0].pose[0]) is float

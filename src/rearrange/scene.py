@@ -81,6 +81,11 @@ class RigidBody:
     size: tuple[float, ...]
     pose: tuple[float, float, float]  # x, y, yaw (rad)
 
+    def __post_init__(self) -> None:
+        # plain floats, whatever numbers the caller gave (numpy's print as np.float64(...) in a model's XML)
+        object.__setattr__(self, "size", tuple(float(v) for v in self.size))
+        object.__setattr__(self, "pose", tuple(float(v) for v in self.pose))
+
     def half_extents(self, yaw: float | None = None) -> tuple[float, float]:
         """Half widths of the axis-aligned box around the footprint at `yaw` (default: its own)."""
         if self.shape == "cylinder":
@@ -101,6 +106,10 @@ class MovableObject(RigidBody):
     """A movable object, pushed quasistatically."""
 
     mass: float = 10.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        object.__setattr__(self, "mass", float(self.mass))
 
 
 class RobotSpec(Protocol):
