@@ -158,3 +158,64 @@ def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
     asked.clear()
     execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner, warm_replans=False)
     assert asked == [[], []]
+
+
+def _drive_into_wall(wall_x: float):
+    """A scene with a wall across the car's way at `wall_x`, and a planner whose plan drives the car 6 m straight
+    ahead (planned without the wall) and whose replans find nothing: (scene, physics, robot, start, drive,
+    planner)."""
+    from rearrange.pipeline import Solution
+    from rearrange.planner import Edge, PlanResult, PlanStats
+    from rearrange.robots import Action, make_robot, start_configuration
+    from rearrange.world import physics_for
+
+    box = MovableObject("box", "box", (0.5, 0.5), (5.0, 8.5, 0.0), 10.0)  # off to the side of the car's way
+    scene = krex_scene(objects=(box,), obstacles=(Obstacle("wall", "box", (0.3, 4.0), (wall_x, 5.0, 0.0)),))
+    physics = physics_for(scene)
+    robot = make_robot(scene, physics.timestep)
+    start = start_configuration(scene, robot)
+    drive = Action("random", {"v": 1.0, "steer": 0.0}, round(6.0 / physics.timestep))
+    through = start.copy()
+    through[0] += 6.0
+    plan = Solution(True, {}, PlanResult(True, start, [Edge((drive,), through)], PlanStats()), None, robot)
+
+    def planner(scene, options, physics, from_state, warm_start=()):
+        if from_state is None:
+            return plan
+        return Solution(False, {}, PlanResult(False, from_state, [], PlanStats()), None, robot)
+
+    return scene, physics, robot, start, drive, planner
+
+
+def test_an_edge_predicted_to_hit_a_wall_stops_short_of_it_when_no_replan_replaces_it():
+    # The box stands 5 cm from where the plan expects it, so the drift is seen at once, the rest of the plan is
+    # predicted to hit the wall, and the replanner finds nothing. The car then runs only as far as a candidate
+    # truncated before the wall would, and stops there, short of the wall, instead of driving into it.
+    from rearrange.world import World
+
+    scene, physics, robot, start, drive, planner = _drive_into_wall(8.0)
+    with World(scene, robot, physics) as world:  # the drive as a planner's candidate: cut before the wall
+        candidate = world.simulate(start[None], [robot.controls([drive], start[:3])])
+    kept, cut_end = int(candidate.valid_steps[0]), candidate.end[0]
+    assert 0 < kept < drive.steps
+    run = execute(scene, OPTIONS, _world((0.0, 0.05, 0.0)), replan=True, max_replans=1, planner=planner)
+    assert run.stops == [
+        {"edge": 0, "step": kept - 1, "cause": "predicted invalid", "problem": run.stops[0]["problem"]}
+    ]
+    assert "predicted invalid" in run.stops[0]["problem"] and "(obstacle)" in run.stops[0]["problem"]
+    # the true world's steps were all valid: the car stopped short of the wall and the goal was not reached
+    assert not run.goal_reached and "goal condition does not hold" in run.failure
+    assert run.document["execution"]["edges_executed"] == 1
+    car_x = [point["robot"][0] for point in run.document["trajectory"]]
+    assert car_x[-1] == pytest.approx(cut_end[0], abs=0.01)  # where the truncated candidate ends
+    assert 6.0 < max(car_x) < 8.0 - 0.15  # most of the way, and its centre never reached the wall's face
+
+
+def test_an_edge_predicted_to_fail_too_soon_to_stop_short_is_not_run():
+    # The wall so close ahead that the drive is predicted to touch it before the physics' back-off (0.05 s,
+    # 5 steps of the car's 0.01 s): nothing of it can run, so the execution stops without moving the car.
+    scene, physics, robot, start, drive, planner = _drive_into_wall(2.78)
+    run = execute(scene, OPTIONS, _world((0.0, 0.05, 0.0)), replan=True, max_replans=1, planner=planner)
+    assert run.failure.startswith("stopped before edge 0: it is predicted invalid at its step ")
+    assert "(obstacle), too soon to stop short of it" in run.failure and run.stops == []
+    assert run.document["execution"]["edges_executed"] == 0 and not run.goal_reached

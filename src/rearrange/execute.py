@@ -19,7 +19,10 @@ the old one. If that replan finds nothing, the old plan goes on along the edges 
 prediction the new reference), and the next replan waits until the plan is predicted to fail at its very
 next edge or has run out: replans are not spent edge after edge on a state the planner has just failed
 from. An edge that is invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the
-execution as failed.
+execution as failed. An edge predicted invalid from the observed state is never run to its failure: when no
+replan replaced it, it runs only up to the physics' back-off before its predicted first invalid step, as a
+truncated candidate ends in planning (a stop, "predicted invalid"), and the rest of the plan is checked
+again from there; one predicted invalid too soon to stop short of it is not run, and the execution stops.
 
 With replanning and a `stop_margin`, each edge is also checked before it runs and watched while it runs
 (`rearrange.watch`): it is first predicted in the nominal physics from the observed state (if that
@@ -179,6 +182,7 @@ class _Execution:
         self.stopped = False  # the last edge was stopped part-way
         self.check_next = False  # check the rest of the plan before the next edge
         self.recheck_in = 0  # edges until a deferred replan is due (0: none is)
+        self.doomed = False  # the next edge is predicted invalid and no replan replaced it
 
     @property
     def replans_left(self) -> bool:
@@ -217,6 +221,7 @@ class _Execution:
         edge = len(self.trace.edges)
         # after a failed replan, the next waits until the plan fails at its next edge or is done
         urgent = not self.replans or self.replans[-1]["solved"] or not forecast or not self.remaining
+        self.doomed = not reaches and not forecast and bool(self.remaining)
         if reaches:
             self.expected, self.predicted, self.recheck_in = self.observed, forecast, 0
             self.say(f"edge {edge}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
@@ -245,6 +250,7 @@ class _Execution:
         if new.solved:
             self.remaining = _steps_of(new)
             self.expected, self.predicted, self.recheck_in = self.observed, [e.config for e in new.result.edges], 0
+            self.doomed = False
         else:  # the old plan goes on along its edges predicted valid
             self.expected, self.predicted, self.recheck_in = self.observed, forecast, len(forecast)
 
@@ -259,6 +265,14 @@ class _Execution:
             if not valid and not checked:  # it would fail as predicted: check the rest, replan first
                 self.check_next = True
                 return
+        cut = self._cut_before_predicted_failure(actions, planned) if self.doomed else None
+        if cut is not None and cut.step < 0:  # invalid from its first steps: nothing of it can run
+            self.failure = (
+                f"stopped before edge {len(self.trace.edges)}: {cut.problem}, too soon to stop short of it, "
+                "and no replan found another way"
+            )
+            return
+        self.doomed = False
         self.remaining.pop(0)
         halting = ("robot",) if s.replan and s.stop_blocked and self.replans_left else ()
         out = self.truth.run(
@@ -268,7 +282,7 @@ class _Execution:
             self.trace.actions,
             record=True,
             planned=planned,
-            stop=watch.first_stray if watch else None,
+            stop=_first_stop(watch.first_stray if watch else None, cut),
             stop_invalid=halting,
         )
         assert out.qpos is not None  # asked for with record=True
@@ -276,8 +290,9 @@ class _Execution:
         actions = out.actions[0]  # as the true world ran them (re-timed to the robot's pose and speed)
         self.stopped = bool(out.stopped[0] >= 0)
         if self.stopped:
-            actions = list(truncate(actions, int(out.stopped[0]) + 1))
-            self._record_stop(int(out.stopped[0]), bool(out.reason[0]), watch)
+            at = int(out.stopped[0])
+            actions = list(truncate(actions, at + 1))
+            self._record_stop(at, bool(out.reason[0]), watch, cut if cut is not None and at == cut.step else None)
         if not out.ok[0]:
             self.failure = (
                 f"edge {len(self.trace.edges)} is invalid in the true world at step {int(out.step[0])} "
@@ -291,11 +306,25 @@ class _Execution:
             self.recheck_in -= 1
             self.check_next = self.recheck_in == 0  # the edge predicted to fail is next
 
-    def _record_stop(self, step: int, blocked: bool, watch: TrackWatch | None) -> None:
-        """The record of an edge stopped at `step`: the robot blocked, or a body off its predicted track."""
+    def _cut_before_predicted_failure(self, actions: list[Action], planned: np.ndarray) -> _StopAt | None:
+        """Where to stop an edge predicted invalid from the observed state: the physics' back-off before its
+        first invalid step, as a truncated candidate ends in planning (None if the prediction is valid now)."""
+        preview = self.model.run(np.array([0]), self.observed[None], actions, 0, planned=planned)
+        if preview.ok[0]:
+            return None
+        invalid = int(preview.step[0])
+        problem = f"it is predicted invalid at its step {invalid} ({self.model.reason_names[int(preview.reason[0])]})"
+        kept = invalid - self.physics.backoff_steps - round(self.physics.backoff_share * invalid)
+        return _StopAt(kept - 1, problem)
+
+    def _record_stop(self, step: int, blocked: bool, watch: TrackWatch | None, cut: _StopAt | None) -> None:
+        """The record of an edge stopped at `step`: the robot blocked, short of a predicted failure (`cut`), or
+        a body off its predicted track."""
         edge = len(self.trace.edges)
         if blocked:
             stop = {"edge": edge, "step": step, "cause": "blocked"}
+        elif cut is not None:
+            stop = {"edge": edge, "step": step, "cause": "predicted invalid", "problem": cut.problem}
         else:
             assert watch is not None and watch.stray is not None  # only the watch's rule stops otherwise
             stray = watch.stray
@@ -304,6 +333,32 @@ class _Execution:
         self.stops.append(stop)
         extra = f" by {stop['distance']:.3f} m" if "distance" in stop else ""
         self.say(f"edge {edge}: stopped at step {stop['step']}: {stop_cause(stop)}{extra}")
+
+
+class _StopAt:
+    """An `Ensemble.run` stop rule that stops an edge at its step `step` (counted from its start), and why."""
+
+    def __init__(self, step: int, problem: str):
+        self.step, self.problem = step, problem
+        self._seen = 0
+
+    def __call__(self, world: int, configs: np.ndarray) -> int:
+        first = self.step - self._seen
+        self._seen += len(configs)
+        return first if 0 <= first < len(configs) else -1
+
+
+def _first_stop(*rules: Callable[[int, np.ndarray], int] | None) -> Callable[[int, np.ndarray], int] | None:
+    """One stop rule that stops where the first of `rules` (None: no rule) does; each sees every chunk."""
+    given = [r for r in rules if r is not None]
+    if len(given) < 2:
+        return given[0] if given else None
+
+    def first(world: int, configs: np.ndarray) -> int:
+        stops = [i for i in (r(world, configs) for r in given) if i >= 0]
+        return min(stops) if stops else -1
+
+    return first
 
 
 def execute(

@@ -84,4 +84,6 @@ def stop_cause(stop: dict) -> str:
     from before the robot's blocked stops, was the watch's)."""
     if stop.get("cause") == "blocked":
         return "the robot blocked"
+    if stop.get("cause") == "predicted invalid":
+        return "short of a predicted failure"
     return f"{stop['body']} off its track"
