@@ -150,6 +150,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
                     "start_impossible": bool(info["world"]["start_problem"]),
                     "replans": len(run.replans),
                     "stops": len(run.stops),
+                    "stop_causes": [stop.get("cause", "off track") for stop in run.stops],
                     "plan_time": info["plan_time"],
                     "seconds": time.perf_counter() - t0,
                     "failure": run.failure,
