@@ -23,6 +23,8 @@ execution as failed. An edge predicted invalid from the observed state is never 
 replan replaced it, it runs only up to the physics' back-off before its predicted first invalid step, as a
 truncated candidate ends in planning (a stop, "predicted invalid"), and the rest of the plan is checked
 again from there; one predicted invalid too soon to stop short of it is not run, and the execution stops.
+(A failure predicted in the settle after an edge's actions, later than the back-off, cannot be stopped
+short of: that edge runs as before.)
 
 With replanning and a `stop_margin`, each edge is also checked before it runs and watched while it runs
 (`rearrange.watch`): it is first predicted in the nominal physics from the observed state (if that
