@@ -184,7 +184,8 @@ class _Execution:
         self.stopped = False  # the last edge was stopped part-way
         self.check_next = False  # check the rest of the plan before the next edge
         self.recheck_in = 0  # edges until a deferred replan is due (0: none is)
-        self.doomed = False  # the next edge is predicted invalid and no replan replaced it
+        # the next edge's predicted first invalid step and its check, when no replan replaced that edge
+        self.next_failure: tuple[int, str] | None = None
 
     @property
     def replans_left(self) -> bool:
@@ -217,13 +218,13 @@ class _Execution:
     def _check(self, drift: float) -> bool:
         """Predict the rest of the plan from the observed state; keep it, defer, or replan. True when the plan
         is done and every goal condition holds."""
-        reaches, forecast, problem = _predict(self.model, self.observed, self.remaining)
+        reaches, forecast, problem, failing = _predict(self.model, self.observed, self.remaining)
         if reaches and not self.remaining:
             return True
         edge = len(self.trace.edges)
         # after a failed replan, the next waits until the plan fails at its next edge or is done
         urgent = not self.replans or self.replans[-1]["solved"] or not forecast or not self.remaining
-        self.doomed = not reaches and not forecast and bool(self.remaining)
+        self.next_failure = failing if not forecast and self.remaining else None  # it fails at its first edge
         if reaches:
             self.expected, self.predicted, self.recheck_in = self.observed, forecast, 0
             self.say(f"edge {edge}: drift {drift:.3f} m; the rest of the plan still reaches the goal")
@@ -252,7 +253,7 @@ class _Execution:
         if new.solved:
             self.remaining = _steps_of(new)
             self.expected, self.predicted, self.recheck_in = self.observed, [e.config for e in new.result.edges], 0
-            self.doomed = False
+            self.next_failure = None
         else:  # the old plan goes on along its edges predicted valid
             self.expected, self.predicted, self.recheck_in = self.observed, forecast, len(forecast)
 
@@ -267,14 +268,14 @@ class _Execution:
             if not valid and not checked:  # it would fail as predicted: check the rest, replan first
                 self.check_next = True
                 return
-        cut = self._cut_before_predicted_failure(actions, planned) if self.doomed else None
+        cut = self._cut_short_of(*self.next_failure) if self.next_failure else None
         if cut is not None and cut.step < 0:  # invalid from its first steps: nothing of it can run
             self.failure = (
                 f"stopped before edge {len(self.trace.edges)}: {cut.problem}, too soon to stop short of it, "
                 "and no replan found another way"
             )
             return
-        self.doomed = False
+        self.next_failure = None
         self.remaining.pop(0)
         halting = ("robot",) if s.replan and s.stop_blocked and self.replans_left else ()
         out = self.truth.run(
@@ -308,16 +309,11 @@ class _Execution:
             self.recheck_in -= 1
             self.check_next = self.recheck_in == 0  # the edge predicted to fail is next
 
-    def _cut_before_predicted_failure(self, actions: list[Action], planned: np.ndarray) -> _StopAt | None:
-        """Where to stop an edge predicted invalid from the observed state: the physics' back-off before its
-        first invalid step, as a truncated candidate ends in planning (None if the prediction is valid now)."""
-        preview = self.model.run(np.array([0]), self.observed[None], actions, 0, planned=planned)
-        if preview.ok[0]:
-            return None
-        invalid = int(preview.step[0])
-        problem = f"it is predicted invalid at its step {invalid} ({self.model.reason_names[int(preview.reason[0])]})"
-        kept = invalid - self.physics.backoff_steps - round(self.physics.backoff_share * invalid)
-        return _StopAt(kept - 1, problem)
+    def _cut_short_of(self, invalid: int, check: str) -> _StopAt:
+        """Where to stop an edge predicted invalid at its step `invalid` (failing `check`): as a truncated
+        candidate ends in planning, the physics' back-off before that step."""
+        problem = f"it is predicted invalid at its step {invalid} ({check})"
+        return _StopAt(self.physics.kept_before(invalid) - 1, problem)
 
     def _record_stop(self, step: int, blocked: bool, watch: TrackWatch | None, cut: _StopAt | None) -> None:
         """The record of an edge stopped at `step`: the robot blocked, short of a predicted failure (`cut`), or
@@ -515,26 +511,28 @@ def _steps_of(solution: Solution) -> list[tuple[list[Action], np.ndarray]]:
 
 def _predict(
     model: Ensemble, config: np.ndarray, edges: list[tuple[list[Action], np.ndarray]]
-) -> tuple[bool, list[np.ndarray], str]:
+) -> tuple[bool, list[np.ndarray], str, tuple[int, str] | None]:
     """The rest of a plan simulated from `config` in the nominal physics: whether every edge is valid and
-    every goal condition holds at the end, the configuration after each edge (as far as valid), and the
-    problem if not."""
+    every goal condition holds at the end, the configuration after each edge (as far as valid), the problem
+    if not, and for an invalid edge its first invalid step and the check that step fails."""
     states: list[np.ndarray] = []
     current = np.asarray(config, float)
     for e, (actions, planned) in enumerate(edges):
         out = model.run(np.array([0]), current[None], actions, 0, planned=planned)
         if not out.ok[0]:
+            check = model.reason_names[out.reason[0]]
             return (
                 False,
                 states,
-                f"the rest of the plan is invalid in its edge {e} ({model.reason_names[out.reason[0]]})",
+                f"the rest of the plan is invalid in its edge {e} ({check})",
+                (int(out.step[0]), check),
             )
         current = out.end[0]
         states.append(current.copy())
     failed = [c.name for c in goal_conditions(model.scene, model.layout, current) if not c.holds]
     if failed:
-        return False, states, "the rest of the plan no longer reaches " + ", ".join(failed)
-    return True, states, ""
+        return False, states, "the rest of the plan no longer reaches " + ", ".join(failed), None
+    return True, states, "", None
 
 
 def _drift(robot, layout, observed: np.ndarray, predicted: np.ndarray) -> float:

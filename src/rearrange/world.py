@@ -91,6 +91,11 @@ class PhysicsOptions:
         # at most one chunk back, as it was when a roll-out kept only its last chunk
         return min(self.first_chunk_steps, self.chunk_steps, max(0, round(self.backoff_time / self.timestep)))
 
+    def kept_before(self, invalid: int) -> int:
+        """How many steps a candidate whose first invalid step is `invalid` keeps: those up to `backoff_steps`
+        before it, less `backoff_share` of them (at least none)."""
+        return max(0, invalid - self.backoff_steps - round(self.backoff_share * invalid))
+
 
 # From this many objects on, island sleeping is on by default: in resting clutter a step costs less with it,
 # while with a few objects it costs as much or more (BENCHMARKS.md, "Physics in clutter")
@@ -394,7 +399,7 @@ class World:
                 # settling without touching what it was about to hit.
                 pieces.append(out[: first[0], record])
                 invalid = offset + int(first[0])
-                valid_steps = max(0, invalid - opts.backoff_steps - round(opts.backoff_share * invalid))
+                valid_steps = opts.kept_before(invalid)
                 reason = int(why[0])
                 if valid_steps > 0:
                     history.append((offset, out))
