@@ -652,8 +652,14 @@ def test_p_rand_experiment_runs_through_the_bench_machinery(tmp_path, capsys):
     code, _, err = cli(capsys, *argv)
     assert code == 0, err
     rows = (tmp_path / "pr" / "p_rand.csv").read_text().splitlines()
-    assert rows[0] == "scene,p_rand,runs,solved,success_rate,time_limit"
+    assert rows[0] == "scene,p_rand,runs,solved,success_rate,time_limit,interval_low,interval_high"
     assert [r.split(",")[:3] for r in rows[1:]] == [["krex-easy-1", "0.0", "1"], ["krex-easy-1", "1.0", "1"]]
+    # The 95% Wilson interval of one run: 1/1 -> [0.2065, 1], 0/1 -> [0, 0.7935] (z = 1.96, by hand).
+    for row in rows[1:]:
+        solved, low, high = int(row.split(",")[3]), *map(float, row.split(",")[6:8])
+        assert (
+            (low, high) == (pytest.approx(0.2065, abs=1e-4), 1.0) if solved else (0.0, pytest.approx(0.7935, abs=1e-4))
+        )
     assert (tmp_path / "pr" / "p_rand.png").stat().st_size > 1000
     with sqlite3.connect(db) as conn:
         assert sorted(r[0] for r in conn.execute("SELECT name FROM plannerConfigs")) == [
@@ -661,6 +667,30 @@ def test_p_rand_experiment_runs_through_the_bench_machinery(tmp_path, capsys):
             "hybrid:p_rand=1",
         ]
         assert conn.execute("SELECT name FROM experiments").fetchall() == [("p-rand/krex-easy-1",)]
+
+
+def test_p_rand_experiment_with_the_paper_preset_runs_its_algorithm(tmp_path, capsys):
+    db = tmp_path / "prand.db"
+    argv = ["experiment", "p-rand", "krex-easy-1", "--values", "0.25", "--preset", "paper", "--trials", "1"]
+    argv += ["--time-limit", "3", "--clock", "cpu", "--workers", "1", "--db", str(db), "--out", str(tmp_path / "pr")]
+    code, _, err = cli(capsys, *argv, "--quiet")
+    assert code == 0, err
+    with sqlite3.connect(db) as conn:
+        assert [r[0] for r in conn.execute("SELECT name FROM plannerConfigs")] == ["hybrid:p_rand=0.25,preset=paper"]
+        seed, nodes, iterations = conn.execute("SELECT seed, graph_states, iterations FROM runs").fetchone()
+    # The paper's Algorithm 3 adds at most one node per extension (only the nearest candidate joins the
+    # tree); our default keeps every valid candidate, several per extension.
+    assert iterations >= 10 and nodes <= iterations + 1
+    # The run `bench` makes of the same spec and label has the same seed.
+    bench_db = tmp_path / "bench.db"
+    code, _, err = cli(
+        capsys, "bench", "--scenes", "krex-easy-1", "--planners", "hybrid:preset=paper,p_rand=0.25", "--trials", "1",
+        "--time-limit", "0.2", "--clock", "cpu", "--workers", "1", "--experiment", "p-rand", "--db", str(bench_db),
+        "--quiet",
+    )  # fmt: skip
+    assert code == 0, err
+    with sqlite3.connect(bench_db) as conn:
+        assert conn.execute("SELECT seed FROM runs").fetchone() == (seed,)
 
 
 # --- determinism and concurrency --------------------------------------------------------------------

@@ -322,6 +322,12 @@ def build_parser() -> argparse.ArgumentParser:
     s = studies.add_parser("p-rand", help="success rate at the time limit vs p_rand (Fig. 14)")
     s.add_argument("scenes", nargs="+", metavar="SCENE")
     s.add_argument("--values", default="0,0.1,0.25,0.5,0.75,0.9,1", help="comma-separated p_rand values")
+    s.add_argument(
+        "--preset",
+        choices=list(PRESETS),
+        default="default",
+        help="the option preset the planner starts from ('paper': the paper's Algorithm 3; default: ours)",
+    )
     _bench_arguments(s, trials=20)
     s.add_argument("--db", required=True, help="results database (runs are stored and resumed as by bench)")
     s.add_argument("--experiment", default="p-rand", help="label of its experiments in the database (default p-rand)")

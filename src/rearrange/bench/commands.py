@@ -146,6 +146,7 @@ def cmd_experiment(args) -> int:
                 Display(quiet=args.quiet),
                 _physics_threads(args),
                 args.clock,
+                args.preset,
             )
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0

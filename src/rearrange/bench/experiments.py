@@ -11,8 +11,9 @@ so each k's mean is that of k fresh draws; the curves are merely correlated acro
 a kind is valid, the extension fails and the distance is that of x_near itself. The mean distance of x_near
 (no extension) is written alongside, and drawn as a baseline.
 
-`p_rand_success` (Fig. 14): success rate at the time limit as p_rand varies, run as a benchmark of the
-planner specs `hybrid:p_rand=V`, one curve per scene.
+`p_rand_success` (Fig. 14): success rate at the time limit as p_rand varies, with its 95% Wilson interval,
+run as a benchmark of the planner specs `hybrid:p_rand=V` (from an option preset, such as the paper's
+Algorithm 3, when one is given), one curve per scene.
 """
 
 from __future__ import annotations
@@ -177,15 +178,18 @@ def p_rand_success(
     display=None,
     physics_threads: int = 1,
     clock: str = "wall",
+    preset: str = "default",
 ) -> list[Path]:
-    """Benchmark `hybrid:p_rand=V` for each value (resuming what `db` holds), then write `p_rand.csv`
-    (success rate at the time limit per scene and value) and `p_rand.png` (one curve per scene)."""
+    """Benchmark `hybrid:p_rand=V` for each value (resuming what `db` holds), its options starting from
+    the option preset `preset`, then write `p_rand.csv` (success rate at the time limit per scene and
+    value, with its 95% Wilson interval) and `p_rand.png` (one curve per scene, the intervals as bars)."""
     values = sorted(set(float(v) for v in values))
     for v in values:
         if not 0.0 <= v <= 1.0:
             raise BenchError(f"--values: p_rand must be in [0, 1], got {v:g}")
     out = _out_dir(out)
-    specs = tuple(PlannerSpec("hybrid", (("p_rand", v),)) for v in values)
+    preset_override = () if preset == "default" else (("preset", preset),)
+    specs = tuple(PlannerSpec("hybrid", tuple(sorted((("p_rand", v), *preset_override)))) for v in values)
     request = BenchmarkRequest(tuple(scenes), specs, trials, time_limit, seed, label, physics_threads, clock)
     run_benchmark(request, db, executor, display)
     with Store.open(db, readonly=True) as store:
@@ -197,6 +201,7 @@ def p_rand_success(
         for spec_name, v in by_spec.items():
             rs = _matching_runs(runs, experiment, spec_name, time_limit, trials, seed)
             solved = sum(1 for r in rs if r["solved"])
+            low, high = wilson(solved, len(rs)) if rs else (float("nan"), float("nan"))
             rows.append(
                 {
                     "scene": scene_name,
@@ -205,6 +210,8 @@ def p_rand_success(
                     "solved": solved,
                     "success_rate": solved / len(rs) if rs else float("nan"),
                     "time_limit": time_limit,
+                    "interval_low": low,
+                    "interval_high": high,
                 }
             )
     paths = [out / "p_rand.csv", out / "p_rand.png"]
@@ -216,12 +223,15 @@ def p_rand_success(
     ax = fig.add_subplot()
     for scene_name in names.values():
         rs = [r for r in rows if r["scene"] == scene_name]
-        ax.plot([r["p_rand"] for r in rs], [100 * r["success_rate"] for r in rs], marker="o", label=scene_name)
+        rate = np.array([100 * r["success_rate"] for r in rs])
+        bars = np.array([[100 * r["interval_low"] for r in rs], [100 * r["interval_high"] for r in rs]])
+        ax.errorbar([r["p_rand"] for r in rs], rate, yerr=np.abs(bars - rate), marker="o", capsize=3, label=scene_name)
     ax.set_xlabel("p_rand")
     ax.set_ylabel(f"success rate at {time_limit:g} s (%)")
     ax.set_xlim(-0.02, 1.02)
     ax.set_ylim(0, 102)
-    ax.set_title(f"Success rate vs p_rand ({trials} trials per value)", fontsize=10)
+    preset_text = "" if preset == "default" else f", {preset} preset"
+    ax.set_title(f"Success rate vs p_rand ({trials} trials per value{preset_text}; 95% Wilson)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, paths[1])
