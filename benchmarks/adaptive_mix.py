@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/adaptive_mix.py --scenes 'krex-*,herb-*,pusher-*' --trials 3 \
         --time-limit 20 --db adaptive_mix.db
 
-Runs `rearrange bench` with 1 worker and 1 roll-out thread (resumable: the same command continues an
+Runs `rearrange bench` with 1 worker and 1 roll-out thread (on the wall clock unless `--clock cpu`) (resumable: the same command continues an
 interrupted study) on the planners `adaptive`, `object-centric` (p_rand 0), `hybrid:p_rand=0.25`, `hybrid`
 (0.5), `hybrid:p_rand=0.75` and `robot-centric` (1), plus any `--extra` specs, trial by trial with the
 planners of a scene one after the other. Then prints, per scene, each planner's solved count and median
@@ -27,10 +27,11 @@ P_RAND["robot-centric"] = 1.0
 RATIO_GOAL = 1.25
 
 
-def summarise(db: str, planners: list[str], time_limit: float) -> list[str]:
-    """The per-scene table (markdown lines) and the verdict against the goals."""
+def summarise(db: str, planners: list[str], time_limit: float, label: str | None = None) -> list[str]:
+    """The per-scene table (markdown lines) and the verdict against the goals, of the experiments labelled
+    `label` if given."""
     with Store.open(db, readonly=True) as store:
-        runs = [r for r in store.runs() if r["planner"] in planners and r["timelimit"] == time_limit]
+        runs = [r for r in store.runs(label) if r["planner"] in planners and r["timelimit"] == time_limit]
     cells: dict[tuple[str, str], list[tuple[bool, float]]] = defaultdict(list)
     scenes: list[str] = []
     for r in runs:
@@ -74,6 +75,8 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=20.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--db", required=True)
+    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="as for rearrange bench")
+    parser.add_argument("--experiment", help="label of its experiments in the database (as for rearrange bench)")
     parser.add_argument("--extra", default="", help="further planner specs, comma-separated")
     parser.add_argument("--summary-only", action="store_true", help="only print the table of a stored study")
     args = parser.parse_args()
@@ -98,11 +101,14 @@ def main() -> None:
                 "1",
                 "--threads",
                 "1",
+                "--clock",
+                args.clock,
+                *(["--experiment", args.experiment] if args.experiment else []),
             ]
         )
         if code not in (0, 1):
             sys.exit(code)
-    print("\n".join(summarise(args.db, planners, args.time_limit)))
+    print("\n".join(summarise(args.db, planners, args.time_limit, args.experiment)))
 
 
 if __name__ == "__main__":
