@@ -372,7 +372,9 @@ class World:
         length = source.steps
         state = self._full_states(start[None])
         last_valid = state[0]
-        history: list[tuple[int, np.ndarray]] = []  # (first step, full states) of each chunk, for the back-off
+        # (first step, full states) of the chunks a back-off may return into: the last ones, or all of them
+        # when the back-off takes a share of the whole roll-out
+        history: list[tuple[int, np.ndarray]] = []
         pieces: list[np.ndarray] = []
         valid_steps, reason = None, 0
         ended_early = False
@@ -410,6 +412,10 @@ class World:
             last_valid = out[n - 1]
             state = last_valid[None]
             offset += n
+            if opts.backoff_share == 0:
+                # a cut at a later step backs off at most `backoff_steps`: older chunks are never read again
+                oldest = offset - opts.backoff_steps - 1
+                history = [(first, states) for first, states in history if first + len(states) > oldest]
         if valid_steps is None:  # no invalid step: all of them are kept
             valid_steps = offset
             if ended_early and opts.backoff_share > 0 and offset > 0:
