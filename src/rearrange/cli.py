@@ -76,12 +76,24 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from rearrange.options import CLOCKS
-    from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions
-    from rearrange.shortcut import COSTS, DEFAULT_BUDGET, SCHEDULES
-
+    """The parser of every command; each `_add_*` below adds one group of commands."""
     parser = _Parser(prog="rearrange", description="Rearrangement planning with pushing (hybrid RRT on MuJoCo).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_plan(sub)
+    _add_path_commands(sub)
+    _add_execute(sub)
+    _add_drawing(sub)
+    _add_scene_commands(sub)
+    _add_bench(sub)
+    _add_experiment(sub)
+    return parser
+
+
+def _add_plan(sub) -> None:
+    """`plan`: the planner's options, its time limit and its outputs."""
+    from rearrange.options import CLOCKS
+    from rearrange.planner import GOAL_TESTS, KEEP, PLANNERS, PRESETS, PlannerOptions
+    from rearrange.shortcut import COSTS, DEFAULT_BUDGET
 
     p = sub.add_parser("plan", help="plan a scene (a TOML file or a bundled scene name)")
     p.add_argument("scene")
@@ -163,6 +175,11 @@ def build_parser() -> argparse.ArgumentParser:
         "and the solution found that does best open-loop in perturbed worlds (successive rejects)",
     )
 
+
+def _add_path_commands(sub) -> None:
+    """`shortcut`, `replay` and `robustness`: the commands that read a path file."""
+    from rearrange.shortcut import COSTS, DEFAULT_BUDGET, SCHEDULES
+
     p = sub.add_parser("shortcut", help="shorten a solved path file; the result replays to the goal too")
     p.add_argument("path")
     p.add_argument("--out", required=True, help="write the shortened path JSON here")
@@ -196,6 +213,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_count(0), default=0, help="seed of the worlds drawn (default 0)")
     p.add_argument("--out", help="write the report JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def _add_execute(sub) -> None:
+    """`execute`: closed-loop execution in a true world drawn from the scene's uncertainty."""
+    from rearrange.planner import PLANNERS
 
     p = sub.add_parser(
         "execute",
@@ -249,6 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
+
+def _add_drawing(sub) -> None:
+    """`render` and `view`: pictures and the viewer page."""
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
     p.add_argument("path")
     p.add_argument("out")
@@ -278,6 +303,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _scene_argument(p)
 
+
+def _add_scene_commands(sub) -> None:
+    """`export-mjcf`, `scenes` and `check`: a scene on its own."""
     p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
     p.add_argument("scene")
     p.add_argument("out")
@@ -287,6 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a scene and summarise it")
     p.add_argument("scene")
 
+
+def _add_bench(sub) -> None:
+    """`bench` and `report`: the benchmark database and what is read from it."""
     p = sub.add_parser("bench", help="benchmark planners on scenes into an SQLite database (Planner Arena schema)")
     p.add_argument("--scenes", required=True, help="comma-separated scene names, TOML paths or globs")
     p.add_argument(
@@ -308,6 +339,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=10.0,
         help="equivalence margin on success at the limit, percentage points (default 10)",
     )
+
+
+def _add_experiment(sub) -> None:
+    """`experiment`: the paper's parameter studies and the goal-count study."""
+    from rearrange.planner import PRESETS
 
     p = sub.add_parser("experiment", help="the paper's parameter studies (Fig. 4, Fig. 14) and the goal-count study")
     studies = p.add_subparsers(dest="study", required=True, parser_class=_Parser)
@@ -339,7 +375,6 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--db", required=True, help="results database (runs are stored and resumed as by bench)")
     s.add_argument("--experiment", default="goal-count", help="label of its experiments (default goal-count)")
     s.add_argument("--out", required=True, help="folder for the scenes, the CSV and the PNG")
-    return parser
 
 
 def _scene_argument(p: argparse.ArgumentParser) -> None:
