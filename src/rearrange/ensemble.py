@@ -202,6 +202,35 @@ class EnsembleStep:
     stopped: np.ndarray
 
 
+@dataclass
+class _Progress:
+    """Where each world of one `Ensemble.run` stands (entry k belongs to its k-th world), as `EnsembleStep`
+    reports it; `last` is each world's last valid full state, `pieces` its recorded configurations (None:
+    not recorded)."""
+
+    ok: np.ndarray
+    step: np.ndarray
+    action: np.ndarray
+    reason: np.ndarray
+    stopped: np.ndarray
+    last: np.ndarray
+    pieces: list[list[np.ndarray]] | None
+    steps_simulated: int = 0
+
+    @classmethod
+    def start(cls, states: np.ndarray, record: bool) -> _Progress:
+        """Every world valid, at its full state `states[k]`."""
+        m = len(states)
+        pieces: list[list[np.ndarray]] | None = [[] for _ in range(m)] if record else None
+        unset = [np.full(m, -1, int) for _ in range(3)]
+        return cls(np.ones(m, bool), unset[0], unset[1], np.zeros(m, int), unset[2], states.copy(), pieces)
+
+    def fail(self, k: int, step: int, action: int, reason: int) -> None:
+        """World k's first invalid step is `step`, in `action`, failing check `reason`."""
+        self.ok[k] = False
+        self.step[k], self.action[k], self.reason[k] = step, action, reason
+
+
 class Ensemble:
     """Perturbed copies of one scene's physics (one model per `Draw`), rolled out together on the calling
     thread. `starts[i]` is world i's start configuration and `start_problems[i]` why it is impossible ("" if
@@ -284,38 +313,53 @@ class Ensemble:
         the start of the roll-out chunk the step falls in); not if it is the sequence's first step, nor in
         the settle."""
         worlds = np.asarray(worlds, int)
-        m = len(worlds)
-        opts, w = self.physics, self.world
-        halting = [self.reason_names.index(name) for name in stop_invalid]
+        configs = np.asarray(configs, float)
         expected = None if planned is None else self.layout.robot(np.asarray(planned, float))
-        sequences = [adapt_to_pose(self.robot, actions, self.layout.robot(configs[k]), expected) for k in range(m)]
+        sequences = [adapt_to_pose(self.robot, actions, self.layout.robot(c), expected) for c in configs]
         skipped = [len(actions) - len(q) for q in sequences]  # a transit dropped as already done
         made = [
             self.controls(int(i), sequences[k], configs[k], first_action + skipped[k]) for k, i in enumerate(worlds)
         ]
-        controls = [c for c, _ in made]
         sequences = [q for _, q in made]
+        if self.physics.sleep:
+            self._sleep_data += [mujoco.MjData(self.world.model) for _ in range(len(worlds) - len(self._sleep_data))]
+            for data in self._sleep_data[: len(worlds)]:
+                mujoco.mj_resetData(self.world.model, data)
+        run = _Progress.start(self.world.rest_states(configs), record)
+        halting = [self.reason_names.index(name) for name in stop_invalid]
+        lengths = self._act(run, worlds, [c for c, _ in made], sequences, skipped, stop, halting)
+        self._settle(run, worlds, lengths, len(actions))
+        end = self.world.configs_of(run.last).copy()
+        qpos = None
+        if run.pieces is not None:
+            qpos = [np.concatenate(p) if p else np.empty((0, self.world.nq)) for p in run.pieces]
+        return EnsembleStep(
+            worlds, run.ok, run.step, run.action, run.reason, end, qpos, run.steps_simulated, sequences, run.stopped
+        )
+
+    def _act(
+        self,
+        run: _Progress,
+        worlds: np.ndarray,
+        controls: list[np.ndarray],
+        sequences: list[list[Action]],
+        skipped: list[int],
+        stop: Callable[[int, np.ndarray], int] | None,
+        halting: list[int],
+    ) -> np.ndarray:
+        """Run each world's `controls` (its `sequences[k]`, less the `skipped[k]` actions before them) in
+        chunks, from the states in `run.last`, until its first invalid step, its `stop` or its end; return
+        each world's number of control rows."""
+        opts, w = self.physics, self.world
+        m = len(worlds)
         lengths = np.array([len(c) for c in controls], int)
         total = int(lengths.max(initial=0))
-        width = w.nu
-        padded = np.zeros((m, total, width))
+        padded = np.zeros((m, total, w.nu))
         for k, c in enumerate(controls):
             if len(c):
                 padded[k, : len(c)] = c
                 padded[k, len(c) :] = c[-1]  # never looked at: a world's roll-out ends with its rows
-        if opts.sleep:
-            self._sleep_data += [mujoco.MjData(w.model) for _ in range(m - len(self._sleep_data))]
-            for data in self._sleep_data[:m]:
-                mujoco.mj_resetData(w.model, data)
-        state = w.rest_states(np.asarray(configs, float))
-        ok = np.ones(m, bool)
-        step = np.full(m, -1, int)
-        action = np.full(m, -1, int)
-        reason = np.zeros(m, int)
-        stopped = np.full(m, -1, int)
-        last = state.copy()  # each world's last valid full state
-        pieces: list[list[np.ndarray]] = [[] for _ in range(m)] if record else []
-        steps_simulated = 0
+        state = run.last.copy()
         active = np.flatnonzero(lengths > 0)
         offset, chunk = 0, opts.first_chunk_steps
         while len(active) and offset < total:
@@ -324,75 +368,72 @@ class Ensemble:
             ctrl = np.ascontiguousarray(padded[active, offset : offset + n])
             ends = np.clip(lengths[active] - offset, 0, n).astype(np.int64)
             out_state, out_sensor = self._rollout(active, worlds, state[active], ctrl)
-            steps_simulated += len(active) * n
+            run.steps_simulated += len(active) * n
             first, why = first_invalid_steps(w.checks, state[active, 0], out_state, out_sensor, ctrl, ends)
             keep = []
             for b, k in enumerate(active.tolist()):
                 upto = int(ends[b]) if first[b] < 0 else int(first[b])
-                configs = w.configs_of(out_state[b, :upto])
-                halt = stop(k, configs) if stop is not None and upto else -1
+                valid = w.configs_of(out_state[b, :upto])
+                halt = stop(k, valid) if stop is not None and upto else -1
                 stopping = halt >= 0
                 if not stopping and first[b] >= 0 and int(why[b]) in halting and offset + first[b] > 0:
                     # as a truncated candidate ends, but not before the chunk's start (-1: the last step of
                     # the chunk before) nor before the sequence's first step
                     earliest = -1 if offset else 0
-                    halt, reason[k] = max(earliest, int(first[b]) - 1 - opts.backoff_steps), int(why[b])
+                    halt, run.reason[k] = max(earliest, int(first[b]) - 1 - opts.backoff_steps), int(why[b])
                     stopping = True
                 if stopping:  # stopped before its first invalid step: valid up to and including `halt`
                     upto = halt + 1
-                    configs = configs[:upto]
+                    valid = valid[:upto]
                     first[b] = -1
-                    stopped[k] = offset + halt
-                if record and upto:
-                    pieces[k].append(configs)
+                    run.stopped[k] = offset + halt
+                if run.pieces is not None and upto:
+                    run.pieces[k].append(valid)
                 if stopping:
                     if halt >= 0:  # else the last valid state is the chunk before's, already in `last`
-                        last[k] = out_state[b, halt]
+                        run.last[k] = out_state[b, halt]
                     continue
                 if first[b] >= 0:
-                    ok[k] = False
-                    step[k] = offset + int(first[b])
-                    action[k] = _action_of_step(sequences[k], int(step[k])) + skipped[k]
-                    reason[k] = int(why[b])
+                    at = offset + int(first[b])
+                    run.fail(k, at, _action_of_step(sequences[k], at) + skipped[k], int(why[b]))
                     if first[b] > 0:
-                        last[k] = out_state[b, first[b] - 1]
+                        run.last[k] = out_state[b, first[b] - 1]
                     continue
-                last[k] = out_state[b, ends[b] - 1]
+                run.last[k] = out_state[b, ends[b] - 1]
                 state[k] = out_state[b, n - 1]
                 if offset + n < lengths[k]:
                     keep.append(k)
             active = np.array(keep, int)
             offset += n
-        settle = np.flatnonzero(ok & (lengths > 0))
-        for world in settle.tolist() if opts.sleep else ():  # the settle starts with all awake, as in `World`
+        return lengths
+
+    def _settle(self, run: _Progress, worlds: np.ndarray, lengths: np.ndarray, n_actions: int) -> None:
+        """Let each world still valid that ran any step settle from `run.last`, the robot held where it stands;
+        a settle step that is invalid fails the world in the sequence's last action."""
+        w = self.world
+        settle = np.flatnonzero(run.ok & (lengths > 0))
+        for world in settle.tolist() if self.physics.sleep else ():  # the settle starts all awake, as in `World`
             mujoco.mj_resetData(w.model, self._sleep_data[world])
-        if len(settle):
-            hold = np.stack([self.robot.hold_control(self.layout.robot(w.configs_of(last[k]))) for k in settle])
-            steps = opts.settle_steps
-            ctrl = np.ascontiguousarray(np.repeat(hold[:, None, :], steps, axis=1))
-            out_state, out_sensor = self._rollout(settle, worlds, last[settle], ctrl)
-            steps_simulated += len(settle) * steps
-            first, why = first_invalid_steps(
-                w.checks, last[settle, 0], out_state, out_sensor, ctrl, np.full(len(settle), steps, np.int64)
-            )
-            for b, k in enumerate(settle.tolist()):
-                upto = steps if first[b] < 0 else int(first[b])
-                if record and upto:
-                    pieces[k].append(w.configs_of(out_state[b, :upto]))
-                if first[b] >= 0:
-                    ok[k] = False
-                    step[k] = int(lengths[k]) + int(first[b])
-                    action[k] = len(actions) - 1
-                    reason[k] = int(why[b])
-                    if first[b] > 0:
-                        last[k] = out_state[b, first[b] - 1]
-                else:
-                    last[k] = out_state[b, -1]
-        end = w.configs_of(last).copy()
-        qpos = None
-        if record:
-            qpos = [np.concatenate(p) if p else np.empty((0, w.nq)) for p in pieces]
-        return EnsembleStep(worlds, ok, step, action, reason, end, qpos, steps_simulated, sequences, stopped)
+        if not len(settle):
+            return
+        hold = np.stack([self.robot.hold_control(self.layout.robot(w.configs_of(run.last[k]))) for k in settle])
+        steps = self.physics.settle_steps
+        ctrl = np.ascontiguousarray(np.repeat(hold[:, None, :], steps, axis=1))
+        out_state, out_sensor = self._rollout(settle, worlds, run.last[settle], ctrl)
+        run.steps_simulated += len(settle) * steps
+        first, why = first_invalid_steps(
+            w.checks, run.last[settle, 0], out_state, out_sensor, ctrl, np.full(len(settle), steps, np.int64)
+        )
+        for b, k in enumerate(settle.tolist()):
+            upto = steps if first[b] < 0 else int(first[b])
+            if run.pieces is not None and upto:
+                run.pieces[k].append(w.configs_of(out_state[b, :upto]))
+            if first[b] >= 0:
+                run.fail(k, int(lengths[k]) + int(first[b]), n_actions - 1, int(why[b]))
+                if first[b] > 0:
+                    run.last[k] = out_state[b, first[b] - 1]
+            else:
+                run.last[k] = out_state[b, -1]
 
     def _rollout(
         self, rows: np.ndarray, worlds: np.ndarray, initial: np.ndarray, ctrl: np.ndarray
