@@ -402,3 +402,49 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
     write_db(db2, {("krex-easy-1", 60.0, "hybrid"): [(S, 1.0)]}, {"krex-easy-1": "easy"})
     assert run_cli(capsys, "report", str(db2), "--out", str(tmp_path / "r2"))[0] == 0
     assert "## Against OMPL's planners" not in (tmp_path / "r2" / "report.md").read_text()
+
+
+def test_two_databases_are_reported_as_one_and_their_planners_compared(capsys, tmp_path):
+    """The known runs split into two databases by planner (one of them compressed), hybrid in one and
+    robot-centric in the other: the report compares the two across databases with the numbers worked out
+    by hand above."""
+
+    hybrid_runs = {
+        ("krex-easy-2", 20.0, "hybrid"): [(S, 2.0), (S, 6.0), (S, 12.0), (A, 3.0)],
+        ("krex-easy-1", 10.0, "hybrid"): [(T, 10.03)],
+    }
+    robot_runs = {
+        ("krex-easy-1", 10.0, "robot-centric"): [(S, 4.0)],
+        ("krex-easy-2", 20.0, "robot-centric"): [(S, 8.0), (S, 15.0), (T, 20.02), (C, None)],
+    }
+    groups = {"krex-easy-1": "easy", "krex-easy-2": "easy"}
+    first, second = tmp_path / "ours.db", tmp_path / "theirs.db"
+    write_db(first, hybrid_runs, groups)
+    write_db(second, robot_runs, groups)
+    with open(second, "rb") as src, gzip.open(tmp_path / "theirs.db.gz", "wb") as dst:
+        shutil.copyfileobj(src, dst)
+    out = tmp_path / "report"
+    code, _, err = run_cli(capsys, "report", str(first), str(tmp_path / "theirs.db.gz"), "--out", str(out))
+    assert code == 0, err
+    md = (out / "report.md").read_text()
+    assert md.startswith("# Benchmark report: ours.db + theirs.db.gz\n")
+    assert "10 runs of 2 planners" in md
+    easy = table(section(md, "Easy scenes"), "planner", "95% CI (Wilson)")
+    assert easy["hybrid"]["success at 20 s"] == "60.0% (3/5)"
+    assert easy["robot-centric"]["success at 20 s"] == "60.0% (3/5)"
+    pairs = pair_table(section(md, "Easy scenes"))
+    (key,) = pairs
+    assert key == ("hybrid", "robot-centric")
+    # the log-rank statistic of these two planners, worked out in the test above: O = 3, E = 2.5230, V = 1.4193
+    assert close(pairs[key]["log-rank chi²"], 0.1603, 3)
+    assert close(pairs[key]["log-rank p"], chi2_1_sf(0.1603), 3)
+
+
+def test_a_report_of_several_databases_names_the_one_without_runs(capsys, known, tmp_path):
+    empty = tmp_path / "empty.db"
+    with Store.open(empty):
+        pass
+    code, _, err = run_cli(capsys, "report", str(known), str(empty), "--out", str(tmp_path / "out"))
+    assert code == 2
+    assert f"{empty}: no runs" in err and "\n" not in err.strip()
+    assert not (tmp_path / "out").exists()

@@ -329,8 +329,16 @@ def _add_bench(sub) -> None:
     p.add_argument("--db", required=True, help="results database (created if new; resumed if it holds runs)")
     p.add_argument("--experiment", help="label prefixed to the experiment names in the database")
 
-    p = sub.add_parser("report", help="figures, survival and ANOVA/Tukey statistics, report.md from a database")
-    p.add_argument("db", help="benchmark database (.db, or gzip-compressed .db.gz)")
+    p = sub.add_parser(
+        "report", help="figures, survival and ANOVA/Tukey statistics, report.md from one database or several"
+    )
+    p.add_argument(
+        "db",
+        nargs="+",
+        metavar="DB",
+        help="benchmark database (.db, or gzip-compressed .db.gz); several are read as one, so the planners of "
+        "different studies are compared with each other",
+    )
     p.add_argument("--out", required=True, help="folder for report.md and the PNGs")
     p.add_argument("--experiment", help="only the experiments with this label")
     p.add_argument(

@@ -28,7 +28,7 @@ import statistics
 import tempfile
 import zlib
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from rearrange.bench import survival
@@ -552,26 +552,39 @@ def _baseline_section(runs: list[dict], planner_order) -> list[str]:
 
 
 def write_report(
-    db: str | Path, out_dir: str | Path, label: str | None = None, margin: float = DEFAULT_MARGIN
+    db: str | Path | Sequence[str | Path],
+    out_dir: str | Path,
+    label: str | None = None,
+    margin: float = DEFAULT_MARGIN,
 ) -> list[Path]:
     """Write `report.md`, and per scene group `success_GROUP.png`, `km_GROUP.png` and `km_GROUP.csv` (and
     `p_rand.png` for a p_rand study) into `out_dir` (created if needed); returns the files written.
-    `db` may be gzip-compressed (`.gz`). `label` keeps only the experiments of that `--experiment` label;
-    `margin` is the equivalence margin on success at the limit (a fraction: 0.10 is 10 percentage points)."""
+    `db` is one database or several, read as one (so the planners of two studies are compared with each
+    other: keep their planner names apart); each may be gzip-compressed (`.gz`). `label` keeps only the
+    experiments of that `--experiment` label; `margin` is the equivalence margin on success at the limit (a
+    fraction: 0.10 is 10 percentage points)."""
     if not 0.0 < margin < 1.0:
         raise BenchError(f"--margin: must be between 0 and 100 percentage points, got {100 * margin:g}")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise BenchError(f"--out {out}: exists and is not a folder")
-    with open_database(db) as store:
-        runs = store.runs(label)
-        planner_order = store.planner_order()
-    if not runs:
-        raise BenchError(f"{db}: no runs" + (f" with --experiment {label!r}" if label else ""))
+    dbs = [db] if isinstance(db, (str, Path)) else list(db)
+    if not dbs:
+        raise BenchError("no database given")
+    runs: list[dict] = []
+    planner_order: list[str] = []
+    for one in dbs:
+        with open_database(one) as store:
+            found = store.runs(label)
+            order = store.planner_order()
+        if not found:
+            raise BenchError(f"{one}: no runs" + (f" with --experiment {label!r}" if label else ""))
+        runs += found
+        planner_order += [p for p in order if p not in planner_order]
     out.mkdir(parents=True, exist_ok=True)
     groups = _ordered([r["group"] for r in runs], GROUP_ORDER)
     written: list[Path] = []
-    md = _introduction(Path(db).name, runs, planner_order, label, margin)
+    md = _introduction(" + ".join(Path(one).name for one in dbs), runs, planner_order, label, margin)
     group_pairs: dict[str, list[_Pair]] = {}
     for group in groups:
         g_runs = [r for r in runs if r["group"] == group]
