@@ -44,6 +44,7 @@ from rearrange.ensemble import Ensemble, draw_worlds
 from rearrange.goals import GoalTest
 from rearrange.options import OptionsError, PlannerOptions
 from rearrange.pipeline import Solution, finish
+from rearrange.plan_stats import PlanStats
 from rearrange.planner import Edge, PlanResult, Progress, Search, Tree, extend
 from rearrange.robots import Action, Robot, make_robot
 from rearrange.robustness import WorldOutcome, path_outcomes
@@ -269,8 +270,8 @@ def _search(
     should_stop: Callable[[], bool] | None,
     warm_start: Sequence[Sequence[Action]] = (),
 ) -> PlanResult:
-    """`planner.plan_with`'s loop, with every solution's last edge tested for funnelling and every solution
-    scored on the selection worlds."""
+    """`planner.plan_with`'s loop, with every solution the search finds judged (`_Judge`) before it is
+    taken."""
     rng = np.random.default_rng(options.seed)
     now = options.now
     t_start = now()
@@ -279,35 +280,19 @@ def _search(
     search = Search(inner, robot, world, aimed, deadline=t_start + options.time_limit)
     stats = search.stats
     tree = search.new_tree(start, warm_start)
-    start_gap = search.goal_gap(np.asarray(start, float))  # a warm start's node in the goal is no solution here
+    start = np.asarray(start, float)
+    start_gap = search.goal_gap(start)  # a warm start's node in the goal is no solution here
     best_gap = min([start_gap] + [search.goal_gap(tree.configs[i]) for i in range(1, tree.size)])
-    selection = _SelectionWorlds(scene, robot, true_physics, SELECTION_SEED + options.seed)
-    half = robust.worlds // 2 if robust.worlds >= 4 else robust.worlds
-    screen = [(0, half), (half, robust.worlds - half)] if robust.worlds else []
-    funnel = _Funnel(scene, robot, true_physics, robust, options.seed) if robust.funnel else None
-    allowed = robust.worlds - math.ceil(robust.accept * robust.worlds - 1e-9)  # failures an accepted path may have
-    chosen: list[Edge] | None = None
-    chosen_score, chosen_worlds = 0, 0
-    candidates: list[_Candidate] = []
-    first_time: float | None = None
-    first_iterations = 0
-    found = 0
-    score_time = 0.0
+    judge = _Judge(scene, robot, true_physics, robust, options.seed, start, lambda: now() - t_start)
     samples: list[np.ndarray] = []
     sample_times: list[float] = []
     last_report = -1.0
     try:
         if start_gap == 0.0:  # the start is in the goal: the empty path succeeds wherever the start is possible
-            chosen = []
-        while chosen is None and (not robust.solutions or len(candidates) < robust.solutions):
+            judge.chosen = []
+        while judge.searching():
             elapsed = now() - t_start
-            if elapsed >= options.time_limit:
-                break
-            if first_time is not None and stats.iterations >= math.ceil(first_iterations * (1.0 + robust.extra_search)):
-                break
-            if options.max_iterations is not None and stats.iterations >= options.max_iterations:
-                break
-            if should_stop is not None and should_stop():
+            if _stops(options, robust, judge, stats.iterations, elapsed, should_stop):
                 break
             if progress is not None and elapsed - last_report >= 0.25:
                 last_report = elapsed
@@ -319,70 +304,139 @@ def _search(
             sample_times.append(now() - t_start)
             for node in step.added:
                 best_gap = min(best_gap, search.goal_gap(tree.configs[node]))
-            if step.goal_node is None:
-                continue
-            if funnel is not None:
-                t0 = now()
-                funnels = funnel.holds(tree.configs[step.near], tree.edges[step.goal_node])
-                score_time += now() - t0
-                if not funnels:
-                    _retire_subtree(tree, step.goal_node)
-                    continue
-            found += 1
-            if first_time is None:
-                first_time = now() - t_start
-                first_iterations = stats.iterations
-            edges = [Edge(tree.edges[i], tree.configs[i].copy()) for i in tree.path_to(step.goal_node)[1:]]
-            if not screen:
-                chosen = edges
-                break
-            t0 = now()
-            candidate = _Candidate(
-                edges, [np.asarray(start, float)] + [e.config for e in edges[:-1]], [list(e.actions) for e in edges]
-            )
-            outcomes: list[WorldOutcome] = []
-            for first, count in screen:
-                outcomes += selection.outcomes(candidate, first, count)
-                if sum(not o.success for o in outcomes) > allowed:
-                    break  # it cannot be accepted: the rest of the worlds would not change that
-            score_time += now() - t0
-            if candidate.worlds - candidate.successes <= allowed:
-                chosen, chosen_score, chosen_worlds = edges, candidate.successes, candidate.worlds
-                break
-            candidates.append(candidate)
-            path = tree.path_to(step.goal_node)
-            _retire_subtree(tree, path[1 + _fragile_edge(outcomes, edges)] if len(path) > 1 else step.goal_node)
-        if chosen is None and candidates:
-            t0 = now()
-            pick = _choose(candidates, selection, robust)
-            score_time += now() - t0
-            chosen, chosen_score, chosen_worlds = pick.edges, pick.successes, pick.worlds
+            if step.goal_node is not None:
+                judge.consider(tree, step.near, step.goal_node, stats.iterations)
+        judge.choose()
     finally:
-        selection.close()
-        if funnel is not None:
-            funnel.close()
+        judge.close()
     stats.plan_time = now() - t_start
     stats.nodes = tree.size
     stats.best_distance = best_gap
-    stats.robust_solutions = found
-    stats.robust_first_time = first_time
-    if screen:
-        stats.robust_successes = chosen_score if chosen else None
-        stats.robust_worlds = chosen_worlds if chosen else None
-        stats.robust_score_time = score_time
-    if funnel is not None:
-        stats.robust_funnel_rejects = funnel.rejects
+    judge.record(stats)
     if progress is not None:
         progress(Progress(stats.plan_time, stats.iterations, tree.size, best_gap))
     return PlanResult(
-        chosen is not None,
-        np.asarray(start, float),
-        chosen or [],
+        judge.chosen is not None,
+        start,
+        judge.chosen or [],
         stats,
         tree,
         np.array(samples).reshape(-1, search.layout.size),
         np.array(sample_times),
     )
+
+
+def _stops(
+    options: PlannerOptions,
+    robust: RobustOptions,
+    judge: _Judge,
+    iterations: int,
+    elapsed: float,
+    should_stop: Callable[[], bool] | None,
+) -> bool:
+    """Whether the search ends before its next extension: the time limit, the extensions allowed after the
+    first solution, the iteration limit, or a stop asked for."""
+    if elapsed >= options.time_limit:
+        return True
+    if judge.first_time is not None and iterations >= math.ceil(judge.first_iterations * (1.0 + robust.extra_search)):
+        return True
+    if options.max_iterations is not None and iterations >= options.max_iterations:
+        return True
+    return should_stop is not None and should_stop()
+
+
+class _Judge:
+    """What becomes of each solution the search finds: the funnel test (if on), then the screening on the
+    selection worlds, which accepts it (`chosen`) or keeps it as a candidate and retires the part of the tree
+    that made it fragile; `choose` picks among the candidates when none was accepted. `elapsed()` is the
+    time since the search started."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        robot: Robot,
+        physics: PhysicsOptions,
+        robust: RobustOptions,
+        seed: int,
+        start: np.ndarray,
+        elapsed: Callable[[], float],
+    ):
+        self.robust, self.start, self.elapsed = robust, start, elapsed
+        self.selection = _SelectionWorlds(scene, robot, physics, SELECTION_SEED + seed)
+        half = robust.worlds // 2 if robust.worlds >= 4 else robust.worlds
+        self.screen = [(0, half), (half, robust.worlds - half)] if robust.worlds else []
+        self.funnel = _Funnel(scene, robot, physics, robust, seed) if robust.funnel else None
+        # failures an accepted path may have
+        self.allowed = robust.worlds - math.ceil(robust.accept * robust.worlds - 1e-9)
+        self.chosen: list[Edge] | None = None
+        self.chosen_score, self.chosen_worlds = 0, 0
+        self.candidates: list[_Candidate] = []
+        self.first_time: float | None = None
+        self.first_iterations = 0
+        self.found = 0
+        self.score_time = 0.0
+
+    def searching(self) -> bool:
+        """Whether the search goes on: nothing chosen, and fewer candidates than successive rejects waits for."""
+        return self.chosen is None and (not self.robust.solutions or len(self.candidates) < self.robust.solutions)
+
+    def consider(self, tree: Tree, parent: int, goal_node: int, iterations: int) -> None:
+        """Judge the solution that ends at `goal_node`, reached by an edge from `parent` after `iterations`
+        extensions."""
+        if self.funnel is not None:
+            t0 = self.elapsed()
+            funnels = self.funnel.holds(tree.configs[parent], tree.edges[goal_node])
+            self.score_time += self.elapsed() - t0
+            if not funnels:
+                _retire_subtree(tree, goal_node)
+                return
+        self.found += 1
+        if self.first_time is None:
+            self.first_time = self.elapsed()
+            self.first_iterations = iterations
+        path = tree.path_to(goal_node)
+        edges = [Edge(tree.edges[i], tree.configs[i].copy()) for i in path[1:]]
+        if not self.screen:
+            self.chosen = edges
+            return
+        t0 = self.elapsed()
+        candidate = _Candidate(edges, [self.start] + [e.config for e in edges[:-1]], [list(e.actions) for e in edges])
+        outcomes: list[WorldOutcome] = []
+        for first, count in self.screen:
+            outcomes += self.selection.outcomes(candidate, first, count)
+            if sum(not o.success for o in outcomes) > self.allowed:
+                break  # it cannot be accepted: the rest of the worlds would not change that
+        self.score_time += self.elapsed() - t0
+        if candidate.worlds - candidate.successes <= self.allowed:
+            self.chosen, self.chosen_score, self.chosen_worlds = edges, candidate.successes, candidate.worlds
+            return
+        self.candidates.append(candidate)
+        _retire_subtree(tree, path[1 + _fragile_edge(outcomes, edges)] if len(path) > 1 else goal_node)
+
+    def choose(self) -> None:
+        """With nothing accepted, the candidate `_choose` picks (if any)."""
+        if self.chosen is not None or not self.candidates:
+            return
+        t0 = self.elapsed()
+        pick = _choose(self.candidates, self.selection, self.robust)
+        self.score_time += self.elapsed() - t0
+        self.chosen, self.chosen_score, self.chosen_worlds = pick.edges, pick.successes, pick.worlds
+
+    def record(self, stats: PlanStats) -> None:
+        """The robust planner's counts, into the plan's stats."""
+        stats.robust_solutions = self.found
+        stats.robust_first_time = self.first_time
+        if self.screen:
+            stats.robust_successes = self.chosen_score if self.chosen else None
+            stats.robust_worlds = self.chosen_worlds if self.chosen else None
+            stats.robust_score_time = self.score_time
+        if self.funnel is not None:
+            stats.robust_funnel_rejects = self.funnel.rejects
+
+    def close(self) -> None:
+        self.selection.close()
+        if self.funnel is not None:
+            self.funnel.close()
 
 
 def _choose(candidates: list[_Candidate], selection: _SelectionWorlds, robust: RobustOptions) -> _Candidate:
