@@ -71,7 +71,39 @@ def extension_distance(
     if not ks or ks[0] < 1:
         raise BenchError("--k: needs whole numbers >= 1")
     out = _out_dir(out)
-    log = log or (lambda _: None)
+    rows_pairs, grown = _distance_pairs(scene, ks, pairs, tree_size, seed, log or (lambda _: None))
+    baseline = float(np.mean([r["x_near"] for r in rows_pairs if r["k"] == ks[0]])) if rows_pairs else float("nan")
+    summary = []
+    for kind in ("random", "primitive"):
+        for k in ks:
+            values = np.array([r[kind] for r in rows_pairs if r["k"] == k])
+            n = len(values)
+            summary.append(
+                {
+                    "k": k,
+                    "action": kind,
+                    "mean_distance": float(values.mean()) if n else float("nan"),
+                    "std_error": float(values.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan"),
+                    "pairs": n,
+                    "failed": sum(r[f"{kind}_failed"] for r in rows_pairs if r["k"] == k),
+                    "x_near_distance": baseline,
+                    "tree_size": grown,
+                }
+            )
+    paths = [out / "extension_distance.csv", out / "extension_distance_pairs.csv", out / "extension_distance.png"]
+    atomic_write_text(paths[0], _csv(summary))
+    atomic_write_text(paths[1], _csv(rows_pairs) if rows_pairs else "pair,k,x_near,random,primitive\n")
+    title = f"{scene.name}: best of k candidates ({pairs} pairs, tree of {grown})"
+    _distance_figure(summary, ks, baseline, title, paths[2])
+    return paths
+
+
+def _distance_pairs(
+    scene: Scene, ks: list[int], pairs: int, tree_size: int, seed: int, log: Callable[[str], None]
+) -> tuple[list[dict], int]:
+    """Grow a tree of `tree_size` nodes, then for each of `pairs` samples x_rand and its nearest node x_near
+    the distance to x_rand that the best of k random actions and of k primitives from x_near reach, for each
+    k of `ks` (a candidate that ends invalid counts as staying at x_near); the rows, and the tree's size."""
     # The tree grows by the paper's rule (the candidate nearest x_rand joins it, no goal test), with goal bias
     # 0.1, the protocol EXPERIMENTS.md measured: its samples stay the same when the planner's defaults move.
     options = planner_options("hybrid", seed=seed, goal_bias=0.1, keep="nearest", goal_test="end")
@@ -80,7 +112,7 @@ def extension_distance(
     robot = make_robot(scene, physics.timestep)
     target = scene.target_index
     kmax = ks[-1]
-    rows_pairs: list[dict] = []
+    rows: list[dict] = []
     with World(scene, robot, physics) as world:
         search = Search(scene, robot, world, options)
         embed = search.embed
@@ -104,7 +136,7 @@ def extension_distance(
             stay = float(np.linalg.norm(embed(x_near[None]) - goal))
             for k in ks:
                 best_r, best_p = float(d[:k].min()), float(d[kmax : kmax + k].min())
-                rows_pairs.append(
+                rows.append(
                     {
                         "pair": pair,
                         "k": k,
@@ -117,29 +149,11 @@ def extension_distance(
                 )
             if (pair + 1) % 25 == 0:
                 log(f"pairs: {pair + 1}/{pairs}")
+        return rows, tree.size
 
-    baseline = float(np.mean([r["x_near"] for r in rows_pairs if r["k"] == ks[0]])) if rows_pairs else float("nan")
-    summary = []
-    for kind in ("random", "primitive"):
-        for k in ks:
-            values = np.array([r[kind] for r in rows_pairs if r["k"] == k])
-            n = len(values)
-            summary.append(
-                {
-                    "k": k,
-                    "action": kind,
-                    "mean_distance": float(values.mean()) if n else float("nan"),
-                    "std_error": float(values.std(ddof=1) / math.sqrt(n)) if n > 1 else float("nan"),
-                    "pairs": n,
-                    "failed": sum(r[f"{kind}_failed"] for r in rows_pairs if r["k"] == k),
-                    "x_near_distance": baseline,
-                    "tree_size": tree.size,
-                }
-            )
-    paths = [out / "extension_distance.csv", out / "extension_distance_pairs.csv", out / "extension_distance.png"]
-    atomic_write_text(paths[0], _csv(summary))
-    atomic_write_text(paths[1], _csv(rows_pairs) if rows_pairs else "pair,k,x_near,random,primitive\n")
 
+def _distance_figure(summary: list[dict], ks: list[int], baseline: float, title: str, path: Path) -> None:
+    """Mean distance to x_rand against k, random actions against primitives, with standard errors."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
@@ -157,12 +171,11 @@ def extension_distance(
     ax.axhline(baseline, color="0.5", linestyle="--", linewidth=1, label="x_near (no extension)")
     ax.set_xlabel("k (candidates per extension)")
     ax.set_ylabel("distance to x_rand (planner metric)")
-    ax.set_title(f"{scene.name}: best of k candidates ({pairs} pairs, tree of {tree.size})", fontsize=10)
+    ax.set_title(title, fontsize=10)
     ax.set_xticks(ks)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    save_figure(fig, paths[2])
-    return paths
+    save_figure(fig, path)
 
 
 def p_rand_success(
