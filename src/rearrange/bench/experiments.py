@@ -355,7 +355,14 @@ def goal_count(
             )
     paths = [out / "goal_count.csv", out / "goal_count.png"]
     atomic_write_text(paths[0], _csv(rows))
+    _goal_count_figure(rows, planners, counts, trials, time_limit, paths[1])
+    return paths
 
+
+def _goal_count_figure(
+    rows: list[dict], planners: Sequence[PlannerSpec], counts: list[int], trials: int, time_limit: float, path: Path
+) -> None:
+    """Success within the limit (with its interval) and the Kaplan–Meier median time against the goal count."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8.0, 3.6), layout="constrained")
@@ -380,5 +387,4 @@ def goal_count(
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle(f"Several goal objects: the goal-count family, {trials} trials per point", fontsize=10)
-    save_figure(fig, paths[1])
-    return paths
+    save_figure(fig, path)
