@@ -482,7 +482,6 @@ def cmd_plan(args) -> int:
     from rearrange.loader import load_scene
     from rearrange.path import write_path
     from rearrange.pipeline import solve
-    from rearrange.planner import planner_options
     from rearrange.world import physics_for
 
     scene = load_scene(args.scene)
@@ -491,24 +490,7 @@ def cmd_plan(args) -> int:
     _check_output(args.save_tree, "--save-tree", (".npz",))
     if args.save_tree and args.planner.startswith("ompl-"):
         raise BadInput(f"--save-tree: the OMPL baseline {args.planner} keeps no tree that can be saved")
-    overrides = {"seed": args.seed, "time_limit": args.time_limit}
-    keys = (
-        "p_rand",
-        "k",
-        "goal_bias",
-        "goal_push",
-        "clear_goal",
-        "turn_push",
-        "max_iterations",
-        "goal_test",
-        "keep",
-        "preset",
-        "clock",
-    )
-    for key in keys:
-        if getattr(args, key) is not None:
-            overrides[key] = getattr(args, key)
-    options = planner_options(args.planner, **overrides)
+    options = _plan_options(args)
     from rearrange.shortcut import ShortcutOptions
 
     shortcut = ShortcutOptions(args.shortcut, args.cost, seed=args.seed) if args.shortcut > 0 else None
@@ -565,18 +547,7 @@ def cmd_plan(args) -> int:
         from rearrange.tree_file import save_tree, tree_of_plan
 
         save_tree(tree_of_plan(scene, options, solution.result), args.save_tree)
-    verdict = "solved" if solution.solved else ("interrupted" if interrupted else "not solved")
-    print(
-        f"{scene.name}: {verdict} by {options.name} in {st.plan_time:.2f} s "
-        f"({st.iterations} iterations, {st.nodes} nodes, {len(doc['actions'])} actions, "
-        f"{100 * (st.physics_share or 0.0):.0f}% of the time in physics)"
-    )
-    if st.cost_before is not None:
-        print(
-            f"{scene.name}: {_shortcut_line(st.cost_before, st.cost_after, st.shortcut_cost, st.shortcut_time, st.shortcuts_tried, st.shortcuts_kept)}"
-        )
-    if st.verification:
-        print(f"{scene.name}: the found path failed verification: {st.verification}", file=sys.stderr)
+    _print_plan_outcome(scene.name, options.name, solution, bool(interrupted))
     if args.render and solution.solved:
         from rearrange.viz import render
 
@@ -584,6 +555,49 @@ def cmd_plan(args) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_SOLVED if solution.solved else EXIT_UNSOLVED
+
+
+def _plan_options(args):
+    """The planner options of `plan`: the named planner with the options given on the command line."""
+    from rearrange.planner import planner_options
+
+    overrides = {"seed": args.seed, "time_limit": args.time_limit}
+    keys = (
+        "p_rand",
+        "k",
+        "goal_bias",
+        "goal_push",
+        "clear_goal",
+        "turn_push",
+        "max_iterations",
+        "goal_test",
+        "keep",
+        "preset",
+        "clock",
+    )
+    for key in keys:
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    return planner_options(args.planner, **overrides)
+
+
+def _print_plan_outcome(scene: str, planner: str, solution, interrupted: bool) -> None:
+    """`plan`'s summary lines: the verdict with the search's counts, what the shortcut did, a failed
+    verification (on stderr)."""
+    st, doc = solution.stats, solution.document
+    verdict = "solved" if solution.solved else ("interrupted" if interrupted else "not solved")
+    print(
+        f"{scene}: {verdict} by {planner} in {st.plan_time:.2f} s "
+        f"({st.iterations} iterations, {st.nodes} nodes, {len(doc['actions'])} actions, "
+        f"{100 * (st.physics_share or 0.0):.0f}% of the time in physics)"
+    )
+    if st.cost_before is not None:
+        line = _shortcut_line(
+            st.cost_before, st.cost_after, st.shortcut_cost, st.shortcut_time, st.shortcuts_tried, st.shortcuts_kept
+        )
+        print(f"{scene}: {line}")
+    if st.verification:
+        print(f"{scene}: the found path failed verification: {st.verification}", file=sys.stderr)
 
 
 def _shortcut_display(show: bool, cost: str):
