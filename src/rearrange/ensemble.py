@@ -203,7 +203,7 @@ class EnsembleStep:
 
 
 @dataclass
-class _Progress:
+class _RunState:
     """Where each world of one `Ensemble.run` stands (entry k belongs to its k-th world), as `EnsembleStep`
     reports it; `last` is each world's last valid full state, `pieces` its recorded configurations (None:
     not recorded)."""
@@ -218,7 +218,7 @@ class _Progress:
     steps_simulated: int = 0
 
     @classmethod
-    def start(cls, states: np.ndarray, record: bool) -> _Progress:
+    def start(cls, states: np.ndarray, record: bool) -> _RunState:
         """Every world valid, at its full state `states[k]`."""
         m = len(states)
         pieces: list[list[np.ndarray]] | None = [[] for _ in range(m)] if record else None
@@ -325,7 +325,7 @@ class Ensemble:
             self._sleep_data += [mujoco.MjData(self.world.model) for _ in range(len(worlds) - len(self._sleep_data))]
             for data in self._sleep_data[: len(worlds)]:
                 mujoco.mj_resetData(self.world.model, data)
-        run = _Progress.start(self.world.rest_states(configs), record)
+        run = _RunState.start(self.world.rest_states(configs), record)
         halting = [self.reason_names.index(name) for name in stop_invalid]
         lengths = self._act(run, worlds, [c for c, _ in made], sequences, skipped, stop, halting)
         self._settle(run, worlds, lengths, len(actions))
@@ -339,7 +339,7 @@ class Ensemble:
 
     def _act(
         self,
-        run: _Progress,
+        run: _RunState,
         worlds: np.ndarray,
         controls: list[np.ndarray],
         sequences: list[list[Action]],
@@ -347,9 +347,9 @@ class Ensemble:
         stop: Callable[[int, np.ndarray], int] | None,
         halting: list[int],
     ) -> np.ndarray:
-        """Run each world's `controls` (its `sequences[k]`, less the `skipped[k]` actions before them) in
-        chunks, from the states in `run.last`, until its first invalid step, its `stop` or its end; return
-        each world's number of control rows."""
+        """Run world k's `controls[k]` (those of `sequences[k]`) in chunks from its state in `run.last`, until
+        its first invalid step, its `stop` or its end; a failure names its action in the sequence as given,
+        counting the `skipped[k]` actions `adapt_to_pose` dropped. Returns each world's number of rows."""
         opts, w = self.physics, self.world
         m = len(worlds)
         lengths = np.array([len(c) for c in controls], int)
@@ -407,7 +407,7 @@ class Ensemble:
             offset += n
         return lengths
 
-    def _settle(self, run: _Progress, worlds: np.ndarray, lengths: np.ndarray, n_actions: int) -> None:
+    def _settle(self, run: _RunState, worlds: np.ndarray, lengths: np.ndarray, n_actions: int) -> None:
         """Let each world still valid that ran any step settle from `run.last`, the robot held where it stands;
         a settle step that is invalid fails the world in the sequence's last action."""
         w = self.world
