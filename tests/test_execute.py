@@ -123,7 +123,8 @@ def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
     # The first plan drives the car forward in three short transits and never reaches the box; in the true
     # world the box stands 0.9 m to the side, so the drift is seen at once and the rest of the plan does not
     # reach the goal (it did not in the nominal world either). The replanner finds nothing. It is asked once
-    # at the start, and once more when the plan has run out, not before every edge.
+    # at the start, not before every edge; when the plan has run out there is nothing left to wait for, so it
+    # is asked again, each time with a new seed, until the five replans are spent.
     from rearrange.path import replay
     from rearrange.pipeline import Solution
     from rearrange.planner import Edge, PlanResult, PlanStats
@@ -140,24 +141,53 @@ def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
         config = replay(scene, config, [hop], physics, robot).configs[-1]
         hops.append(Edge(tuple(hop), config))
     assert config[0] == pytest.approx(4.4, abs=0.05)  # three valid hops, short of the box
-    asked = []
+    asked, seeds = [], []
 
     def planner(scene, options, physics, from_state, warm_start=()):
         if from_state is None:
             return Solution(True, {}, PlanResult(True, start, hops, PlanStats()), None, robot)
         asked.append([list(edge) for edge in warm_start])
+        seeds.append(options.seed)
         return Solution(False, {}, PlanResult(False, from_state, [], PlanStats()), None, robot)
 
     run = execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner)
     assert not run.goal_reached and "goal condition does not hold" in run.failure
-    assert [r["before_edge"] for r in run.replans] == [0, 3] and len(asked) == 2
+    assert [r["before_edge"] for r in run.replans] == [0, 3, 3, 3, 3] and len(asked) == 5
+    assert len(set(seeds)) == 5  # every search a new one
     assert run.document["execution"]["edges_executed"] == 3
     # the first replan's tree may start with the three hops, all predicted valid; when the plan has run out
     # there is nothing left to start with
-    assert asked == [[list(hop.actions) for hop in hops], []]
+    assert asked == [[list(hop.actions) for hop in hops], [], [], [], []]
     asked.clear()
-    execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner, warm_replans=False)
+    execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner, warm_replans=False, max_replans=2)
     assert asked == [[], []]
+
+
+def test_a_plan_run_out_short_of_the_goal_is_replanned_until_a_replan_finds_a_way():
+    # The box starts 0.9 m to the side, so the first plan's push misses it. The first two replans find
+    # nothing (the one at the start, and the first when the plan has run out); the third plans for real and
+    # pushes the box into the goal.
+    scene = krex_scene(objects=(BOX,))
+    calls = []
+
+    def planner(scene, options, physics, from_state, warm_start=()):
+        from rearrange.pipeline import Solution
+        from rearrange.planner import PlanResult, PlanStats
+
+        if from_state is not None:
+            calls.append(options.seed)
+            if len(calls) <= 2:
+                return Solution(False, {}, PlanResult(False, from_state, [], PlanStats()), None, None)
+        return _fixed_push_then_solve(scene, options, physics, from_state, warm_start)
+
+    run = execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner)
+    assert run.goal_reached, run.failure
+    assert [r["solved"] for r in run.replans] == [False, False, True]
+    assert run.replans[0]["before_edge"] == 0 and run.replans[1]["before_edge"] == run.replans[2]["before_edge"]
+    assert math.dist(_box_end(run), (12.0, 5.0)) <= 0.5
+    calls.clear()  # the same planner, with two replans allowed: both find nothing and the box stays put
+    without_retries = execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner, max_replans=2)
+    assert not without_retries.goal_reached and _box_end(without_retries) == pytest.approx((6.0, 5.9), abs=1e-3)
 
 
 def _drive_into_wall(wall_x: float):

@@ -18,7 +18,9 @@ predicted valid, so the search can go on from where the plan breaks), and the ne
 the old one. If that replan finds nothing, the old plan goes on along the edges still predicted valid (their
 prediction the new reference), and the next replan waits until the plan is predicted to fail at its very
 next edge or has run out: replans are not spent edge after edge on a state the planner has just failed
-from. An edge that is invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the
+from. When the plan has run out short of the goal there is nothing left to wait for: a replan that finds
+nothing there is followed by another (each replan searches with a seed of its own) while replans are left.
+An edge that is invalid in the true world (the robot touches an obstacle, is blocked, ...) ends the
 execution as failed. An edge predicted invalid from the observed state is never run to its failure: when no
 replan replaced it, it runs only up to the physics' back-off before its predicted first invalid step, as a
 truncated candidate ends in planning (a stop, "predicted invalid"), and the rest of the plan is checked
@@ -202,6 +204,8 @@ class _Execution:
                 return  # every goal condition holds
             self.stopped = self.check_next = False
             if not self.remaining:
+                if s.replan and self.replans_left and self.replans and not self.replans[-1]["solved"]:
+                    continue  # run out short of the goal, and the replan found nothing: another, with its own seed
                 return
             self._next_edge(checked)
 
