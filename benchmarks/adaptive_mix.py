@@ -3,10 +3,11 @@
     .venv/bin/python benchmarks/adaptive_mix.py --scenes 'krex-*,herb-*,pusher-*' --trials 3 \
         --time-limit 20 --db adaptive_mix.db
 
-Runs `rearrange bench` with 1 worker and 1 roll-out thread (on the wall clock unless `--clock cpu`) (resumable: the same command continues an
-interrupted study) on the planners `adaptive`, `object-centric` (p_rand 0), `hybrid:p_rand=0.25`, `hybrid`
-(0.5), `hybrid:p_rand=0.75` and `robot-centric` (1), plus any `--extra` specs, trial by trial with the
-planners of a scene one after the other. Then prints, per scene, each planner's solved count and median
+Runs `rearrange bench` with 1 worker and 1 roll-out thread, on the wall clock unless `--clock cpu`
+(resumable: the same command continues an interrupted study), on the planners `adaptive`,
+`object-centric` (p_rand 0), `hybrid:p_rand=0.25`, `hybrid` (0.5), `hybrid:p_rand=0.75` and
+`robot-centric` (1), plus any `--extra` specs, trial by trial with the planners of a scene one after the
+other. Then prints, per scene, each planner's solved count and median
 plan time (unsolved runs counted at the time limit), the adaptive planner's median over the best fixed
 setting's, and whether it meets the goals: that ratio at most 1.25, and no fewer solved than `hybrid`.
 """
@@ -20,6 +21,7 @@ from collections import defaultdict
 
 from rearrange.bench.store import Store
 from rearrange.cli import main as rearrange
+from rearrange.options import CLOCKS
 
 FIXED = ["object-centric", "hybrid:p_rand=0.25", "hybrid", "hybrid:p_rand=0.75", "robot-centric"]
 P_RAND = {"object-centric": 0.0, "hybrid:p_rand=0.25": 0.25, "hybrid": 0.5, "hybrid:p_rand=0.75": 0.75}
@@ -75,7 +77,7 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=20.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--db", required=True)
-    parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="as for rearrange bench")
+    parser.add_argument("--clock", choices=list(CLOCKS), default="wall", help="as for rearrange bench")
     parser.add_argument("--experiment", help="label of its experiments in the database (as for rearrange bench)")
     parser.add_argument("--extra", default="", help="further planner specs, comma-separated")
     parser.add_argument("--summary-only", action="store_true", help="only print the table of a stored study")

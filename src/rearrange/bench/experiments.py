@@ -28,7 +28,7 @@ import numpy as np
 
 from rearrange.bench.atomic import atomic_write_text, save_figure
 from rearrange.bench.benchmark import BenchmarkRequest, experiment_name, run_benchmark
-from rearrange.bench.spec import BenchError, PlannerSpec
+from rearrange.bench.spec import BenchError, PlannerSpec, parse_planner_spec
 from rearrange.bench.store import Store
 from rearrange.bench.survival import median_time, survival_data, wilson
 from rearrange.planner import Search, extend, planner_options, primitive_candidate, sample_configuration
@@ -201,8 +201,8 @@ def p_rand_success(
         if not 0.0 <= v <= 1.0:
             raise BenchError(f"--values: p_rand must be in [0, 1], got {v:g}")
     out = _out_dir(out)
-    preset_override = () if preset == "default" else (("preset", preset),)
-    specs = tuple(PlannerSpec("hybrid", tuple(sorted((("p_rand", v), *preset_override)))) for v in values)
+    preset_option = "" if preset == "default" else f",preset={preset}"
+    specs = tuple(parse_planner_spec(f"hybrid:p_rand={v!r}{preset_option}") for v in values)
     request = BenchmarkRequest(tuple(scenes), specs, trials, time_limit, seed, label, physics_threads, clock)
     run_benchmark(request, db, executor, display)
     with Store.open(db, readonly=True) as store:
