@@ -308,31 +308,12 @@ def plan_with(
     t_start = now()
     search = Search(scene, robot, propagator, options, deadline=t_start + options.time_limit)
     stats = search.stats
+    start = np.asarray(start, float)
     tree = search.new_tree(start, warm_start)
-    best = search.goal_gap(np.asarray(start, float))
-    n_conditions = len(search.goal_test.conditions)
-    best_met = search.goal_test.met(np.asarray(start, float))
-    search.unmet = ~search.goal_test.per_condition(np.asarray(start, float))
-    search.anchor = search.layout.objects(np.asarray(start, float)).copy()
-    goal_node = 0 if best == 0.0 else -1
-
-    def note(node: int) -> float:
-        """Keep the best goal gap, and with several conditions which hold there (the sampler's focus); returns
-        the node's gap."""
-        nonlocal best, best_met
-        gap = search.goal_gap(tree.configs[node])
-        if gap < best:
-            best = gap
-            if n_conditions > 1:
-                held = search.goal_test.per_condition(tree.configs[node])
-                best_met, search.unmet = int(held.sum()), ~held
-                search.anchor = search.layout.objects(tree.configs[node]).copy()
-            else:
-                best_met = int(gap == 0.0)
-        return gap
-
+    best = _BestNode(search, start)
+    goal_node = 0 if best.gap == 0.0 else -1
     for node in range(1, tree.size):  # the warm start's chain
-        if note(node) == 0.0 and goal_node < 0:
+        if best.note(tree.configs[node]) == 0.0 and goal_node < 0:
             goal_node = node
     last_report = -1.0
     samples: list[np.ndarray] = []
@@ -342,22 +323,18 @@ def plan_with(
         elapsed = now() - t_start
         if arm_log is not None:
             arm_log.sample(elapsed)
-        if elapsed >= options.time_limit:
-            break
-        if options.max_iterations is not None and stats.iterations >= options.max_iterations:
-            break
-        if should_stop is not None and should_stop():
+        if _out_of_budget(options, stats, elapsed, should_stop):
             break
         if progress is not None and elapsed - last_report >= 0.25:
             last_report = elapsed
-            progress(Progress(elapsed, stats.iterations, tree.size, best, best_met, n_conditions, _arm_share(search)))
+            progress(best.progress(elapsed, tree))
         step = extend(search, tree, rng)
         if step.expired:  # the time limit passed mid-extension: drop it
             break
         samples.append(step.x_rand)
         sample_times.append(now() - t_start)
         for node in step.added:
-            note(node)
+            best.note(tree.configs[node])
         if step.goal_node is not None:
             goal_node = step.goal_node
 
@@ -365,24 +342,57 @@ def plan_with(
     if arm_log is not None:
         arm_log.sample(stats.plan_time, last=True)
     stats.nodes = tree.size
-    stats.best_distance = best
+    stats.best_distance = best.gap
     if progress is not None:
-        progress(
-            Progress(stats.plan_time, stats.iterations, tree.size, best, best_met, n_conditions, _arm_share(search))
-        )
-    edges = []
-    if goal_node >= 0:
-        for i in tree.path_to(goal_node)[1:]:
-            edges.append(Edge(tree.edges[i], tree.configs[i].copy()))
-    return PlanResult(
-        goal_node >= 0,
-        np.asarray(start, float),
-        edges,
-        stats,
-        tree,
-        np.array(samples).reshape(-1, search.layout.size),
-        np.array(sample_times),
-    )
+        progress(best.progress(stats.plan_time, tree))
+    edges = [Edge(tree.edges[i], tree.configs[i].copy()) for i in tree.path_to(goal_node)[1:]] if goal_node >= 0 else []
+    samples_array = np.array(samples).reshape(-1, search.layout.size)
+    return PlanResult(goal_node >= 0, start, edges, stats, tree, samples_array, np.array(sample_times))
+
+
+def _out_of_budget(
+    options: PlannerOptions, stats: PlanStats, elapsed: float, should_stop: Callable[[], bool] | None
+) -> bool:
+    """Whether the search must stop before another extension: time limit, iteration cap or a stop request."""
+    if elapsed >= options.time_limit:
+        return True
+    if options.max_iterations is not None and stats.iterations >= options.max_iterations:
+        return True
+    return should_stop is not None and should_stop()
+
+
+class _BestNode:
+    """The smallest goal gap the tree has reached, and with several goal conditions which of them hold
+    there; that node's unmet conditions and object poses are what the sampler focuses on (`Search.unmet`,
+    `Search.anchor`)."""
+
+    def __init__(self, search: Search, start: np.ndarray) -> None:
+        self.search = search
+        self.gap = search.goal_gap(start)
+        self.n_conditions = len(search.goal_test.conditions)
+        self.met = search.goal_test.met(start)
+        search.unmet = ~search.goal_test.per_condition(start)
+        search.anchor = search.layout.objects(start).copy()
+
+    def note(self, config: np.ndarray) -> float:
+        """Take in a new node's configuration; returns its goal gap."""
+        search = self.search
+        gap = search.goal_gap(config)
+        if gap < self.gap:
+            self.gap = gap
+            if self.n_conditions > 1:
+                held = search.goal_test.per_condition(config)
+                self.met, search.unmet = int(held.sum()), ~held
+                search.anchor = search.layout.objects(config).copy()
+            else:
+                self.met = int(gap == 0.0)
+        return gap
+
+    def progress(self, elapsed: float, tree: Tree) -> Progress:
+        """The progress report at `elapsed` seconds."""
+        search = self.search
+        stats = search.stats
+        return Progress(elapsed, stats.iterations, tree.size, self.gap, self.met, self.n_conditions, _arm_share(search))
 
 
 def _arm_share(search: Search) -> tuple[float, ...] | None:
