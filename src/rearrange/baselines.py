@@ -52,6 +52,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from ompl import base as ob
@@ -350,77 +352,114 @@ def plan_baseline(
         stats.ompl_status = "Exact solution"
         return finish(True, [], 1)
 
+    _seed_ompl(options.seed)
+    problem = _OmplProblem.build(scene, robot, layout, controls, prop, start, options)
+    last_report = [-1.0]
+
+    def terminate() -> bool:
+        elapsed = now() - t_start
+        if progress is not None and elapsed - last_report[0] >= 0.25:
+            last_report[0] = elapsed
+            progress(Progress(elapsed, stats.candidates, len(prop.nodes), prop.best))
+        return (
+            elapsed >= options.time_limit
+            or (options.max_iterations is not None and stats.candidates >= options.max_iterations)
+            or (should_stop is not None and should_stop())
+        )
+
+    status = problem.solve(terminate)
+    stats.ompl_status = status.asString()
+    ss = problem.setup
+    data = ob.PlannerData(ss.getSpaceInformation())
+    ss.getPlannerData(data)
+    solved = status.getStatus() == _EXACT and ss.haveExactSolutionPath()
+    edges = _solution_edges(ss.getSolutionPath(), prop, layout, controls) if solved else []
+    return finish(solved, edges, data.numVertices())
+
+
+def _seed_ompl(seed: int) -> None:
+    """Seed OMPL's global random number generator from the run's seed."""
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LogLevel.LOG_NONE)  # setSeed complains when an earlier run in this process drew seeds
     try:
-        ou.RNG.setSeed(ompl_seed(options.seed))
-    finally:
-        ou.setLogLevel(level)
-    rng = np.random.default_rng(options.seed)
-    target = scene.target_index
-
-    space = _state_space(scene, robot, layout, options)
-    projection = _TargetProjection(space, target, layout, robot)
-    space.registerDefaultProjection(projection)
-    ss = oc.SimpleSetup(controls.space(space))
-    si = ss.getSpaceInformation()
-    ss.setStatePropagator(prop)
-    ss.setStateValidityChecker(prop.valid)
-    si.setPropagationStepSize(1.0)  # one OMPL step = one whole action (see the module doc)
-    si.setMinMaxControlDuration(1, 1)
-    ompl_start = space.allocState()
-    layout.write(ompl_start, layout.values(start))
-    ss.setStartState(ompl_start)
-
-    def sample_goal() -> tuple[float, ...]:
-        return layout.values(sample_configuration(rng, robot, scene, 1.0, prop.goal_test))
-
-    def gap(state) -> float:
-        return prop.goal_test.gap(np.array(layout.read(state)))
-
-    ss.setGoal(_GoalRegion(si, gap, sample_goal, layout.write))
-    if options.name == "ompl-rrt":
-        planner = oc.RRT(si)
-        planner.setGoalBias(options.goal_bias)
-    elif options.name == "ompl-est":
-        planner = oc.EST(si)
-    else:
-        planner = oc.KPIECE1(si)
-    ss.setPlanner(planner)
-
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LogLevel.LOG_WARN)  # no "Info:" lines on the console
-    try:
-        ss.setup()
-        for d in range(projection.getDimension()):  # after setup, which infers default cell sizes
-            projection.setCellSizes(d, PROJECTION_CELL)
-        last_report = [-1.0]
-
-        def terminate() -> bool:
-            elapsed = now() - t_start
-            if progress is not None and elapsed - last_report[0] >= 0.25:
-                last_report[0] = elapsed
-                progress(Progress(elapsed, stats.candidates, len(prop.nodes), prop.best))
-            return (
-                elapsed >= options.time_limit
-                or (options.max_iterations is not None and stats.candidates >= options.max_iterations)
-                or (should_stop is not None and should_stop())
-            )
-
-        status = ss.solve(ob.PlannerTerminationCondition(terminate))
+        ou.RNG.setSeed(ompl_seed(seed))
     finally:
         ou.setLogLevel(level)
 
-    stats.ompl_status = status.asString()
-    data = ob.PlannerData(si)
-    ss.getPlannerData(data)
-    nodes = data.numVertices()
-    solved = status.getStatus() == _EXACT and ss.haveExactSolutionPath()
+
+@dataclass
+class _OmplProblem:
+    """The OMPL problem of one run, and every object it refers to: OMPL keeps raw pointers to the
+    projection and the goal, so they must live as long as the setup."""
+
+    setup: Any  # oc.SimpleSetup
+    projection: _TargetProjection
+    goal: _GoalRegion
+    planner: Any
+    start_state: Any
+
+    @classmethod
+    def build(
+        cls,
+        scene: Scene,
+        robot: Robot,
+        layout: _Layout,
+        controls: _Controls,
+        prop: _Propagation,
+        start: np.ndarray,
+        options: PlannerOptions,
+    ) -> _OmplProblem:
+        """State and control spaces, propagator, validity checker, start, goal region and planner."""
+        rng = np.random.default_rng(options.seed)
+        space = _state_space(scene, robot, layout, options)
+        projection = _TargetProjection(space, scene.target_index, layout, robot)
+        space.registerDefaultProjection(projection)
+        ss = oc.SimpleSetup(controls.space(space))
+        si = ss.getSpaceInformation()
+        ss.setStatePropagator(prop)
+        ss.setStateValidityChecker(prop.valid)
+        si.setPropagationStepSize(1.0)  # one OMPL step = one whole action (see the module doc)
+        si.setMinMaxControlDuration(1, 1)
+        start_state = space.allocState()
+        layout.write(start_state, layout.values(start))
+        ss.setStartState(start_state)
+
+        def sample_goal() -> tuple[float, ...]:
+            return layout.values(sample_configuration(rng, robot, scene, 1.0, prop.goal_test))
+
+        def gap(state) -> float:
+            return prop.goal_test.gap(np.array(layout.read(state)))
+
+        goal = _GoalRegion(si, gap, sample_goal, layout.write)
+        ss.setGoal(goal)
+        if options.name == "ompl-rrt":
+            planner = oc.RRT(si)
+            planner.setGoalBias(options.goal_bias)
+        elif options.name == "ompl-est":
+            planner = oc.EST(si)
+        else:
+            planner = oc.KPIECE1(si)
+        ss.setPlanner(planner)
+        return cls(ss, projection, goal, planner, start_state)
+
+    def solve(self, terminate: Callable[[], bool]) -> Any:
+        """Set up, then plan until `terminate()`; returns OMPL's planner status."""
+        level = ou.getLogLevel()
+        ou.setLogLevel(ou.LogLevel.LOG_WARN)  # no "Info:" lines on the console
+        try:
+            self.setup.setup()
+            for d in range(self.projection.getDimension()):  # after setup, which infers default cell sizes
+                self.projection.setCellSizes(d, PROJECTION_CELL)
+            return self.setup.solve(ob.PlannerTerminationCondition(terminate))
+        finally:
+            ou.setLogLevel(level)
+
+
+def _solution_edges(path: Any, prop: _Propagation, layout: _Layout, controls: _Controls) -> list[Edge]:
+    """The solution path as edges: each control's action, truncated where its propagation was."""
     edges = []
-    if solved:
-        path = ss.getSolutionPath()
-        for control, state in zip(path.getControls(), path.getStates()[1:]):
-            config, steps = prop.nodes[layout.read(state)]
-            action = controls.action(control)
-            edges.append(Edge((action.truncated(steps) if steps < action.steps else action,), config.copy()))
-    return finish(solved, edges, nodes)
+    for control, state in zip(path.getControls(), path.getStates()[1:]):
+        config, steps = prop.nodes[layout.read(state)]
+        action = controls.action(control)
+        edges.append(Edge((action.truncated(steps) if steps < action.steps else action,), config.copy()))
+    return edges
