@@ -289,43 +289,18 @@ class World:
         lengths = [c.steps for c in sources]
         # Longest first: a long candidate taken last would run alone after the others end.
         order = sorted((i for i in range(batch) if lengths[i] > 0), key=lambda i: -lengths[i])
-        outcomes: list[_Outcome | None] = [None] * batch
-        queue = iter(order)  # shared by the threads; taking the next index holds the GIL, so none is taken twice
-        stop = threading.Event()  # the deadline passed, or a thread failed: the others take no more
-        expired = False
 
-        def work(lane: _Lane) -> None:
-            nonlocal expired
-            try:
-                for i in queue:
-                    if stop.is_set():
-                        return
-                    outcome = self._roll_out_one(lane, starts[i], sources[i], record, deadline, clock)
-                    if outcome is None:
-                        expired = True
-                        stop.set()
-                        return
-                    outcomes[i] = outcome
-            except BaseException:
-                stop.set()
-                raise
+        def roll_out(lane: _Lane, i: int) -> _Outcome | None:
+            return self._roll_out_one(lane, starts[i], sources[i], record, deadline, clock)
 
-        lanes = self._lanes[: max(1, min(len(self._lanes), len(order)))]
         on_cpu_clock = clock is time.process_time
-        for lane in lanes:
-            lane.spans, lane.steps = [], 0
-            lane.clock = time.thread_time if on_cpu_clock else time.perf_counter
-        helpers = [self._helpers.submit(work, lane) for lane in lanes[1:]] if self._helpers is not None else []
-        try:
-            work(lanes[0])
-        finally:
-            for helper in helpers:
-                helper.result()  # waits for it, and raises what it raised
+        lanes = self._lanes[: max(1, min(len(self._lanes), len(order)))]
+        outcomes = self._run_on_lanes(lanes, order, roll_out, on_cpu_clock)
         spans = [span for lane in lanes for span in lane.spans]
         thread_seconds = sum(end - begin for begin, end in spans)
         physics_seconds = thread_seconds if on_cpu_clock else _covered_seconds(spans)
         steps_simulated = sum(lane.steps for lane in lanes)
-        if expired:
+        if outcomes is None:
             return Rollouts(
                 np.zeros(batch, dtype=int),
                 np.zeros(batch, dtype=int),
@@ -338,7 +313,7 @@ class World:
                 expired=True,
             )
         empty = _Outcome(0, 0, False, None, np.empty((0, width)))
-        done = [o if o is not None else empty for o in outcomes]
+        done = [outcomes.get(i, empty) for i in range(batch)]
         end = np.array(starts, copy=True)
         for i, o in enumerate(done):
             if o.ok:
@@ -353,6 +328,47 @@ class World:
             physics_seconds,
             thread_seconds,
         )
+
+    def _run_on_lanes(
+        self,
+        lanes: list[_Lane],
+        order: list[int],
+        roll_out: Callable[[_Lane, int], _Outcome | None],
+        on_cpu_clock: bool,
+    ) -> dict[int, _Outcome] | None:
+        """Roll out the candidates `order` on the lanes' threads, each taking the next when it is free;
+        returns each candidate's outcome, or None when one of them met the deadline (the batch expired)."""
+        outcomes: dict[int, _Outcome] = {}
+        queue = iter(order)  # shared by the threads; taking the next index holds the GIL, so none is taken twice
+        stop = threading.Event()  # the deadline passed, or a thread failed: the others take no more
+        expired = False
+
+        def work(lane: _Lane) -> None:
+            nonlocal expired
+            try:
+                for i in queue:
+                    if stop.is_set():
+                        return
+                    outcome = roll_out(lane, i)
+                    if outcome is None:
+                        expired = True
+                        stop.set()
+                        return
+                    outcomes[i] = outcome
+            except BaseException:
+                stop.set()
+                raise
+
+        for lane in lanes:
+            lane.spans, lane.steps = [], 0
+            lane.clock = time.thread_time if on_cpu_clock else time.perf_counter
+        helpers = [self._helpers.submit(work, lane) for lane in lanes[1:]] if self._helpers is not None else []
+        try:
+            work(lanes[0])
+        finally:
+            for helper in helpers:
+                helper.result()  # waits for it, and raises what it raised
+        return None if expired else outcomes
 
     def _roll_out_one(
         self,
@@ -426,8 +442,14 @@ class World:
         qpos = np.concatenate(pieces)[:valid_steps] if pieces else state[:0, record]
         if valid_steps == 0:
             return _Outcome(0, reason, False, None, qpos)
-        settle = opts.settle_steps
-        if opts.sleep:  # all awake again: a replay of only the kept steps settles from there as this does
+        return self._settle(lane, last_valid, _Outcome(valid_steps, reason, False, None, qpos), record)
+
+    def _settle(self, lane: _Lane, last_valid: np.ndarray, kept: _Outcome, record: slice | np.ndarray) -> _Outcome:
+        """Settle a candidate from its last kept full state `last_valid` with the robot held still: `kept`
+        (its kept steps) made whole with the settle's end state and steps, or discarded (not ok, the settle's
+        reason) when the world does not come to rest validly."""
+        settle = self.options.settle_steps
+        if self.options.sleep:  # all awake again: a replay of only the kept steps settles from there as this does
             mujoco.mj_resetData(self.model, lane.data)
         hold = self.robot.hold_control(last_valid[self._qpos_slice][: self.robot_dof])
         ctrl = np.repeat(hold[None, None, :], settle, axis=1)
@@ -435,10 +457,11 @@ class World:
         first, why = first_invalid_steps(
             self._checks, last_valid[None, 0], out_state, out_sensor, ctrl, np.array([settle], np.int64)
         )
-        if first[0] >= 0:  # the world did not come to rest validly: discard the candidate
-            return _Outcome(valid_steps, int(why[0]), False, None, qpos)
+        if first[0] >= 0:
+            return _Outcome(kept.valid_steps, int(why[0]), False, None, kept.qpos)
         out = out_state[0]
-        return _Outcome(valid_steps, reason, True, out[-1, self._qpos_slice], np.concatenate([qpos, out[:, record]]))
+        qpos = np.concatenate([kept.qpos, out[:, record]])
+        return _Outcome(kept.valid_steps, kept.reason, True, out[-1, self._qpos_slice], qpos)
 
     def _rollout(self, lane: _Lane, initial: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One roll-out on `lane`'s thread of full-physics states `initial` (batch, nstate) under per-step
