@@ -17,7 +17,7 @@ import numpy as np
 
 from rearrange.baselines import plan_baseline
 from rearrange.path import Replay, path_document, replay
-from rearrange.planner import PlannerOptions, PlanResult, PlanStats, Progress, plan_with
+from rearrange.planner import Edge, PlannerOptions, PlanResult, PlanStats, Progress, plan_with
 from rearrange.robots import Action, Robot, make_robot
 from rearrange.scene import Scene
 from rearrange.shortcut import ShortcutOptions, ShortcutProgress, ShortcutResult
@@ -108,23 +108,9 @@ def finish(
     path's statistics, and the path document (whose `planner` object gets `planner_extra`'s keys too)."""
     stats = result.stats
     stats.physics_share = stats.physics_time / stats.plan_time if stats.plan_time > 0 else 0.0
-    checked = None
-    solved = False
-    if result.solved:
-        t0 = time.perf_counter()
-        checked = replay(scene, start, [list(e.actions) for e in result.edges], physics, robot)
-        stats.verify_time = time.perf_counter() - t0
-        solved = checked.reached_goal
-        if checked.valid and checked.edge_ends:
-            planned = np.stack([e.config for e in result.edges])
-            stats.replay_error = float(np.abs(np.stack(checked.edge_ends) - planned).max())
-        if not solved:
-            stats.verification = checked.problem
-    actions = [a for e in result.edges for a in e.actions]
-    stats.random_actions = sum(not a.is_primitive for a in actions)
-    stats.primitive_actions = sum(a.is_primitive for a in actions)
-    stats.ends_in_primitive = bool(actions) and actions[-1].is_primitive
-    stats.path_duration = (sum(a.steps for a in actions) + len(result.edges) * physics.settle_steps) * physics.timestep
+    checked = _verify(scene, start, result, physics, robot) if result.solved else None
+    solved = checked is not None and checked.reached_goal
+    _count_actions(stats, result.edges, physics)
     edges, final, shortened = result.edges, checked, None
     if solved and shortcut is not None and shortcut.time_budget > 0:
         shortened = shorten(
@@ -160,3 +146,27 @@ def finish(
         robot,
     )
     return Solution(solved, document, result, final, robot, shortened)
+
+
+def _verify(scene: Scene, start: np.ndarray, result: PlanResult, physics: PhysicsOptions, robot: Robot) -> Replay:
+    """Replay a found path from `start` in a fresh world; records in the result's stats how long that took,
+    how far the replay's edge ends lie from the planned ones, and why it failed if it did."""
+    stats = result.stats
+    t0 = time.perf_counter()
+    checked = replay(scene, start, [list(e.actions) for e in result.edges], physics, robot)
+    stats.verify_time = time.perf_counter() - t0
+    if checked.valid and checked.edge_ends:
+        planned = np.stack([e.config for e in result.edges])
+        stats.replay_error = float(np.abs(np.stack(checked.edge_ends) - planned).max())
+    if not checked.reached_goal:
+        stats.verification = checked.problem
+    return checked
+
+
+def _count_actions(stats: PlanStats, edges: list[Edge], physics: PhysicsOptions) -> None:
+    """The path's random and primitive actions, whether it ends in a primitive, and its duration (s)."""
+    actions = [a for e in edges for a in e.actions]
+    stats.random_actions = sum(not a.is_primitive for a in actions)
+    stats.primitive_actions = sum(a.is_primitive for a in actions)
+    stats.ends_in_primitive = bool(actions) and actions[-1].is_primitive
+    stats.path_duration = (sum(a.steps for a in actions) + len(edges) * physics.settle_steps) * physics.timestep
