@@ -468,43 +468,7 @@ class Store:
     ) -> int | None:
         """Store one run's outcome (from the runner) with its progress samples and note, in one committed
         transaction; returns the run id, or None if that run was already stored."""
-        stats = outcome.get("stats") or {}
-        solved = bool(outcome.get("solved"))
-        status = int(outcome["status"])
-        claimed = outcome.get("claimed")
-
-        def path_stat(key):
-            return stats.get(key) if solved else None
-
-        row = {
-            "time": stats.get("plan_time", outcome.get("wall_time")),
-            "solved": int(solved),
-            "status": status,
-            "correct_solution": None if not claimed else _bool(solved),
-            "killed": int(bool(outcome.get("killed"))),
-            "graph_states": stats.get("nodes"),
-            "iterations": stats.get("iterations"),
-            "propagations": stats.get("candidates"),
-            "physics_steps": stats.get("physics_steps"),
-            "physics_time": stats.get("physics_time"),
-            "physics_share": stats.get("physics_share"),
-            "random_actions": path_stat("random_actions"),
-            "primitive_actions": path_stat("primitive_actions"),
-            "ends_in_primitive": _bool(path_stat("ends_in_primitive")),
-            "path_duration": path_stat("path_duration"),
-            "best_distance": stats.get("best_distance"),
-            "verify_time": stats.get("verify_time"),
-            "wall_time": outcome.get("wall_time"),
-            "memory": outcome.get("memory"),
-            "seed": int(seed),
-            "scene": scene,
-            "trial": int(trial),
-            "first_cost": path_stat("cost_before"),
-            "final_cost": path_stat("cost_after"),
-            "shortcut_time": path_stat("shortcut_time"),
-            "shortcuts_tried": path_stat("shortcuts_tried"),
-            "shortcuts_kept": path_stat("shortcuts_kept"),
-        }
+        row = _run_row(scene, trial, seed, outcome)
         names = ["experimentid", "plannerid", *row]
         self.conn.execute("BEGIN IMMEDIATE")
         try:
@@ -577,3 +541,46 @@ class Store:
     def planner_order(self) -> list[str]:
         """Planner names in the order they were first stored."""
         return [r[0] for r in self.conn.execute("SELECT name FROM plannerConfigs GROUP BY name ORDER BY MIN(id)")]
+
+
+def _run_row(scene: str, trial: int, seed: int, outcome: dict) -> dict:
+    """The `runs` row of one run's outcome (from the runner), column by column; the path's statistics only
+    when it solved."""
+    stats = outcome.get("stats") or {}
+    solved = bool(outcome.get("solved"))
+    status = int(outcome["status"])
+    claimed = outcome.get("claimed")
+
+    def path_stat(key):
+        return stats.get(key) if solved else None
+
+    row = {
+        "time": stats.get("plan_time", outcome.get("wall_time")),
+        "solved": int(solved),
+        "status": status,
+        "correct_solution": None if not claimed else _bool(solved),
+        "killed": int(bool(outcome.get("killed"))),
+        "graph_states": stats.get("nodes"),
+        "iterations": stats.get("iterations"),
+        "propagations": stats.get("candidates"),
+        "physics_steps": stats.get("physics_steps"),
+        "physics_time": stats.get("physics_time"),
+        "physics_share": stats.get("physics_share"),
+        "random_actions": path_stat("random_actions"),
+        "primitive_actions": path_stat("primitive_actions"),
+        "ends_in_primitive": _bool(path_stat("ends_in_primitive")),
+        "path_duration": path_stat("path_duration"),
+        "best_distance": stats.get("best_distance"),
+        "verify_time": stats.get("verify_time"),
+        "wall_time": outcome.get("wall_time"),
+        "memory": outcome.get("memory"),
+        "seed": int(seed),
+        "scene": scene,
+        "trial": int(trial),
+        "first_cost": path_stat("cost_before"),
+        "final_cost": path_stat("cost_after"),
+        "shortcut_time": path_stat("shortcut_time"),
+        "shortcuts_tried": path_stat("shortcuts_tried"),
+        "shortcuts_kept": path_stat("shortcuts_kept"),
+    }
+    return row
