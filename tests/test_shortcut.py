@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import pty
+import signal
 import sqlite3
+import subprocess
+import sys
 import time
 from dataclasses import replace
 
@@ -189,6 +194,32 @@ def test_rearrange_shortcut_writes_a_shorter_path_that_replays(tmp_path, capsys,
     assert run_cli(capsys, "replay", str(out))[0] == 0
     edges = edges_from_document(doc, SCENE, "short")
     assert FORWARD not in [a for e in edges for a in e]
+
+
+def test_ctrl_c_stops_rearrange_shortcut_with_the_best_path_so_far_written(tmp_path, robot):
+    path, _ = _detour_file(tmp_path, robot)
+    out = tmp_path / "short.json"
+    # a terminal for stderr, so the live progress line shows when the shortcutter is under way
+    master, slave = pty.openpty()
+    command = [sys.executable, "-m", "rearrange", "shortcut", str(path), "--time", "120", "--out", str(out)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=slave, text=True)
+    os.close(slave)
+    seen = b""
+    deadline = time.monotonic() + 120
+    try:
+        while b"tried" not in seen and time.monotonic() < deadline:
+            seen += os.read(master, 4096)
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    finally:
+        os.close(master)
+    assert b"tried" in seen
+    assert proc.returncode == 130
+    doc = json.loads(out.read_text())
+    assert doc["solved"] and doc["stats"]["interrupted"] is True
+    assert doc["stats"]["shortcut_time"] < 60  # stopped, not run to its 120 s
+    assert doc["stats"]["cost_after"] <= doc["stats"]["cost_before"]
+    assert subprocess.run([sys.executable, "-m", "rearrange", "replay", str(out)], capture_output=True).returncode == 0
 
 
 def test_rearrange_shortcut_refuses_a_bad_path_file_with_one_line(tmp_path, capsys, robot):

@@ -7,9 +7,11 @@ Exit codes: 0 solved (and verified) or success, 1 not solved within the limit (t
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import signal
 import sys
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -496,7 +498,6 @@ def cmd_plan(args) -> int:
     shortcut = ShortcutOptions(args.shortcut, args.cost, seed=args.seed) if args.shortcut > 0 else None
 
     show = not args.quiet and sys.stderr.isatty()
-    interrupted = []
 
     def on_progress(p) -> None:
         if show:
@@ -508,14 +509,10 @@ def cmd_plan(args) -> int:
                 flush=True,
             )
 
-    def on_sigint(signum, frame) -> None:  # finish the current extension, then stop and write what we have
-        interrupted.append(True)
-
     physics = physics_for(scene, sleep=args.sleep)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    try:
+    with _sigint_stops(show) as interrupted:  # finish the current extension, then stop and write what we have
         if args.robust:
             from rearrange.robust import solve_robust
 
@@ -532,10 +529,6 @@ def cmd_plan(args) -> int:
                 shortcut=shortcut,
                 shortcut_progress=_shortcut_display(show, args.cost),
             )
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if show:
-            print(file=sys.stderr)
     doc = solution.document
     st = solution.stats
     if interrupted:
@@ -555,6 +548,24 @@ def cmd_plan(args) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_SOLVED if solution.solved else EXIT_UNSOLVED
+
+
+@contextlib.contextmanager
+def _sigint_stops(show: bool) -> Iterator[list[bool]]:
+    """Within the block Ctrl-C does not raise but marks the yielded list (non-empty once pressed), which
+    the work polls to stop at its next check; after it, a newline ends a live progress line if `show`."""
+    interrupted: list[bool] = []
+
+    def on_sigint(signum, frame) -> None:
+        interrupted.append(True)
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield interrupted
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if show:
+            print(file=sys.stderr)
 
 
 def _plan_options(args):
@@ -653,13 +664,7 @@ def cmd_shortcut(args) -> int:
         raise PathFormatError(f"{args.path}: actions: the path does not replay to the goal ({checked.problem})")
     options = ShortcutOptions(args.time, args.cost, args.schedule, args.seed, args.tries)
     show = not args.quiet and sys.stderr.isatty()
-    interrupted = []
-
-    def on_sigint(signum, frame) -> None:  # stop after the current move and write the best path so far
-        interrupted.append(True)
-
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    try:
+    with _sigint_stops(show) as interrupted:  # stop after the current move and write the best path so far
         result = shortcut(
             scene,
             robot,
@@ -671,10 +676,6 @@ def cmd_shortcut(args) -> int:
             should_stop=lambda: bool(interrupted),
             progress=_shortcut_display(show, args.cost),
         )
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if show:
-            print(file=sys.stderr)
     stats = dict(doc["stats"]) | {
         "shortcut_time": result.time,
         "shortcut_cost": result.cost,
