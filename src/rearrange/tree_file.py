@@ -20,8 +20,10 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -177,7 +179,7 @@ def load_tree(path: str | os.PathLike) -> SearchTree:
     """Read and check a tree file; raises `TreeFileError` with a one-line message naming the field."""
     name = str(path)
 
-    def fail(field: str, problem: str):
+    def fail(field: str, problem: str) -> NoReturn:
         raise TreeFileError(f"{name}: {field}: {problem}" if field else f"{name}: {problem}")
 
     try:
@@ -195,6 +197,13 @@ def load_tree(path: str | os.PathLike) -> SearchTree:
         meta = json.loads(str(meta_text))
     except json.JSONDecodeError:
         fail("meta", "not valid JSON")
+    _check_meta(meta, fail)
+    _check_arrays(arrays, meta, fail)
+    return SearchTree(**{k: arrays[k] for k in _ARRAYS}, meta=meta)
+
+
+def _check_meta(meta: object, fail: Callable[[str, str], NoReturn]) -> None:
+    """The `meta` object's format and the types of its fields."""
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         fail("meta.format", f"must be {FORMAT!r}")
     for key, kind in (("scene", dict), ("robot", str), ("dof", int), ("objects", list), ("goal_node", int)):
@@ -203,6 +212,10 @@ def load_tree(path: str | os.PathLike) -> SearchTree:
     if not isinstance(meta["scene"].get("sha256"), str):
         fail("meta.scene.sha256", "must be a string")
 
+
+def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, fail: Callable[[str, str], NoReturn]) -> None:
+    """The arrays' shapes, types and values, against each other and `meta` (the tree's links, codes and
+    offsets, and its goal node)."""
     configs, samples = arrays["configs"], arrays["samples"]
     if configs.ndim != 2 or len(configs) < 1 or configs.dtype.kind != "f":
         fail("configs", "must be a non-empty 2-D float array")
@@ -247,7 +260,6 @@ def load_tree(path: str | os.PathLike) -> SearchTree:
         fail("action_types", f"codes must be in 1..{len(EDGE_TYPES) - 1}")
     if not -1 <= meta["goal_node"] < n:
         fail("meta.goal_node", f"must be -1 or a node index below {n}")
-    return SearchTree(**{k: arrays[k] for k in _ARRAYS}, meta=meta)
 
 
 def check_tree_fits(tree: SearchTree, scene: Scene, source: str) -> None:
