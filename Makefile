@@ -5,6 +5,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cat pyproject.toml constraints.txt | cksum | cut -d' ' -f1)
+# Test processes of `make test` (pytest-xdist), one per core by default; each test file runs whole in one.
+TEST_WORKERS ?= auto
 
 .PHONY: demo test lint install clean bench test-core mutation
 
@@ -46,7 +48,7 @@ test: lint
 			echo "make test: chromium is not installed and installing it needs root and apt-get:" \
 				"the viewer's browser tests will be skipped (install it with: apt-get install chromium)"; \
 		fi; }
-	$(BIN)/python -m pytest -q -rs
+	$(BIN)/python -m pytest -q -rs -n $(TEST_WORKERS) --dist loadfile
 
 # The fast core subset (pytest -m core), the tests mutation testing runs.
 test-core: $(STAMP)
