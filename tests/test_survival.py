@@ -440,6 +440,15 @@ def test_two_databases_are_reported_as_one_and_their_planners_compared(capsys, t
     assert close(pairs[key]["log-rank p"], chi2_1_sf(0.1603), 3)
 
 
+def test_a_run_in_two_of_the_databases_is_refused_not_counted_twice(capsys, known, tmp_path):
+    copy = tmp_path / "copy.db"
+    shutil.copyfile(known, copy)
+    code, _, err = run_cli(capsys, "report", str(known), str(copy), "--out", str(tmp_path / "out"))
+    assert code == 2
+    assert f"{copy}: the run of " in err and f"is in {known} too" in err and "\n" not in err.strip()
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_report_of_several_databases_names_the_one_without_runs(capsys, known, tmp_path):
     empty = tmp_path / "empty.db"
     with Store.open(empty):

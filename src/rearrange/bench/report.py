@@ -573,12 +573,21 @@ def write_report(
         raise BenchError("no database given")
     runs: list[dict] = []
     planner_order: list[str] = []
+    source: dict[tuple, str | Path] = {}  # (scene, planner, trial) -> the database that holds that run
     for one in dbs:
         with open_database(one) as store:
             found = store.runs(label)
             order = store.planner_order()
         if not found:
             raise BenchError(f"{one}: no runs" + (f" with --experiment {label!r}" if label else ""))
+        keys = {(r["scene"], r["planner"], r["trial"]) for r in found}
+        for key in sorted(keys & source.keys()):  # the same run (same seed) would count twice
+            scene, planner, trial = key
+            raise BenchError(
+                f"{one}: the run of {planner} on {scene}, trial {trial}, is in {source[key]} too; a run is "
+                "reported once, so give the planners of different studies different names"
+            )
+        source.update(dict.fromkeys(keys, one))
         runs += found
         planner_order += [p for p in order if p not in planner_order]
     out.mkdir(parents=True, exist_ok=True)
