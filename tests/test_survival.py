@@ -404,6 +404,57 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
     assert "## Against OMPL's planners" not in (tmp_path / "r2" / "report.md").read_text()
 
 
+def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustment(tmp_path, capsys):
+    """p_rand 0.25 solves 4/4 at 1, 2, 3, 4 s; p_rand 0 solves 1/4 (at 1 s); p_rand 1 none of 4, at a 30 s limit.
+    The best is 0.25; Fisher's p and the log-rank statistic of every pair, worked out below, are
+    Holm-adjusted over the three pairs."""
+    db = tmp_path / "prand.db"
+    outcomes = {
+        0.25: [(S, 1.0), (S, 2.0), (S, 3.0), (S, 4.0)],
+        0.0: [(S, 1.0)] + [(T, 30.01)] * 3,
+        1.0: [(T, 30.01)] * 4,
+    }
+    runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
+    write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
+    assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
+    lines = section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand").splitlines()
+    i = next(i for i, line in enumerate(lines) if "Fisher p against the best (Holm)" in line)
+    header = [c.strip() for c in lines[i].strip("|").split("|")]
+    rows = {}
+    for line in lines[i + 2 :]:
+        if not line.startswith("|"):
+            break
+        row = dict(zip(header, [c.strip() for c in line.strip("|").split("|")]))
+        rows[row["p_rand"]] = row
+    assert rows["0.25"]["solved"] == "4/4" and rows["0.25"]["against the best"] == "the best"
+    # Fisher, two-sided, from the hypergeometric law of 5 solved runs among 8, 4 of them in each sample:
+    # 4/4 against 1/4 sums P(4) = P(1) = 5/70; 4/4 against 0/4 sums P(4) = P(0) = 1/70
+    fisher_0, fisher_1 = 10 / 70, 2 / 70
+    # 1/4 against 0/4, the third pair: P(1) = P(0) = 35/70, so p = 1; log-rank: one solution at t = 1 with
+    # 4 and 4 at risk, E = 1/2, V = 1/4, chi² = 1
+    fisher_01, lr_01 = 1.0, chi2_1_sf(1.0)
+    # log-rank of 0.25 against 1: one solution at each of t = 1..4, with 4, 3, 2, 1 of 0.25's runs and all 4
+    # of 1's at risk: E = sum n1 / n, V = sum n1 n2 / n^2 (d = 1)
+    at_risk = [(4, 4), (3, 4), (2, 4), (1, 4)]
+    e = sum(a / (a + b) for a, b in at_risk)
+    v = sum(a * b / (a + b) ** 2 for a, b in at_risk)
+    lr_1 = chi2_1_sf((4 - e) ** 2 / v)
+    # against 0: at t = 1 one solution in each (d = 2 of n = 8), then one of 0.25's at t = 2, 3, 4 with 3 of
+    # 0's at risk
+    e0 = 2 * 4 / 8 + sum(a / (a + 3) for a in (3, 2, 1))
+    v0 = 4 * 4 * 2 * 6 / (64 * 7) + sum(a * 3 / (a + 3) ** 2 for a in (3, 2, 1))
+    lr_0 = chi2_1_sf((4 - e0) ** 2 / v0)
+    # Holm over the three pairs, each p ordered smallest first: times 3, 2, 1, never below the one before
+    assert fisher_1 < fisher_0 < fisher_01 and lr_1 < lr_0 < lr_01
+    assert close(rows["1"]["Fisher p against the best (Holm)"], 3 * fisher_1, 4)
+    assert close(rows["0"]["Fisher p against the best (Holm)"], max(3 * fisher_1, 2 * fisher_0), 4)
+    assert close(rows["1"]["log-rank p against the best (Holm)"], 3 * lr_1, 4)
+    assert close(rows["0"]["log-rank p against the best (Holm)"], max(3 * lr_1, 2 * lr_0), 4)
+    # 3 lr_1 = 0.020 separates p_rand 1 (slower, though Fisher's 0.086 does not say fewer); 0 is not separated
+    assert rows["1"]["against the best"] == "slower"
+    assert rows["0"]["against the best"] == "not separated"
+
+
 def test_two_databases_are_reported_as_one_and_their_planners_compared(capsys, tmp_path):
     """The known runs split into two databases by planner (one of them compressed), hybrid in one and
     robot-centric in the other: the report compares the two across databases with the numbers worked out

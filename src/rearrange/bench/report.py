@@ -464,6 +464,22 @@ def _p_rand_section(runs: list[dict], out: Path, written: list) -> list[str]:
             _table(["scene (time limit)", *(f"p_rand = {v:g}" for v in order)], rows),
             "",
         ]
+        tests = [
+            row
+            for experiment in _ordered(r["experiment"] for r in runs if r["planner"] in values.values())
+            for row in _p_rand_tests(experiment, [r for r in runs if r["experiment"] == experiment], values)
+        ]
+        if tests:
+            md += [
+                "Each value against the scene's best (the most runs solved, then the soonest Kaplan–Meier "
+                "median): Fisher's exact test on success at the limit and the log-rank test on time to "
+                "solution, each Holm-adjusted over every pair of the scene's values (the best is picked after "
+                "the fact, so the adjustment covers all the pairs it could have been). A value is *separated* "
+                f"from the best when either adjusted p is below {ALPHA:g}.",
+                "",
+                _table(_P_RAND_TEST_HEADERS, tests),
+                "",
+            ]
     ax.set_xlabel("p_rand")
     ax.set_ylabel("success rate at the time limit (%)")
     ax.set_xlim(-0.02, 1.02)
@@ -475,6 +491,58 @@ def _p_rand_section(runs: list[dict], out: Path, written: list) -> list[str]:
     save_figure(fig, png)
     written.append(png)
     return [*md, f"![Success rate vs p_rand]({png.name})", ""]
+
+
+_P_RAND_TEST_HEADERS = [
+    "scene",
+    "p_rand",
+    "solved",
+    "Kaplan–Meier median",
+    "Fisher p against the best (Holm)",
+    "log-rank p against the best (Holm)",
+    "against the best",
+]
+
+
+def _p_rand_tests(experiment: str, e_runs: list[dict], values: dict[float, str]) -> list[list[str]]:
+    """Table rows for one scene of a p_rand study: every value's success and Kaplan–Meier median, and its
+    tests against the scene's best value (see `_p_rand_section`)."""
+    data = {}  # p_rand as shown -> (times, solved) of its runs
+    for v in sorted(values):
+        rs = [r for r in e_runs if r["planner"] == values[v]]
+        if rs:
+            data[f"{v:g}"] = survival.survival_data(rs)
+    if len(data) < 2:
+        return []
+    limit = max(float(r["timelimit"]) for r in e_runs)
+
+    def rank(value: str) -> tuple[float, float]:
+        times, events = data[value]
+        return float(events.mean()), -survival.median_time(times, events)
+
+    best = max(data, key=rank)
+    # every pair, adjusted together: the best is chosen after seeing the data, and Holm over all pairs
+    # holds the family-wise error for any pairs picked from them
+    others = [v for v in data if v != best]
+    pairs = {v: _Pair(best, v, data, DEFAULT_MARGIN) for v in others}
+    rest = [_Pair(a, b, data, DEFAULT_MARGIN) for i, a in enumerate(others) for b in others[i + 1 :]]
+    family = [*pairs.values(), *rest]
+    fisher_holm = survival.holm([p.fisher for p in family])
+    logrank_holm = survival.holm([p.logrank.p if p.logrank else None for p in family])
+    for p, f, lr in zip(family, fisher_holm, logrank_holm):
+        p.fisher_holm, p.logrank_holm = f, lr
+    rows = []
+    for value, (times, events) in data.items():
+        cells = [experiment, value, f"{int(events.sum())}/{len(events)}", _median_cell(times, events, limit)]
+        pair = pairs.get(value)
+        if pair is None:
+            rows.append([*cells, "–", "–", "the best"])
+            continue
+        fewer = pair.fisher_holm is not None and pair.fisher_holm < ALPHA and pair.k_b * pair.n_a < pair.k_a * pair.n_b
+        slower = pair.sooner() == best
+        verdict = " and ".join(word for word, hit in (("fewer solved", fewer), ("slower", slower)) if hit)
+        rows.append([*cells, format_p(pair.fisher_holm), format_p(pair.logrank_holm), verdict or "not separated"])
+    return rows
 
 
 def _ratio_cell(ours: float, best: float, limit: float) -> tuple[str, float]:
