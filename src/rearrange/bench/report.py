@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import gzip
-import math
-import re
 import shutil
 import statistics
 import tempfile
@@ -33,44 +31,32 @@ from pathlib import Path
 
 from rearrange.bench import survival
 from rearrange.bench.atomic import atomic_write_text, save_figure
+from rearrange.bench.report_studies import _baseline_section, _p_rand_section
+from rearrange.bench.report_tables import (
+    _PAIR_HEADERS,
+    DEFAULT_MARGIN,
+    _ci_pct,
+    _kind,
+    _median,
+    _median_cell,
+    _ordered,
+    _p_clause,
+    _Pair,
+    _pair_rows,
+    _pairs,
+    _pct,
+    _seconds,
+    _slug,
+    _table,
+)
 from rearrange.bench.spec import BenchError, reproduce_command
 from rearrange.bench.stats import censored_time, compare_times, format_p, success_curve
 from rearrange.bench.store import Store
 
 __all__ = ["DEFAULT_MARGIN", "GROUP_ORDER", "open_database", "write_report"]
 
-DEFAULT_MARGIN = 0.10  # equivalence margin on success at the limit: 10 percentage points
-ALPHA = 0.05
 
 GROUP_ORDER = ("easy", "difficult", "all")
-
-
-def _ordered(values, order=()) -> list:
-    seen = list(dict.fromkeys(values))
-    return [v for v in order if v in seen] + [v for v in seen if v not in order]
-
-
-def _table(headers: list[str], rows: list[list]) -> str:
-    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
-def _pct(k: int, n: int) -> str:
-    return f"{100 * k / n:.1f}% ({k}/{n})" if n else "n/a"
-
-
-def _seconds(x: float | None) -> str:
-    return "n/a" if x is None else f"{x:.2f} s"
-
-
-def _median(xs) -> float | None:
-    xs = list(xs)
-    return statistics.median(xs) if xs else None
-
-
-def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "group"
 
 
 def _success_figure(
@@ -145,36 +131,6 @@ def open_database(db: str | Path) -> Iterator[Store]:
             yield store
 
 
-def _kind(planner: str) -> str:
-    """The planner's base name (`hybrid` of `hybrid:preset=paper`)."""
-    return planner.split(":", 1)[0]
-
-
-def _options(planner: str) -> dict[str, str]:
-    rest = planner.split(":", 1)[1] if ":" in planner else ""
-    return dict(item.split("=", 1) for item in rest.split(",") if "=" in item)
-
-
-def _ci_pct(low: float, high: float) -> str:
-    return f"{100 * low:.1f}–{100 * high:.1f}%"
-
-
-def _time_or_open(t: float, limit: float) -> str:
-    return f"> {limit:g} s" if not math.isfinite(t) else f"{t:.2f} s"
-
-
-def _median_cell(times, events, limit: float) -> str:
-    median = survival.median_time(times, events)
-    low, high = survival.bootstrap_median(times, events)
-    if not math.isfinite(median):
-        shown = f"not reached (> {limit:g} s)"
-    else:
-        shown = f"{median:.2f} s"
-    if math.isnan(low):
-        return shown
-    return f"{shown} [{_time_or_open(low, limit)}, {_time_or_open(high, limit)}]"
-
-
 def _km_figure(group: str, curves: dict[str, survival.KaplanMeier], sizes: dict[str, int], limit: float):
     from matplotlib.figure import Figure
 
@@ -203,77 +159,6 @@ def _km_csv(curves: dict[str, survival.KaplanMeier]) -> str:
         for t, s, lo, hi in zip(km.times, km.success, km.low, km.high):
             lines.append(f"{planner},{t:.6g},{s:.6f},{lo:.6f},{hi:.6f}")
     return "\n".join(lines) + "\n"
-
-
-class _Pair:
-    """The tests between two planners of one group."""
-
-    def __init__(self, a: str, b: str, data: dict, margin: float):
-        self.a, self.b = a, b
-        (ta, ea), (tb, eb) = data[a], data[b]
-        self.k_a, self.n_a, self.k_b, self.n_b = int(ea.sum()), len(ea), int(eb.sum()), len(eb)
-        self.logrank = survival.logrank(ta, ea, tb, eb)
-        self.fisher = survival.fisher(self.k_a, self.n_a, self.k_b, self.n_b)
-        self.tost = survival.equivalence(self.k_a, self.n_a, self.k_b, self.n_b, margin, ALPHA)
-        self.logrank_holm: float | None = None
-        self.fisher_holm: float | None = None
-
-    def sooner(self) -> str | None:
-        """The planner that solves sooner by the log-rank test (Holm-adjusted p < alpha), else None."""
-        if self.logrank is None or self.logrank_holm is None or self.logrank_holm >= ALPHA:
-            return None
-        return {0: self.a, 1: self.b}.get(self.logrank.sooner)
-
-    def equivalent(self) -> bool:
-        return self.tost.p < ALPHA
-
-
-def _pairs(planners: list[str], data: dict, margin: float) -> list[_Pair]:
-    pairs = [_Pair(a, b, data, margin) for i, a in enumerate(planners) for b in planners[i + 1 :]]
-    for p, adjusted in zip(pairs, survival.holm([p.logrank.p if p.logrank else None for p in pairs])):
-        p.logrank_holm = adjusted
-    for p, adjusted in zip(pairs, survival.holm([p.fisher for p in pairs])):
-        p.fisher_holm = adjusted
-    return pairs
-
-
-def _pair_rows(pairs: list[_Pair], margin: float) -> list[list]:
-    rows = []
-    for p in pairs:
-        lr = p.logrank
-        rows.append(
-            [
-                p.a,
-                p.b,
-                f"{100 * p.tost.difference:+.1f} pp",
-                format_p(p.fisher),
-                format_p(p.fisher_holm),
-                "n/a" if lr is None else f"{lr.chi2:.3f}",
-                "n/a" if lr is None else format_p(lr.p),
-                format_p(p.logrank_holm),
-                p.sooner() or "no difference shown",
-                f"[{100 * p.tost.low:+.1f}, {100 * p.tost.high:+.1f}] pp",
-                format_p(p.tost.p),
-                "yes" if p.equivalent() else "not shown",
-            ]
-        )
-    return rows
-
-
-_PAIR_HEADERS = [
-    "planner A",
-    "planner B",
-    "success A - B",
-    "Fisher p",
-    "Fisher p (Holm)",
-    "log-rank chi²",
-    "log-rank p",
-    "log-rank p (Holm)",
-    "solves sooner (log-rank)",
-    "90% CI of A - B (adjusted)",
-    "TOST p",
-    "equivalent",
-]
 
 
 def _survival_section(group: str, planners, by_planner, limit: float, margin: float, out: Path, written: list):
@@ -410,213 +295,6 @@ def _hypotheses(group_pairs: dict[str, list[_Pair]], margin: float) -> list[str]
             *md,
         ]
     return md
-
-
-def _p_rand_section(runs: list[dict], out: Path, written: list) -> list[str]:
-    """Success at the limit against p_rand (the paper's Fig. 14) for hybrid planners that differ only in
-    p_rand; writes p_rand.png. Empty if the database holds no such family."""
-    families: dict[tuple, dict[float, str]] = {}
-    for name in dict.fromkeys(r["planner"] for r in runs):
-        options = _options(name)
-        if _kind(name) != "hybrid" or "p_rand" not in options:
-            continue
-        try:
-            value = float(options.pop("p_rand"))
-        except ValueError:
-            continue
-        families.setdefault(tuple(sorted(options.items())), {})[value] = name
-    families = {k: v for k, v in families.items() if len(v) >= 2}
-    if not families:
-        return []
-    from matplotlib.figure import Figure
-
-    md = ["## Success against p_rand", ""]
-    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
-    ax = fig.add_subplot()
-    for key, values in families.items():
-        order = sorted(values)
-        family = ", ".join(f"{k}={v}" for k, v in key) or "defaults otherwise"
-        rows = []
-        for experiment in _ordered(r["experiment"] for r in runs if r["planner"] in values.values()):
-            e_runs = [r for r in runs if r["experiment"] == experiment]
-            cells, rates, lows, highs = [], [], [], []
-            for v in order:
-                rs = [r for r in e_runs if r["planner"] == values[v]]
-                k, n = sum(1 for r in rs if r["solved"]), len(rs)
-                cells.append(f"{k}/{n}" if n else "–")
-                if n:
-                    low, high = survival.wilson(k, n)
-                    rates.append(100 * k / n)
-                    lows.append(100 * (k / n - low))
-                    highs.append(100 * (high - k / n))
-                else:
-                    rates.append(math.nan)
-                    lows.append(0.0)
-                    highs.append(0.0)
-            limit = max(r["timelimit"] for r in e_runs)
-            rows.append([f"{experiment} ({limit:g} s)", *cells])
-            label = experiment if len(families) == 1 else f"{experiment} ({family})"
-            ax.errorbar(order, rates, yerr=[lows, highs], marker="o", capsize=3, label=label)
-        md += [
-            f"Hybrid planner ({family}): runs solved within the time limit, per p_rand value; the figure shows "
-            "the success rate with 95% Wilson intervals.",
-            "",
-            _table(["scene (time limit)", *(f"p_rand = {v:g}" for v in order)], rows),
-            "",
-        ]
-        tests = [
-            row
-            for experiment in _ordered(r["experiment"] for r in runs if r["planner"] in values.values())
-            for row in _p_rand_tests(experiment, [r for r in runs if r["experiment"] == experiment], values)
-        ]
-        if tests:
-            md += [
-                "Each value against the scene's best (the most runs solved, then the soonest Kaplan–Meier "
-                "median): Fisher's exact test on success at the limit and the log-rank test on time to "
-                "solution, each Holm-adjusted over every pair of the scene's values (the best is picked after "
-                "the fact, so the adjustment covers all the pairs it could have been). A value is *separated* "
-                f"from the best when either adjusted p is below {ALPHA:g}.",
-                "",
-                _table(_P_RAND_TEST_HEADERS, tests),
-                "",
-            ]
-    ax.set_xlabel("p_rand")
-    ax.set_ylabel("success rate at the time limit (%)")
-    ax.set_xlim(-0.02, 1.02)
-    ax.set_ylim(0, 102)
-    ax.set_title("Success rate vs p_rand (95% Wilson intervals)", fontsize=10)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    png = out / "p_rand.png"
-    save_figure(fig, png)
-    written.append(png)
-    return [*md, f"![Success rate vs p_rand]({png.name})", ""]
-
-
-_P_RAND_TEST_HEADERS = [
-    "scene",
-    "p_rand",
-    "solved",
-    "Kaplan–Meier median",
-    "Fisher p against the best (Holm)",
-    "log-rank p against the best (Holm)",
-    "against the best",
-]
-
-
-def _p_rand_tests(experiment: str, e_runs: list[dict], values: dict[float, str]) -> list[list[str]]:
-    """Table rows for one scene of a p_rand study: every value's success and Kaplan–Meier median, and its
-    tests against the scene's best value (see `_p_rand_section`)."""
-    data = {}  # p_rand as shown -> (times, solved) of its runs
-    for v in sorted(values):
-        rs = [r for r in e_runs if r["planner"] == values[v]]
-        if rs:
-            data[f"{v:g}"] = survival.survival_data(rs)
-    if len(data) < 2:
-        return []
-    limit = max(float(r["timelimit"]) for r in e_runs)
-
-    def rank(value: str) -> tuple[float, float]:
-        times, events = data[value]
-        return float(events.mean()), -survival.median_time(times, events)
-
-    best = max(data, key=rank)
-    # every pair, adjusted together: the best is chosen after seeing the data, and Holm over all pairs
-    # holds the family-wise error for any pairs picked from them
-    others = [v for v in data if v != best]
-    pairs = {v: _Pair(best, v, data, DEFAULT_MARGIN) for v in others}
-    rest = [_Pair(a, b, data, DEFAULT_MARGIN) for i, a in enumerate(others) for b in others[i + 1 :]]
-    family = [*pairs.values(), *rest]
-    fisher_holm = survival.holm([p.fisher for p in family])
-    logrank_holm = survival.holm([p.logrank.p if p.logrank else None for p in family])
-    for p, f, lr in zip(family, fisher_holm, logrank_holm):
-        p.fisher_holm, p.logrank_holm = f, lr
-    rows = []
-    for value, (times, events) in data.items():
-        cells = [experiment, value, f"{int(events.sum())}/{len(events)}", _median_cell(times, events, limit)]
-        pair = pairs.get(value)
-        if pair is None:
-            rows.append([*cells, "–", "–", "the best"])
-            continue
-        fewer = pair.fisher_holm is not None and pair.fisher_holm < ALPHA and pair.k_b * pair.n_a < pair.k_a * pair.n_b
-        slower = pair.sooner() == best
-        verdict = " and ".join(word for word, hit in (("fewer solved", fewer), ("slower", slower)) if hit)
-        rows.append([*cells, format_p(pair.fisher_holm), format_p(pair.logrank_holm), verdict or "not separated"])
-    return rows
-
-
-def _ratio_cell(ours: float, best: float, limit: float) -> tuple[str, float]:
-    """The ratio of two Kaplan–Meier medians as shown, and its upper bound (inf if none): a median not
-    reached lies beyond the limit, so the ratio is then a bound."""
-    if math.isfinite(ours) and math.isfinite(best):
-        return f"{ours / best:.3g}", ours / best
-    if math.isfinite(ours):
-        return f"< {ours / limit:.3g}", ours / limit
-    if math.isfinite(best):
-        return f"> {limit / best:.3g}", math.inf
-    return "—", math.inf
-
-
-def _baseline_section(runs: list[dict], planner_order) -> list[str]:
-    """Per scene, each of our planners' Kaplan–Meier median time against that of the OMPL baseline with the
-    lowest one there; empty unless the runs hold both kinds."""
-    planners = _ordered([r["planner"] for r in runs], planner_order)
-    baselines = [p for p in planners if _kind(p).startswith("ompl-")]
-    ours = [p for p in planners if p not in baselines]
-    if not baselines or not ours:
-        return []
-    rows: list[list] = []
-    bounds: dict[str, list[float]] = {p: [] for p in ours}
-    for experiment in sorted({r["experiment"] for r in runs}):
-        e_runs = [r for r in runs if r["experiment"] == experiment]
-        limit = max(r["timelimit"] for r in e_runs)
-        medians = {}
-        for p in planners:
-            rs = [r for r in e_runs if r["planner"] == p]
-            if rs:
-                medians[p] = survival.median_time(*survival.survival_data(rs))
-        present = [p for p in baselines if p in medians]
-        if not present:
-            continue
-        best = min(present, key=lambda p: medians[p])
-        reached = math.isfinite(medians[best])
-        for p in (p for p in ours if p in medians):
-            shown, bound = _ratio_cell(medians[p], medians[best], limit)
-            bounds[p].append(bound)
-            rows.append(
-                [
-                    experiment,
-                    p,
-                    _time_or_open(medians[p], limit),
-                    best if reached else "none reached its median",
-                    _time_or_open(medians[best], limit),
-                    shown,
-                ]
-            )
-    if not rows:
-        return []
-    summary = []
-    for p in ours:
-        if bounds[p]:
-            n = len(bounds[p])
-            below = sum(b < 1.0 for b in bounds[p])
-            fifth = sum(b <= 0.2 for b in bounds[p])
-            summary.append(
-                f"- {p}: sooner than every baseline on {below} of {n} scenes, five times sooner or more on {fifth}."
-            )
-    return [
-        "## Against OMPL's planners",
-        "",
-        "Per scene, the Kaplan–Meier median time to solution of each of our planners and of the OMPL baseline "
-        "with the lowest median there (runs not solved are censored at the limit; `> limit` where fewer than "
-        "half solved); ratio = ours / that baseline's, a bound where one median is not reached. A ratio counts "
-        "below 1, or at most 0.2, only where its bound shows it.",
-        "",
-        _table(["scene", "planner", "median", "best baseline", "its median", "ratio"], rows),
-        "",
-        *summary,
-        "",
-    ]
 
 
 def write_report(
@@ -895,9 +573,3 @@ def _clock_sentence(clocks: set[str]) -> str:
         "The experiments differ in their clock: some times are wall-clock seconds and some CPU seconds "
         "(`--clock`); compare planners only within one clock."
     )
-
-
-def _p_clause(p: float | None) -> str:
-    """ "= 0.0123" or "< 0.0001" (so a sentence never reads "p = < 0.0001")."""
-    text = format_p(p)
-    return text if text.startswith("<") else f"= {text}"
