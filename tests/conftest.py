@@ -84,6 +84,33 @@ def scene_toml(scene: Scene) -> str:
     return "\n".join(lines) + "\n"
 
 
+def interrupt_once_shown(args: list[str], marker: bytes, pause: float = 0.0) -> tuple[int, bytes]:
+    """Run `python -m rearrange ARGS` with stderr on a terminal, so its live progress line shows; send
+    Ctrl-C once `marker` has appeared (then `pause` s more), however long the start takes on a loaded
+    machine. Returns the exit code and what stderr showed."""
+    import os
+    import pty
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "rearrange", *args], stdout=subprocess.PIPE, stderr=slave)
+    os.close(slave)
+    seen = b""
+    deadline = time.monotonic() + 120
+    try:
+        while marker not in seen and time.monotonic() < deadline:
+            seen += os.read(master, 4096)
+        time.sleep(pause)
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=120)
+    finally:
+        os.close(master)
+    return proc.returncode, seen
+
+
 def run_cli(capsys, *argv):
     """Run the `rearrange` command line in-process: (exit code, stdout, stderr)."""
     from rearrange.cli import main

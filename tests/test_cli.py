@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from conftest import krex_scene, run_cli, scene_toml, sealing_walls
+from conftest import interrupt_once_shown, krex_scene, run_cli, scene_toml, sealing_walls
 from rearrange.scene import MovableObject
 
 BAD_SCENE = scene_toml(krex_scene(objects=(MovableObject("box", "box", (0.5, -1.0), (6.0, 5.0, 0.0)),), name="bad"))
@@ -185,46 +185,11 @@ def test_python_dash_m_entry_point():
 
 
 def test_ctrl_c_during_plan_writes_the_json_and_exits_130(tmp_path):
-    import os
-    import pty
-    import signal
-    import time
-
     out = tmp_path / "p.json"
-    # stderr on a terminal, so the plan shows its progress line: Ctrl-C comes once the planner is running
-    # (however long the start takes on a loaded machine), not after a fixed time
-    master, slave = pty.openpty()
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "rearrange",
-            "plan",
-            "krex-difficult-1",
-            "--planner",
-            "object-centric",
-            "--time-limit",
-            "60",
-            "--out",
-            str(out),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=slave,
-        text=True,
-    )
-    os.close(slave)
-    seen = b""
-    deadline = time.monotonic() + 120
-    try:
-        while b"iterations" not in seen and time.monotonic() < deadline:
-            seen += os.read(master, 4096)
-        time.sleep(0.5)
-        proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=120)
-    finally:
-        os.close(master)
+    args = ["plan", "krex-difficult-1", "--planner", "object-centric", "--time-limit", "60", "--out", str(out)]
+    code, seen = interrupt_once_shown(args, b"iterations", pause=0.5)
     assert b"iterations" in seen
-    assert proc.returncode == 130
+    assert code == 130
     doc = json.loads(out.read_text())
     assert doc["solved"] is False and doc["stats"]["interrupted"] is True
     assert doc["stats"]["plan_time"] < 30

@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import pty
-import signal
 import sqlite3
 import subprocess
 import sys
@@ -17,7 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import krex_scene, run_cli, scene_toml
+from conftest import interrupt_once_shown, krex_scene, run_cli, scene_toml
 from rearrange.path import edges_from_document, path_document, replay, write_path
 from rearrange.robots import Action, make_robot, start_configuration
 from rearrange.shortcut import ShortcutOptions, path_cost, shortcut
@@ -199,22 +196,9 @@ def test_rearrange_shortcut_writes_a_shorter_path_that_replays(tmp_path, capsys,
 def test_ctrl_c_stops_rearrange_shortcut_with_the_best_path_so_far_written(tmp_path, robot):
     path, _ = _detour_file(tmp_path, robot)
     out = tmp_path / "short.json"
-    # a terminal for stderr, so the live progress line shows when the shortcutter is under way
-    master, slave = pty.openpty()
-    command = [sys.executable, "-m", "rearrange", "shortcut", str(path), "--time", "120", "--out", str(out)]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=slave, text=True)
-    os.close(slave)
-    seen = b""
-    deadline = time.monotonic() + 120
-    try:
-        while b"tried" not in seen and time.monotonic() < deadline:
-            seen += os.read(master, 4096)
-        proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=120)
-    finally:
-        os.close(master)
+    code, seen = interrupt_once_shown(["shortcut", str(path), "--time", "120", "--out", str(out)], b"tried")
     assert b"tried" in seen
-    assert proc.returncode == 130
+    assert code == 130
     doc = json.loads(out.read_text())
     assert doc["solved"] and doc["stats"]["interrupted"] is True
     assert doc["stats"]["shortcut_time"] < 60  # stopped, not run to its 120 s
