@@ -16,7 +16,7 @@ from rearrange.loader import load_scene, parse_scene
 from rearrange.path import replay
 from rearrange.pipeline import solve
 from rearrange.planner import planner_options
-from rearrange.robots import Action, herb, make_robot
+from rearrange.robots import Action, herb, make_robot, wam_kinematics
 from rearrange.scene import SceneError
 from rearrange.world import PhysicsOptions, World
 
@@ -77,7 +77,7 @@ def test_fk_with_the_shoulder_pitched_forward_and_a_turned_base():
 def test_jacobian_matches_finite_differences_of_the_kinematics():
     rng = np.random.default_rng(3)
     base = (-0.4, -0.14, 0.3)
-    kin = herb._arm(base, 0.74, 0.07)
+    kin = wam_kinematics.arm_kinematics(base, 0.74, 0.07)
     for q in rng.uniform(herb.JOINT_LIMITS[:, 0], herb.JOINT_LIMITS[:, 1], (5, 7)):
         _, _, tool, R = herb.forward_kinematics(q, base, 0.74)
         p, R2, J = kin.jacobian(q)
