@@ -7,6 +7,8 @@ import argparse
 import math
 
 EXIT_SOLVED, EXIT_UNSOLVED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+SCENE_HELP = "a scene file (TOML) or a bundled scene's name (`rearrange scenes` lists them)"
+PATH_HELP = "a path file, as `plan --out` or `shortcut --out` writes it"
 SLEEP_HELP = (
     "MuJoCo's island sleeping: objects at rest are not simulated until something touches them (cheaper steps in "
     "clutter; the plan differs from one without it, and its path file replays with it). Default: on in a scene "
@@ -85,7 +87,7 @@ def _add_plan(sub) -> None:
     from rearrange.shortcut import COSTS, DEFAULT_BUDGET
 
     p = sub.add_parser("plan", help="plan a scene (a TOML file or a bundled scene name)")
-    p.add_argument("scene")
+    p.add_argument("scene", help=SCENE_HELP)
     p.add_argument("--planner", choices=list(PLANNERS), default="hybrid")
     p.add_argument("--p-rand", type=_number, help="probability of a random action per candidate")
     p.add_argument("--k", type=_count(None), help=f"candidates per extension (default {PlannerOptions.k})")
@@ -170,7 +172,7 @@ def _add_path_commands(sub) -> None:
     from rearrange.shortcut import COSTS, DEFAULT_BUDGET, SCHEDULES
 
     p = sub.add_parser("shortcut", help="shorten a solved path file; the result replays to the goal too")
-    p.add_argument("path")
+    p.add_argument("path", help=PATH_HELP)
     p.add_argument("--out", required=True, help="write the shortened path JSON here")
     p.add_argument(
         "--time",
@@ -191,13 +193,13 @@ def _add_path_commands(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
     p = sub.add_parser("replay", help="re-simulate a path file; exit 0 only if it reaches the goal")
-    p.add_argument("path")
+    p.add_argument("path", help=PATH_HELP)
     _scene_argument(p)
 
     p = sub.add_parser(
         "robustness", help="replay a path open-loop in worlds drawn from its scene's [uncertainty]: its success rate"
     )
-    p.add_argument("path")
+    p.add_argument("path", help=PATH_HELP)
     p.add_argument("--trials", type=_count(1), default=100, help="perturbed worlds (default 100)")
     p.add_argument("--seed", type=_count(0), default=0, help="seed of the worlds drawn (default 0)")
     p.add_argument("--out", help="write the report JSON here")
@@ -213,7 +215,7 @@ def _add_execute(sub) -> None:
         help="plan, then execute the plan edge by edge in a true world drawn from the scene's [uncertainty]; "
         "exit 0 only if every goal condition holds at the end",
     )
-    p.add_argument("scene")
+    p.add_argument("scene", help=SCENE_HELP)
     p.add_argument("--world-seed", type=_count(0), required=True, help="seed of the true world")
     p.add_argument(
         "--replan",
@@ -264,8 +266,8 @@ def _add_execute(sub) -> None:
 def _add_drawing(sub) -> None:
     """`render` and `view`: pictures and the viewer page."""
     p = sub.add_parser("render", help="draw a path file as PNG or animated GIF")
-    p.add_argument("path")
-    p.add_argument("out")
+    p.add_argument("path", help="a path file (`plan`, `shortcut` or `execute --out`)")
+    p.add_argument("out", help="the picture to write: .png, or .gif for an animation")
     p.add_argument(
         "--3d",
         dest="three_d",
@@ -296,13 +298,13 @@ def _add_drawing(sub) -> None:
 def _add_scene_commands(sub) -> None:
     """`export-mjcf`, `scenes` and `check`: a scene on its own."""
     p = sub.add_parser("export-mjcf", help="write a scene's MuJoCo model (open it in MuJoCo's viewer)")
-    p.add_argument("scene")
-    p.add_argument("out")
+    p.add_argument("scene", help=SCENE_HELP)
+    p.add_argument("out", help="the MJCF file to write (.xml)")
 
     sub.add_parser("scenes", help="list the bundled scenes")
 
     p = sub.add_parser("check", help="validate a scene and summarise it")
-    p.add_argument("scene")
+    p.add_argument("scene", help=SCENE_HELP)
 
 
 def _add_bench(sub) -> None:
@@ -345,7 +347,7 @@ def _add_experiment(sub) -> None:
     p = sub.add_parser("experiment", help="the paper's parameter studies (Fig. 4, Fig. 14) and the goal-count study")
     studies = p.add_subparsers(dest="study", required=True, parser_class=_Parser)
     s = studies.add_parser("extension-distance", help="distance to x_rand vs k, random vs primitive (Fig. 4)")
-    s.add_argument("scene")
+    s.add_argument("scene", help=SCENE_HELP)
     s.add_argument("--k", default="1,2,5,10,20", help="comma-separated candidate counts (default 1,2,5,10,20)")
     s.add_argument("--pairs", type=_count(1), default=200, help="(x_near, x_rand) pairs (default 200)")
     s.add_argument("--tree-size", type=_count(1), default=200, help="tree nodes (default 200)")
