@@ -24,6 +24,7 @@ between the lines `<!-- mutation-summary -->` and `<!-- /mutation-summary -->`.
 from __future__ import annotations
 
 import argparse
+import ast
 import difflib
 import functools
 import os
@@ -154,19 +155,25 @@ def mutant_source(module: str) -> list[str]:
     return (home(module) / "mutants" / path).read_text().splitlines()
 
 
-def _function_block(lines: list[str], name: str) -> list[str]:
-    """`def name(` in `lines` with its body (up to the next line indented no deeper than the def), the
-    function's name replaced by `NAME` so that two mutants of one function compare line by line."""
-    for i, line in enumerate(lines):
-        if line.lstrip().startswith(f"def {name}("):
-            indent = len(line) - len(line.lstrip())
-            block = [line.replace(f"def {name}(", "def NAME(")]
-            for later in lines[i + 1 :]:
-                if later.strip() and len(later) - len(later.lstrip()) <= indent and not later.lstrip().startswith(")"):
-                    break
-                block.append(later)
-            return block
-    return []
+@functools.cache
+def _function_spans(module: str) -> dict[str, tuple[int, int]]:
+    """Each top-level function and method of mutmut's copy of `module`: its first and last line (0-based,
+    inclusive), from the syntax tree, so a multi-line string inside it does not end it early."""
+    spans = {}
+    for node in ast.walk(ast.parse("\n".join(mutant_source(module)))):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno is not None:
+            spans.setdefault(node.name, (node.lineno - 1, node.end_lineno - 1))
+    return spans
+
+
+def _function_block(module: str, name: str) -> list[str]:
+    """The lines of function `name` in mutmut's copy of `module`, its name replaced by `NAME` so that two
+    mutants of one function compare line by line."""
+    span = _function_spans(module).get(name)
+    if span is None:
+        return []
+    lines = mutant_source(module)[span[0] : span[1] + 1]
+    return [lines[0].replace(f"def {name}(", "def NAME("), *lines[1:]]
 
 
 def mutated_lines(name: str) -> list[str]:
@@ -174,8 +181,7 @@ def mutated_lines(name: str) -> list[str]:
     module = module_of(name)
     local = name[len(module) + 1 :]
     original = local.rpartition("__mutmut_")[0] + "__mutmut_orig"
-    lines = mutant_source(module)
-    added = difflib.ndiff(_function_block(lines, original), _function_block(lines, local))
+    added = difflib.ndiff(_function_block(module, original), _function_block(module, local))
     return [line[2:].strip() for line in added if line.startswith("+ ") and line[2:].strip()]
 
 

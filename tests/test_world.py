@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -515,6 +516,47 @@ def test_the_model_holds_the_floor_the_regions_the_obstacles_and_the_objects_whe
         assert m.body("object_2").mass[0] == pytest.approx(10.0)
     with World(scene, make_robot(scene, 0.01)) as world:
         assert world.model.geom("obstacle_0").gap[0] == 0.0  # no clearance: no gap
+
+
+def test_the_floor_is_centred_on_bounds_that_do_not_start_at_zero():
+    # x in [1, 11] (10 m), y in [-2, 10] (12 m): half sizes 5 + 1.5 and 6 + 1.5, centred on (6, 4)
+    scene = krex_scene(objects=BOX_AND_CAN, bounds=((1.0, 11.0), (-2.0, 10.0)), goal=("box", (8.0, 5.0), 0.5))
+    with World(scene, make_robot(scene, 0.01)) as world:
+        floor = world.model.geom("floor")
+        np.testing.assert_allclose(floor.size, [6.5, 7.5, 0.1])
+        np.testing.assert_allclose(floor.pos, [6.0, 4.0, 0.0])
+
+
+def test_obstacles_are_drawn_near_black_and_objects_blue_as_in_the_top_down_drawing():
+    scene = krex_scene(objects=BOX_AND_CAN, obstacles=(wall(3.0, 8.0),))
+    with World(scene, make_robot(scene, 0.01)) as world:
+        m = world.model
+        obstacle, box, can = (m.geom_rgba[m.geom(name).id] for name in ("obstacle_0", "object_0", "object_1"))
+    assert obstacle[3] == 1.0 and max(obstacle[:3]) <= 0.15
+    for rgba in (box, can):
+        assert rgba[3] == 1.0 and rgba[2] > max(rgba[0], rgba[1])
+
+
+@pytest.mark.parametrize("sleep", [False, True])
+def test_island_sleeping_is_on_in_the_model_exactly_when_asked(sleep):
+    scene = krex_scene(objects=BOX_AND_CAN)
+    with World(scene, make_robot(scene, 0.01), PhysicsOptions(sleep=sleep)) as world:
+        on = bool(world.model.opt.enableflags & mujoco.mjtEnableBit.mjENBL_SLEEP)
+    assert on == sleep
+
+
+def test_a_surface_clearance_is_the_gap_of_the_arms_table_which_stays_in_the_model():
+    from rearrange.loader import load_scene
+    from rearrange.world import physics_for
+
+    scene = load_scene("herb-easy-1")
+    robot = make_robot(scene)
+    for clearance in (0.0, 0.02):
+        physics = replace(physics_for(scene), surface_clearance=clearance)
+        with World(scene, robot, physics) as world:
+            table = world.model.geom("table")
+            assert table.gap[0] == pytest.approx(clearance)
+            assert table.size[2] == pytest.approx(0.74 / 2)  # the table top at the scene's 0.74 m
 
 
 def test_the_camera_stands_back_by_the_longer_side_of_the_bounds(monkeypatch):
