@@ -404,6 +404,20 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
     assert "## Against OMPL's planners" not in (tmp_path / "r2" / "report.md").read_text()
 
 
+def p_rand_test_rows(md: str) -> dict[str, dict[str, str]]:
+    """The rows of the p_rand section's table of tests against the best, by p_rand as shown."""
+    lines = section(md, "Success against p_rand").splitlines()
+    i = next(i for i, line in enumerate(lines) if "Fisher p against the best (Holm)" in line)
+    header = [c.strip() for c in lines[i].strip("|").split("|")]
+    rows = {}
+    for line in lines[i + 2 :]:
+        if not line.startswith("|"):
+            break
+        row = dict(zip(header, [c.strip() for c in line.strip("|").split("|")]))
+        rows[row["p_rand"]] = row
+    return rows
+
+
 def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustment(tmp_path, capsys):
     """p_rand 0.25 solves 4/4 at 1, 2, 3, 4 s; p_rand 0 solves 1/4 (at 1 s); p_rand 1 none of 4, at a 30 s limit.
     The best is 0.25; Fisher's p and the log-rank statistic of every pair, worked out below, are
@@ -417,15 +431,7 @@ def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustme
     runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
     write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
     assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
-    lines = section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand").splitlines()
-    i = next(i for i, line in enumerate(lines) if "Fisher p against the best (Holm)" in line)
-    header = [c.strip() for c in lines[i].strip("|").split("|")]
-    rows = {}
-    for line in lines[i + 2 :]:
-        if not line.startswith("|"):
-            break
-        row = dict(zip(header, [c.strip() for c in line.strip("|").split("|")]))
-        rows[row["p_rand"]] = row
+    rows = p_rand_test_rows((tmp_path / "r" / "report.md").read_text())
     assert rows["0.25"]["solved"] == "4/4" and rows["0.25"]["against the best"] == "the best"
     # Fisher, two-sided, from the hypergeometric law of 5 solved runs among 8, 4 of them in each sample:
     # 4/4 against 1/4 sums P(4) = P(1) = 5/70; 4/4 against 0/4 sums P(4) = P(0) = 1/70
@@ -453,6 +459,59 @@ def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustme
     # 3 lr_1 = 0.020 separates p_rand 1 (slower, though Fisher's 0.086 does not say fewer); 0 is not separated
     assert rows["1"]["against the best"] == "slower"
     assert rows["0"]["against the best"] == "not separated"
+
+
+def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(tmp_path, capsys):
+    """p_rand 0.1 and 0.5 both solve 8/8, 0.5 at 1..8 s and 0.1 at 11..18 s; p_rand 1 solves none of 8 at a
+    30 s limit. The best is 0.5 (the tie on success broken by time), though 0.1 comes first."""
+    db = tmp_path / "prand.db"
+    outcomes = {
+        0.1: [(S, 11.0 + i) for i in range(8)],
+        0.5: [(S, 1.0 + i) for i in range(8)],
+        1.0: [(T, 30.01)] * 8,
+    }
+    runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
+    write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
+    assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
+    rows = p_rand_test_rows((tmp_path / "r" / "report.md").read_text())
+    assert rows["0.5"]["against the best"] == "the best"
+    # 0.1 against 0.5: Fisher p = 1 (8/8 each), so never "fewer"; log-rank: all of 0.5's solutions come
+    # first, with 8 - i of its runs and all 8 of 0.1's at risk at its i-th, and none of it at risk after
+    e = sum((8 - i) / (16 - i) for i in range(8))
+    v = sum((8 - i) * 8 / (16 - i) ** 2 for i in range(8))
+    assert chi2_1_sf((8 - e) ** 2 / v) * 3 < 0.05  # below alpha even times the three pairs of Holm's worst case
+    assert rows["0.1"]["Fisher p against the best (Holm)"] == "1.0000"
+    assert rows["0.1"]["against the best"] == "slower"
+    # 1 against 0.5: 0/8 against 8/8, Fisher p = 2 / C(16, 8), and its runs never solve: fewer and slower
+    assert 3 * 2 / math.comb(16, 8) < 0.05
+    assert rows["1"]["against the best"] == "fewer solved and slower"
+
+
+def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_other_option(tmp_path, capsys):
+    """Two families, k = 5 and the defaults, each with p_rand 0 and 1 and opposite outcomes; a hybrid with
+    an unmatched k and a robot-centric planner belong to neither."""
+    db = tmp_path / "prand.db"
+    solved, unsolved = [(S, 1.0), (S, 2.0)], [(T, 30.01)] * 2
+
+    def spec(p_rand, *extra):
+        return PlannerSpec("hybrid", (("p_rand", p_rand), *extra)).name
+
+    runs = {
+        ("p-rand/krex-easy-1", 30.0, spec(0.0, ("k", 5))): solved,
+        ("p-rand/krex-easy-1", 30.0, spec(1.0, ("k", 5))): unsolved,
+        ("p-rand/krex-easy-1", 30.0, spec(0.0)): unsolved,
+        ("p-rand/krex-easy-1", 30.0, spec(1.0)): solved,
+        ("p-rand/krex-easy-1", 30.0, spec(0.5, ("k", 10))): solved,
+        ("p-rand/krex-easy-1", 30.0, "robot-centric"): solved,
+    }
+    write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
+    assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
+    text = section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand")
+    _, k5, defaults = text.split("Hybrid planner (")
+    assert k5.startswith("k=5)") and defaults.startswith("defaults otherwise)")
+    for family, (at_0, at_1) in ((k5, ("2/2", "0/2")), (defaults, ("0/2", "2/2"))):
+        row = table(family, "scene (time limit)", "p_rand = 0")["p-rand/krex-easy-1 (30 s)"]
+        assert row == {"scene (time limit)": "p-rand/krex-easy-1 (30 s)", "p_rand = 0": at_0, "p_rand = 1": at_1}
 
 
 def test_two_databases_are_reported_as_one_and_their_planners_compared(capsys, tmp_path):
