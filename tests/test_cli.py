@@ -136,6 +136,14 @@ def test_bad_arguments_exit_2_with_a_one_line_error(argv, flag, tmp_path, monkey
             "rearrange plan: argument --p-rand: must be a number, got 'half'",
         ),
         (["bench", "--trials", "0", "--db", "b.db"], "rearrange bench: argument --trials: must be at least 1, got '0'"),
+        (
+            ["experiment", "p-rand", "krex-easy-1", "--values", "0,1.5", "--db", "p.db", "--out", "o"],
+            "rearrange experiment: --values: '1.5' is out of range (must be in [0, 1])",
+        ),
+        (
+            ["experiment", "extension-distance", "krex-easy-1", "--k", "5,0", "--out", "o"],
+            "rearrange experiment: --k: '0' is out of range (must be at least 1)",
+        ),
     ],
 )
 def test_a_bad_flag_value_is_one_line_naming_the_flag_once(argv, line, tmp_path, monkeypatch, capsys):

@@ -12,8 +12,9 @@ from rearrange.bench.spec import BenchError
 __all__ = ["cmd_bench", "cmd_experiment", "cmd_report", "parse_list"]
 
 
-def parse_list(text: str, flag: str, kind, check=None) -> list:
-    """A comma-separated list of numbers for `flag`; BenchError naming the flag and the bad item."""
+def parse_list(text: str, flag: str, kind, check=None, allowed: str = "") -> list:
+    """A comma-separated list of numbers for `flag`, each passing `check` (`allowed` says which do, for the
+    error); BenchError naming the flag and the bad item."""
     items = []
     for item in text.split(","):
         item = item.strip()
@@ -24,7 +25,7 @@ def parse_list(text: str, flag: str, kind, check=None) -> list:
         if isinstance(value, float) and not math.isfinite(value):
             raise BenchError(f"{flag}: {item!r} is not a finite number")
         if check is not None and not check(value):
-            raise BenchError(f"{flag}: {item!r} is out of range")
+            raise BenchError(f"{flag}: {item!r} is out of range (must be {allowed})")
         items.append(value)
     if not items:
         raise BenchError(f"{flag}: empty list")
@@ -97,7 +98,7 @@ def cmd_experiment(args) -> int:
     from rearrange.loader import load_scene
 
     if args.study == "extension-distance":
-        ks = parse_list(args.k, "--k", int, lambda k: k >= 1)
+        ks = parse_list(args.k, "--k", int, lambda k: k >= 1, "at least 1")
         scene = load_scene(args.scene)
         log = None if args.quiet else (lambda line: print(f"extension-distance: {line}", file=sys.stderr, flush=True))
         written = experiments.extension_distance(scene, ks, args.pairs, args.tree_size, args.seed, args.out, log)
@@ -106,7 +107,7 @@ def cmd_experiment(args) -> int:
         from rearrange.bench.spec import parse_planner_specs
         from rearrange.bench.store import Store
 
-        counts = parse_list(args.counts, "--counts", int, lambda n: n >= 1)
+        counts = parse_list(args.counts, "--counts", int, lambda n: n >= 1, "at least 1")
         planners = parse_planner_specs(args.planners)
         Store.check(args.db)
         with _executor(args) as executor:
@@ -129,7 +130,7 @@ def cmd_experiment(args) -> int:
         from rearrange.bench.spec import resolve_scenes
         from rearrange.bench.store import Store
 
-        values = parse_list(args.values, "--values", float, lambda v: 0.0 <= v <= 1.0)
+        values = parse_list(args.values, "--values", float, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         scenes = resolve_scenes(args.scenes)
         Store.check(args.db)  # refuse a foreign database before running anything
         with _executor(args) as executor:
