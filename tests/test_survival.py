@@ -351,7 +351,17 @@ def test_h1_verdict_needs_the_equivalence_test_and_the_margin_is_stated(tmp_path
     assert "as good as object-centric on success at the limit (within ±10 pp): not shown" in md2
 
 
-def test_p_rand_study_gets_its_table_and_figure(tmp_path, capsys):
+def test_p_rand_study_gets_its_table_and_figure(tmp_path, capsys, monkeypatch):
+    from rearrange.bench import report_studies
+
+    drawn = {}
+
+    def keep(fig, path):
+        drawn[path.name] = fig
+        save(fig, path)
+
+    save = report_studies.save_figure
+    monkeypatch.setattr(report_studies, "save_figure", keep)
     db = tmp_path / "prand.db"
     runs = {}
     for value, k in ((0.0, 1), (0.25, 3), (1.0, 0)):
@@ -368,12 +378,21 @@ def test_p_rand_study_gets_its_table_and_figure(tmp_path, capsys):
         "p_rand = 1": "0/4",
     }
     assert (tmp_path / "r" / "p_rand.png").read_bytes()[:4] == b"\x89PNG"
+    # the figure: success rates in percent at each p_rand, with 95% Wilson intervals as error bars
+    (bars,) = drawn["p_rand.png"].axes[0].containers
+    line, _, (segments,) = bars
+    assert list(line.get_xdata()) == [0.0, 0.25, 1.0]
+    assert list(line.get_ydata()) == pytest.approx([25.0, 75.0, 0.0])
+    for (value, k), ((x0, y0), (x1, y1)) in zip(((0.0, 1), (0.25, 3), (1.0, 0)), segments.get_segments()):
+        low, high = wilson(k, 4)
+        assert x0 == x1 == value and (y0, y1) == pytest.approx((100 * low, 100 * high))
 
 
 def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys):
     # krex-easy-1: hybrid's median 2 s, ompl-rrt's 20 s, ompl-kpiece solves none: the best is rrt, ratio 0.1.
     # krex-easy-2: hybrid solves none in 60 s, rrt's median 6 s (kpiece's 1 of 3 is no median): above 60 / 6.
     # krex-easy-3: hybrid's median 2 s, no baseline reaches its median: the ratio is below 2 / 60.
+    # krex-difficult-1: no planner solves: no ratio.
     db = tmp_path / "ompl.db"
     never = [(T, 60.01)] * 3
     runs = {
@@ -386,8 +405,10 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
         ("krex-easy-3", 60.0, "hybrid"): [(S, 2.0), (S, 1.0), (S, 3.0)],
         ("krex-easy-3", 60.0, "ompl-rrt"): [(S, 4.0), (T, 60.01), (T, 60.01)],
         ("krex-easy-3", 60.0, "ompl-kpiece"): never,
+        ("krex-difficult-1", 60.0, "hybrid"): never,
+        ("krex-difficult-1", 60.0, "ompl-rrt"): never,
     }
-    write_db(db, runs, {f"krex-easy-{i}": "easy" for i in (1, 2, 3)})
+    write_db(db, runs, {f"krex-easy-{i}": "easy" for i in (1, 2, 3)} | {"krex-difficult-1": "difficult"})
     assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
     text = section((tmp_path / "r" / "report.md").read_text(), "Against OMPL's planners")
     rows = table(text, "scene", "ratio")
@@ -396,7 +417,10 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
     assert rows["krex-easy-2"]["median"] == "> 60 s" and rows["krex-easy-2"]["ratio"] == "> 10"
     assert rows["krex-easy-3"]["best baseline"] == "none reached its median"
     assert rows["krex-easy-3"]["ratio"] == "< 0.0333"
-    assert "- hybrid: sooner than every baseline on 2 of 3 scenes, five times sooner or more on 2." in text
+    # krex-difficult-1: neither median is reached, so there is no ratio, and the scene counts as not sooner
+    assert rows["krex-difficult-1"]["best baseline"] == "none reached its median"
+    assert rows["krex-difficult-1"]["ratio"] == "—"
+    assert "- hybrid: sooner than every baseline on 2 of 4 scenes, five times sooner or more on 2." in text
     # without a baseline among the runs there is no such section
     db2 = tmp_path / "ours.db"
     write_db(db2, {("krex-easy-1", 60.0, "hybrid"): [(S, 1.0)]}, {"krex-easy-1": "easy"})
@@ -404,9 +428,10 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
     assert "## Against OMPL's planners" not in (tmp_path / "r2" / "report.md").read_text()
 
 
-def p_rand_test_rows(md: str) -> dict[str, dict[str, str]]:
-    """The rows of the p_rand section's table of tests against the best, by p_rand as shown."""
-    lines = section(md, "Success against p_rand").splitlines()
+def p_rand_test_rows(text: str, scene: str | None = None) -> dict[str, dict[str, str]]:
+    """The rows of the first table of tests against the best in `text` (of one scene if given), by p_rand
+    as shown."""
+    lines = text.splitlines()
     i = next(i for i, line in enumerate(lines) if "Fisher p against the best (Holm)" in line)
     header = [c.strip() for c in lines[i].strip("|").split("|")]
     rows = {}
@@ -414,7 +439,8 @@ def p_rand_test_rows(md: str) -> dict[str, dict[str, str]]:
         if not line.startswith("|"):
             break
         row = dict(zip(header, [c.strip() for c in line.strip("|").split("|")]))
-        rows[row["p_rand"]] = row
+        if scene is None or row["scene"] == scene:
+            rows[row["p_rand"]] = row
     return rows
 
 
@@ -431,7 +457,7 @@ def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustme
     runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
     write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
     assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
-    rows = p_rand_test_rows((tmp_path / "r" / "report.md").read_text())
+    rows = p_rand_test_rows(section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand"))
     assert rows["0.25"]["solved"] == "4/4" and rows["0.25"]["against the best"] == "the best"
     # Fisher, two-sided, from the hypergeometric law of 5 solved runs among 8, 4 of them in each sample:
     # 4/4 against 1/4 sums P(4) = P(1) = 5/70; 4/4 against 0/4 sums P(4) = P(0) = 1/70
@@ -462,10 +488,12 @@ def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustme
 
 
 def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(tmp_path, capsys):
-    """p_rand 0.1 and 0.5 both solve 8/8, 0.5 at 1..8 s and 0.1 at 11..18 s; p_rand 1 solves none of 8 at a
-    30 s limit. The best is 0.5 (the tie on success broken by time), though 0.1 comes first."""
+    """p_rand 0.1 and 0.5 both solve 8/8, 0.5 at 1..8 s and 0.1 at 11..18 s; p_rand 0 and 1 solve none of 8
+    at a 30 s limit (between those two there is no log-rank test). The best is 0.5 (the tie on success broken
+    by time), though 0.1 comes first."""
     db = tmp_path / "prand.db"
     outcomes = {
+        0.0: [(T, 30.01)] * 8,
         0.1: [(S, 11.0 + i) for i in range(8)],
         0.5: [(S, 1.0 + i) for i in range(8)],
         1.0: [(T, 30.01)] * 8,
@@ -473,18 +501,20 @@ def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(
     runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
     write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
     assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
-    rows = p_rand_test_rows((tmp_path / "r" / "report.md").read_text())
+    rows = p_rand_test_rows(section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand"))
     assert rows["0.5"]["against the best"] == "the best"
+    best = rows["0.5"]
+    assert best["Fisher p against the best (Holm)"] == best["log-rank p against the best (Holm)"] == "–"
     # 0.1 against 0.5: Fisher p = 1 (8/8 each), so never "fewer"; log-rank: all of 0.5's solutions come
     # first, with 8 - i of its runs and all 8 of 0.1's at risk at its i-th, and none of it at risk after
     e = sum((8 - i) / (16 - i) for i in range(8))
     v = sum((8 - i) * 8 / (16 - i) ** 2 for i in range(8))
-    assert chi2_1_sf((8 - e) ** 2 / v) * 3 < 0.05  # below alpha even times the three pairs of Holm's worst case
+    assert chi2_1_sf((8 - e) ** 2 / v) * 6 < 0.05  # below alpha even times the six pairs of Holm's worst case
     assert rows["0.1"]["Fisher p against the best (Holm)"] == "1.0000"
     assert rows["0.1"]["against the best"] == "slower"
-    # 1 against 0.5: 0/8 against 8/8, Fisher p = 2 / C(16, 8), and its runs never solve: fewer and slower
-    assert 3 * 2 / math.comb(16, 8) < 0.05
-    assert rows["1"]["against the best"] == "fewer solved and slower"
+    # 0 and 1 against 0.5: 0/8 against 8/8, Fisher p = 2 / C(16, 8), and their runs never solve
+    assert 6 * 2 / math.comb(16, 8) < 0.05
+    assert rows["0"]["against the best"] == rows["1"]["against the best"] == "fewer solved and slower"
 
 
 def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_other_option(tmp_path, capsys):
@@ -496,22 +526,30 @@ def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_ot
     def spec(p_rand, *extra):
         return PlannerSpec("hybrid", (("p_rand", p_rand), *extra)).name
 
+    k5 = (("k", 5), ("preset", "paper"))
     runs = {
-        ("p-rand/krex-easy-1", 30.0, spec(0.0, ("k", 5))): solved,
-        ("p-rand/krex-easy-1", 30.0, spec(1.0, ("k", 5))): unsolved,
+        ("p-rand/krex-easy-1", 30.0, spec(0.0, *k5)): solved,
+        ("p-rand/krex-easy-1", 30.0, spec(1.0, *k5)): unsolved,
         ("p-rand/krex-easy-1", 30.0, spec(0.0)): unsolved,
         ("p-rand/krex-easy-1", 30.0, spec(1.0)): solved,
         ("p-rand/krex-easy-1", 30.0, spec(0.5, ("k", 10))): solved,
         ("p-rand/krex-easy-1", 30.0, "robot-centric"): solved,
+        ("p-rand/krex-easy-2", 30.0, spec(0.0, *k5)): solved,  # p_rand 1 of this family has no runs here
     }
-    write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
+    write_db(db, runs, {"p-rand/krex-easy-1": "easy", "p-rand/krex-easy-2": "easy"})
     assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
     text = section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand")
-    _, k5, defaults = text.split("Hybrid planner (")
-    assert k5.startswith("k=5)") and defaults.startswith("defaults otherwise)")
-    for family, (at_0, at_1) in ((k5, ("2/2", "0/2")), (defaults, ("0/2", "2/2"))):
+    _, first, second = text.split("Hybrid planner (")
+    assert first.startswith("k=5, preset=paper)") and second.startswith("defaults otherwise)")
+    for family, (at_0, at_1) in ((first, ("2/2", "0/2")), (second, ("0/2", "2/2"))):
         row = table(family, "scene (time limit)", "p_rand = 0")["p-rand/krex-easy-1 (30 s)"]
         assert row == {"scene (time limit)": "p-rand/krex-easy-1 (30 s)", "p_rand = 0": at_0, "p_rand = 1": at_1}
+    row = table(first, "scene (time limit)", "p_rand = 0")["p-rand/krex-easy-2 (30 s)"]
+    assert row["p_rand = 0"] == "2/2" and row["p_rand = 1"] == "–"
+    # two values are enough for the tests against the best; a scene with one value has none
+    tests = p_rand_test_rows(second, "p-rand/krex-easy-1")
+    assert tests["1"]["against the best"] == "the best" and tests["0"]["solved"] == "0/2"
+    assert p_rand_test_rows(first, "p-rand/krex-easy-2") == {}
 
 
 def test_two_databases_are_reported_as_one_and_their_planners_compared(capsys, tmp_path):
