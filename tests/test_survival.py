@@ -383,6 +383,7 @@ def test_p_rand_study_gets_its_table_and_figure(tmp_path, capsys, monkeypatch):
     line, _, (segments,) = bars
     assert list(line.get_xdata()) == [0.0, 0.25, 1.0]
     assert list(line.get_ydata()) == pytest.approx([25.0, 75.0, 0.0])
+    assert drawn["p_rand.png"].axes[0].get_legend_handles_labels()[1] == ["p-rand/krex-easy-1"]
     for (value, k), ((x0, y0), (x1, y1)) in zip(((0.0, 1), (0.25, 3), (1.0, 0)), segments.get_segments()):
         low, high = wilson(k, 4)
         assert x0 == x1 == value and (y0, y1) == pytest.approx((100 * low, 100 * high))
@@ -488,14 +489,15 @@ def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustme
 
 
 def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(tmp_path, capsys):
-    """p_rand 0.1 and 0.5 both solve 8/8, 0.5 at 1..8 s and 0.1 at 11..18 s; p_rand 0 and 1 solve none of 8
-    at a 30 s limit (between those two there is no log-rank test). The best is 0.5 (the tie on success broken
-    by time), though 0.1 comes first."""
+    """p_rand 0.1 and 0.5 both solve 8/8, 0.5 at 1..8 s and 0.1 at 11..18 s; p_rand 0.9 solves 1 of 8 (at
+    29 s), 0 and 1 none of 8 at a 30 s limit (between those two there is no log-rank test). The best is 0.5
+    (the tie on success broken by time), though 0.1 comes first."""
     db = tmp_path / "prand.db"
     outcomes = {
         0.0: [(T, 30.01)] * 8,
         0.1: [(S, 11.0 + i) for i in range(8)],
         0.5: [(S, 1.0 + i) for i in range(8)],
+        0.9: [(S, 29.0)] + [(T, 30.01)] * 7,
         1.0: [(T, 30.01)] * 8,
     }
     runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
@@ -509,12 +511,17 @@ def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(
     # first, with 8 - i of its runs and all 8 of 0.1's at risk at its i-th, and none of it at risk after
     e = sum((8 - i) / (16 - i) for i in range(8))
     v = sum((8 - i) * 8 / (16 - i) ** 2 for i in range(8))
-    assert chi2_1_sf((8 - e) ** 2 / v) * 6 < 0.05  # below alpha even times the six pairs of Holm's worst case
+    assert chi2_1_sf((8 - e) ** 2 / v) * 10 < 0.05  # below alpha even times the ten pairs of Holm's worst case
     assert rows["0.1"]["Fisher p against the best (Holm)"] == "1.0000"
     assert rows["0.1"]["against the best"] == "slower"
     # 0 and 1 against 0.5: 0/8 against 8/8, Fisher p = 2 / C(16, 8), and their runs never solve
-    assert 6 * 2 / math.comb(16, 8) < 0.05
+    assert 10 * 2 / math.comb(16, 8) < 0.05
     assert rows["0"]["against the best"] == rows["1"]["against the best"] == "fewer solved and slower"
+    # 0.9 against 0.5: 1/8 against 8/8; of the tables with 9 solved runs among 16, this one and its mirror
+    # (1/8 against 8/8 the other way round) are the least likely, C(8, 1) / C(16, 9) each; its one solution comes
+    # after all of 0.5's, so the log-rank statistic is the one worked out for 0.1 above
+    assert 10 * 2 * math.comb(8, 1) / math.comb(16, 9) < 0.05
+    assert rows["0.9"]["solved"] == "1/8" and rows["0.9"]["against the best"] == "fewer solved and slower"
 
 
 def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_other_option(tmp_path, capsys):
