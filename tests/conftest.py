@@ -154,6 +154,7 @@ CORE_FILES = {
     "test_stats_known.py",
     "test_store_concurrency.py",
     "test_store_rows.py",
+    "test_survival.py",
     "test_survival_known.py",
     "test_validity.py",
     "test_wam_ik.py",
