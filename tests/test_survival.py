@@ -524,7 +524,9 @@ def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(
     assert rows["0.9"]["solved"] == "1/8" and rows["0.9"]["against the best"] == "fewer solved and slower"
 
 
-def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_other_option(tmp_path, capsys):
+def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_other_option(
+    tmp_path, capsys, monkeypatch
+):
     """Two families, k = 5 and the defaults, each with p_rand 0 and 1 and opposite outcomes; a hybrid with
     an unmatched k and a robot-centric planner belong to neither."""
     db = tmp_path / "prand.db"
@@ -544,7 +546,18 @@ def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_ot
         ("p-rand/krex-easy-2", 30.0, spec(0.0, *k5)): solved,  # p_rand 1 of this family has no runs here
     }
     write_db(db, runs, {"p-rand/krex-easy-1": "easy", "p-rand/krex-easy-2": "easy"})
+    from rearrange.bench import report_studies
+
+    drawn = []
+    monkeypatch.setattr(report_studies, "save_figure", lambda fig, path: drawn.append(fig))
     assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
+    # one figure, each curve labelled with its scene and, as there are two families, its family
+    (fig,) = drawn
+    assert fig.axes[0].get_legend_handles_labels()[1] == [
+        "p-rand/krex-easy-1 (k=5, preset=paper)",
+        "p-rand/krex-easy-2 (k=5, preset=paper)",
+        "p-rand/krex-easy-1 (defaults otherwise)",
+    ]
     text = section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand")
     _, first, second = text.split("Hybrid planner (")
     assert first.startswith("k=5, preset=paper)") and second.startswith("defaults otherwise)")
