@@ -518,8 +518,8 @@ def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(
     assert 10 * 2 / math.comb(16, 8) < 0.05
     assert rows["0"]["against the best"] == rows["1"]["against the best"] == "fewer solved and slower"
     # 0.9 against 0.5: 1/8 against 8/8; of the tables with 9 solved runs among 16, this one and its mirror
-    # (1/8 against 8/8 the other way round) are the least likely, C(8, 1) / C(16, 9) each; its one solution comes
-    # after all of 0.5's, so the log-rank statistic is the one worked out for 0.1 above
+    # (8/8 against 1/8) are the least likely, C(8, 1) / C(16, 9) each; its one solution comes after all of
+    # 0.5's, so the log-rank statistic is the one worked out for 0.1 above
     assert 10 * 2 * math.comb(8, 1) / math.comb(16, 9) < 0.05
     assert rows["0.9"]["solved"] == "1/8" and rows["0.9"]["against the best"] == "fewer solved and slower"
 
@@ -527,8 +527,8 @@ def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(
 def test_p_rand_values_are_compared_only_among_hybrid_planners_alike_in_every_other_option(
     tmp_path, capsys, monkeypatch
 ):
-    """Two families, k = 5 and the defaults, each with p_rand 0 and 1 and opposite outcomes; a hybrid with
-    an unmatched k and a robot-centric planner belong to neither."""
+    """Two families, k = 5 with the paper's preset and the defaults, each with p_rand 0 and 1 and opposite
+    outcomes on krex-easy-1; a hybrid with an unmatched k and a robot-centric planner belong to neither."""
     db = tmp_path / "prand.db"
     solved, unsolved = [(S, 1.0), (S, 2.0)], [(T, 30.01)] * 2
 
