@@ -445,20 +445,25 @@ def p_rand_test_rows(text: str, scene: str | None = None) -> dict[str, dict[str,
     return rows
 
 
+def p_rand_report_rows(tmp_path, capsys, outcomes: dict) -> dict[str, dict[str, str]]:
+    """The report's tests against the best of hybrid runs by p_rand value on one scene at a 30 s limit."""
+    db = tmp_path / "prand.db"
+    runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
+    write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
+    assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
+    return p_rand_test_rows(section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand"))
+
+
 def test_each_p_rand_value_is_tested_against_the_scenes_best_with_holms_adjustment(tmp_path, capsys):
     """p_rand 0.25 solves 4/4 at 1, 2, 3, 4 s; p_rand 0 solves 1/4 (at 1 s); p_rand 1 none of 4, at a 30 s limit.
     The best is 0.25; Fisher's p and the log-rank statistic of every pair, worked out below, are
     Holm-adjusted over the three pairs."""
-    db = tmp_path / "prand.db"
     outcomes = {
         0.25: [(S, 1.0), (S, 2.0), (S, 3.0), (S, 4.0)],
         0.0: [(S, 1.0)] + [(T, 30.01)] * 3,
         1.0: [(T, 30.01)] * 4,
     }
-    runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
-    write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
-    assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
-    rows = p_rand_test_rows(section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand"))
+    rows = p_rand_report_rows(tmp_path, capsys, outcomes)
     assert rows["0.25"]["solved"] == "4/4" and rows["0.25"]["against the best"] == "the best"
     # Fisher, two-sided, from the hypergeometric law of 5 solved runs among 8, 4 of them in each sample:
     # 4/4 against 1/4 sums P(4) = P(1) = 5/70; 4/4 against 0/4 sums P(4) = P(0) = 1/70
@@ -492,7 +497,6 @@ def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(
     """p_rand 0.1 and 0.5 both solve 8/8, 0.5 at 1..8 s and 0.1 at 11..18 s; p_rand 0.9 solves 1 of 8 (at
     29 s), 0 and 1 none of 8 at a 30 s limit (between those two there is no log-rank test). The best is 0.5
     (the tie on success broken by time), though 0.1 comes first."""
-    db = tmp_path / "prand.db"
     outcomes = {
         0.0: [(T, 30.01)] * 8,
         0.1: [(S, 11.0 + i) for i in range(8)],
@@ -500,10 +504,7 @@ def test_among_p_rand_values_that_solve_as_many_runs_the_sooner_one_is_the_best(
         0.9: [(S, 29.0)] + [(T, 30.01)] * 7,
         1.0: [(T, 30.01)] * 8,
     }
-    runs = {("p-rand/krex-easy-1", 30.0, PlannerSpec("hybrid", (("p_rand", v),)).name): o for v, o in outcomes.items()}
-    write_db(db, runs, {"p-rand/krex-easy-1": "easy"})
-    assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
-    rows = p_rand_test_rows(section((tmp_path / "r" / "report.md").read_text(), "Success against p_rand"))
+    rows = p_rand_report_rows(tmp_path, capsys, outcomes)
     assert rows["0.5"]["against the best"] == "the best"
     best = rows["0.5"]
     assert best["Fisher p against the best (Holm)"] == best["log-rank p against the best (Holm)"] == "–"
