@@ -172,6 +172,7 @@ def _plan_options(args):
         "p_rand",
         "k",
         "goal_bias",
+        "goal_route",
         "goal_push",
         "clear_goal",
         "turn_push",

@@ -97,6 +97,12 @@ def _add_plan(sub) -> None:
         help=f"probability of sampling the goal region (default {PlannerOptions.goal_bias:g})",
     )
     p.add_argument(
+        "--goal-route",
+        type=_number,
+        help="share of those goal samples that put the goal's object ahead along its way round the static "
+        "obstacles instead of in the goal (default 0; scenes with one object goal)",
+    )
+    p.add_argument(
         "--goal-push",
         type=_number,
         help="share of the goal object's pushes aimed at the goal instead of x_rand (default 0, the paper's rule)",

@@ -92,6 +92,7 @@ _PROBABILITIES = (
     "goal_push",
     "turn_push",
     "clear_goal",
+    "goal_route",
 )
 
 
@@ -105,6 +106,10 @@ class PlannerOptions:
     k: int = 10  # candidates per extension
     # probability that x_rand puts the goal's object in the goal region (goal bias sampling)
     goal_bias: float = 0.3
+    # share of those goal samples that put the goal's object ahead along its way round the static obstacles,
+    # from the node that has come farthest along it, instead of in the goal region (`rearrange.routes`; scenes
+    # with one object goal only). 0: no draw is made for it
+    goal_route: float = 0.0
     time_limit: float = 60.0  # s of planning
     seed: int = 0
     max_iterations: int | None = None  # extensions (0: only the start is tested); None: only the time limit

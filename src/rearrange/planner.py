@@ -36,6 +36,7 @@ from rearrange.options import (
 from rearrange.plan_stats import PlanStats, Progress
 from rearrange.policy import ActionPolicy, FixedMix, build_candidate, candidate_rewards, choose_primitive, make_policy
 from rearrange.robots import Action, Robot
+from rearrange.routes import RouteGuide, route_guide
 from rearrange.scene import Scene
 from rearrange.state import StateLayout
 from rearrange.tree import Tree, make_embedding
@@ -136,6 +137,11 @@ class Search:
         self.anchor: np.ndarray | None = None
         if self.policy is None:
             self.policy = make_policy(self.options, len(self.scene.objects))
+        # route-guided goal samples (`goal_route`): None when off or the scene has no single object goal
+        self.route: RouteGuide | None = None
+        if self.options.goal_route > 0 and self.goal_test.goal_objects:
+            column = self.layout.xy_columns(self.goal_test.goal_objects[0]).start
+            self.route = route_guide(self.scene, column)
 
     def new_tree(self, start: np.ndarray, warm_start: Sequence[Sequence[Action]] = ()) -> Tree:
         """A tree holding `start` and, after it, the chain of `warm_start`'s edges (the rest of an earlier plan,
@@ -221,6 +227,8 @@ def extend(search: Search, tree: Tree, rng: np.random.Generator, *, x_rand: np.n
             goal_test=search.goal_test,
             unmet=search.unmet,
             anchor=search.anchor,
+            route=search.route,
+            goal_route=options.goal_route,
         )
     near = tree.nearest(x_rand)
     x_near = tree.configs[near].copy()
@@ -373,10 +381,14 @@ class _BestNode:
         self.met = search.goal_test.met(start)
         search.unmet = ~search.goal_test.per_condition(start)
         search.anchor = search.layout.objects(start).copy()
+        if search.route is not None:
+            search.route.note(start)
 
     def note(self, config: np.ndarray) -> float:
         """Take in a new node's configuration; returns its goal gap."""
         search = self.search
+        if search.route is not None:
+            search.route.note(config)
         gap = search.goal_gap(config)
         if gap < self.gap:
             self.gap = gap
@@ -493,16 +505,26 @@ def sample_configuration(
     goal_test: GoalTest | None = None,
     unmet: np.ndarray | None = None,
     anchor: np.ndarray | None = None,
+    route: RouteGuide | None = None,
+    goal_route: float = 0.0,
 ) -> np.ndarray:
     """Uniform over the bounds for the robot and each object; with probability `goal_bias` the objects of
     goal conditions are put where the conditions want them (`GoalTest.sample`: every condition when there is
-    one, else the met ones and a random subset of the `unmet` ones, the rest at their `anchor` poses)."""
+    one, else the met ones and a random subset of the `unmet` ones, the rest at their `anchor` poses). With a
+    `route` guide, `goal_route` of those goal samples put the goal's object at a point ahead along its route
+    round the obstacles instead (`RouteGuide.propose`; the goal region itself when the point would lie past
+    it)."""
     b = scene.bounds
     n = len(scene.objects)
     objects = np.column_stack([rng.uniform(*b.x, n), rng.uniform(*b.y, n), rng.uniform(-math.pi, math.pi, n)])
     if rng.random() < goal_bias:
         layout = StateLayout(robot.dof, n)
-        (goal_test or GoalTest(scene, layout)).sample(rng, objects, unmet, anchor)
+        test = goal_test or GoalTest(scene, layout)
+        point = route.propose(rng) if route is not None and rng.random() < goal_route else None
+        if point is None:
+            test.sample(rng, objects, unmet, anchor)
+        else:
+            objects[test.goal_objects[0], :2] = point
     return StateLayout(robot.dof, n).join(robot.sample_config(rng, 1)[0], objects)
 
 
