@@ -27,7 +27,9 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - closed-NAME-blocked, closed-NAME-watch-blocked: the same, with an edge on which the robot is blocked in the
   true world stopped and replanned from (`execute --stop-blocked`) instead of failing;
 - closed-...-cold: any of these with replans that start from an empty tree (`execute --cold-replans`; by
-  default a replan's tree starts with the rest of the plan as far as it is predicted valid).
+  default a replan's tree starts with the rest of the plan as far as it is predicted valid);
+- NAME-route, closed-...-route: any of these with every goal sample along the goal object's way round the
+  obstacles (`goal_route = 1`; README, "How the planner works").
 
 One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
@@ -107,10 +109,13 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
     scene = load_scene(scene_name)
     physics = replace(physics_for(scene), nthread=1)
     options = planner_options("hybrid", seed=seed, time_limit=args.time_limit, clock=args.clock)
+    if variant.endswith("-route"):
+        options = replace(options, goal_route=1.0)
+        variant = variant.removesuffix("-route")
     row: dict = {
         "scene": scene_name,
         "seed": seed,
-        "variant": variant,
+        "variant": variant + ("-route" if options.goal_route else ""),
         "world_seed": args.world_seed,
         "clock": args.clock,
     }
@@ -125,7 +130,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         row["stop_blocked"] = stop_blocked
         row["warm_replans"] = warm
         row["first_world"] = args.first_world
-        plan = _first_plan_once(planner_for(base), (scene_name, seed, base))
+        plan = _first_plan_once(planner_for(base), (scene_name, seed, base, options.goal_route))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed, args.first_world)
         outcomes = []
         for draw in draws:
