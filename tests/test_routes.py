@@ -77,7 +77,7 @@ def test_without_the_wall_the_way_is_the_straight_line():
 
 
 def test_a_goal_inside_an_obstacle_has_no_route():
-    scene = krex_scene(obstacles=(wall(12.0, y=5.0, length=2.0),))
+    # a goal disk of radius 0.1 inside a 0.3 m thick wall: no cell of it keeps the box's centre clear
     scene = krex_scene(obstacles=(wall(12.0, y=5.0, length=2.0),), goal=("box", (12.0, 5.0), 0.1))
     assert route_field(scene, scene.goals[0]) is None
     assert route_guide(scene, 3) is None
@@ -89,7 +89,7 @@ def test_route_samples_lie_ahead_along_the_way_and_plain_goal_samples_in_the_goa
     guide = route_guide(scene, 3)  # the box's x is column 3, after the car's x, y, yaw
     assert guide is not None
     guide.note(np.array([2.0, 5.0, 0.0, 6.0, 5.0, 0.0]))
-    field = route_field(scene, scene.goals[0])
+    field = guide.field
     rng = np.random.default_rng(0)
     start_distance = field.distance_at(6.0, 5.0)
     boxes = np.array(
