@@ -2,8 +2,8 @@
 
 `route_field` grids the floor (the scene's bounds), marks the cells where the object's centre keeps clear of
 every static obstacle and of the bounds' edges, and runs Dijkstra (scipy's `csgraph`) from the goal region's
-cells over the 8-connected free cells. Each cell then knows its distance to the goal along the shortest way
-round the obstacles and the next cell on that way. Movable objects are not in the field: they can be pushed
+cells over the 8-connected free cells, a step near a wall costing more than its length. Each cell then knows
+the cost of the cheapest way round the obstacles to the goal and the next cell on that way. Movable objects are not in the field: they can be pushed
 aside. The planner samples the goal's object a random distance ahead along that way from the node that has
 come farthest along it (`RouteGuide`), so that pushes toward such samples lead round a wall instead of
 into it.
@@ -32,8 +32,9 @@ _STEPS = ((1, 0, 1.0), (0, 1, 1.0), (1, 1, math.sqrt(2.0)), (1, -1, math.sqrt(2.
 
 @dataclass(frozen=True)
 class RouteField:
-    """Distances to the goal along the shortest obstacle-free way, on a grid of the bounds. `distance[i, j]`
-    (m; inf where the goal cannot be reached) belongs to the cell centred at `origin + (i, j) * cell`;
+    """Distances to the goal along the cheapest obstacle-free way, on a grid of the bounds. `distance[i, j]`
+    belongs to the cell centred at `origin + (i, j) * cell`: the way's length in metres, a step near a wall
+    counting up to `WALL_COST` times its length (inf where the goal cannot be reached);
     `toward[i, j]` is the flat index of the next cell on the way (-1 at the goal and where unreachable), and
     `nearest[:, i, j]` the indices of the reachable cell nearest to each cell."""
 
@@ -51,12 +52,12 @@ class RouteField:
         return int(self.nearest[0, i, j]), int(self.nearest[1, i, j])
 
     def distance_at(self, x: float, y: float) -> float:
-        """The way's length (m) from the reachable cell nearest (x, y) to the goal."""
+        """The way's cost (`distance`) from the reachable cell nearest (x, y) to the goal."""
         return float(self.distance[self._cell_of(x, y)])
 
     def ahead(self, x: float, y: float, advance: float) -> tuple[float, float]:
-        """The point `advance` metres along the way from (x, y) toward the goal (the goal's cell if the way
-        is shorter)."""
+        """The point `advance` (in the units of `distance`) along the way from (x, y) toward the goal (the
+        goal's cell if the way is shorter)."""
         i, j = self._cell_of(x, y)
         ny = self.distance.shape[1]
         flat_distance, flat_toward = self.distance.ravel(), self.toward.ravel()
@@ -132,7 +133,7 @@ def route_field(scene: Scene, goal: Goal, cells_along: int = CELLS_ALONG) -> Rou
 class RouteGuide:
     """Route-guided goal samples for one object goal: the position of the goal's object at the tree node that
     has come nearest the goal along its route (`note` each new node), and points a random distance ahead of
-    it (`propose`), up to a quarter of the bounds' diagonal."""
+    it (`propose`), up to `reach` (in the units of `RouteField.distance`)."""
 
     def __init__(self, field: RouteField, object_column: int, reach: float):
         self.field, self.column, self.reach = field, object_column, reach
