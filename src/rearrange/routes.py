@@ -3,10 +3,10 @@
 `route_field` grids the floor (the scene's bounds), marks the cells where the object's centre keeps clear of
 every static obstacle and of the bounds' edges, and runs Dijkstra (scipy's `csgraph`) from the goal region's
 cells over the 8-connected free cells, a step near a wall costing more than its length. Each cell then knows
-the cost of the cheapest way round the obstacles to the goal and the next cell on that way. Movable objects are not in the field: they can be pushed
-aside. The planner samples the goal's object a random distance ahead along that way from the node that has
-come farthest along it (`RouteGuide`), so that pushes toward such samples lead round a wall instead of
-into it.
+the cost of the cheapest way round the obstacles to the goal and the next cell on that way. Movable objects
+are not in the field: they can be pushed aside. The planner samples the goal's object a random distance
+ahead along that way from the node that has come farthest along it (`RouteGuide`), so that pushes toward
+such samples lead round a wall instead of into it.
 """
 
 from __future__ import annotations
