@@ -148,6 +148,7 @@ CORE_FILES = {
     "test_planner_parts.py",
     "test_pusher_parts.py",
     "test_robot_parts.py",
+    "test_routes.py",
     "test_scene.py",
     "test_scene_checks.py",
     "test_scene_errors.py",
