@@ -99,8 +99,8 @@ def _add_plan(sub) -> None:
     p.add_argument(
         "--goal-route",
         type=_number,
-        help="share of those goal samples that put the goal's object ahead along its way round the static "
-        "obstacles instead of in the goal (default 0; scenes with one object goal)",
+        help="share of the goal samples (--goal-bias) that put the goal's object ahead along its way round the "
+        "static obstacles instead of in the goal (default 0; scenes with one object goal)",
     )
     p.add_argument(
         "--goal-push",
