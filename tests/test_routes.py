@@ -5,6 +5,7 @@ ahead along it; a plan guided by it reaches the goal and replays."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,20 +16,27 @@ from rearrange.pipeline import solve
 from rearrange.planner import planner_options, sample_configuration
 from rearrange.robots import make_robot, start_configuration
 from rearrange.routes import route_field, route_guide
-from rearrange.scene import MovableObject
+from rearrange.scene import Disk, KeepClear, MovableObject, Obstacle
 
 # A wall across the floor from its bottom edge (y = 0) up to y = 8, at x = 9, 0.3 m thick: the box (0.5 m
 # square, inscribed radius 0.25) at (6, 5) reaches the goal at (12, 5) only over the wall's top end, through
 # the 2 m gap between it and the floor's top edge at y = 10.
-WALL = wall(9.0, y=4.0, length=8.0)
 BOX_RADIUS = 0.25
 # the shortest way for the box's centre: to the top of the wall grown by the box's radius, across it, and
 # down to the goal disk's edge
 OVER_THE_TOP = 2 * math.hypot(9.0 - 0.15 - BOX_RADIUS - 6.0, 8.0 + BOX_RADIUS - 5.0) + 0.3 + 2 * BOX_RADIUS - 0.5
 
 
-def walled_scene():
-    return krex_scene(obstacles=(WALL,))
+def walled_scene(dx=0.0, dy=0.0):
+    """The wall's scene, everything moved by (dx, dy), the bounds too."""
+    box = MovableObject("box", "box", (0.5, 0.5), (6.0 + dx, 5.0 + dy, 0.0), 10.0)
+    return krex_scene(
+        robot=(2.0 + dx, 5.0 + dy, 0.0),
+        objects=(box,),
+        obstacles=(wall(9.0 + dx, y=4.0 + dy, length=8.0),),
+        goal=("box", (12.0 + dx, 5.0 + dy), 0.5),
+        bounds=((dx, 15.0 + dx), (dy, 10.0 + dy)),
+    )
 
 
 def clearance_from_wall(x, y):
@@ -49,11 +57,14 @@ def walk(field, start, step=0.25, limit=400):
     return points
 
 
-def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal():
-    scene = walled_scene()
+@pytest.mark.parametrize("shift", [(0.0, 0.0), (-4.0, 3.0)])
+def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal(shift):
+    # the same scene on bounds from (0, 0) and moved to bounds from (-4, 3): the same way, moved
+    dx, dy = shift
+    scene = walled_scene(dx, dy)
     field = route_field(scene, scene.goals[0])
     assert field is not None
-    points = walk(field, (6.0, 5.0))
+    points = [(x - dx, y - dy) for x, y in walk(field, (6.0 + dx, 5.0 + dy))]
     assert len(points) > 10
     for x, y in points[1:]:
         assert clearance_from_wall(x, y) > BOX_RADIUS, (x, y)
@@ -63,8 +74,23 @@ def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal(
     end = points[-1]
     assert math.hypot(end[0] - 12.0, end[1] - 5.0) <= 0.5
     # along the way the length to the goal is never shorter than the shortest way round the wall
-    assert field.distance_at(6.0, 5.0) >= OVER_THE_TOP - 0.1
-    assert field.distance_at(*end) == 0.0
+    assert field.distance_at(6.0 + dx, 5.0 + dy) >= OVER_THE_TOP - 0.1
+    assert field.distance_at(end[0] + dx, end[1] + dy) == 0.0
+
+
+def test_no_advance_is_the_cell_itself_and_points_off_the_floor_count_from_its_edge():
+    scene = walled_scene()
+    field = route_field(scene, scene.goals[0])
+    assert field is not None
+    x, y = field.ahead(6.01, 5.02, 0.0)
+    assert abs(x - 6.01) <= field.cell / 2 and abs(y - 5.02) <= field.cell / 2
+    # a point beyond the bounds' corner counts from the reachable cell nearest it, inside the corner
+    x, y = field.ahead(20.0, 20.0, 0.0)
+    assert (
+        15.0 - BOX_RADIUS - field.cell <= x < 15.0 - BOX_RADIUS
+        and 10.0 - BOX_RADIUS - field.cell <= y < 10.0 - BOX_RADIUS
+    )
+    assert field.distance_at(20.0, 20.0) == field.distance_at(x, y)
 
 
 def test_without_the_wall_the_way_is_the_straight_line():
@@ -74,6 +100,82 @@ def test_without_the_wall_the_way_is_the_straight_line():
     assert field.distance_at(6.0, 5.0) == pytest.approx(6.0 - 0.5, abs=0.1)
     for x, y in walk(field, (6.0, 5.0)):
         assert abs(y - 5.0) < 0.1
+
+
+def test_the_way_keeps_clear_of_a_turned_wall_and_of_a_round_pillar():
+    # a 6 m wall turned 60 degrees about (9, 5) and a pillar of radius 1 at (9, 8.6) in the gap above it
+    yaw = math.radians(60.0)
+    turned = Obstacle("turned", "box", (6.0, 0.3), (9.0, 5.0, yaw))
+    pillar = Obstacle("pillar", "cylinder", (1.0,), (9.0, 8.6, 0.0))
+    scene = krex_scene(obstacles=(turned, pillar))
+    field = route_field(scene, scene.goals[0])
+    assert field is not None
+    points = walk(field, (6.0, 5.0))
+    c, s = math.cos(yaw), math.sin(yaw)
+    for x, y in points[1:]:
+        along, across = c * (x - 9.0) + s * (y - 5.0), -s * (x - 9.0) + c * (y - 5.0)
+        assert math.hypot(max(abs(along) - 3.0, 0.0), max(abs(across) - 0.15, 0.0)) > BOX_RADIUS, (x, y)
+        assert math.hypot(x - 9.0, y - 8.6) - 1.0 > BOX_RADIUS, (x, y)
+    assert math.hypot(points[-1][0] - 12.0, points[-1][1] - 5.0) <= 0.5
+
+
+def test_a_can_too_wide_for_a_slot_goes_round_where_a_box_goes_through():
+    # a wall across the whole floor at x = 9 with a slot 0.55 m wide at y = 5: the box (inscribed radius
+    # 0.25) fits through it, a can of radius 0.3 does not and goes round the wall's top end (y = 8)
+    walls = (wall(9.0, y=2.3625, length=4.725), wall(9.0, y=6.6375, length=2.725))  # slot y in [4.725, 5.275]
+    box = MovableObject("box", "box", (0.5, 0.5), (6.0, 5.0, 0.0), 10.0)
+    can = MovableObject("box", "cylinder", (0.3,), (6.0, 5.0, 0.0), 10.0)
+    through = route_field(krex_scene(objects=(box,), obstacles=walls), krex_scene().goals[0])
+    around = route_field(krex_scene(objects=(can,), obstacles=walls), krex_scene().goals[0])
+    assert through is not None and around is not None
+    assert max(abs(y - 5.0) for _, y in walk(through, (6.0, 5.0))) < 0.3
+    over = [y for x, y in walk(around, (6.0, 5.0)) if abs(x - 9.0) < 0.15 + 0.3]
+    assert over and min(over) > 8.0 + 0.3
+    # never shorter than the can's shortest way over the wall's top end (as for the box, above)
+    can_over_the_top = 2 * math.hypot(9.0 - 0.15 - 0.3 - 6.0, 8.0 + 0.3 - 5.0) + 0.3 + 2 * 0.3 - 0.5
+    assert around.distance_at(6.0, 5.0) >= can_over_the_top - 0.1
+
+
+def test_the_guide_proposes_nothing_before_a_node_and_only_the_goal_from_the_goal():
+    scene = walled_scene()
+    guide = route_guide(scene, 3)
+    assert guide is not None
+    rng = np.random.default_rng(1)
+    assert guide.propose(rng) is None  # no node noted yet
+    guide.note(np.array([2.0, 5.0, 0.0, 12.0, 5.1, 0.0]))  # a node with the box in the goal
+    assert guide.front_distance == 0.0
+    assert all(guide.propose(rng) is None for _ in range(50))  # every draw reaches past the goal
+
+
+def test_the_guide_s_draws_reach_from_the_front_up_to_a_quarter_of_the_floor_s_diagonal():
+    scene = walled_scene()
+    guide = route_guide(scene, 3)
+    assert guide is not None
+    guide.note(np.array([2.0, 5.0, 0.0, 6.0, 5.0, 0.0]))
+    front = guide.front_distance
+    rng = np.random.default_rng(2)
+    advances = [front - guide.field.distance_at(*guide.propose(rng)) for _ in range(300)]
+    reach = 0.25 * math.hypot(15.0, 10.0)  # 4.51 m of way
+    # uniform over [0, reach]: of 300 draws some fall below 0.5 and above 4.0; each stops at the first cell
+    # at least that far along, at most a diagonal step (times the cost near a wall) beyond it
+    assert min(advances) < 0.5 and max(advances) > 4.0
+    assert max(advances) <= reach + 3 * math.sqrt(2.0) * guide.field.cell
+
+
+def test_a_node_as_far_along_as_the_front_leaves_it_in_place():
+    guide = route_guide(walled_scene(), 3)
+    assert guide is not None
+    centre = round(6.0 / guide.field.cell) * guide.field.cell  # a cell's centre x, near x = 6
+    first, second = centre - guide.field.cell / 4, centre + guide.field.cell / 4  # both in that cell
+    guide.note(np.array([2.0, 5.0, 0.0, first, 5.0, 0.0]))
+    guide.note(np.array([2.0, 5.0, 0.0, second, 5.0, 0.0]))  # as far along
+    assert guide.front == (first, 5.0)
+
+
+def test_a_scene_with_a_keep_clear_region_has_no_guide():
+    scene = krex_scene(obstacles=())
+    assert route_guide(scene, 3) is not None
+    assert route_guide(replace(scene, keep_clear=(KeepClear(Disk((3.0, 8.0), 0.4)),)), 3) is None
 
 
 def test_a_goal_inside_an_obstacle_has_no_route():
