@@ -66,6 +66,7 @@ def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal(
     assert field is not None
     points = [(x - dx, y - dy) for x, y in walk(field, (6.0 + dx, 5.0 + dy))]
     assert len(points) > 10
+    assert steps_are_short(points, field.cell)  # a way from the box itself
     for x, y in points[1:]:
         assert clearance_from_wall(x, y) > BOX_RADIUS, (x, y)
         assert BOX_RADIUS < y < 10.0 - BOX_RADIUS and BOX_RADIUS < x < 15.0 - BOX_RADIUS, (x, y)
@@ -102,20 +103,50 @@ def test_without_the_wall_the_way_is_the_straight_line():
         assert abs(y - 5.0) < 0.1
 
 
-def test_the_way_keeps_clear_of_a_turned_wall_and_of_a_round_pillar():
-    # a 6 m wall turned 60 degrees about (9, 5) and a pillar of radius 1 at (9, 8.6) in the gap above it
-    yaw = math.radians(60.0)
-    turned = Obstacle("turned", "box", (6.0, 0.3), (9.0, 5.0, yaw))
-    pillar = Obstacle("pillar", "cylinder", (1.0,), (9.0, 8.6, 0.0))
-    scene = krex_scene(obstacles=(turned, pillar))
+def steps_are_short(points, cell, step=0.25):
+    """Each step of `step` metres of way moves at most that far, and a cell: the way is continuous."""
+    return all(math.dist(p, q) <= step + 1.5 * cell for p, q in zip(points, points[1:]))
+
+
+def test_the_way_keeps_to_the_middle_of_the_gap_over_the_wall():
+    # the gap over the wall is 2 m high (y from 8 to 10); the shortest way would graze the wall's top at
+    # y = 8.25, but steps near a wall cost more, so the way crosses well above it
+    scene = walled_scene()
+    field = route_field(scene, scene.goals[0])
+    assert field is not None
+    over = [y for x, y in walk(field, (6.0, 5.0), step=0.05) if abs(x - 9.0) <= 0.15]
+    assert over and 8.5 < min(over) and max(over) < 9.5
+
+
+def test_the_way_goes_round_a_round_pillar():
+    pillar = Obstacle("pillar", "cylinder", (1.0,), (9.0, 5.0, 0.0))  # on the straight line to the goal
+    scene = krex_scene(obstacles=(pillar,))
     field = route_field(scene, scene.goals[0])
     assert field is not None
     points = walk(field, (6.0, 5.0))
-    c, s = math.cos(yaw), math.sin(yaw)
+    assert steps_are_short(points, field.cell)
     for x, y in points[1:]:
-        along, across = c * (x - 9.0) + s * (y - 5.0), -s * (x - 9.0) + c * (y - 5.0)
-        assert math.hypot(max(abs(along) - 3.0, 0.0), max(abs(across) - 0.15, 0.0)) > BOX_RADIUS, (x, y)
-        assert math.hypot(x - 9.0, y - 8.6) - 1.0 > BOX_RADIUS, (x, y)
+        assert math.hypot(x - 9.0, y - 5.0) - 1.0 > BOX_RADIUS, (x, y)
+    assert math.hypot(points[-1][0] - 12.0, points[-1][1] - 5.0) <= 0.5
+
+
+def test_the_way_goes_round_the_top_of_a_turned_wall():
+    # a 9 m wall turned 75 degrees about (9, 4): its lower end lies beyond the floor's bottom edge, its upper
+    # end at about (10.2, 8.3), so the way must go over that end
+    yaw = math.radians(75.0)
+    turned = Obstacle("turned", "box", (9.0, 0.3), (9.0, 4.0, yaw))
+    scene = krex_scene(obstacles=(turned,))
+    field = route_field(scene, scene.goals[0])
+    assert field is not None
+    points = walk(field, (6.0, 5.0))
+    assert steps_are_short(points, field.cell)
+    c, s = math.cos(yaw), math.sin(yaw)
+    frame = [(c * (x - 9.0) + s * (y - 4.0), -s * (x - 9.0) + c * (y - 4.0)) for x, y in points]
+    for along, across in frame[1:]:
+        assert math.hypot(max(abs(along) - 4.5, 0.0), max(abs(across) - 0.15, 0.0)) > BOX_RADIUS
+    # it passes from the box's side of the wall's line to the goal's side beyond the wall's upper end
+    assert frame[0][1] > 0 > frame[-1][1]
+    assert all(along > 4.5 for (along, a1), (_, a2) in zip(frame, frame[1:]) if a1 > 0 >= a2)
     assert math.hypot(points[-1][0] - 12.0, points[-1][1] - 5.0) <= 0.5
 
 
