@@ -115,7 +115,7 @@ def test_the_way_keeps_to_the_middle_of_the_gap_over_the_wall():
     field = route_field(scene, scene.goals[0])
     assert field is not None
     over = [y for x, y in walk(field, (6.0, 5.0), step=0.05) if abs(x - 9.0) <= 0.15]
-    assert over and 8.5 < min(over) and max(over) < 9.5
+    assert over and min(over) > 8.5 and max(over) < 9.5
 
 
 def test_the_way_goes_round_a_round_pillar():
