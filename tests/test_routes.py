@@ -57,9 +57,12 @@ def walk(field, start, step=0.25, limit=400):
     return points
 
 
-@pytest.mark.parametrize("shift", [(0.0, 0.0), (-4.0, 3.0)])
+SHIFTS = [(0.0, 0.0), (-4.0, -3.0), (5.0, 3.0)]  # the scene on bounds from (0, 0), and moved
+
+
+@pytest.mark.parametrize("shift", SHIFTS)
 def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal(shift):
-    # the same scene on bounds from (0, 0) and moved to bounds from (-4, 3): the same way, moved
+    # the same scene on bounds from (0, 0) and moved with its bounds: the same way, moved
     dx, dy = shift
     scene = walled_scene(dx, dy)
     field = route_field(scene, scene.goals[0])
@@ -79,19 +82,23 @@ def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal(
     assert field.distance_at(end[0] + dx, end[1] + dy) == 0.0
 
 
-def test_no_advance_is_the_cell_itself_and_points_off_the_floor_count_from_its_edge():
-    scene = walled_scene()
+@pytest.mark.parametrize("shift", SHIFTS)
+def test_no_advance_is_the_cell_itself_and_points_off_the_floor_count_from_its_edge(shift):
+    dx, dy = shift
+    scene = walled_scene(dx, dy)
     field = route_field(scene, scene.goals[0])
     assert field is not None
-    x, y = field.ahead(6.01, 5.02, 0.0)
-    assert abs(x - 6.01) <= field.cell / 2 and abs(y - 5.02) <= field.cell / 2
-    # a point beyond the bounds' corner counts from the reachable cell nearest it, inside the corner
-    x, y = field.ahead(20.0, 20.0, 0.0)
-    assert (
-        15.0 - BOX_RADIUS - field.cell <= x < 15.0 - BOX_RADIUS
-        and 10.0 - BOX_RADIUS - field.cell <= y < 10.0 - BOX_RADIUS
-    )
-    assert field.distance_at(20.0, 20.0) == field.distance_at(x, y)
+    x, y = field.ahead(6.01 + dx, 5.02 + dy, 0.0)
+    assert abs(x - 6.01 - dx) <= field.cell / 2 and abs(y - 5.02 - dy) <= field.cell / 2
+    # a point beyond a corner of the bounds counts from the reachable cell nearest it, inside that corner
+    for corner, inward in (((20.0, 20.0), (-1, -1)), ((-10.0, -10.0), (1, 1))):
+        x, y = field.ahead(corner[0] + dx, corner[1] + dy, 0.0)
+        x, y = x - dx, y - dy
+        edge_x = 15.0 - BOX_RADIUS if inward[0] < 0 else BOX_RADIUS
+        edge_y = 10.0 - BOX_RADIUS if inward[1] < 0 else BOX_RADIUS
+        assert 0 < (x - edge_x) * inward[0] <= field.cell + 1e-9, (corner, x)
+        assert 0 < (y - edge_y) * inward[1] <= field.cell + 1e-9, (corner, y)
+        assert field.distance_at(corner[0] + dx, corner[1] + dy) == field.distance_at(x + dx, y + dy)
 
 
 def test_without_the_wall_the_way_is_the_straight_line():
@@ -178,11 +185,13 @@ def test_the_guide_proposes_nothing_before_a_node_and_only_the_goal_from_the_goa
     assert all(guide.propose(rng) is None for _ in range(50))  # every draw reaches past the goal
 
 
-def test_the_guide_s_draws_reach_from_the_front_up_to_a_quarter_of_the_floor_s_diagonal():
-    scene = walled_scene()
+@pytest.mark.parametrize("shift", SHIFTS)
+def test_the_guide_s_draws_reach_from_the_front_up_to_a_quarter_of_the_floor_s_diagonal(shift):
+    dx, dy = shift
+    scene = walled_scene(dx, dy)
     guide = route_guide(scene, 3)
     assert guide is not None
-    guide.note(np.array([2.0, 5.0, 0.0, 6.0, 5.0, 0.0]))
+    guide.note(np.array([2.0 + dx, 5.0 + dy, 0.0, 6.0 + dx, 5.0 + dy, 0.0]))
     front = guide.front_distance
     rng = np.random.default_rng(2)
     advances = [front - guide.field.distance_at(*guide.propose(rng)) for _ in range(300)]
