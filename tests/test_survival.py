@@ -394,6 +394,9 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
     # krex-easy-2: hybrid solves none in 60 s, rrt's median 6 s (kpiece's 1 of 3 is no median): above 60 / 6.
     # krex-easy-3: hybrid's median 2 s, no baseline reaches its median: the ratio is below 2 / 60.
     # krex-difficult-1: no planner solves: no ratio.
+    # krex-difficult-2: hybrid's median 3 s against rrt's 6 s: sooner, not five times (0.5).
+    # krex-difficult-3: hybrid's median 9 s against rrt's 6 s: slower (1.5).
+    # krex-clear-1, first by name: only hybrid ran there, so it has no row and the scenes after it still do.
     db = tmp_path / "ompl.db"
     never = [(T, 60.01)] * 3
     runs = {
@@ -408,8 +411,14 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
         ("krex-easy-3", 60.0, "ompl-kpiece"): never,
         ("krex-difficult-1", 60.0, "hybrid"): never,
         ("krex-difficult-1", 60.0, "ompl-rrt"): never,
+        ("krex-difficult-2", 60.0, "hybrid"): [(S, 2.0), (S, 3.0), (S, 4.0)],
+        ("krex-difficult-2", 60.0, "ompl-rrt"): [(S, 5.0), (S, 6.0), (S, 7.0)],
+        ("krex-difficult-3", 60.0, "hybrid"): [(S, 8.0), (S, 9.0), (S, 10.0)],
+        ("krex-difficult-3", 60.0, "ompl-rrt"): [(S, 5.0), (S, 6.0), (S, 7.0)],
+        ("krex-clear-1", 60.0, "hybrid"): [(S, 1.0)],
     }
-    write_db(db, runs, {f"krex-easy-{i}": "easy" for i in (1, 2, 3)} | {"krex-difficult-1": "difficult"})
+    groups = {f"krex-easy-{i}": "easy" for i in (1, 2, 3)} | {f"krex-difficult-{i}": "difficult" for i in (1, 2, 3)}
+    write_db(db, runs, groups | {"krex-clear-1": "easy"})
     assert run_cli(capsys, "report", str(db), "--out", str(tmp_path / "r"))[0] == 0
     text = section((tmp_path / "r" / "report.md").read_text(), "Against OMPL's planners")
     rows = table(text, "scene", "ratio")
@@ -421,7 +430,10 @@ def test_our_planners_against_the_best_ompl_baseline_per_scene(tmp_path, capsys)
     # krex-difficult-1: neither median is reached, so there is no ratio, and the scene counts as not sooner
     assert rows["krex-difficult-1"]["best baseline"] == "none reached its median"
     assert rows["krex-difficult-1"]["ratio"] == "—"
-    assert "- hybrid: sooner than every baseline on 2 of 4 scenes, five times sooner or more on 2." in text
+    assert rows["krex-difficult-2"]["ratio"] == "0.5" and rows["krex-difficult-3"]["ratio"] == "1.5"
+    assert "krex-clear-1" not in rows
+    # below 1 on krex-easy-1, krex-easy-3 and krex-difficult-2; at most 0.2 on the two krex-easy ones
+    assert "- hybrid: sooner than every baseline on 3 of 6 scenes, five times sooner or more on 2." in text
     # without a baseline among the runs there is no such section
     db2 = tmp_path / "ours.db"
     write_db(db2, {("krex-easy-1", 60.0, "hybrid"): [(S, 1.0)]}, {"krex-easy-1": "easy"})
