@@ -46,6 +46,13 @@ def clearance_from_wall(x, y):
     return math.hypot(dx, dy)
 
 
+def field_of(scene):
+    """The route field of the scene's one goal, which must have one."""
+    field = route_field(scene, scene.goals[0])
+    assert field is not None
+    return field
+
+
 def walk(field, start, step=0.25, limit=400):
     """The points of the way from `start`, `step` metres of route apart, up to the goal's cell."""
     points = [start]
@@ -65,8 +72,7 @@ def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal(
     # the same scene on bounds from (0, 0) and moved with its bounds: the same way, moved
     dx, dy = shift
     scene = walled_scene(dx, dy)
-    field = route_field(scene, scene.goals[0])
-    assert field is not None
+    field = field_of(scene)
     points = [(x - dx, y - dy) for x, y in walk(field, (6.0 + dx, 5.0 + dy))]
     assert len(points) > 10
     assert steps_are_short(points, field.cell)  # a way from the box itself
@@ -86,8 +92,7 @@ def test_the_way_goes_over_the_wall_s_end_never_through_it_and_ends_in_the_goal(
 def test_no_advance_is_the_cell_itself_and_points_off_the_floor_count_from_its_edge(shift):
     dx, dy = shift
     scene = walled_scene(dx, dy)
-    field = route_field(scene, scene.goals[0])
-    assert field is not None
+    field = field_of(scene)
     x, y = field.ahead(6.01 + dx, 5.02 + dy, 0.0)
     assert abs(x - 6.01 - dx) <= field.cell / 2 and abs(y - 5.02 - dy) <= field.cell / 2
     # a point beyond a corner of the bounds counts from the reachable cell nearest it, inside that corner
@@ -103,8 +108,7 @@ def test_no_advance_is_the_cell_itself_and_points_off_the_floor_count_from_its_e
 
 def test_without_the_wall_the_way_is_the_straight_line():
     scene = krex_scene()
-    field = route_field(scene, scene.goals[0])
-    assert field is not None
+    field = field_of(scene)
     assert field.distance_at(6.0, 5.0) == pytest.approx(6.0 - 0.5, abs=0.1)
     for x, y in walk(field, (6.0, 5.0)):
         assert abs(y - 5.0) < 0.1
@@ -119,8 +123,7 @@ def test_the_way_keeps_to_the_middle_of_the_gap_over_the_wall():
     # the gap over the wall is 2 m high (y from 8 to 10); the shortest way would graze the wall's top at
     # y = 8.25, but steps near a wall cost more, so the way crosses well above it
     scene = walled_scene()
-    field = route_field(scene, scene.goals[0])
-    assert field is not None
+    field = field_of(scene)
     over = [y for x, y in walk(field, (6.0, 5.0), step=0.05) if abs(x - 9.0) <= 0.15]
     assert over and min(over) > 8.5 and max(over) < 9.5
 
@@ -128,8 +131,7 @@ def test_the_way_keeps_to_the_middle_of_the_gap_over_the_wall():
 def test_the_way_goes_round_a_round_pillar():
     pillar = Obstacle("pillar", "cylinder", (1.0,), (9.0, 5.0, 0.0))  # on the straight line to the goal
     scene = krex_scene(obstacles=(pillar,))
-    field = route_field(scene, scene.goals[0])
-    assert field is not None
+    field = field_of(scene)
     points = walk(field, (6.0, 5.0))
     assert steps_are_short(points, field.cell)
     for x, y in points[1:]:
@@ -143,8 +145,7 @@ def test_the_way_goes_round_the_top_of_a_turned_wall():
     yaw = math.radians(75.0)
     turned = Obstacle("turned", "box", (9.0, 0.3), (9.0, 4.0, yaw))
     scene = krex_scene(obstacles=(turned,))
-    field = route_field(scene, scene.goals[0])
-    assert field is not None
+    field = field_of(scene)
     points = walk(field, (6.0, 5.0))
     assert steps_are_short(points, field.cell)
     c, s = math.cos(yaw), math.sin(yaw)

@@ -35,8 +35,8 @@ class RouteField:
     """Distances to the goal along the cheapest obstacle-free way, on a grid of the bounds. `distance[i, j]`
     belongs to the cell centred at `origin + (i, j) * cell`: the way's length in metres, a step near a wall
     counting up to `WALL_COST` times its length (inf where the goal cannot be reached);
-    `toward[i, j]` is the flat index of the next cell on the way (-1 at the goal and where unreachable), and
-    `nearest[:, i, j]` the indices of the reachable cell nearest to each cell."""
+    `toward[i, j]` is the flat index of the next cell on the way (negative at the goal and where unreachable),
+    and `nearest[:, i, j]` the indices of the reachable cell nearest to each cell."""
 
     origin: tuple[float, float]
     cell: float
@@ -123,8 +123,7 @@ def route_field(scene: Scene, goal: Goal, cells_along: int = CELLS_ALONG) -> Rou
         (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny, nx * ny)
     ).tocsr()
     distance, toward, _ = dijkstra(graph, directed=False, indices=goal_cells, min_only=True, return_predecessors=True)
-    distance = distance.reshape(nx, ny)
-    toward = np.where(toward < 0, -1, toward).reshape(nx, ny)
+    distance, toward = distance.reshape(nx, ny), toward.reshape(nx, ny)
     reachable = np.isfinite(distance)
     nearest = ndimage.distance_transform_edt(~reachable, return_distances=False, return_indices=True)
     return RouteField((x0, y0), cell, distance, toward, np.asarray(nearest))
