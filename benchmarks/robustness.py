@@ -28,8 +28,9 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
   true world stopped and replanned from (`execute --stop-blocked`) instead of failing;
 - closed-...-cold: any of these with replans that start from an empty tree (`execute --cold-replans`; by
   default a replan's tree starts with the rest of the plan as far as it is predicted valid);
-- NAME-route, closed-...-route: any of these with every goal sample along the goal object's way round the
-  obstacles (`goal_route = 1`; README, "How the planner works").
+- NAME-route, closed-...-route: any of these with the goal samples along the goal object's way round the
+  obstacles wherever there is one (`route_detour = 0`); without the suffix they follow it only where that
+  way is a detour (the default; README, "How the planner works").
 
 One JSON line per (scene, seed, variant) is appended to `--out`, which is resumed: rows already there are
 skipped. `--summary` prints the tables of EXPERIMENTS.md from such a file.
@@ -109,13 +110,14 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
     scene = load_scene(scene_name)
     physics = replace(physics_for(scene), nthread=1)
     options = planner_options("hybrid", seed=seed, time_limit=args.time_limit, clock=args.clock)
-    if variant.endswith("-route"):
-        options = replace(options, goal_route=1.0)
+    forced_route = variant.endswith("-route")
+    if forced_route:
+        options = replace(options, goal_route=1.0, route_detour=0.0)
         variant = variant.removesuffix("-route")
     row: dict = {
         "scene": scene_name,
         "seed": seed,
-        "variant": variant + ("-route" if options.goal_route else ""),
+        "variant": variant + ("-route" if forced_route else ""),
         "world_seed": args.world_seed,
         "clock": args.clock,
     }
@@ -130,7 +132,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         row["stop_blocked"] = stop_blocked
         row["warm_replans"] = warm
         row["first_world"] = args.first_world
-        plan = _first_plan_once(planner_for(base), (scene_name, seed, base, options.goal_route))
+        plan = _first_plan_once(planner_for(base), (scene_name, seed, base, forced_route))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed, args.first_world)
         outcomes = []
         for draw in draws:

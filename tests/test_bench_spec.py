@@ -24,7 +24,7 @@ from rearrange.scene import SceneError
 
 KNOWN_PLANNERS = "hybrid, object-centric, robot-centric, sequential, adaptive, ompl-rrt, ompl-kpiece, ompl-est"
 KNOWN_KEYS = (
-    "p_rand, k, goal_bias, goal_route, transit_probability, target_probability, goal_push, turn_push, clear_goal, max_iterations, goal_test, keep, "
+    "p_rand, k, goal_bias, goal_route, route_detour, transit_probability, target_probability, goal_push, turn_push, clear_goal, max_iterations, goal_test, keep, "
     "preset, shortcut, shortcut_cost, sleep"
 )
 

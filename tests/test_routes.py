@@ -15,7 +15,7 @@ from rearrange.path import replay
 from rearrange.pipeline import solve
 from rearrange.planner import planner_options, sample_configuration
 from rearrange.robots import make_robot, start_configuration
-from rearrange.routes import route_field, route_guide
+from rearrange.routes import detour, route_field, route_guide
 from rearrange.scene import Disk, KeepClear, MovableObject, Obstacle
 
 # A wall across the floor from its bottom edge (y = 0) up to y = 8, at x = 9, 0.3 m thick: the box (0.5 m
@@ -270,9 +270,10 @@ def test_a_plan_guided_round_a_wall_reaches_the_goal_and_replays():
     # the box at (5, 5), a 3 m wall across its way at x = 7, the goal behind the wall at (8.5, 5)
     box = MovableObject("box", "box", (0.5, 0.5), (5.0, 5.0, 0.0), 10.0)
     scene = krex_scene(objects=(box,), obstacles=(wall(7.0, y=5.0, length=3.0),), goal=("box", (8.5, 5.0), 0.5))
-    solution = solve(scene, planner_options("hybrid", seed=0, time_limit=60, goal_route=1.0))
+    # route_detour 0: guided wherever there is a way, however short the detour round this wall is
+    solution = solve(scene, planner_options("hybrid", seed=0, time_limit=60, goal_route=1.0, route_detour=0.0))
     assert solution.solved
-    assert solution.document["planner"]["goal_route"] == 1.0
+    assert solution.document["stats"]["route_guided"] is True
     box_end = solution.document["trajectory"][-1]["objects"]["box"]
     assert math.dist(box_end[:2], (8.5, 5.0)) <= 0.5
     robot = make_robot(scene, 0.01)
@@ -280,8 +281,61 @@ def test_a_plan_guided_round_a_wall_reaches_the_goal_and_replays():
     assert again.valid and again.reached_goal  # never touching the wall on the way
 
 
-def test_goal_route_is_a_probability():
+def test_goal_route_is_a_probability_and_route_detour_a_ratio():
     from rearrange.options import OptionsError
 
     with pytest.raises(OptionsError, match=r"goal_route must be a number in \[0, 1\], got 1.5"):
         planner_options("hybrid", goal_route=1.5)
+    for bad in (-0.5, math.nan, "2"):
+        with pytest.raises(OptionsError, match=r"^route_detour must be a number >= 0, got"):
+            planner_options("hybrid", route_detour=bad)
+
+
+def near_wall_scene():
+    """The wall's scene with the box at (8, 5), 0.85 m before the wall, and the goal disk at (10, 5), just
+    behind it."""
+    box = MovableObject("box", "box", (0.5, 0.5), (8.0, 5.0, 0.0), 10.0)
+    return krex_scene(objects=(box,), obstacles=(wall(9.0, y=4.0, length=8.0),), goal=("box", (10.0, 5.0), 0.5))
+
+
+# near_wall_scene's shortest way over the wall's top end (as OVER_THE_TOP) over its straight 1.5 m
+NEAR_WALL_DETOUR = (
+    2 * math.hypot(9.0 - 0.15 - BOX_RADIUS - 8.0, 8.0 + BOX_RADIUS - 5.0) + 0.3 + 2 * BOX_RADIUS - 0.5
+) / 1.5
+
+
+def test_the_detour_is_the_way_s_cost_over_the_straight_distance():
+    assert NEAR_WALL_DETOUR > 4.5
+    assert detour(near_wall_scene(), near_wall_scene().goals[0]) >= NEAR_WALL_DETOUR
+    assert detour(walled_scene(), walled_scene().goals[0]) >= OVER_THE_TOP / 5.5
+    assert detour(krex_scene(), krex_scene().goals[0]) == pytest.approx(1.0, abs=0.03)  # no wall: straight
+
+
+def test_an_object_in_its_goal_has_no_detour_and_a_goal_without_a_free_cell_an_endless_one():
+    in_goal = krex_scene(goal=("box", (6.2, 5.0), 0.5))
+    assert detour(in_goal, in_goal.goals[0]) == 1.0
+    walled_goal = krex_scene(obstacles=(wall(12.0, y=5.0, length=2.0),), goal=("box", (12.0, 5.0), 0.1))
+    assert detour(walled_goal, walled_goal.goals[0]) == math.inf
+
+
+def test_the_guide_follows_only_a_way_that_is_detour_enough():
+    assert route_guide(near_wall_scene(), 3, min_detour=4.5) is not None
+    assert route_guide(walled_scene(), 3, min_detour=OVER_THE_TOP / 5.5) is not None
+    assert route_guide(krex_scene(), 3, min_detour=1.5) is None  # the straight way
+    assert route_guide(krex_scene(), 3, min_detour=0.0) is not None
+
+
+@pytest.mark.parametrize(
+    ("scene", "overrides", "guided"),
+    [
+        (near_wall_scene(), {}, True),  # the default rule: a way more than twice the straight line
+        (krex_scene(), {}, False),
+        # asked for more than the way can cost: at most 3 times the 9.5 m of a way up, across and down, over 1.5 m
+        (near_wall_scene(), {"route_detour": 20.0}, False),
+        (near_wall_scene(), {"goal_route": 0.0}, None),  # off: not a question the run answers
+        (near_wall_scene(), {"preset": "paper"}, None),  # the paper's Algorithm 3 has no route
+    ],
+)
+def test_the_default_planner_follows_the_route_only_round_a_detour(scene, overrides, guided):
+    solution = solve(scene, planner_options("hybrid", seed=0, max_iterations=0, **overrides))
+    assert solution.document["stats"].get("route_guided") is guided

@@ -173,6 +173,7 @@ def _plan_options(args):
         "k",
         "goal_bias",
         "goal_route",
+        "route_detour",
         "goal_push",
         "clear_goal",
         "turn_push",

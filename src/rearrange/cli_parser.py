@@ -100,7 +100,13 @@ def _add_plan(sub) -> None:
         "--goal-route",
         type=_number,
         help="share of the goal samples (--goal-bias) that put the goal's object ahead along its way round the "
-        "static obstacles instead of in the goal (default 0; scenes with one object goal)",
+        "static obstacles instead of in the goal (default 1; scenes with one object goal, see --route-detour)",
+    )
+    p.add_argument(
+        "--route-detour",
+        type=_number,
+        help="--goal-route applies where the goal object's way round the obstacles is at least this many times "
+        f"the straight distance (default {PlannerOptions.route_detour:g}; 0: wherever it can)",
     )
     p.add_argument(
         "--goal-push",

@@ -53,7 +53,7 @@ PLANNERS = {
 # joins it, and x_rand is uniform (no goal bias).
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "paper": {"goal_test": "end", "keep": "nearest", "goal_bias": 0.0, "turn_push": 0.0},
+    "paper": {"goal_test": "end", "keep": "nearest", "goal_bias": 0.0, "turn_push": 0.0, "goal_route": 0.0},
 }
 
 
@@ -108,8 +108,10 @@ class PlannerOptions:
     goal_bias: float = 0.3
     # share of those goal samples that put the goal's object ahead along its way round the static obstacles,
     # from the node that has come farthest along it, instead of in the goal region (`rearrange.routes`; scenes
-    # with one object goal only). 0: no draw is made for it
-    goal_route: float = 0.0
+    # with one object goal only), where that way costs at least `route_detour` times the straight distance
+    # (`routes.detour`; elsewhere, and with 0, no draw is made for it)
+    goal_route: float = 1.0
+    route_detour: float = 2.0
     time_limit: float = 60.0  # s of planning
     seed: int = 0
     max_iterations: int | None = None  # extensions (0: only the start is tested); None: only the time limit
@@ -145,6 +147,8 @@ class PlannerOptions:
             value = getattr(self, key)
             if not _real(value) or not 0.0 <= value <= 1.0:
                 raise OptionsError(key, f"must be a number in [0, 1], got {value!r}")
+        if not _real(self.route_detour) or math.isnan(self.route_detour) or self.route_detour < 0:
+            raise OptionsError("route_detour", f"must be a number >= 0, got {self.route_detour!r}")
         if not _whole(self.k) or self.k < 1:
             raise OptionsError("k", f"must be a whole number >= 1, got {self.k!r}")
         if not _real(self.time_limit) or math.isnan(self.time_limit) or self.time_limit < 0:

@@ -51,6 +51,9 @@ class PlanStats:
     plan_time: float = 0.0  # s to the first solution (or to the end of the search)
     nodes: int = 0
     best_distance: float = math.inf  # the best node's gap to the goal conditions (`GoalTest.gap`, m)
+    # with `goal_route` on: whether goal samples followed the goal object's way round the obstacles (only
+    # where that way is a detour of at least `route_detour`)
+    route_guided: bool | None = None
     physics_share: float | None = None  # physics_time / plan_time
     verify_time: float | None = None  # s of the fresh-world replay of a found path
     replay_error: float | None = None  # largest difference between planned and replayed edge ends

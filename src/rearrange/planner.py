@@ -137,11 +137,14 @@ class Search:
         self.anchor: np.ndarray | None = None
         if self.policy is None:
             self.policy = make_policy(self.options, len(self.scene.objects))
-        # route-guided goal samples (`goal_route`): None when off or the scene has no single object goal
+        # route-guided goal samples (`goal_route`): None when off, the scene has no single object goal, or its
+        # goal object's way is no detour of at least `route_detour`
         self.route: RouteGuide | None = None
         if self.options.goal_route > 0 and self.goal_test.goal_objects:
             column = self.layout.xy_columns(self.goal_test.goal_objects[0]).start
-            self.route = route_guide(self.scene, column)
+            self.route = route_guide(self.scene, column, self.options.route_detour)
+        if self.options.goal_route > 0:
+            self.stats.route_guided = self.route is not None
 
     def new_tree(self, start: np.ndarray, warm_start: Sequence[Sequence[Action]] = ()) -> Tree:
         """A tree holding `start` and, after it, the chain of `warm_start`'s edges (the rest of an earlier plan,

@@ -6,7 +6,8 @@ cells over the 8-connected free cells, a step near a wall costing more than its 
 the cost of the cheapest way round the obstacles to the goal and the next cell on that way. Movable objects
 are not in the field: they can be pushed aside. The planner samples the goal's object a random distance
 ahead along that way from the node that has come farthest along it (`RouteGuide`), so that pushes toward
-such samples lead round a wall instead of into it.
+such samples lead round a wall instead of into it. It does so only where the way is much longer than the
+straight line (`detour`), since elsewhere goal samples in the goal region itself serve better.
 """
 
 from __future__ import annotations
@@ -21,9 +22,13 @@ from scipy.sparse.csgraph import dijkstra
 
 from rearrange.scene import Goal, RigidBody, Scene
 
-__all__ = ["RouteField", "RouteGuide", "route_field", "route_guide"]
+__all__ = ["RouteField", "RouteGuide", "detour", "route_field", "route_guide"]
 
 CELLS_ALONG = 256  # cells along the bounds' longer side
+# the coarse grid that first tells whether a scene's way can be a detour at all, and the share of the
+# detour asked for below which its answer is taken as no: its ratio lies within a few tenths of the fine one
+COARSE_CELLS_ALONG = 64
+COARSE_SHARE = 0.75
 PREFERRED_CLEARANCE = 3.0  # the way's preferred clearance from walls, in the object's inscribed radii
 WALL_COST = 3.0  # how much more a step costs at the least clearance than at the preferred one
 # the 8 neighbour offsets (di, dj) with their step lengths in cells
@@ -155,14 +160,30 @@ class RouteGuide:
         return self.field.ahead(*self.front, advance)
 
 
-def route_guide(scene: Scene, object_column: int) -> RouteGuide | None:
+def detour(scene: Scene, goal: Goal, field: RouteField | None = None, cells_along: int = CELLS_ALONG) -> float:
+    """How much longer than the straight line the way of `goal`'s object from its start is: the way's cost
+    (`RouteField.distance`, of `field` or of one built on `cells_along` cells) over the distance to the goal
+    region's edge. 1 when the object starts in the region, inf when no free cell lies in it."""
+    body = next(o for o in scene.objects if o.name == goal.object)
+    straight = float(goal.region.gap(*body.pose[:2]))
+    if straight <= 0.0:
+        return 1.0
+    field = field if field is not None else route_field(scene, goal, cells_along)
+    return math.inf if field is None else field.distance_at(*body.pose[:2]) / straight
+
+
+def route_guide(scene: Scene, object_column: int, min_detour: float = 0.0) -> RouteGuide | None:
     """The guide of `scene`'s one object goal, whose object's x sits at `object_column` of a configuration;
-    None when the scene has not exactly one object goal and no keep-clear region, or its goal has no free
-    cell."""
+    None when the scene has not exactly one object goal and no keep-clear region, its goal has no free
+    cell, or its object's way from the start is less than `min_detour` times the straight line (`detour`;
+    a coarse grid answers first, so that scenes without a detour cost about a millisecond)."""
     if len(scene.goals) != 1 or scene.keep_clear:
         return None
-    field = route_field(scene, scene.goals[0])
-    if field is None:
+    goal = scene.goals[0]
+    if min_detour > 0 and detour(scene, goal, cells_along=COARSE_CELLS_ALONG) < COARSE_SHARE * min_detour:
+        return None
+    field = route_field(scene, goal)
+    if field is None or detour(scene, goal, field) < min_detour:
         return None
     (x0, x1), (y0, y1) = scene.bounds.x, scene.bounds.y
     return RouteGuide(field, object_column, 0.25 * math.hypot(x1 - x0, y1 - y0))
