@@ -339,3 +339,12 @@ def test_the_guide_follows_only_a_way_that_is_detour_enough():
 def test_the_default_planner_follows_the_route_only_round_a_detour(scene, overrides, guided):
     solution = solve(scene, planner_options("hybrid", seed=0, max_iterations=0, **overrides))
     assert solution.document["stats"].get("route_guided") is guided
+
+
+def test_a_search_from_another_start_decides_as_the_scene_s_start_does():
+    # a replan from the box already past the wall still follows the way, as the first plan of the scene did
+    scene = near_wall_scene()
+    start = start_configuration(scene, make_robot(scene, 0.01))
+    start[3:5] = (10.6, 5.0)  # the box's x, y: just past the goal disk, behind the wall
+    solution = solve(scene, planner_options("hybrid", seed=0, max_iterations=0), start=start)
+    assert solution.document["stats"]["route_guided"] is True

@@ -176,7 +176,8 @@ def route_guide(scene: Scene, object_column: int, min_detour: float = 0.0) -> Ro
     """The guide of `scene`'s one object goal, whose object's x sits at `object_column` of a configuration;
     None when the scene has not exactly one object goal and no keep-clear region, its goal has no free
     cell, or its object's way from the start is less than `min_detour` times the straight line (`detour`;
-    a coarse grid answers first, so that scenes without a detour cost about a millisecond)."""
+    a coarse grid answers first, so that scenes without a detour cost about a millisecond). The start is the
+    scene's, whatever configuration a search starts from, so every replan of a scene decides alike."""
     if len(scene.goals) != 1 or scene.keep_clear:
         return None
     goal = scene.goals[0]

@@ -156,7 +156,7 @@ class _Shortcutter:
         self.scene, self.robot, self.world, self.physics, self.options = scene, robot, world, physics, options
         self.deadline, self.clock = deadline, clock
         self.should_stop = should_stop
-        self.search = Search(scene, robot, world, PlannerOptions())  # the goal test
+        self.search = Search(scene, robot, world, PlannerOptions(goal_route=0.0))  # the goal test (samples none)
         self.layout = StateLayout(robot.dof, len(scene.objects))
         self.moves = Moves(scene, robot, physics, self.search)
         self.rng = np.random.default_rng(options.seed)
