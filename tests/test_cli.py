@@ -237,3 +237,14 @@ def test_a_closed_pipe_is_not_a_traceback():
         f"{sys.executable} -m rearrange check krex-easy-2 | head -c 1", shell=True, capture_output=True, text=True
     )
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize(("scene", "guided"), [("krex-hard-pocket", True), ("krex-easy-1", False)])
+def test_plan_says_when_goal_samples_follow_the_way_round_the_obstacles(tmp_path, capsys, scene, guided):
+    # the pocket's goal lies behind its back wall, a way round it several times the straight line; the easy
+    # scene's box has a straight way to its goal
+    args = ("plan", scene, "--max-iterations", "1", "--out", str(tmp_path / "p.json"))
+    _, out, _ = run(capsys, *args)
+    assert ("followed the goal object's way round the obstacles" in out) is guided
+    _, out, _ = run(capsys, *args, "--route-detour", "0")
+    assert "followed the goal object's way round the obstacles" in out  # wherever there is a way

@@ -199,6 +199,8 @@ def _print_plan_outcome(scene: str, planner: str, solution, interrupted: bool) -
         f"({st.iterations} iterations, {st.nodes} nodes, {len(doc['actions'])} actions, "
         f"{100 * (st.physics_share or 0.0):.0f}% of the time in physics)"
     )
+    if st.route_guided:
+        print(f"{scene}: goal samples followed the goal object's way round the obstacles, a detour (--route-detour)")
     if st.cost_before is not None:
         line = _shortcut_line(
             st.cost_before, st.cost_after, st.shortcut_cost, st.shortcut_time, st.shortcuts_tried, st.shortcuts_kept
