@@ -291,11 +291,11 @@ def test_goal_route_is_a_probability_and_route_detour_a_ratio():
             planner_options("hybrid", route_detour=bad)
 
 
-def near_wall_scene():
-    """The wall's scene with the box at (8, 5), 0.85 m before the wall, and the goal disk at (10, 5), just
+def near_wall_scene(box_x=8.0, goal_x=10.0):
+    """The wall's scene with the box at (box_x, 5), before the wall, and the goal disk at (goal_x, 5), just
     behind it."""
-    box = MovableObject("box", "box", (0.5, 0.5), (8.0, 5.0, 0.0), 10.0)
-    return krex_scene(objects=(box,), obstacles=(wall(9.0, y=4.0, length=8.0),), goal=("box", (10.0, 5.0), 0.5))
+    box = MovableObject("box", "box", (0.5, 0.5), (box_x, 5.0, 0.0), 10.0)
+    return krex_scene(objects=(box,), obstacles=(wall(9.0, y=4.0, length=8.0),), goal=("box", (goal_x, 5.0), 0.5))
 
 
 # near_wall_scene's shortest way over the wall's top end (as OVER_THE_TOP) over its straight 1.5 m
@@ -309,6 +309,22 @@ def test_the_detour_is_the_way_s_cost_over_the_straight_distance():
     assert detour(near_wall_scene(), near_wall_scene().goals[0]) >= NEAR_WALL_DETOUR
     assert detour(walled_scene(), walled_scene().goals[0]) >= OVER_THE_TOP / 5.5
     assert detour(krex_scene(), krex_scene().goals[0]) == pytest.approx(1.0, abs=0.03)  # no wall: straight
+
+
+def test_a_detour_over_a_short_straight_distance():
+    # the box at (8.6, 5), its face 0.25 m from the wall's, the goal disk at (9.6, 5): 0.5 m apart in a
+    # straight line, and over the wall's top end at least 3.25 up, 0.8 across and 3.26 - 0.5 down
+    scene = near_wall_scene(box_x=8.6, goal_x=9.6)
+    way = (8.0 + BOX_RADIUS - 5.0) + 0.3 + 2 * BOX_RADIUS + math.hypot(0.2, 8.0 + BOX_RADIUS - 5.0) - 0.5
+    assert detour(scene, scene.goals[0]) >= way / 0.5 > 13
+
+
+def test_the_detour_is_of_the_field_it_is_given_or_of_the_grid_asked_for():
+    scene, goal = krex_scene(), krex_scene().goals[0]
+    # the walled scene's field sends the same box over the wall, although this floor has none
+    assert detour(scene, goal, field_of(walled_scene())) >= OVER_THE_TOP / 5.5
+    # four cells along the floor's 15 m: no cell centre lies in the goal disk of radius 0.5 at (12, 5)
+    assert detour(scene, goal, cells_along=4) == math.inf
 
 
 def test_an_object_in_its_goal_has_no_detour_and_a_goal_without_a_free_cell_an_endless_one():
