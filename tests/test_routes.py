@@ -338,6 +338,7 @@ def test_the_guide_follows_only_a_way_that_is_detour_enough():
     assert route_guide(near_wall_scene(), 3, min_detour=4.5) is not None
     assert route_guide(walled_scene(), 3, min_detour=OVER_THE_TOP / 5.5) is not None
     assert route_guide(krex_scene(), 3, min_detour=1.5) is None  # the straight way
+    assert route_guide(krex_scene(), 3, min_detour=0.5) is not None  # the straight way is a detour of 1
     assert route_guide(krex_scene(), 3, min_detour=0.0) is not None
 
 
