@@ -19,7 +19,7 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - surface: robust with a 2 cm clearance to the robot's own obstacles too (HERB's table);
 - tracking: surface, and planned steps use at most half the robot's tracking tolerance;
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
-  --replan`) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
+  --replan`, at most `--max-replans` replans a world) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
   in every world, so it is made once; its time counts in every world's plan time);
 - closed-NAME-watch: closed-NAME with each edge checked before it runs and watched as it runs (`execute
   --stop-margin`, the margin `--stop-margin`); it executes the same first plan as closed-NAME does in the
@@ -132,6 +132,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         row["stop_blocked"] = stop_blocked
         row["warm_replans"] = warm
         row["first_world"] = args.first_world
+        row["max_replans"] = args.max_replans
         plan = _first_plan_once(planner_for(base), (scene_name, seed, base, forced_route))
         draws = draw_worlds(scene, scene.uncertainty, args.closed_worlds, args.world_seed, args.first_world)
         outcomes = []
@@ -145,6 +146,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
                 physics=physics,
                 planner=plan,
                 replan_time_limit=args.replan_limit,
+                max_replans=args.max_replans,
                 stop_margin=stop_margin,
                 stop_blocked=stop_blocked,
                 warm_replans=warm,
@@ -247,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--time-limit", type=float, default=60.0)
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="what plan times measure")
     parser.add_argument("--replan-limit", type=float, default=20.0, help="s per replan in closed-loop runs")
+    parser.add_argument("--max-replans", type=int, default=5, help="replans per world in closed-loop runs")
     parser.add_argument(
         "--stop-margin", type=float, default=0.03, help="closed-NAME-watch: the watch's margin (m; default 0.03)"
     )
