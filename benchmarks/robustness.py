@@ -19,8 +19,9 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - surface: robust with a 2 cm clearance to the robot's own obstacles too (HERB's table);
 - tracking: surface, and planned steps use at most half the robot's tracking tolerance;
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
-  --replan`, at most `--max-replans` replans a world) in the first `--closed-worlds` of the same worlds (the plan from the scene's start is the same
-  in every world, so it is made once; its time counts in every world's plan time);
+  --replan`, at most `--max-replans` replans a world) in the first `--closed-worlds` of the same worlds
+  (the plan from the scene's start is the same in every world, so it is made once; its time counts in
+  every world's plan time);
 - closed-NAME-watch: closed-NAME with each edge checked before it runs and watched as it runs (`execute
   --stop-margin`, the margin `--stop-margin`); it executes the same first plan as closed-NAME does in the
   same invocation, so the two are compared on one plan;
