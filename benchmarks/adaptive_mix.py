@@ -8,7 +8,7 @@ Runs `rearrange bench` with 1 worker and 1 roll-out thread, on the wall clock un
 `object-centric` (p_rand 0), `hybrid:p_rand=0.25`, `hybrid` (0.5), `hybrid:p_rand=0.75` and
 `robot-centric` (1), plus any `--extra` specs, trial by trial with the planners of a scene one after the
 other. Then prints, per scene, each planner's solved count and median
-plan time (unsolved runs counted at the time limit), the adaptive planner's median over the best fixed
+plan time (unsolved runs counted at the time limit) over the trials every planner of the scene has run, the adaptive planner's median over the best fixed
 setting's, and whether it meets the goals: that ratio at most 1.25, and no fewer solved than `hybrid`.
 """
 
@@ -34,13 +34,21 @@ def summarise(db: str, planners: list[str], time_limit: float, label: str | None
     `label` if given."""
     with Store.open(db, readonly=True) as store:
         runs = [r for r in store.runs(label) if r["planner"] in planners and r["timelimit"] == time_limit]
-    cells: dict[tuple[str, str], list[tuple[bool, float]]] = defaultdict(list)
+    by_trial: dict[tuple[str, str], dict[int, tuple[bool, float]]] = defaultdict(dict)
     scenes: list[str] = []
     for r in runs:
         if r["experiment"] not in scenes:
             scenes.append(r["experiment"])
         t = r["time"] if r["solved"] else time_limit
-        cells[(r["experiment"], r["planner"])].append((bool(r["solved"]), min(float(t), time_limit)))
+        by_trial[(r["experiment"], r["planner"])][r["trial"]] = (bool(r["solved"]), min(float(t), time_limit))
+    # side by side: per scene only the trials every planner there has run (a study cut short has run the
+    # planners of its last trial only in part)
+    cells: dict[tuple[str, str], list[tuple[bool, float]]] = defaultdict(list)
+    for scene in scenes:
+        present = [by_trial[(scene, p)] for p in planners if by_trial[(scene, p)]]
+        common = set.intersection(*(set(t) for t in present)) if present else set()
+        for p in planners:
+            cells[(scene, p)] = [by_trial[(scene, p)][t] for t in sorted(common) if t in by_trial[(scene, p)]]
     head = ["scene", *(f"p_rand {P_RAND[p]:g}" if p in P_RAND else p for p in planners), "adaptive / best fixed"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     misses: list[str] = []
