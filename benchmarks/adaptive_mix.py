@@ -15,6 +15,7 @@ setting's, and whether it meets the goals: that ratio at most 1.25, and no fewer
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 from collections import defaultdict
@@ -29,11 +30,13 @@ P_RAND["robot-centric"] = 1.0
 RATIO_GOAL = 1.25
 
 
-def summarise(db: str, planners: list[str], time_limit: float, label: str | None = None) -> list[str]:
+def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str | None = None) -> list[str]:
     """The per-scene table (markdown lines) and the verdict against the goals, of the experiments labelled
-    `label` if given."""
-    with Store.open(db, readonly=True) as store:
-        runs = [r for r in store.runs(label) if r["planner"] in planners and r["timelimit"] == time_limit]
+    `label` if given, over the databases `dbs` one after the other."""
+    runs = []
+    for db in dbs:
+        with Store.open(db, readonly=True) as store:
+            runs += [r for r in store.runs(label) if r["planner"] in planners and r["timelimit"] == time_limit]
     by_trial: dict[tuple[str, str], dict[int, tuple[bool, float]]] = defaultdict(dict)
     scenes: list[str] = []
     for r in runs:
@@ -52,6 +55,8 @@ def summarise(db: str, planners: list[str], time_limit: float, label: str | None
     head = ["scene", *(f"p_rand {P_RAND[p]:g}" if p in P_RAND else p for p in planners), "adaptive / best fixed"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     misses: list[str] = []
+    compared = within = as_many = 0
+    log_ratios: list[float] = []  # of adaptive's median over hybrid's, per scene
     for scene in scenes:
         row, medians, solved = [scene], {}, {}
         for p in planners:
@@ -66,6 +71,11 @@ def summarise(db: str, planners: list[str], time_limit: float, label: str | None
         if "adaptive" in medians and fixed:
             ratio = medians["adaptive"] / min(fixed)
             row.append(f"{ratio:.2f}")
+            compared += 1
+            within += ratio <= RATIO_GOAL
+            as_many += solved["adaptive"] >= solved.get("hybrid", 0)
+            if "hybrid" in medians:
+                log_ratios.append(math.log(medians["adaptive"] / medians["hybrid"]))
             if ratio > RATIO_GOAL:
                 misses.append(f"{scene}: median {ratio:.2f}x the best fixed setting's")
             if solved["adaptive"] < solved.get("hybrid", 0):
@@ -74,6 +84,16 @@ def summarise(db: str, planners: list[str], time_limit: float, label: str | None
             row.append("-")
         lines.append("| " + " | ".join(row) + " |")
     lines.append("")
+    if compared:
+        lines.append(
+            f"adaptive's median at most {RATIO_GOAL:g}x the best fixed setting's on {within} of {compared} scenes, "
+            f"solved at least as many as hybrid on {as_many} of {compared}"
+            + (
+                f"; geometric mean of its median over hybrid's {math.exp(statistics.mean(log_ratios)):.2f}"
+                if log_ratios
+                else ""
+            )
+        )
     lines.append("goals met on every scene" if not misses else "goals missed: " + "; ".join(misses))
     return lines
 
@@ -89,6 +109,7 @@ def main() -> None:
     parser.add_argument("--experiment", help="label of its experiments in the database (as for rearrange bench)")
     parser.add_argument("--extra", default="", help="further planner specs, comma-separated")
     parser.add_argument("--summary-only", action="store_true", help="only print the table of a stored study")
+    parser.add_argument("--also", action="append", default=[], help="a further database for the table (repeatable)")
     args = parser.parse_args()
     planners = ["adaptive", *FIXED, *[p for p in args.extra.split(",") if p]]
     if not args.summary_only:
@@ -118,7 +139,7 @@ def main() -> None:
         )
         if code not in (0, 1):
             sys.exit(code)
-    print("\n".join(summarise(args.db, planners, args.time_limit, args.experiment)))
+    print("\n".join(summarise([args.db, *args.also], planners, args.time_limit, args.experiment)))
 
 
 if __name__ == "__main__":
