@@ -7,9 +7,10 @@ Runs `rearrange bench` with 1 worker and 1 roll-out thread, on the wall clock un
 (resumable: the same command continues an interrupted study), on the planners `adaptive`,
 `object-centric` (p_rand 0), `hybrid:p_rand=0.25`, `hybrid` (0.5), `hybrid:p_rand=0.75` and
 `robot-centric` (1), plus any `--extra` specs, trial by trial with the planners of a scene one after the
-other. Then prints, per scene, each planner's solved count and median
-plan time (unsolved runs counted at the time limit) over the trials every planner of the scene has run, the adaptive planner's median over the best fixed
-setting's, and whether it meets the goals: that ratio at most 1.25, and no fewer solved than `hybrid`.
+other. Then prints, per scene, each planner's solved count and median plan time (unsolved runs counted at
+the time limit) over the trials every planner of the scene has run, the adaptive planner's median over the
+best fixed setting's, and whether it meets the goals: that ratio at most 1.25, and no fewer solved than
+`hybrid`; `--also` adds the runs of further databases to that table.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import statistics
 import sys
 from collections import defaultdict
 
-from rearrange.bench.store import Store
+from rearrange.bench.report import open_database
 from rearrange.cli import main as rearrange
 from rearrange.options import CLOCKS
 
@@ -35,7 +36,7 @@ def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str
     `label` if given, over the databases `dbs` one after the other."""
     runs = []
     for db in dbs:
-        with Store.open(db, readonly=True) as store:
+        with open_database(db) as store:
             runs += [r for r in store.runs(label) if r["planner"] in planners and r["timelimit"] == time_limit]
     by_trial: dict[tuple[str, str], dict[int, tuple[bool, float]]] = defaultdict(dict)
     scenes: list[str] = []
