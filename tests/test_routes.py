@@ -312,7 +312,7 @@ def test_the_detour_is_the_way_s_cost_over_the_straight_distance():
 
 
 def test_a_detour_over_a_short_straight_distance():
-    # the box at (8.6, 5), its face 0.25 m from the wall's, the goal disk at (9.6, 5): 0.5 m apart in a
+    # the box at (8.6, 5), its face against the wall's, the goal disk at (9.6, 5): 0.5 m apart in a
     # straight line, and over the wall's top end at least 3.25 up, 0.8 across and 3.26 - 0.5 down
     scene = near_wall_scene(box_x=8.6, goal_x=9.6)
     way = (8.0 + BOX_RADIUS - 5.0) + 0.3 + 2 * BOX_RADIUS + math.hypot(0.2, 8.0 + BOX_RADIUS - 5.0) - 0.5
