@@ -74,6 +74,11 @@ class RouteField:
         return self.origin[0] + i * self.cell, self.origin[1] + j * self.cell
 
 
+def _body_of(scene: Scene, goal: Goal) -> RigidBody:
+    """The object `goal` names."""
+    return next(o for o in scene.objects if o.name == goal.object)
+
+
 def _clearance(points: np.ndarray, body: RigidBody) -> np.ndarray:
     """Distance (m) from each point (n, 2) to the footprint of `body` (0 inside it)."""
     d = points - np.asarray(body.pose[:2])
@@ -95,7 +100,7 @@ def route_field(scene: Scene, goal: Goal, cells_along: int = CELLS_ALONG) -> Rou
     """The route field of `goal`'s object in `scene`: its centre keeps its inscribed radius (half its
     narrower side, or its radius) clear of the obstacles and the bounds' edges. None when no free cell lies
     in the goal region."""
-    body = next(o for o in scene.objects if o.name == goal.object)
+    body = _body_of(scene, goal)
     radius = body.size[0] if body.shape == "cylinder" else min(body.size[:2]) / 2
     (x0, x1), (y0, y1) = scene.bounds.x, scene.bounds.y
     cell = max(x1 - x0, y1 - y0) / cells_along
@@ -164,7 +169,7 @@ def detour(scene: Scene, goal: Goal, field: RouteField | None = None, cells_alon
     """How much longer than the straight line the way of `goal`'s object from its start is: the way's cost
     (`RouteField.distance`, of `field` or of one built on `cells_along` cells) over the distance to the goal
     region's edge. 1 when the object starts in the region, inf when no free cell lies in it."""
-    body = next(o for o in scene.objects if o.name == goal.object)
+    body = _body_of(scene, goal)
     straight = float(goal.region.gap(*body.pose[:2]))
     if straight <= 0.0:
         return 1.0
