@@ -9,8 +9,10 @@ Runs `rearrange bench` with 1 worker and 1 roll-out thread, on the wall clock un
 `robot-centric` (1), plus any `--extra` specs, trial by trial with the planners of a scene one after the
 other. Then prints, per scene, each planner's solved count and median plan time (unsolved runs counted at
 the time limit) over the trials every planner of the scene has run, the adaptive planner's median over the
-best fixed setting's, and whether it meets the goals: that ratio at most 1.25, and no fewer solved than
-`hybrid`; `--also` adds the runs of further databases to that table.
+best fixed setting's with a 95% bootstrap interval (trials resampled per planner), and whether it meets
+the goals: that ratio at most 1.25, and no fewer solved than `hybrid`. As a yardstick for that bar it also
+counts, for each fixed setting, the scenes where its median is at most 1.25x the best of the other four
+fixed settings'. `--also` adds the runs of further databases to that table.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ import statistics
 import sys
 from collections import defaultdict
 
+import numpy as np
+from scipy.stats import bootstrap
+
 from rearrange.bench.report import open_database
 from rearrange.cli import main as rearrange
 from rearrange.options import CLOCKS
@@ -29,6 +34,26 @@ FIXED = ["object-centric", "hybrid:p_rand=0.25", "hybrid", "hybrid:p_rand=0.75",
 P_RAND = {"object-centric": 0.0, "hybrid:p_rand=0.25": 0.25, "hybrid": 0.5, "hybrid:p_rand=0.75": 0.75}
 P_RAND["robot-centric"] = 1.0
 RATIO_GOAL = 1.25
+RESAMPLES = 2000
+
+
+def ratio_interval(adaptive: list[float], fixed: list[list[float]], seed: int = 0) -> tuple[float, float]:
+    """95% percentile-bootstrap interval of adaptive's median plan time over the lowest fixed median, each
+    planner's trials resampled on their own."""
+
+    def ratio(a, *f, axis=-1):
+        return np.median(a, axis=axis) / np.min([np.median(x, axis=axis) for x in f], axis=0)
+
+    result = bootstrap(
+        (adaptive, *fixed), ratio, n_resamples=RESAMPLES, method="percentile", rng=np.random.default_rng(seed)
+    )
+    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def yardstick(medians: dict[str, float]) -> dict[str, bool]:
+    """Per fixed setting of a scene: whether its median is at most RATIO_GOAL times the best other one's."""
+    fixed = {p: m for p, m in medians.items() if p in FIXED}
+    return {p: m <= RATIO_GOAL * min(o for q, o in fixed.items() if q != p) for p, m in fixed.items() if len(fixed) > 1}
 
 
 def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str | None = None) -> list[str]:
@@ -53,10 +78,12 @@ def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str
         common = set.intersection(*(set(t) for t in present)) if present else set()
         for p in planners:
             cells[(scene, p)] = [by_trial[(scene, p)][t] for t in sorted(common) if t in by_trial[(scene, p)]]
-    head = ["scene", *(f"p_rand {P_RAND[p]:g}" if p in P_RAND else p for p in planners), "adaptive / best fixed"]
+    head = ["scene", *(f"p_rand {P_RAND[p]:g}" if p in P_RAND else p for p in planners)]
+    head += ["adaptive / best fixed", "95% interval"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     misses: list[str] = []
-    compared = within = as_many = 0
+    compared = within = as_many = clearly_over = 0
+    fixed_within: dict[str, int] = defaultdict(int)
     log_ratios: list[float] = []  # of adaptive's median over hybrid's, per scene
     for scene in scenes:
         row, medians, solved = [scene], {}, {}
@@ -69,9 +96,16 @@ def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str
             solved[p] = sum(s for s, _ in runs_here)
             row.append(f"{solved[p]}/{len(runs_here)}, {medians[p]:.2f} s")
         fixed = [medians[p] for p in FIXED if p in medians]
+        for p, ok in yardstick(medians).items():
+            fixed_within[p] += ok
         if "adaptive" in medians and fixed:
             ratio = medians["adaptive"] / min(fixed)
-            row.append(f"{ratio:.2f}")
+            low, high = ratio_interval(
+                [t for _, t in cells[(scene, "adaptive")]],
+                [[t for _, t in cells[(scene, p)]] for p in FIXED if p in medians],
+            )
+            row += [f"{ratio:.2f}", f"{low:.2f}-{high:.2f}"]
+            clearly_over += low > RATIO_GOAL
             compared += 1
             within += ratio <= RATIO_GOAL
             as_many += solved["adaptive"] >= solved.get("hybrid", 0)
@@ -82,7 +116,7 @@ def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str
             if solved["adaptive"] < solved.get("hybrid", 0):
                 misses.append(f"{scene}: solved {solved['adaptive']} against hybrid's {solved['hybrid']}")
         else:
-            row.append("-")
+            row += ["-", "-"]
         lines.append("| " + " | ".join(row) + " |")
     lines.append("")
     if compared:
@@ -94,6 +128,11 @@ def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str
                 if log_ratios
                 else ""
             )
+        )
+        lines.append(
+            f"the interval of that ratio lies wholly above {RATIO_GOAL:g} on {clearly_over} of {compared} scenes; "
+            f"each fixed setting at most {RATIO_GOAL:g}x the best of the other four on: "
+            + ", ".join(f"p_rand {P_RAND[p]:g} {fixed_within[p]}" for p in FIXED)
         )
     lines.append("goals met on every scene" if not misses else "goals missed: " + "; ".join(misses))
     return lines
