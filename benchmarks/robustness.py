@@ -19,14 +19,16 @@ open-loop in `--worlds` worlds drawn from the scene's [uncertainty] with `--worl
 - surface: robust with a 2 cm clearance to the robot's own obstacles too (HERB's table);
 - tracking: surface, and planned steps use at most half the robot's tracking tolerance;
 - closed-NAME: the NAME variant's planner executed closed-loop with replanning (`rearrange execute
-  --replan`, at most `--max-replans` replans a world) in the first `--closed-worlds` of the same worlds
+  --replan --no-stop-blocked`, at most `--max-replans` replans a world: 5 unless given, the setting of most
+  closed-loop studies in EXPERIMENTS.md) in the first `--closed-worlds` of the same worlds
   (the plan from the scene's start is the same in every world, so it is made once; its time counts in
   every world's plan time);
 - closed-NAME-watch: closed-NAME with each edge checked before it runs and watched as it runs (`execute
   --stop-margin`, the margin `--stop-margin`); it executes the same first plan as closed-NAME does in the
   same invocation, so the two are compared on one plan;
 - closed-NAME-blocked, closed-NAME-watch-blocked: the same, with an edge on which the robot is blocked in the
-  true world stopped and replanned from (`execute --stop-blocked`) instead of failing;
+  true world stopped and replanned from (as `execute --replan` does by default) instead of failing;
+  `closed-NAME-blocked --max-replans 10` is `execute --replan`'s default;
 - closed-...-cold: any of these with replans that start from an empty tree (`execute --cold-replans`; by
   default a replan's tree starts with the rest of the plan as far as it is predicted valid);
 - NAME-route, closed-...-route: any of these with the goal samples along the goal object's way round the

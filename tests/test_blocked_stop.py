@@ -52,8 +52,8 @@ def _blocked_step(failure: str) -> int:
 def test_a_blocked_arm_stops_where_a_truncated_candidate_would_end_and_is_replanned_from(arm_and_box):
     scene, first, heavy = arm_and_box
     common = {"replan": True, "tolerance": 0.5, "max_replans": 1, "planner": _planner(first)}
-    blind = execute(scene, OPTIONS, heavy, **common)
-    stopping = execute(scene, OPTIONS, heavy, stop_blocked=True, **common)
+    blind = execute(scene, OPTIONS, heavy, stop_blocked=False, **common)
+    stopping = execute(scene, OPTIONS, heavy, **common)  # stopping a blocked robot is the default
     blocked_at = _blocked_step(blind.failure)  # without the stop, the push fails there
     assert blind.replans == [] and blind.stops == []
     assert stopping.stops[0] == {"edge": 0, "step": blocked_at - 1 - BACKOFF, "cause": "blocked"}
@@ -70,8 +70,8 @@ def test_a_blocked_arm_stops_where_a_truncated_candidate_would_end_and_is_replan
 def test_without_replans_left_a_blocked_arm_fails_as_before(arm_and_box):
     scene, first, heavy = arm_and_box
     common = {"replan": True, "tolerance": 0.5, "max_replans": 0, "planner": _planner(first)}
-    blind = execute(scene, OPTIONS, heavy, **common)
-    stopping = execute(scene, OPTIONS, heavy, stop_blocked=True, **common)
+    blind = execute(scene, OPTIONS, heavy, stop_blocked=False, **common)
+    stopping = execute(scene, OPTIONS, heavy, **common)
     assert stopping.stops == [] and stopping.failure == blind.failure
 
 

@@ -86,7 +86,6 @@ def test_cli_execute_writes_a_drawable_document(tmp_path, capsys):
         "--replan",
         "--stop-margin",
         "0.05",
-        "--stop-blocked",
         "--out",
         str(out),
         "--quiet",
@@ -95,13 +94,18 @@ def test_cli_execute_writes_a_drawable_document(tmp_path, capsys):
     info = doc["execution"]
     assert code == (0 if info["goal_reached"] else 1)
     assert info["world"]["seed"] == 4 and info["replan"] is True and info["stop_margin"] == 0.05
-    assert info["stop_blocked"] is True
+    assert info["stop_blocked"] is True and info["max_replans"] == 10  # the defaults with --replan
     assert all(s["distance"] > 0.05 for s in info["stops"] if s["cause"] == "off track")
     assert info["conditions"][0]["holds"] == info["goal_reached"]
     assert doc["trajectory"] and doc["actions"]
     assert "world 4" in stdout
     code, _, _ = run_cli(capsys, "render", str(out), str(tmp_path / "e.png"))
     assert code == 0 and (tmp_path / "e.png").stat().st_size > 0
+    flags = ["--world-seed", "4", "--replan", "--no-stop-blocked", "--max-replans", "2", "--quiet"]
+    code, _, _ = run_cli(capsys, "execute", str(scene_file), *flags, "--out", str(out))
+    info = json.loads(out.read_text())["execution"]
+    assert code == (0 if info["goal_reached"] else 1)
+    assert info["stop_blocked"] is False and info["max_replans"] == 2
 
 
 def test_cli_execute_bad_input(tmp_path, capsys):
@@ -114,7 +118,7 @@ def test_cli_execute_bad_input(tmp_path, capsys):
     assert not (tmp_path / "e.txt").exists()
     code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", "--replan", "--stop-margin", "-0.1")
     assert code == 2 and "--stop-margin" in err
-    for flags in (["--stop-margin", "0.05"], ["--stop-blocked"], ["--cold-replans"]):
+    for flags in (["--stop-margin", "0.05"], ["--stop-blocked"], ["--no-stop-blocked"], ["--cold-replans"]):
         code, _, err = run_cli(capsys, "execute", "krex-easy-1", "--world-seed", "0", *flags)
         assert code == 2 and err.strip() == f"rearrange execute: {flags[0]}: acts on replans, so it needs --replan"
 
@@ -124,7 +128,7 @@ def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
     # world the box stands 0.9 m to the side, so the drift is seen at once and the rest of the plan does not
     # reach the goal (it did not in the nominal world either). The replanner finds nothing. It is asked once
     # at the start, not before every edge; when the plan has run out there is nothing left to wait for, so it
-    # is asked again, each time with a new seed, until the five replans are spent.
+    # is asked again, each time with a new seed, until the ten replans allowed by default are spent.
     from rearrange.path import replay
     from rearrange.pipeline import Solution
     from rearrange.planner import Edge, PlanResult, PlanStats
@@ -152,12 +156,12 @@ def test_after_a_failed_replan_the_next_waits_until_the_plan_has_run_out():
 
     run = execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner)
     assert not run.goal_reached and "goal condition does not hold" in run.failure
-    assert [r["before_edge"] for r in run.replans] == [0, 3, 3, 3, 3] and len(asked) == 5
-    assert len(set(seeds)) == 5  # every search a new one
+    assert [r["before_edge"] for r in run.replans] == [0] + [3] * 9 and len(asked) == 10
+    assert len(set(seeds)) == 10  # every search a new one
     assert run.document["execution"]["edges_executed"] == 3
     # the first replan's tree may start with the three hops, all predicted valid; when the plan has run out
     # there is nothing left to start with
-    assert asked == [[list(hop.actions) for hop in hops], [], [], [], []]
+    assert asked == [[list(hop.actions) for hop in hops]] + [[]] * 9
     asked.clear()
     execute(scene, OPTIONS, _world((0.0, 0.9, 0.0)), replan=True, planner=planner, warm_replans=False, max_replans=2)
     assert asked == [[], []]

@@ -163,7 +163,8 @@ def test_an_edge_predicted_to_fail_from_the_observed_state_is_replanned_before_i
         return Solution(True, {}, PlanResult(True, config, [edge], PlanStats()), None, robot)
 
     common = {"replan": True, "tolerance": 0.5, "planner": planner}
-    blind = execute(scene, OPTIONS, nominal_draw(scene), **common)
+    # unchecked and without the stop of a blocked car, the push runs into the wall
+    blind = execute(scene, OPTIONS, nominal_draw(scene), stop_blocked=False, **common)
     checked = execute(scene, OPTIONS, nominal_draw(scene), stop_margin=0.05, **common)
     assert not blind.goal_reached and blind.failure.startswith("edge 0 is invalid in the true world")
     assert checked.goal_reached, checked.failure

@@ -367,7 +367,7 @@ def cmd_execute(args) -> int:
     _check_output(args.render, "--render", (".png", ".gif"))
     needs_replan = {
         "--stop-margin": args.stop_margin is not None,
-        "--stop-blocked": args.stop_blocked,
+        "--stop-blocked" if args.stop_blocked else "--no-stop-blocked": args.stop_blocked is not None,
         "--cold-replans": args.cold_replans,
     }
     for flag, given in needs_replan.items():
@@ -399,7 +399,7 @@ def cmd_execute(args) -> int:
         max_replans=args.max_replans,
         replan_time_limit=args.replan_time_limit,
         stop_margin=args.stop_margin,
-        stop_blocked=args.stop_blocked,
+        stop_blocked=args.stop_blocked is not False,
         warm_replans=not args.cold_replans,
         physics=physics,
         planner=planner,

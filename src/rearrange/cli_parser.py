@@ -240,7 +240,7 @@ def _add_execute(sub) -> None:
         default=0.02,
         help="drift (m) of an object or the robot from its predicted place that triggers a check (default 0.02)",
     )
-    p.add_argument("--max-replans", type=_count(0), default=5, help="at most this many (default 5)")
+    p.add_argument("--max-replans", type=_count(0), default=10, help="at most this many (default 10)")
     p.add_argument(
         "--stop-margin",
         type=_positive_float,
@@ -255,9 +255,9 @@ def _add_execute(sub) -> None:
     )
     p.add_argument(
         "--stop-blocked",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
         help="with --replan, stop an edge where the robot is blocked (it lags its commands by more than its "
-        "tracking tolerance) and replan from there, instead of failing",
+        "tracking tolerance) and replan from there, instead of failing (default: on with --replan)",
     )
     p.add_argument(
         "--replan-time-limit",

@@ -36,7 +36,7 @@ stops there and is held while the world settles, and the planner replans from th
 (unless the rest of the plan, without the rest of the stopped edge, still reaches the goal). Without replans
 left, edges run unwatched.
 
-With replanning and `stop_blocked`, an edge on which the robot is blocked in the true world (it lags its
+With replanning and `stop_blocked` (the default), an edge on which the robot is blocked in the true world (it lags its
 commands by more than its tracking tolerance, which it senses in its own joints) stops the physics'
 `backoff_time` before that step, as a truncated candidate ends in planning, is held while the world
 settles, and the planner replans from there, instead of the execution failing; while replans are left.
@@ -370,10 +370,10 @@ def execute(
     *,
     replan: bool = False,
     tolerance: float = 0.02,
-    max_replans: int = 5,
+    max_replans: int = 10,
     replan_time_limit: float | None = None,
     stop_margin: float | None = None,
-    stop_blocked: bool = False,
+    stop_blocked: bool = True,
     warm_replans: bool = True,
     physics: PhysicsOptions | None = None,
     planner: Planner | None = None,
@@ -446,6 +446,7 @@ def _document(
         "uncertainty": asdict(scene.uncertainty),
         "replan": settings.replan,
         "tolerance": settings.tolerance,
+        "max_replans": settings.max_replans,
         "stop_margin": settings.stop_margin,
         "stop_blocked": settings.stop_blocked,
         "warm_replans": settings.warm_replans,
