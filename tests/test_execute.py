@@ -48,6 +48,7 @@ def test_a_box_far_from_where_the_plan_expects_it_is_missed_open_loop_and_reache
     assert not blind.goal_reached
     assert _box_end(blind) == pytest.approx((6.0, 5.9), abs=1e-3)  # never touched
     assert "goal condition does not hold" in blind.failure
+    assert blind.document["execution"]["stop_blocked"] is False  # open loop, no edge is stopped
     closed = execute(scene, OPTIONS, world, replan=True, planner=_fixed_push_then_solve)
     assert closed.goal_reached, closed.failure
     assert len(closed.replans) >= 1

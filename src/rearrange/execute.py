@@ -36,10 +36,11 @@ stops there and is held while the world settles, and the planner replans from th
 (unless the rest of the plan, without the rest of the stopped edge, still reaches the goal). Without replans
 left, edges run unwatched.
 
-With replanning and `stop_blocked` (the default), an edge on which the robot is blocked in the true world (it lags its
-commands by more than its tracking tolerance, which it senses in its own joints) stops the physics'
-`backoff_time` before that step, as a truncated candidate ends in planning, is held while the world
-settles, and the planner replans from there, instead of the execution failing; while replans are left.
+With replanning and `stop_blocked` (the default), an edge on which the robot is blocked in the true world
+(it lags its commands by more than its tracking tolerance, which it senses in its own joints) stops the
+physics' `backoff_time` before that step, as a truncated candidate ends in planning, is held while the
+world settles, and the planner replans from there, instead of the execution failing; while replans are
+left.
 """
 
 from __future__ import annotations
@@ -448,7 +449,7 @@ def _document(
         "tolerance": settings.tolerance,
         "max_replans": settings.max_replans,
         "stop_margin": settings.stop_margin,
-        "stop_blocked": settings.stop_blocked,
+        "stop_blocked": settings.replan and settings.stop_blocked,  # it acts on replans only
         "warm_replans": settings.warm_replans,
         "stops": run.stops,
         "initial_plan": {
