@@ -13,6 +13,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -524,17 +525,21 @@ def test_statistics_match_scipy_and_the_censoring_rule():
     assert format_p(0.29712) == "0.2971" and format_p(1e-7) == "< 0.0001" and format_p(None) == "n/a"
 
 
-def synthetic_db(path):
-    """Two easy scenes and one difficult one, three planners, 12 runs each, written with the store API."""
+SYNTHETIC_SCENES = (("krex-easy-1", ["easy"]), ("krex-easy-2", ["easy"]), ("krex-difficult-1", ["difficult"]))
+
+
+def synthetic_db(path, scenes=SYNTHETIC_SCENES):
+    """By default two easy scenes and one difficult one; three planners, 12 runs each, written with the store
+    API. Returns each scene group's censored plan times per planner."""
     rng = np.random.default_rng(0)
     limit = 60.0
-    censored: dict[str, dict[str, list[float]]] = {"easy": {}, "difficult": {}}
+    censored: dict[str, dict[str, list[float]]] = defaultdict(dict)
     with Store.open(path) as store:
         planners = {
             name: store.planner(name, PlannerSpec(name).settings())
             for name in ("hybrid", "object-centric", "robot-centric")
         }
-        for scene, tags in (("krex-easy-1", ["easy"]), ("krex-easy-2", ["easy"]), ("krex-difficult-1", ["difficult"])):
+        for scene, tags in scenes:
             group = scene_group(scene, tags)
             exp = store.experiment(
                 scene, limit, 0, 12, {"scene": scene, "tags": tags, "group": group, "source": scene, "sha256": "0" * 64}
@@ -586,6 +591,24 @@ def test_report_has_figures_tables_and_the_p_values(tmp_path, capsys):
     assert "censored" in report.lower() and "89.2%" in report and "end in a primitive" in report
     assert "| krex-difficult-1 | hybrid |" in report
     assert not [p for p in os.listdir(tmp_path / "report") if p.startswith(".")]  # no temporary files left
+
+
+def test_a_report_names_the_untagged_scenes_other_beside_tagged_groups_and_all_when_alone(tmp_path, capsys):
+    mixed, alone = tmp_path / "mixed.db", tmp_path / "alone.db"
+    synthetic_db(mixed, SYNTHETIC_SCENES + (("krex-turn-1", ["turn"]),))
+    synthetic_db(alone, (("krex-turn-1", ["turn"]),))
+    for db in (mixed, alone):
+        code, _, err = cli(capsys, "report", str(db), "--out", str(tmp_path / db.stem))
+        assert code == 0, err
+    report = (tmp_path / "mixed" / "report.md").read_text()
+    headings = [line for line in report.splitlines() if line.startswith("## ") and line.endswith(" scenes")]
+    assert headings == ["## Easy scenes", "## Difficult scenes", "## Other scenes"]
+    other = report[report.index("## Other scenes") :]
+    assert other.splitlines()[2] == "Scenes: krex-turn-1; time limit 60 s."
+    assert (tmp_path / "mixed" / "success_other.png").exists() and "Other scenes:" in report
+    assert report.count("All scenes:") == 1  # the primitive table over every scene
+    report = (tmp_path / "alone" / "report.md").read_text()
+    assert "## All scenes" in report and "Other scenes" not in report
 
 
 def test_report_of_a_missing_database_is_bad_input(tmp_path, capsys):

@@ -1,6 +1,6 @@
 """`rearrange report`: figures and a markdown report from a benchmark database (`.db`, or `.db.gz`).
 
-Per scene group ("easy", "difficult" from the scene tags or name, else "all"):
+Per scene group ("easy", "difficult" from the scene tags or name, else "all", or "other" beside either):
 
 - the success rate as a function of plan time per planner (the paper's Figs. 7a, 9, 11, 12) as a PNG;
 - survival statistics (`rearrange.bench.survival`): Kaplan–Meier success curves with 95% bands (runs
@@ -56,7 +56,7 @@ from rearrange.bench.store import Store
 __all__ = ["DEFAULT_MARGIN", "GROUP_ORDER", "open_database", "write_report"]
 
 
-GROUP_ORDER = ("easy", "difficult", "all")
+GROUP_ORDER = ("easy", "difficult", "other", "all")
 
 
 def _success_figure(
@@ -338,6 +338,9 @@ def write_report(
         planner_order += [p for p in order if p not in planner_order]
     out.mkdir(parents=True, exist_ok=True)
     groups = _ordered([r["group"] for r in runs], GROUP_ORDER)
+    if len(groups) > 1 and "all" in groups:  # beside tagged groups, the untagged scenes are not all of them
+        runs = [r | {"group": "other"} if r["group"] == "all" else r for r in runs]
+        groups = _ordered([r["group"] for r in runs], GROUP_ORDER)
     written: list[Path] = []
     md = _introduction(" + ".join(Path(one).name for one in dbs), runs, planner_order, label, margin)
     group_pairs: dict[str, list[_Pair]] = {}
