@@ -53,7 +53,9 @@ def ratio_interval(adaptive: list[float], fixed: list[list[float]], seed: int = 
 def yardstick(medians: dict[str, float]) -> dict[str, bool]:
     """Per fixed setting of a scene: whether its median is at most RATIO_GOAL times the best other one's."""
     fixed = {p: m for p, m in medians.items() if p in FIXED}
-    return {p: m <= RATIO_GOAL * min(o for q, o in fixed.items() if q != p) for p, m in fixed.items() if len(fixed) > 1}
+    if len(fixed) < 2:
+        return {}
+    return {p: m <= RATIO_GOAL * min(o for q, o in fixed.items() if q != p) for p, m in fixed.items()}
 
 
 def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str | None = None) -> list[str]:
@@ -95,14 +97,13 @@ def summarise(dbs: list[str], planners: list[str], time_limit: float, label: str
             medians[p] = statistics.median(t for _, t in runs_here)
             solved[p] = sum(s for s, _ in runs_here)
             row.append(f"{solved[p]}/{len(runs_here)}, {medians[p]:.2f} s")
-        fixed = [medians[p] for p in FIXED if p in medians]
+        fixed = [p for p in FIXED if p in medians]
         for p, ok in yardstick(medians).items():
             fixed_within[p] += ok
         if "adaptive" in medians and fixed:
-            ratio = medians["adaptive"] / min(fixed)
+            ratio = medians["adaptive"] / min(medians[p] for p in fixed)
             low, high = ratio_interval(
-                [t for _, t in cells[(scene, "adaptive")]],
-                [[t for _, t in cells[(scene, p)]] for p in FIXED if p in medians],
+                [t for _, t in cells[(scene, "adaptive")]], [[t for _, t in cells[(scene, p)]] for p in fixed]
             )
             row += [f"{ratio:.2f}", f"{low:.2f}-{high:.2f}"]
             clearly_over += low > RATIO_GOAL
