@@ -111,7 +111,7 @@ def _first_plan_once(plan, key: tuple):
 def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
     """One row: plan with the variant, then its open-loop success (or closed-loop execution)."""
     scene = load_scene(scene_name)
-    physics = replace(physics_for(scene), nthread=1)
+    physics = replace(physics_for(scene, stop_time=args.stop_time), nthread=1)
     options = planner_options("hybrid", seed=seed, time_limit=args.time_limit, clock=args.clock)
     forced_route = variant.endswith("-route")
     if forced_route:
@@ -123,6 +123,7 @@ def run_one(scene_name: str, seed: int, variant: str, args) -> dict:
         "variant": variant + ("-route" if forced_route else ""),
         "world_seed": args.world_seed,
         "clock": args.clock,
+        "stop_time": physics.stop_time,
     }
     if variant.startswith("closed-"):
         base, *flags = variant[len("closed-") :].split("-")
@@ -255,6 +256,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-replans", type=int, default=5, help="replans per world in closed-loop runs")
     parser.add_argument(
         "--stop-margin", type=float, default=0.03, help="closed-NAME-watch: the watch's margin (m; default 0.03)"
+    )
+    parser.add_argument(
+        "--stop-time",
+        type=float,
+        help="s over which the robot comes to rest after its actions, in planning and the true world (default: "
+        "the robot's)",
     )
     parser.add_argument("--out", type=Path)
     parser.add_argument("--summary", type=Path)

@@ -25,7 +25,7 @@ from rearrange.scene import SceneError
 KNOWN_PLANNERS = "hybrid, object-centric, robot-centric, sequential, adaptive, ompl-rrt, ompl-kpiece, ompl-est"
 KNOWN_KEYS = (
     "p_rand, k, goal_bias, goal_route, route_detour, transit_probability, target_probability, goal_push, turn_push, clear_goal, max_iterations, goal_test, keep, "
-    "preset, shortcut, shortcut_cost, sleep"
+    "preset, shortcut, shortcut_cost, sleep, stop_time"
 )
 
 
@@ -115,6 +115,13 @@ def test_sleep_is_a_physics_option_of_the_spec_and_of_its_settings():
     assert settings["physics"] == {"sleep": True} and settings["k"] == 3
     assert parse_planner_spec("hybrid:sleep=0").settings()["physics"] == {"sleep": False}
     assert "physics" not in parse_planner_spec("hybrid:k=3").settings()
+
+
+def test_the_stop_time_is_a_physics_option_of_the_spec():
+    spec = parse_planner_spec("hybrid:stop_time=0.05,sleep=0")
+    assert spec.physics() == {"stop_time": 0.05, "sleep": False}
+    assert spec.settings()["physics"] == {"stop_time": 0.05, "sleep": False}
+    assert parse_planner_spec("hybrid:stop_time=0").physics() == {"stop_time": 0.0}
 
 
 def test_a_list_of_specs_splits_on_commas_and_drops_repeats():
@@ -242,5 +249,8 @@ def test_the_command_that_repeats_a_run():
     )
     assert reproduce_command("s", "hybrid:sleep=0", 1, 1) == (
         "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --no-sleep"
+    )
+    assert reproduce_command("s", "hybrid:stop_time=0.1", 1, 1) == (
+        "rearrange plan s --planner hybrid --seed 1 --time-limit 1 --stop-time 0.1"
     )
     assert PlannerSpec("hybrid").name == "hybrid"

@@ -104,7 +104,7 @@ def cmd_plan(args) -> int:
                 flush=True,
             )
 
-    physics = physics_for(scene, sleep=args.sleep)
+    physics = physics_for(scene, sleep=args.sleep, stop_time=args.stop_time)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     with _sigint_stops(show) as interrupted:  # finish the current extension, then stop and write what we have
@@ -374,7 +374,7 @@ def cmd_execute(args) -> int:
         if given and not args.replan:
             raise BadInput(f"{flag}: acts on replans, so it needs --replan")
     options = planner_options(args.planner, seed=args.seed, time_limit=args.time_limit)
-    physics = physics_for(scene, sleep=args.sleep)
+    physics = physics_for(scene, sleep=args.sleep, stop_time=args.stop_time)
     if args.threads is not None:
         physics = replace(physics, nthread=args.threads)
     draw = draw_worlds(scene, scene.uncertainty, 1, args.world_seed)[0]

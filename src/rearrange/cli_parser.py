@@ -15,6 +15,12 @@ SLEEP_HELP = (
     "of 7 or more objects, off with fewer"
 )
 
+STOP_TIME_HELP = (
+    "seconds over which the robot comes to rest along its last command after its actions, before the world "
+    "has settled (0: held at once where it stands; the plan differs with it, and its path file replays with "
+    "it). Default: the robot's own (HERB's arm 0.05, the planar robots 0)"
+)
+
 
 # argparse puts "argument --flag: " before these messages.
 def _positive_float(text: str) -> float:
@@ -157,6 +163,7 @@ def _add_plan(sub) -> None:
         help="roll-out threads (default 2); the plan does not depend on it, only its speed",
     )
     p.add_argument("--sleep", action=argparse.BooleanOptionalAction, help=SLEEP_HELP)
+    p.add_argument("--stop-time", type=_seconds, help=STOP_TIME_HELP)
     p.add_argument(
         "--shortcut",
         type=_seconds,
@@ -269,6 +276,7 @@ def _add_execute(sub) -> None:
     p.add_argument("--time-limit", type=_positive_float, default=60.0, help="seconds per plan (default 60)")
     p.add_argument("--threads", type=_count(1), help="roll-out threads of the planner (default 2)")
     p.add_argument("--sleep", action=argparse.BooleanOptionalAction, help=SLEEP_HELP)
+    p.add_argument("--stop-time", type=_seconds, help=STOP_TIME_HELP)
     p.add_argument("--robust", action="store_true", help="plan and replan with `plan --robust`")
     p.add_argument("--out", help="write the execution JSON here (a path file of the executed trajectory)")
     p.add_argument("--render", help="also draw the executed trajectory (PNG or GIF)")

@@ -29,7 +29,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from rearrange.robots import Action, Robot, robot_class, start_configuration
+from rearrange.robots import Action, Robot, robot_class, settle_controls, start_configuration
 from rearrange.scene import Scene, Uncertainty, footprint_inside, footprints_overlap
 from rearrange.state import StateLayout
 from rearrange.validity import first_invalid_steps
@@ -327,8 +327,9 @@ class Ensemble:
                 mujoco.mj_resetData(self.world.model, data)
         run = _RunState.start(self.world.rest_states(configs), record)
         halting = [self.reason_names.index(name) for name in stop_invalid]
-        lengths = self._act(run, worlds, [c for c, _ in made], sequences, skipped, stop, halting)
-        self._settle(run, worlds, lengths, len(actions))
+        controls = [c for c, _ in made]
+        lengths = self._act(run, worlds, controls, sequences, skipped, stop, halting)
+        self._settle(run, worlds, lengths, len(actions), controls)
         end = self.world.configs_of(run.last).copy()
         qpos = None
         if run.pieces is not None:
@@ -407,18 +408,26 @@ class Ensemble:
             offset += n
         return lengths
 
-    def _settle(self, run: _RunState, worlds: np.ndarray, lengths: np.ndarray, n_actions: int) -> None:
-        """Let each world still valid that ran any step settle from `run.last`, the robot held where it stands;
-        a settle step that is invalid fails the world in the sequence's last action."""
+    def _settle(
+        self, run: _RunState, worlds: np.ndarray, lengths: np.ndarray, n_actions: int, controls: list[np.ndarray]
+    ) -> None:
+        """Let each world still valid that ran any step settle from `run.last`, the robot coming to rest after
+        its last control row run (`robots.settle_controls`; `controls[k]`: world k's rows); a settle step that
+        is invalid fails the world in the sequence's last action."""
         w = self.world
         settle = np.flatnonzero(run.ok & (lengths > 0))
         for world in settle.tolist() if self.physics.sleep else ():  # the settle starts all awake, as in `World`
             mujoco.mj_resetData(w.model, self._sleep_data[world])
         if not len(settle):
             return
-        hold = np.stack([self.robot.hold_control(self.layout.robot(w.configs_of(run.last[k]))) for k in settle])
-        steps = self.physics.settle_steps
-        ctrl = np.ascontiguousarray(np.repeat(hold[:, None, :], steps, axis=1))
+        steps, stop_steps = self.physics.settle_steps, self.physics.stop_steps
+        rows = []
+        for k in settle.tolist():
+            last = int(run.stopped[k]) if run.stopped[k] >= 0 else int(lengths[k]) - 1  # its last step run
+            last_control = controls[k][last] if stop_steps else None
+            config = self.layout.robot(w.configs_of(run.last[k]))
+            rows.append(settle_controls(self.robot, config, last_control, steps, stop_steps))
+        ctrl = np.ascontiguousarray(np.stack(rows))
         out_state, out_sensor = self._rollout(settle, worlds, run.last[settle], ctrl)
         run.steps_simulated += len(settle) * steps
         first, why = first_invalid_steps(

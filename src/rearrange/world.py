@@ -30,7 +30,7 @@ import mujoco.rollout
 import numpy as np
 
 from rearrange.mjcf import build_mjcf
-from rearrange.robots import Robot, default_timestep, start_configuration
+from rearrange.robots import Robot, default_stop_time, default_timestep, settle_controls, start_configuration
 from rearrange.scene import Scene
 from rearrange.state import StateLayout
 from rearrange.validity import INVALID_REASONS, StepChecks, compile_checks, first_invalid_steps
@@ -78,6 +78,9 @@ class PhysicsOptions:
     sleep: bool = False
     solver_iterations: int = 20
     ls_iterations: int = 10
+    # s; after its actions the robot comes to rest along its last command over this time, instead of being
+    # held at once where it stands (`robots.settle_controls`)
+    stop_time: float = 0.0
 
     def physical(self) -> PhysicsOptions:
         """These options without the planning margins in the validity check (the physical rule)."""
@@ -86,6 +89,10 @@ class PhysicsOptions:
     @property
     def settle_steps(self) -> int:
         return max(1, round(self.settle_time / self.timestep))
+
+    @property
+    def stop_steps(self) -> int:
+        return max(0, round(self.stop_time / self.timestep))
 
     @property
     def backoff_steps(self) -> int:
@@ -103,12 +110,15 @@ class PhysicsOptions:
 CLUTTER_OBJECTS = 7
 
 
-def physics_for(scene: Scene, *, sleep: bool | None = None) -> PhysicsOptions:
-    """Default physics settings for the scene: its robot's measured time step, and island sleeping when
-    `sleep` is None and the scene has `CLUTTER_OBJECTS` objects or more (True or False decides it)."""
+def physics_for(scene: Scene, *, sleep: bool | None = None, stop_time: float | None = None) -> PhysicsOptions:
+    """Default physics settings for the scene: its robot's measured time step and stop time (unless
+    `stop_time` is given), and island sleeping when `sleep` is None and the scene has `CLUTTER_OBJECTS`
+    objects or more (True or False decides it)."""
     if sleep is None:
         sleep = len(scene.objects) >= CLUTTER_OBJECTS
-    return PhysicsOptions(timestep=default_timestep(scene.robot.type), sleep=sleep)
+    kind = scene.robot.type
+    stop = default_stop_time(kind) if stop_time is None else stop_time
+    return PhysicsOptions(timestep=default_timestep(kind), sleep=sleep, stop_time=stop)
 
 
 @dataclass
@@ -443,17 +453,28 @@ class World:
         qpos = np.concatenate(pieces)[:valid_steps] if pieces else state[:0, record]
         if valid_steps == 0:
             return _Outcome(0, reason, False, None, qpos)
-        return self._settle(lane, last_valid, _Outcome(valid_steps, reason, False, None, qpos), record)
+        last_control = source.segment(valid_steps - 1, valid_steps)[0] if opts.stop_steps else None
+        kept = _Outcome(valid_steps, reason, False, None, qpos)
+        return self._settle(lane, last_valid, last_control, kept, record)
 
-    def _settle(self, lane: _Lane, last_valid: np.ndarray, kept: _Outcome, record: slice | np.ndarray) -> _Outcome:
-        """Settle a candidate from its last kept full state `last_valid` with the robot held still: `kept`
-        (its kept steps) made whole with the settle's end state and steps, or discarded (not ok, the settle's
-        reason) when the world does not come to rest validly."""
+    def _settle(
+        self,
+        lane: _Lane,
+        last_valid: np.ndarray,
+        last_control: np.ndarray | None,
+        kept: _Outcome,
+        record: slice | np.ndarray,
+    ) -> _Outcome:
+        """Settle a candidate from its last kept full state `last_valid`, the robot coming to rest after the
+        control row `last_control` of its last kept step (`robots.settle_controls`): `kept` (its kept steps)
+        made whole with the settle's end state and steps, or discarded (not ok, the settle's reason) when the
+        world does not come to rest validly."""
         settle = self.options.settle_steps
         if self.options.sleep:  # all awake again: a replay of only the kept steps settles from there as this does
             mujoco.mj_resetData(self.model, lane.data)
-        hold = self.robot.hold_control(last_valid[self._qpos_slice][: self.robot_dof])
-        ctrl = np.repeat(hold[None, None, :], settle, axis=1)
+        config = last_valid[self._qpos_slice][: self.robot_dof]
+        rows = settle_controls(self.robot, config, last_control, settle, self.options.stop_steps)
+        ctrl = np.ascontiguousarray(rows[None])
         out_state, out_sensor = self._rollout(lane, last_valid[None], ctrl)
         first, why = first_invalid_steps(
             self._checks, last_valid[None, 0], out_state, out_sensor, ctrl, np.array([settle], np.int64)

@@ -95,7 +95,7 @@ def _switch(key: str, text: str) -> int:
 
 
 # The physics options a spec may set: spec key -> parser (`world.PhysicsOptions` fields).
-PHYSICS_KEYS = {"sleep": _switch}
+PHYSICS_KEYS = {"sleep": _switch, "stop_time": _float}
 
 
 def _number_text(value: float | int | str) -> str:
@@ -134,7 +134,7 @@ class PlannerSpec:
 
     def physics(self) -> dict[str, Any]:
         """The physics options the spec sets (`world.PhysicsOptions` fields; sleep as a bool)."""
-        return {k: bool(v) for k, v in self.overrides if k in PHYSICS_KEYS}
+        return {k: bool(v) if k == "sleep" else v for k, v in self.overrides if k in PHYSICS_KEYS}
 
     def settings(self) -> dict:
         """Every planner option except the per-run seed and the per-experiment time limit and clock, the
@@ -305,6 +305,8 @@ def reproduce_command(scene_source: str, planner: str, seed: int, time_limit: fl
     for key, value in spec.overrides:
         if key == "sleep":
             parts.append("--sleep" if value else "--no-sleep")
+        elif key == "stop_time":
+            parts += ["--stop-time", _number_text(value)]
         elif key in flags:
             parts += [flags[key], _number_text(value)]
         else:

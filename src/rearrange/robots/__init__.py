@@ -33,12 +33,14 @@ __all__ = [
     "RobotLimits",
     "SensorBand",
     "box_corners",
+    "default_stop_time",
     "default_timestep",
     "make_robot",
     "params_have",
     "parse_robot_spec",
     "push_geometry",
     "robot_class",
+    "settle_controls",
     "start_configuration",
     "support_distance",
 ]
@@ -160,6 +162,7 @@ class RobotClass(Protocol):
 
     type: ClassVar[str]
     default_timestep: ClassVar[float]  # s, the physics time step its motions were measured with
+    default_stop_time: ClassVar[float]  # s it takes to come to rest after its actions (`settle_controls`)
 
     def __call__(self, scene: Scene, timestep: float) -> Robot: ...
     # Validate the `[robot]` table (`type` included) and return the module's own frozen spec.
@@ -244,6 +247,27 @@ def start_configuration(scene: Scene, robot: Robot) -> np.ndarray:
     """The scene's start configuration: the robot's joints, then x, y, yaw of every object."""
     objects = np.array([o.pose for o in scene.objects], float).reshape(-1)
     return np.concatenate([robot.start_config(scene), objects])
+
+
+def settle_controls(
+    robot: Robot, config: np.ndarray, last_control: np.ndarray | None, steps: int, stop_steps: int
+) -> np.ndarray:
+    """The robot's `steps` control rows while the world settles after its actions. Without `stop_steps` (or
+    a last row) it is held at once where it stands, `config` (`hold_control`). With them it comes to rest
+    the way a trajectory controller stops: from its actions' last row `last_control` (position targets,
+    then velocity targets, `dof` each) its velocity targets fall linearly to zero over `stop_steps` steps,
+    the position targets following them, and then it is held there. An arm stopped at once in mid-motion
+    brakes each joint on its own, which swings its links off their path (into what they were pushing)."""
+    if not stop_steps or last_control is None:
+        return np.repeat(robot.hold_control(config)[None], steps, axis=0)
+    dof = robot.dof
+    last = np.asarray(last_control, float)
+    share = np.clip(1.0 - np.arange(1, steps + 1) / stop_steps, 0.0, None)[:, None]
+    velocity = share * last[dof : 2 * dof]
+    rows = np.repeat(last[None], steps, axis=0)
+    rows[:, :dof] = last[:dof] + robot.timestep * np.cumsum(velocity, axis=0)
+    rows[:, dof : 2 * dof] = velocity
+    return rows
 
 
 @dataclass(frozen=True)
@@ -376,6 +400,11 @@ def parse_robot_spec(check: Checker, table: object) -> RobotSpec:
 def default_timestep(type_name: str) -> float:
     """The physics time step of a robot type (the car 0.01 s, the arm 0.005 s, as the physics notes set)."""
     return robot_class(type_name).default_timestep
+
+
+def default_stop_time(type_name: str) -> float:
+    """How long a robot type takes to come to rest after its actions (`PhysicsOptions.stop_time`)."""
+    return robot_class(type_name).default_stop_time
 
 
 def make_robot(scene: Scene, timestep: float | None = None) -> Robot:

@@ -140,6 +140,7 @@ class Herb:
 
     type = "herb"
     default_timestep = 0.005
+    default_stop_time = 0.0
     dof = 7
     root_body = "robot"
     object_half_height = 0.05

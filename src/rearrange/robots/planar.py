@@ -43,6 +43,7 @@ class PlanarBase:
     `spec` and `bounds` and makes one action's control rows in `_track`."""
 
     default_timestep = 0.01
+    default_stop_time = 0.0  # held at once: a heavy base braked by stiff actuators
     dof = 3
     root_body = "robot"
     surface_height = 0.0
