@@ -102,3 +102,21 @@ def test_a_path_planned_with_a_stop_time_records_it_and_replays_with_it(tmp_path
     assert code == 0 and "reaches the goal" in stdout
     code, _, err = run_cli(capsys, "plan", "herb-easy-1", "--stop-time", "-1", "--out", str(tmp_path / "q.json"))
     assert code == 2 and "--stop-time" in err and not (tmp_path / "q.json").exists()
+
+
+def test_an_arm_whose_motion_ends_at_a_joint_limit_comes_to_rest_inside_its_limits():
+    scene = load_scene("herb-easy-1")
+    physics = replace(physics_for(scene), stop_time=0.05)
+    robot = make_robot(scene, physics.timestep)
+    limits = robot.limits()
+    with World(scene, robot, physics) as world:
+        start = world.start_config()
+        # the fifth joint turned toward its lower limit: the action ends where its plan would leave the limits
+        action = Action("random", {"qdot": [0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0]}, 2000)
+        controls = np.asarray(robot.controls([action], start[:7]))
+        assert 0 < len(controls) < 2000
+        assert controls[-1, 7 + 4] < -0.5  # still turning there
+        out = world.simulate(start[None], [controls])
+        assert out.ok[0] and out.valid_steps[0] == len(controls)
+        joints = out.end[0][:7]
+        assert np.all(limits.joint_low <= joints) and np.all(joints <= limits.joint_high)

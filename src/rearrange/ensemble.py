@@ -300,7 +300,7 @@ class Ensemble:
         stop_invalid: Collection[str] = (),
     ) -> EnsembleStep:
         """Roll `actions` out in each of `worlds` from rest at `configs[k]`, then let it settle with the robot
-        held where it stands, as `World.simulate` does (chunks of steps that double, each from a cold solver
+        brought to rest, as `World.simulate` does (chunks of steps that double, each from a cold solver
         warm-start), but a world stops at its first invalid step. `planned` is the configuration the plan
         expected at the sequence's start (`adapt_to_pose`; None: the actions as they are). `first_action`
         numbers the first action in the worlds' actuation streams; `record` keeps every step's

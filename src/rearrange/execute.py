@@ -2,8 +2,9 @@
 
 The true world is one world drawn from the scene's `Uncertainty` (`rearrange.ensemble`); the planner knows
 only the nominal physics. Execution goes one edge of the plan at a time (the planner's unit: a random
-action, a transit, or a transit and the push it leads to, each ending with the robot held still while the
-world settles), and after each edge the true state is observed: the robot's joints and every object's pose.
+action, a transit, or a transit and the push it leads to, each ending with the robot brought to rest while
+the world settles), and after each edge the true state is observed: the robot's joints and every object's
+pose.
 The robot's controls for an edge are made from its observed pose, as in planning.
 
 Without replanning the plan runs to its end whatever is observed (open loop, except that the robot knows

@@ -9,8 +9,8 @@ roll-out threads, each with its own `MjData` and `mujoco.rollout.Rollout`. A thr
 out at a time in growing chunks, so an invalid candidate stops at the end of its chunk, and while one
 thread is between chunks (making controls, checking validity, in Python) the other keeps stepping: in
 lock-step batches, every thread waited for the batch's slowest candidate and for the Python between
-chunks. Each surviving candidate then settles with the robot held still, and its end configuration is
-stored with velocities zero.
+chunks. Each surviving candidate then settles with the robot brought to rest (`stop_time`), and its end
+configuration is stored with velocities zero.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class PhysicsOptions:
     """Simulation settings (see the physics notes in the README for how they were measured)."""
 
     timestep: float = 0.01
-    settle_time: float = 0.15  # robot held still after each candidate so objects come to rest
+    settle_time: float = 0.15  # the robot at rest after each candidate so objects come to rest
     # Roll-out granularity: a candidate that fails stops costing steps at the end of its chunk. Chunks double
     # from the first to the last length, since most failures come early (a transit from near a wall);
     # BENCHMARKS.md, "Roll-out chunks and the end of a candidate", compares schedules.
@@ -282,7 +282,7 @@ class World:
         candidate there.
 
         Every step of every candidate is checked (`rearrange.validity`); a candidate ends at its first
-        invalid step, then settles with the robot held where it stands. Each candidate is rolled out in
+        invalid step, then settles with the robot brought to rest (`stop_time`). Each candidate is rolled out in
         chunks (`first_chunk_steps`, doubling up to `chunk_steps`) by one of the world's `nthread` roll-out
         threads, which take the candidates longest first; the outcome does not depend on the thread or the
         batch. If `clock()` (the wall clock unless given) passes `deadline` between chunks, the batch is

@@ -249,6 +249,9 @@ def start_configuration(scene: Scene, robot: Robot) -> np.ndarray:
     return np.concatenate([robot.start_config(scene), objects])
 
 
+STOP_LIMIT_MARGIN = 0.01  # rad or m: how far inside its joint limits a robot coming to rest stops
+
+
 def settle_controls(
     robot: Robot, config: np.ndarray, last_control: np.ndarray | None, steps: int, stop_steps: int
 ) -> np.ndarray:
@@ -256,14 +259,22 @@ def settle_controls(
     a last row) it is held at once where it stands, `config` (`hold_control`). With them it comes to rest
     the way a trajectory controller stops: from its actions' last row `last_control` (position targets,
     then velocity targets, `dof` each) its velocity targets fall linearly to zero over `stop_steps` steps,
-    the position targets following them, and then it is held there. An arm stopped at once in mid-motion
-    brakes each joint on its own, which swings its links off their path (into what they were pushing)."""
+    the position targets following them, and then it is held there. Where that would take a joint within
+    `STOP_LIMIT_MARGIN` of its limit, every joint's velocity is scaled down alike, so the robot stops
+    short of it on the same path. An arm stopped at once in mid-motion brakes each joint on its own, which
+    swings its links off their path (into what they were pushing)."""
     if not stop_steps or last_control is None:
         return np.repeat(robot.hold_control(config)[None], steps, axis=0)
     dof = robot.dof
     last = np.asarray(last_control, float)
     share = np.clip(1.0 - np.arange(1, steps + 1) / stop_steps, 0.0, None)[:, None]
-    velocity = share * last[dof : 2 * dof]
+    speed = last[dof : 2 * dof]
+    travel = robot.timestep * share.sum() * speed  # each joint's position target moves this far in all
+    limits = robot.limits()
+    room = np.where(travel > 0, limits.joint_high - last[:dof], last[:dof] - limits.joint_low) - STOP_LIMIT_MARGIN
+    moving = np.abs(travel) > 0
+    scale = float(np.clip(np.min(room[moving] / np.abs(travel[moving]), initial=1.0), 0.0, 1.0))
+    velocity = share * (scale * speed)
     rows = np.repeat(last[None], steps, axis=0)
     rows[:, :dof] = last[:dof] + robot.timestep * np.cumsum(velocity, axis=0)
     rows[:, dof : 2 * dof] = velocity
