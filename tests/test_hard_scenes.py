@@ -35,7 +35,8 @@ def test_the_hard_scenes_are_bundled_and_tagged():
 def test_a_found_path_replays_to_the_goal(name):
     doc = json.loads((PATHS / f"{name}.json").read_text())
     scene = load_scene(name)
-    physics = physics_for(scene, sleep=False)  # the paths were found awake, also in the scenes that sleep by default
+    # the paths were found awake (also in the scenes that sleep by default) and with the arm held at once
+    physics = physics_for(scene, sleep=False, stop_time=0.0)
     robot = make_robot(scene, physics.timestep)
     edges = edges_from_document(doc, scene, str(PATHS / f"{name}.json"), robot)
     result = replay(scene, start_configuration(scene, robot), edges, physics, robot)

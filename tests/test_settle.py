@@ -120,3 +120,11 @@ def test_an_arm_whose_motion_ends_at_a_joint_limit_comes_to_rest_inside_its_limi
         assert out.ok[0] and out.valid_steps[0] == len(controls)
         joints = out.end[0][:7]
         assert np.all(limits.joint_low <= joints) and np.all(joints <= limits.joint_high)
+
+
+def test_by_default_the_arm_comes_to_rest_over_a_twentieth_of_a_second_and_the_planar_robots_at_once():
+    # README, "How the planner works"
+    assert physics_for(load_scene("herb-easy-1")).stop_time == 0.05
+    assert physics_for(load_scene("krex-easy-1")).stop_time == 0.0
+    assert physics_for(load_scene("pusher-easy-1")).stop_time == 0.0
+    assert physics_for(load_scene("herb-easy-1"), stop_time=0.0).stop_time == 0.0

@@ -140,7 +140,7 @@ class Herb:
 
     type = "herb"
     default_timestep = 0.005
-    default_stop_time = 0.0
+    default_stop_time = 0.05  # s: its velocity targets ramp down, as a trajectory controller stops (README)
     dof = 7
     root_body = "robot"
     object_half_height = 0.05
