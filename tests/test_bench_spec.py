@@ -122,6 +122,12 @@ def test_the_stop_time_is_a_physics_option_of_the_spec():
     assert spec.physics() == {"stop_time": 0.05, "sleep": False}
     assert spec.settings()["physics"] == {"stop_time": 0.05, "sleep": False}
     assert parse_planner_spec("hybrid:stop_time=0").physics() == {"stop_time": 0.0}
+    with pytest.raises(BenchError) as caught:
+        parse_planner_spec("hybrid:stop_time=-0.1")
+    assert (
+        str(caught.value)
+        == "planner spec 'hybrid:stop_time=-0.1': stop_time must be a number of seconds >= 0, got '-0.1'"
+    )
 
 
 def test_a_list_of_specs_splits_on_commas_and_drops_repeats():

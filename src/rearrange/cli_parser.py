@@ -16,9 +16,9 @@ SLEEP_HELP = (
 )
 
 STOP_TIME_HELP = (
-    "seconds over which the robot comes to rest along its last command after its actions, before the world "
-    "has settled (0: held at once where it stands; the plan differs with it, and its path file replays with "
-    "it). Default: the robot's own (HERB's arm 0.05, the planar robots 0)"
+    "seconds over which the robot comes to rest along its last command after its actions, while the world "
+    "settles (0: held at once where it stands; the plan differs with it, and its path file replays with it). "
+    "Default: the robot's own (HERB's arm 0.05, the planar robots 0)"
 )
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import glob
 import hashlib
 import json
+import math
 import shlex
 from dataclasses import asdict, dataclass, fields
 from fnmatch import fnmatch
@@ -94,8 +95,15 @@ def _switch(key: str, text: str) -> int:
     return int(text)
 
 
+def _seconds(key: str, text: str) -> float:
+    value = _float(key, text)
+    if not math.isfinite(value) or value < 0:
+        raise ValueError(f"{key} must be a number of seconds >= 0, got {text!r}")
+    return value
+
+
 # The physics options a spec may set: spec key -> parser (`world.PhysicsOptions` fields).
-PHYSICS_KEYS = {"sleep": _switch, "stop_time": _float}
+PHYSICS_KEYS = {"sleep": _switch, "stop_time": _seconds}
 
 
 def _number_text(value: float | int | str) -> str:
