@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import run_cli
 from rearrange.ensemble import Draw, Ensemble
 from rearrange.loader import load_scene
 from rearrange.robots import Action, make_robot, settle_controls
@@ -54,7 +55,8 @@ def test_a_robot_moving_in_free_space_rolls_on_half_its_last_speed_times_the_sto
             ends[stop_time] = out.end[0][: robot.dof]
     last_speed = controls[-1, robot.dof : 2 * robot.dof]
     assert np.abs(last_speed).max() > 0.05  # still moving when its actions end
-    np.testing.assert_allclose(ends[0.1] - ends[0.0], last_speed * 0.1 / 2, atol=0.1 * np.abs(last_speed).max() * 0.1)
+    expected = last_speed * 0.1 / 2
+    np.testing.assert_allclose(ends[0.1] - ends[0.0], expected, atol=0.2 * np.abs(expected).max())
 
 
 def test_an_arm_stopped_against_a_jammed_box_comes_to_rest_along_its_path_instead_of_swinging_into_it():
@@ -91,8 +93,6 @@ def test_an_arm_stopped_against_a_jammed_box_comes_to_rest_along_its_path_instea
 
 
 def test_a_path_planned_with_a_stop_time_records_it_and_replays_with_it(tmp_path, capsys):
-    from conftest import run_cli
-
     out = tmp_path / "p.json"
     flags = ("--stop-time", "0.05", "--seed", "1", "--shortcut", "0", "--quiet", "--out", str(out))
     code, _, err = run_cli(capsys, "plan", "herb-easy-1", *flags)
